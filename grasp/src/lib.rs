@@ -1,0 +1,5 @@
+//! # grasp — the domain core
+//!
+//! Contact sets, observations and actions, the wrench residual ε and its gradient, the control
+//! basis Π = {π_T1, π_T2, π_12, π_T12}, μ0, and the traits that cross crates (DESIGN.md §1, §3).
+//! Pure functions, no I/O.

@@ -1,0 +1,42 @@
+//! One handler per verb; each is a thin call into a library crate.
+
+use std::io;
+
+use anyhow::bail;
+
+use crate::cli::Command;
+
+/// What a verb that did not fail reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything ran and every check held.
+    Success,
+    /// A check failed (`replay --require`): exit 1.
+    CheckFailed,
+}
+
+/// Runs one verb.
+pub fn run(command: Command) -> anyhow::Result<Outcome> {
+    match command {
+        Command::Experiment { .. } => not_built("experiment"),
+        Command::Simulate { .. } => not_built("simulate"),
+        Command::Inspect { .. } => not_built("inspect"),
+        Command::Ingest { .. } => not_built("ingest"),
+        Command::Fit { .. } => not_built("fit"),
+        Command::Learn { .. } => not_built("learn"),
+        Command::Replay { .. } => not_built("replay"),
+        Command::Quality { .. } => not_built("quality"),
+    }
+}
+
+fn not_built(verb: &str) -> anyhow::Result<Outcome> {
+    bail!("`graspbag {verb}` is not built yet")
+}
+
+/// True when the error is a write to a closed pipe (`graspbag inspect … | head`): success.
+pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<io::Error>()
+            .is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe)
+    })
+}
