@@ -3,3 +3,13 @@
 //! Contact sets, observations and actions, the wrench residual ε and its gradient, the control
 //! basis Π = {π_T1, π_T2, π_12, π_T12}, μ0, and the traits that cross crates (DESIGN.md §1, §3).
 //! Pure functions, no I/O.
+//!
+//! ```
+//! use grasp::contact::ContactSet;
+//! assert_eq!(ContactSet::ALL.map(|c| c.as_str()), ["T1", "T2", "12", "T12"]);
+//! ```
+
+pub mod contact;
+pub mod epsilon;
+pub mod math;
+pub mod trial;
