@@ -7,6 +7,7 @@ use anyhow::bail;
 use crate::cli::Command;
 
 /// What a verb that did not fail reports.
+#[allow(dead_code)] // CheckFailed arrives with `replay --require`
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
     /// Everything ran and every check held.
