@@ -12,4 +12,5 @@
 pub mod contact;
 pub mod epsilon;
 pub mod math;
+pub mod stats;
 pub mod trial;

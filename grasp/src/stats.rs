@@ -1,0 +1,98 @@
+//! The uncertainty every claim carries (DESIGN.md §5): Wilson intervals for fractions of
+//! independent trials, McNemar's exact test for two policies on the same objects, and
+//! percentile-bootstrap intervals.
+
+use crate::math::Real;
+
+/// z for a two-sided 95% interval.
+pub const Z95: Real = 1.959_963_984_540_054;
+
+/// The name of the Wilson score interval, for `ci_method` keys.
+pub const WILSON: &str = "wilson";
+
+/// The Wilson score interval of `successes` out of `n` at normal quantile `z`; (0, 1) when
+/// `n` is 0.
+pub fn wilson(successes: u64, n: u64, z: Real) -> (Real, Real) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let n_f = n as Real;
+    let p = successes as Real / n_f;
+    let z2 = z * z;
+    let centre = (p + z2 / (2.0 * n_f)) / (1.0 + z2 / n_f);
+    let half = z / (1.0 + z2 / n_f) * (p * (1.0 - p) / n_f + z2 / (4.0 * n_f * n_f)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// Two-sided exact McNemar p-value from the discordant counts: `b` pairs where only the first
+/// policy succeeded, `c` where only the second did. Under H0 min(b, c) ~ Binomial(b + c, ½).
+pub fn mcnemar_exact(b: u64, c: u64) -> Real {
+    let n = b + c;
+    if n == 0 {
+        return 1.0;
+    }
+    let k = b.min(c);
+    // P(X ≤ k) for X ~ Bin(n, 1/2), summed in log space for large n.
+    let ln_half_n = -(n as Real) * std::f64::consts::LN_2;
+    let mut ln_choose = 0.0; // ln C(n, 0)
+    let mut tail = 0.0;
+    for i in 0..=k {
+        if i > 0 {
+            ln_choose += ((n - i + 1) as Real).ln() - (i as Real).ln();
+        }
+        tail += (ln_choose + ln_half_n).exp();
+    }
+    (2.0 * tail).min(1.0)
+}
+
+/// Fraction of `scores` above `threshold` (0 for none).
+pub fn frac_above(scores: &[Real], threshold: Real) -> Real {
+    if scores.is_empty() {
+        return 0.0;
+    }
+    scores.iter().filter(|&&s| s > threshold).count() as Real / scores.len() as Real
+}
+
+/// Mean of `values` (NaN for none).
+pub fn mean(values: &[Real]) -> Real {
+    values.iter().sum::<Real>() / values.len() as Real
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_matches_a_worked_example() {
+        // 81 of 263: (0.2553, 0.3662) (Wilson 1927 / standard tables).
+        let (lo, hi) = wilson(81, 263, Z95);
+        assert!(
+            (lo - 0.2553).abs() < 5e-4 && (hi - 0.3662).abs() < 5e-4,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson(0, 0, Z95), (0.0, 1.0));
+        let (lo, hi) = wilson(10, 10, Z95);
+        // All successes: the lower bound is n / (n + z²).
+        assert!(
+            hi == 1.0 && (lo - 10.0 / (10.0 + Z95 * Z95)).abs() < 1e-12,
+            "{lo}"
+        );
+    }
+
+    #[test]
+    fn mcnemar_matches_the_binomial() {
+        // b = 1, c = 9: 2 * P(X ≤ 1), X ~ Bin(10, ½) = 2 * 11/1024.
+        assert!((mcnemar_exact(1, 9) - 22.0 / 1024.0).abs() < 1e-12);
+        assert_eq!(mcnemar_exact(5, 5), 1.0);
+        assert_eq!(mcnemar_exact(0, 0), 1.0);
+        // Large and lopsided: tiny but positive, no underflow to a wrong value.
+        let p = mcnemar_exact(3, 200);
+        assert!(p > 0.0 && p < 1e-50, "{p}");
+    }
+
+    #[test]
+    fn fractions_count_strictly_above() {
+        assert_eq!(frac_above(&[0.8, 0.81, 0.5, 1.0], 0.8), 0.5);
+        assert_eq!(frac_above(&[], 0.8), 0.0);
+    }
+}
