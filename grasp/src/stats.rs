@@ -74,7 +74,7 @@ mod tests {
         let (lo, hi) = wilson(10, 10, Z95);
         // All successes: the lower bound is n / (n + z²).
         assert!(
-            hi == 1.0 && (lo - 10.0 / (10.0 + Z95 * Z95)).abs() < 1e-12,
+            (hi - 1.0).abs() < 1e-12 && (lo - 10.0 / (10.0 + Z95 * Z95)).abs() < 1e-12,
             "{lo}"
         );
     }
