@@ -10,7 +10,9 @@
 //! ```
 
 pub mod contact;
+pub mod controller;
 pub mod epsilon;
 pub mod math;
+pub mod policies;
 pub mod stats;
 pub mod trial;

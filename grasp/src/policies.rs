@@ -1,0 +1,186 @@
+//! The behaviour policies of DESIGN.md §5: `native` (the paper's baseline) and `explore` (for
+//! collecting logs; needs no models).
+//!
+//! Both are seeded from [`TrialContext::seed`] at [`Policy::begin_trial`], so a trial's choices
+//! depend only on the trial (its seed), never on which thread runs it or what ran before.
+//!
+//! ```
+//! use grasp::policies::Native;
+//! use grasp::trial::{Policy, TrialContext};
+//! let mut a = Native::new();
+//! let mut b = Native::new();
+//! let ctx = TrialContext { trial_id: 7, seed: 42 };
+//! assert_eq!(a.begin_trial(&ctx), b.begin_trial(&ctx));
+//! ```
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::contact::ContactSet;
+use crate::trial::{Action, Observation, Outcome, Policy, TrialContext};
+
+/// A uniformly drawn contact set of the basis.
+fn random_set(rng: &mut ChaCha8Rng) -> ContactSet {
+    ContactSet::ALL[rng.random_range(0..ContactSet::ALL.len())]
+}
+
+/// One of the three contact sets other than `current`, uniformly.
+fn other_set(rng: &mut ChaCha8Rng, current: ContactSet) -> ContactSet {
+    let others: Vec<ContactSet> = ContactSet::ALL
+        .into_iter()
+        .filter(|&c| c != current)
+        .collect();
+    others[rng.random_range(0..others.len())]
+}
+
+/// The native baseline: one controller drawn uniformly at random, run to convergence, then
+/// terminate.
+#[derive(Debug, Clone, Default)]
+pub struct Native {
+    rng: Option<ChaCha8Rng>,
+}
+
+impl Native {
+    /// A native policy (seeded at each trial's start).
+    pub fn new() -> Self {
+        Native::default()
+    }
+}
+
+impl Policy for Native {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        let mut rng = ChaCha8Rng::seed_from_u64(context.seed);
+        let set = random_set(&mut rng);
+        self.rng = Some(rng);
+        set
+    }
+
+    fn act(&mut self, observation: &Observation) -> Action {
+        if observation.converged {
+            Action::Terminate
+        } else {
+            Action::Keep
+        }
+    }
+
+    fn end_trial(&mut self, _outcome: &Outcome) {}
+}
+
+/// The exploration policy: the first controller uniformly at random; at a converged probe it
+/// terminates with probability ¼, else switches to one of the other three controllers
+/// uniformly; at any other probe it switches with probability 0.1 to one of the other three
+/// uniformly, else keeps.
+#[derive(Debug, Clone)]
+pub struct Explore {
+    rng: ChaCha8Rng,
+    /// Probability of terminating at a converged probe (¼).
+    pub terminate_probability: f64,
+    /// Probability of switching at a probe that did not converge (0.1).
+    pub switch_probability: f64,
+}
+
+impl Default for Explore {
+    fn default() -> Self {
+        Explore {
+            rng: ChaCha8Rng::seed_from_u64(0),
+            terminate_probability: 0.25,
+            switch_probability: 0.1,
+        }
+    }
+}
+
+impl Explore {
+    /// The exploration policy of DESIGN.md §5 (seeded at each trial's start).
+    pub fn new() -> Self {
+        Explore::default()
+    }
+}
+
+impl Policy for Explore {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        self.rng = ChaCha8Rng::seed_from_u64(context.seed);
+        random_set(&mut self.rng)
+    }
+
+    fn act(&mut self, observation: &Observation) -> Action {
+        let current = observation.contact_set;
+        if observation.converged {
+            if self.rng.random_bool(self.terminate_probability) {
+                Action::Terminate
+            } else {
+                Action::Switch(other_set(&mut self.rng, current))
+            }
+        } else if self.rng.random_bool(self.switch_probability) {
+            Action::Switch(other_set(&mut self.rng, current))
+        } else {
+            Action::Keep
+        }
+    }
+
+    fn end_trial(&mut self, _outcome: &Outcome) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(k: u32, set: ContactSet, converged: bool) -> Observation {
+        Observation {
+            probe_index: k,
+            contact_set: set,
+            epsilon: 0.1,
+            epsilon_dot: if converged { 0.0 } else { -0.5 },
+            converged,
+        }
+    }
+
+    #[test]
+    fn native_draws_every_controller_and_terminates_only_at_convergence() {
+        let mut seen = [0usize; 4];
+        let mut p = Native::new();
+        for seed in 0..400 {
+            let set = p.begin_trial(&TrialContext { trial_id: 0, seed });
+            seen[set.index()] += 1;
+            assert_eq!(p.act(&obs(1, set, false)), Action::Keep);
+            assert_eq!(p.act(&obs(2, set, true)), Action::Terminate);
+        }
+        assert!(seen.iter().all(|&n| n > 70), "{seen:?}");
+    }
+
+    #[test]
+    fn explore_is_deterministic_per_seed_and_has_the_documented_rates() {
+        let run = |seed| {
+            let mut p = Explore::new();
+            let set = p.begin_trial(&TrialContext { trial_id: 3, seed });
+            let acts: Vec<Action> = (0..20).map(|k| p.act(&obs(k, set, k % 2 == 0))).collect();
+            (set, acts)
+        };
+        assert_eq!(run(11), run(11));
+        let (mut terminate, mut converged_switch, mut plain_switch, mut n) = (0, 0, 0, 0);
+        let mut p = Explore::new();
+        for seed in 0..2000 {
+            let set = p.begin_trial(&TrialContext { trial_id: 0, seed });
+            match p.act(&obs(1, set, true)) {
+                Action::Terminate => terminate += 1,
+                Action::Switch(s) => {
+                    assert_ne!(s, set);
+                    converged_switch += 1
+                }
+                Action::Keep => panic!("explore keeps at convergence"),
+            }
+            match p.act(&obs(2, set, false)) {
+                Action::Switch(s) => {
+                    assert_ne!(s, set);
+                    plain_switch += 1
+                }
+                Action::Keep => {}
+                Action::Terminate => panic!("explore terminates without convergence"),
+            }
+            n += 1;
+        }
+        let frac = |k: i32| k as f64 / n as f64;
+        assert!((frac(terminate) - 0.25).abs() < 0.04);
+        assert!((frac(converged_switch) - 0.75).abs() < 0.04);
+        assert!((frac(plain_switch) - 0.1).abs() < 0.03);
+    }
+}
