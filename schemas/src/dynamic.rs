@@ -1,0 +1,324 @@
+//! Dynamic values: what a [`Plan`] decodes a CDR payload into when no Rust type is at hand.
+//!
+//! Integers and floats keep their ROS width; `uint8`, `byte` and `char` arrays and sequences
+//! become [`Value::Bytes`]; other arrays and sequences become [`Value::Array`]; messages become
+//! [`Value::Struct`], whose field names are shared with the plan (no allocation per name).
+
+use std::sync::Arc;
+
+use crate::cdr::{CdrReader, DecodeError};
+use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
+
+/// A decoded value of any ROS 2 type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    /// `bool`.
+    Bool(bool),
+    /// `int8`.
+    I8(i8),
+    /// `uint8`, `byte` or `char`.
+    U8(u8),
+    /// `int16`.
+    I16(i16),
+    /// `uint16`.
+    U16(u16),
+    /// `int32`.
+    I32(i32),
+    /// `uint32`.
+    U32(u32),
+    /// `int64`.
+    I64(i64),
+    /// `uint64`.
+    U64(u64),
+    /// `float32`.
+    F32(f32),
+    /// `float64`.
+    F64(f64),
+    /// `string` or `wstring`.
+    String(String),
+    /// An array or sequence of `uint8`, `byte` or `char`.
+    Bytes(Vec<u8>),
+    /// Any other array or sequence.
+    Array(Vec<Value>),
+    /// A message.
+    Struct(StructValue),
+}
+
+impl Value {
+    /// The value as a float64, when it is one.
+    pub fn as_f64(&self) -> Option<f64> {
+        match self {
+            Value::F64(v) => Some(*v),
+            _ => None,
+        }
+    }
+
+    /// The value as a message, when it is one.
+    pub fn as_struct(&self) -> Option<&StructValue> {
+        match self {
+            Value::Struct(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// The value as a string, when it is one.
+    pub fn as_str(&self) -> Option<&str> {
+        match self {
+            Value::String(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// A short name of the value's kind, for error messages (`"float64"`, `"array"`, …).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Value::Bool(_) => "bool",
+            Value::I8(_) => "int8",
+            Value::U8(_) => "uint8",
+            Value::I16(_) => "int16",
+            Value::U16(_) => "uint16",
+            Value::I32(_) => "int32",
+            Value::U32(_) => "uint32",
+            Value::I64(_) => "int64",
+            Value::U64(_) => "uint64",
+            Value::F32(_) => "float32",
+            Value::F64(_) => "float64",
+            Value::String(_) => "string",
+            Value::Bytes(_) => "uint8 array",
+            Value::Array(_) => "array",
+            Value::Struct(_) => "message",
+        }
+    }
+}
+
+/// A decoded message: its type name and its fields in wire order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StructValue {
+    type_name: Arc<str>,
+    names: Arc<[Arc<str>]>,
+    values: Vec<Value>,
+}
+
+impl StructValue {
+    /// Builds a message value; `names` and `values` pair up by position.
+    ///
+    /// # Panics
+    /// If they differ in length.
+    pub fn new(type_name: Arc<str>, names: Arc<[Arc<str>]>, values: Vec<Value>) -> Self {
+        assert_eq!(names.len(), values.len(), "one value per field name");
+        StructValue {
+            type_name,
+            names,
+            values,
+        }
+    }
+
+    /// The type's full name, `pkg/msg/Type`.
+    pub fn type_name(&self) -> &str {
+        &self.type_name
+    }
+
+    /// The field named `name`.
+    pub fn get(&self, name: &str) -> Option<&Value> {
+        self.names
+            .iter()
+            .position(|n| &**n == name)
+            .map(|i| &self.values[i])
+    }
+
+    /// The fields in wire order.
+    pub fn fields(&self) -> impl Iterator<Item = (&str, &Value)> {
+        self.names.iter().map(|n| &**n).zip(&self.values)
+    }
+
+    /// Number of fields.
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Whether the type has no fields.
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+}
+
+impl Plan {
+    /// Decodes one CDR payload (encapsulation header included) into a [`Value::Struct`] of the
+    /// plan's top-level type. Errors carry the byte offset and the path of the field at fault;
+    /// up to 3 trailing padding bytes are accepted, more are an error.
+    pub fn decode(&self, payload: &[u8]) -> Result<Value, DecodeError> {
+        let mut r = CdrReader::new(payload)?;
+        let v = self.decode_struct(self.root, &mut r)?;
+        r.finish()?;
+        Ok(v)
+    }
+
+    /// Decodes one value of the plan's top-level type from a reader positioned at it, leaving
+    /// the reader after it (for callers that embed a message in a larger payload).
+    pub fn decode_from(&self, r: &mut CdrReader<'_>) -> Result<Value, DecodeError> {
+        self.decode_struct(self.root, r)
+    }
+
+    fn decode_struct(&self, index: usize, r: &mut CdrReader<'_>) -> Result<Value, DecodeError> {
+        let s = &self.structs[index];
+        if s.fields.is_empty() {
+            // ROS 2 gives an empty message one placeholder uint8.
+            r.read_u8()?;
+        }
+        let mut values = Vec::with_capacity(s.fields.len());
+        for field in &s.fields {
+            let v = self
+                .decode_field(field, r)
+                .map_err(|e| e.in_field(&field.name))?;
+            values.push(v);
+        }
+        Ok(Value::Struct(StructValue {
+            type_name: s.name.clone(),
+            names: s.field_names.clone(),
+            values,
+        }))
+    }
+
+    fn min_elem_size(&self, elem: ElemType) -> usize {
+        match elem {
+            ElemType::Primitive(p) => p.size(),
+            ElemType::String { .. } | ElemType::WString { .. } => 4,
+            ElemType::Struct(i) => self.structs[i].min_size,
+        }
+    }
+
+    fn decode_field(&self, field: &PlanField, r: &mut CdrReader<'_>) -> Result<Value, DecodeError> {
+        let count = match field.arity {
+            Arity::Single => return self.decode_elem(field.elem, r),
+            Arity::Fixed(n) => {
+                let min = self.min_elem_size(field.elem);
+                r.check_fits(r.position(), "fixed array length", n as u64, min)?;
+                n
+            }
+            Arity::Sequence { bound } => r.read_seq_len(self.min_elem_size(field.elem), bound)?,
+        };
+        if let ElemType::Primitive(p) = field.elem
+            && p.is_octet()
+        {
+            return Ok(Value::Bytes(r.read_bytes(count)?.to_vec()));
+        }
+        let mut items = Vec::with_capacity(count);
+        for i in 0..count {
+            let v = self
+                .decode_elem(field.elem, r)
+                .map_err(|e| e.in_field(&format!("[{i}]")))?;
+            items.push(v);
+        }
+        Ok(Value::Array(items))
+    }
+
+    fn decode_elem(&self, elem: ElemType, r: &mut CdrReader<'_>) -> Result<Value, DecodeError> {
+        Ok(match elem {
+            ElemType::Primitive(p) => match p {
+                Primitive::Bool => Value::Bool(r.read_bool()?),
+                Primitive::Byte | Primitive::Char | Primitive::U8 => Value::U8(r.read_u8()?),
+                Primitive::I8 => Value::I8(r.read_i8()?),
+                Primitive::I16 => Value::I16(r.read_i16()?),
+                Primitive::U16 => Value::U16(r.read_u16()?),
+                Primitive::I32 => Value::I32(r.read_i32()?),
+                Primitive::U32 => Value::U32(r.read_u32()?),
+                Primitive::I64 => Value::I64(r.read_i64()?),
+                Primitive::U64 => Value::U64(r.read_u64()?),
+                Primitive::F32 => Value::F32(r.read_f32()?),
+                Primitive::F64 => Value::F64(r.read_f64()?),
+            },
+            ElemType::String { bound } => Value::String(r.read_string(bound)?),
+            ElemType::WString { bound } => Value::String(r.read_wstring(bound)?),
+            ElemType::Struct(i) => self.decode_struct(i, r)?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cdr::{CdrWriter, Endianness};
+
+    #[test]
+    fn decodes_a_hand_computed_layout() {
+        // uint8 a; float64 b; string c; int16[] d; uint8[2] e; Inner f (bool g)
+        let text = "uint8 a\nfloat64 b\nstring c\nint16[] d\nuint8[2] e\nInner f\n\
+                    ===\nMSG: p/Inner\nbool g\n";
+        let plan = Plan::from_schema("p/msg/Outer", text).unwrap();
+        let mut bytes = vec![0x00, 0x01, 0x00, 0x00];
+        bytes.extend_from_slice(&[9, 0, 0, 0, 0, 0, 0, 0]); // a + pad to 8
+        bytes.extend_from_slice(&2.5f64.to_le_bytes()); // b at body offset 8
+        bytes.extend_from_slice(&[3, 0, 0, 0, b'h', b'i', 0]); // c at 16
+        bytes.push(0); // pad to 24
+        bytes.extend_from_slice(&[2, 0, 0, 0, 0xff, 0xff, 7, 0]); // d = [-1, 7]
+        bytes.extend_from_slice(&[4, 5]); // e
+        bytes.push(1); // f.g
+        bytes.push(0); // one byte of trailing padding
+        let v = plan.decode(&bytes).unwrap();
+        let s = v.as_struct().unwrap();
+        assert_eq!(s.type_name(), "p/msg/Outer");
+        assert_eq!(s.get("a"), Some(&Value::U8(9)));
+        assert_eq!(s.get("b"), Some(&Value::F64(2.5)));
+        assert_eq!(s.get("c"), Some(&Value::String("hi".into())));
+        assert_eq!(
+            s.get("d"),
+            Some(&Value::Array(vec![Value::I16(-1), Value::I16(7)]))
+        );
+        assert_eq!(s.get("e"), Some(&Value::Bytes(vec![4, 5])));
+        let f = s.get("f").unwrap().as_struct().unwrap();
+        assert_eq!(f.get("g"), Some(&Value::Bool(true)));
+    }
+
+    #[test]
+    fn big_endian_decodes_the_same_values() {
+        let plan = Plan::from_schema("p/A", "bool a\nfloat64 b\nint32[] c").unwrap();
+        let mut w = CdrWriter::new(Endianness::Big);
+        w.write_bool(true);
+        w.write_f64(-0.25);
+        w.write_seq_len(1);
+        w.write_i32(-5);
+        let bytes = w.finish();
+        assert_eq!(&bytes[..4], &[0, 0, 0, 0]);
+        assert_eq!(&bytes[4..12], &[1, 0, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(&bytes[12..20], &(-0.25f64).to_be_bytes());
+        let v = plan.decode(&bytes).unwrap();
+        let s = v.as_struct().unwrap();
+        assert_eq!(s.get("b"), Some(&Value::F64(-0.25)));
+        assert_eq!(s.get("c"), Some(&Value::Array(vec![Value::I32(-5)])));
+    }
+
+    #[test]
+    fn errors_carry_the_field_path() {
+        let plan =
+            Plan::from_schema("p/A", "Inner[] items\n===\nMSG: p/Inner\nint8 x\nbool ok").unwrap();
+        let bytes = [0, 1, 0, 0, 2, 0, 0, 0, 1, 1, 2, 5];
+        let e = plan.decode(&bytes).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "in field `items[1].ok`: at byte 11: bool must be 0 or 1, got 5"
+        );
+    }
+
+    #[test]
+    fn huge_lengths_are_errors() {
+        let plan = Plan::from_schema("p/A", "float64[] a").unwrap();
+        let mut bytes = vec![0, 1, 0, 0];
+        bytes.extend_from_slice(&(1u32 << 31).to_le_bytes());
+        bytes.extend_from_slice(&[0; 16]);
+        assert!(matches!(
+            plan.decode(&bytes).unwrap_err(),
+            DecodeError::InField { ref source, .. }
+                if matches!(**source, DecodeError::LengthExceedsData { len, .. } if len == 1 << 31)
+        ));
+        let plan = Plan::from_schema("p/A", "float64[4000000000] a").unwrap();
+        assert!(plan.decode(&[0, 1, 0, 0, 1, 2, 3]).is_err());
+    }
+
+    #[test]
+    fn empty_message_is_one_placeholder_byte() {
+        let plan = Plan::from_schema("std_msgs/msg/Empty", "").unwrap();
+        let v = plan.decode(&[0, 1, 0, 0, 0]).unwrap();
+        assert!(v.as_struct().unwrap().is_empty());
+        assert!(plan.decode(&[0, 1, 0, 0]).is_err());
+    }
+}
