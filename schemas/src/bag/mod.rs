@@ -1,0 +1,66 @@
+//! rosbag2-compatible MCAP recordings: the [`Recorder`] that writes them and the [`BagReader`]
+//! that streams them back (DESIGN.md §2).
+//!
+//! A recording is a bare `.mcap` file or a rosbag2 directory (`metadata.yaml` plus one or more
+//! `.mcap` files, in `relative_file_paths` order). The layer is byte-level: it moves CDR payloads
+//! and `ros2msg` schema texts and knows nothing of their contents; the message layer
+//! ([`crate`]'s CDR codec and schema parser) decodes them.
+//!
+//! # What is written
+//! - MCAP header profile `ros2`, library [`LIBRARY`]; schema encoding `ros2msg` with the type's
+//!   full name (`graspbag_msgs/msg/TactileProbe`) as schema name; message encoding `cdr`;
+//!   zstd chunks; a summary section with chunk indexes, message indexes and statistics.
+//! - Channel metadata `offered_qos_profiles` = [`DEFAULT_QOS_PROFILES`] unless set otherwise:
+//!   the text rosbag2 (Humble/Iron) records for a reliable, volatile publisher — rosbag2 reads the
+//!   offered profile from the ROS graph, which reports history as UNKNOWN (3) and depth 0
+//!   whatever the publisher's keep-last depth; durations are "infinite".
+//! - metadata.yaml version 8 ([`metadata_yaml`]) with the same QoS string, and an empty
+//!   `type_description_hash` (rosbags refuses a wrong hash; an empty one it accepts).
+//! - The `graspbag` MCAP Metadata record, through [`Recorder::set_metadata`].
+//!
+//! # Reading
+//! [`BagReader`] yields [`Event`]s: the chosen topics' messages in log-time order across the
+//! whole recording (all files of a split bag), and [`Problem`]s for recoverable damage. It reads
+//! one chunk at a time with seek and read (no mmap, no whole-file buffers); with a summary it
+//! plans from the chunk indexes and never decompresses a chunk whose message indexes show none
+//! of the wanted channels; without one (a recording still being written, or cut short) it scans
+//! the file once to plan, then reads as above. A chunk whose CRC or decompression fails is
+//! reported with its file and byte offset and skipped; a truncated tail is reported and all
+//! whole records before it are read. Every length is checked against the bytes left in the file
+//! before anything is allocated, and chunk sizes are capped ([`ReadOptions::max_chunk_bytes`]).
+//!
+//! Decisions the contract left open:
+//! - Problems found while opening (truncation, damaged chunks found by the planning scan, a bad
+//!   summary) come first from the iterator; problems found while reading come as they happen,
+//!   before the messages that follow them. All of them carry the damaged chunk's log-time range
+//!   when it is known, so that ingest can drop the trials it overlaps.
+//! - Messages with equal log times keep file order (file by file, chunk by chunk).
+//! - A file with a summary but messages outside chunks (unchunked MCAP) is read by scanning.
+
+pub mod metadata_yaml;
+mod reader;
+mod writer;
+
+#[cfg(test)]
+mod tests;
+
+pub use reader::{
+    BagInfo, BagMessage, BagReader, ChannelInfo, Event, Problem, ProblemKind, ReadOptions,
+    ReadStats, TopicInfo,
+};
+pub use writer::{ChannelId, LIBRARY, RecordOptions, Recorder, RecordingSummary};
+
+/// The MCAP header profile of ROS 2 recordings.
+pub const PROFILE: &str = "ros2";
+/// The schema encoding of ROS 2 `.msg` schema text.
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+/// The message encoding of ROS 2 payloads.
+pub const MESSAGE_ENCODING: &str = "cdr";
+/// The name of graspbag's MCAP Metadata record (DESIGN §2).
+pub const GRASPBAG_METADATA: &str = "graspbag";
+
+/// The `offered_qos_profiles` text rosbag2 Humble/Iron records for a reliable, volatile,
+/// keep-last publisher: a one-element YAML list with numeric enums (history 3 = unknown, as the
+/// ROS graph reports it, depth 0; reliability 1 = reliable; durability 2 = volatile; liveliness
+/// 1 = automatic; infinite durations as 9223372036 s 854775807 ns).
+pub const DEFAULT_QOS_PROFILES: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";

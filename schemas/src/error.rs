@@ -1,0 +1,162 @@
+//! The crate's error type.
+//!
+//! Every variant carries where the fault is: the file, and where it makes sense the byte offset,
+//! the topic, and what was expected against what was found. Recoverable damage inside a recording
+//! (a truncated tail, a chunk whose CRC or decompression fails) is not an error: the reader reports
+//! it as a [`crate::bag::Problem`] and reads on.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in `schemas`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// An I/O operation on `path` failed.
+    #[error("{path}: {source}", path = .path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The recording (file or directory) is not there.
+    #[error("{path}: no such file or directory", path = .path.display())]
+    NotFound {
+        /// What was asked for.
+        path: PathBuf,
+    },
+
+    /// The file does not start with the MCAP magic bytes.
+    #[error(
+        "{path}: not an MCAP file: bad magic at byte {offset} (expected 89 4d 43 41 50 30 0d 0a, got {got})",
+        path = .path.display(),
+        got = hex(.got)
+    )]
+    BadMagic {
+        /// The file.
+        path: PathBuf,
+        /// Where the magic was expected.
+        offset: u64,
+        /// The bytes found there (at most 8).
+        got: Vec<u8>,
+    },
+
+    /// A directory that is not a rosbag2 bag: it has no `metadata.yaml`.
+    #[error("{path}: not a rosbag2 directory (no metadata.yaml)", path = .path.display())]
+    NotABag {
+        /// The directory.
+        path: PathBuf,
+    },
+
+    /// `metadata.yaml` does not parse, or lacks a field the reader needs.
+    #[error("{path}: {what}", path = .path.display())]
+    Metadata {
+        /// The metadata.yaml file.
+        path: PathBuf,
+        /// What is wrong (a YAML syntax error with its line and column, a missing or mistyped
+        /// field with its key).
+        what: String,
+    },
+
+    /// `metadata.yaml` names bag files that are not there.
+    #[error(
+        "{path}: names files that are missing: {missing}",
+        path = .path.display(),
+        missing = .missing.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    )]
+    MissingBagFiles {
+        /// The metadata.yaml file.
+        path: PathBuf,
+        /// The files it names that do not exist.
+        missing: Vec<PathBuf>,
+    },
+
+    /// `metadata.yaml` describes a bag this reader cannot read (another storage plugin, or
+    /// whole-file / per-message compression).
+    #[error("{path}: unsupported {field}: expected {expected}, got {got:?}", path = .path.display())]
+    Unsupported {
+        /// The metadata.yaml file.
+        path: PathBuf,
+        /// The field (`storage_identifier`, `compression_mode`, …).
+        field: &'static str,
+        /// What this reader supports.
+        expected: &'static str,
+        /// What the file says.
+        got: String,
+    },
+
+    /// The MCAP library refused an operation on `path` at byte `offset`.
+    #[error("{path}: at byte {offset}: {source}", path = .path.display())]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The byte offset of the record concerned (the write position for the writer).
+        offset: u64,
+        /// The underlying error.
+        #[source]
+        source: mcap::McapError,
+    },
+
+    /// The recording destination exists already; recorders never overwrite.
+    #[error("{path}: exists already; not overwriting", path = .path.display())]
+    DestinationExists {
+        /// The destination.
+        path: PathBuf,
+    },
+
+    /// A topic was added twice with different types or schema texts.
+    #[error(
+        "{path}: topic {topic} added twice: expected type {expected}, got {got}",
+        path = .path.display()
+    )]
+    ConflictingTopic {
+        /// The recording.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// The type (and schema) it was first added with.
+        expected: String,
+        /// The type it was then added with.
+        got: String,
+    },
+
+    /// A write named a channel this recorder did not hand out.
+    #[error("{path}: unknown channel id {channel}", path = .path.display())]
+    UnknownChannel {
+        /// The recording.
+        path: PathBuf,
+        /// The channel id given.
+        channel: u16,
+    },
+
+    /// An earlier operation on this recorder failed; it stays failed and writes nothing more.
+    #[error("{path}: the recorder failed earlier and accepts no more writes", path = .path.display())]
+    RecorderFailed {
+        /// The recording.
+        path: PathBuf,
+    },
+}
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        let path = path.into();
+        if source.kind() == std::io::ErrorKind::NotFound {
+            Error::NotFound { path }
+        } else {
+            Error::Io { path, source }
+        }
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    if bytes.is_empty() {
+        return "nothing (the file is shorter)".to_string();
+    }
+    bytes
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
