@@ -1,5 +1,204 @@
 //! # learn — models of control dynamics, membership state and Q-learning
 //!
-//! Fits the generative models of each controller's (ε, ε̇) dynamics, estimates the membership
-//! pattern q, learns controller switching with Q-learning (reward 1 − μ0), and runs the paper's
-//! study (DESIGN.md §5). Not built yet: `fit`, `learn` and `experiment` say so and exit 2.
+//! The learning half of the paper (its §5.2 and §6; DESIGN.md §5), in its terms:
+//!
+//! 1. **Generative models** ([`model`]). Each converged segment of a grasp controller π_c ∈
+//!    {π_T1, π_T2, π_12, π_T12} gives observations o = (ε, ε̇) — ε the squared wrench residual,
+//!    ε̇ its change per probe. Its model is the closed-form maximum-likelihood fit
+//!    θ = [σ², K, ε0] of ε̇ = −K(ε − ε0) with Gaussian residuals, P(o | M) = N(ε̇; −K(ε − ε0), σ²)/L,
+//!    L the width of the controller's ε range. Redundant models of one controller are merged
+//!    greedily by a likelihood-ratio test (χ²(3) at 10⁻⁵, or down to a target count); a
+//!    [`model::ModelSet`] is models.json.
+//! 2. **Membership state** ([`state`]). Under π_c the posterior P(M_k | o) over π_c's models
+//!    (priors ∝ support) gives the membership pattern q = the models with posterior ≥ 0.1 (the
+//!    most probable always in); the state is (π_c, q). The agent decides only at **decision
+//!    points**: when π_c converged (terminate or switch) and when q changed (keep or switch).
+//! 3. **Q-learning** ([`qlearn`]). Tabular Q(s, a), reward = the final grasp's score 1 − μ0 and
+//!    nothing else, discount γ = 0.9 per decision, rate n^(−0.6), Boltzmann exploration with the
+//!    temperature halving towards 0.01 every 200 trials, the first controller at random. Online
+//!    through a [`grasp::trial::Environment`] ([`qlearn::learn_online`]), or in batch from
+//!    [`qlearn::Transition`]s that carry their source, `log` or `reprobe`
+//!    ([`qlearn::learn_batch`]).
+//! 4. **The learned policy** ([`policy`]): greedy, ties broken T1, T2, 12, T12, then Keep or
+//!    Terminate; where the Q-table knows nothing it keeps at a q change and terminates at
+//!    convergence, and counts it. policy.json ([`policy::PolicyFile`]) carries everything it
+//!    needs.
+//!
+//! Not here yet: offline learning from a dataset's tables with re-probing, and the study
+//! (`graspbag experiment`).
+//!
+//! ```
+//! use grasp::contact::ContactSet;
+//! use learn::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
+//! use learn::state::{Estimator, EstimatorSettings};
+//! use learn::policy::{LearnedPolicy, PolicyFile};
+//!
+//! // Two segments of π_T12 that approach ε0 = 0.1 at K = 0.5, one that creeps to 0.9 at 0.1.
+//! let segment = |k: f64, e0: f64| SegmentObservations {
+//!     controller: ContactSet::T12,
+//!     label: Some("cube".into()),
+//!     observations: (0..10)
+//!         .map(|i| {
+//!             let e = 0.2 + 0.1 * i as f64;
+//!             (e, -k * (e - e0) + if i % 2 == 0 { 0.003 } else { -0.003 })
+//!         })
+//!         .collect(),
+//! };
+//! let models = ModelSet::build(
+//!     &[segment(0.5, 0.1), segment(0.5, 0.1), segment(0.1, 0.9)],
+//!     &FitSettings::default(),
+//!     &MergeSettings::default(),
+//! );
+//! assert_eq!((models.counts.before, models.counts.after), (3, 2));
+//!
+//! // A fast approach is the fast model's: q = {it}.
+//! let estimator = Estimator::new(&models, EstimatorSettings::default());
+//! let q = estimator.pattern(ContactSet::T12, 0.5, -0.2).unwrap();
+//! assert_eq!(q.ids().len(), 1);
+//! assert!(models.models[q.ids()[0] as usize].theta.k > 0.4);
+//!
+//! // "Always π_T12" is a policy file without a Q-table.
+//! let always = PolicyFile::from_json(
+//!     r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T12"}"#,
+//! )
+//! .unwrap();
+//! let _policy = LearnedPolicy::new(&always);
+//! ```
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub mod model;
+pub mod policy;
+pub mod qlearn;
+pub mod state;
+
+/// What can go wrong reading or writing learn's files.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The text is not the JSON expected.
+    #[error("{}invalid JSON: {source}", at(path))]
+    Json {
+        /// The file, when known.
+        path: Option<PathBuf>,
+        /// Where and why serde_json gave up.
+        source: serde_json::Error,
+    },
+    /// The JSON parsed but does not make a usable file.
+    #[error("{}{reason}", at(path))]
+    Invalid {
+        /// The file, when known.
+        path: Option<PathBuf>,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+fn at(path: &Option<PathBuf>) -> String {
+    path.as_ref()
+        .map(|p| format!("{}: ", p.display()))
+        .unwrap_or_default()
+}
+
+impl Error {
+    /// The error, naming `path` when it did not name a file yet.
+    pub fn at(self, path: &Path) -> Error {
+        match self {
+            Error::Json { path: None, source } => Error::Json {
+                path: Some(path.to_owned()),
+                source,
+            },
+            Error::Invalid { path: None, reason } => Error::Invalid {
+                path: Some(path.to_owned()),
+                reason,
+            },
+            e => e,
+        }
+    }
+}
+
+impl model::ModelSet {
+    /// Parses and validates models.json text.
+    pub fn from_json(text: &str) -> Result<model::ModelSet, Error> {
+        let set: model::ModelSet =
+            serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
+        set.validate()
+            .map_err(|reason| Error::Invalid { path: None, reason })?;
+        Ok(set)
+    }
+
+    /// The pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a model set serialises")
+    }
+
+    /// Reads and validates models.json.
+    pub fn read(path: &Path) -> Result<model::ModelSet, Error> {
+        let text = read_text(path)?;
+        model::ModelSet::from_json(&text).map_err(|e| e.at(path))
+    }
+
+    /// Writes models.json atomically.
+    pub fn write(&self, path: &Path) -> Result<(), Error> {
+        write_atomic(path, self.to_json().as_bytes())
+    }
+}
+
+/// The most bytes a models.json or policy.json may have (a guard against reading anything huge).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+
+pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
+    let io = |source| Error::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_FILE_BYTES {
+        return Err(Error::Invalid {
+            path: Some(path.to_owned()),
+            reason: format!(
+                "{len} bytes, more than the {MAX_FILE_BYTES} a policy or model file may have"
+            ),
+        });
+    }
+    std::fs::read_to_string(path).map_err(io)
+}
+
+/// Writes `bytes` into a temporary file beside `path`, then renames it into place.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let io = |source| Error::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| Error::Invalid {
+        path: Some(path.to_owned()),
+        reason: "not a file name".into(),
+    })?;
+    let tmp = dir.join(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}

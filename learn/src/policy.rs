@@ -1,0 +1,471 @@
+//! The learned policy at run time and its file, policy.json (DESIGN.md §5).
+//!
+//! [`LearnedPolicy`] is greedy in the learned Q-table: at a decision point
+//! ([`crate::state::DecisionTracker`]) it takes the tried legal action of highest Q, ties broken
+//! in the order **Switch(T1), Switch(T2), Switch(12), Switch(T12), Keep, Terminate** (the current
+//! controller is never a switch target; Keep is legal only at a q change, Terminate only at
+//! convergence). Between decision points it keeps. In a state the Q-table lacks — no row, or no
+//! tried legal action in its row, or no Q-table at all — it **keeps at a q change and terminates at
+//! convergence**, and counts the fallback ([`Fallbacks`]).
+//!
+//! Its first controller is `first_controller`: a contact set, or "random" — uniform over the
+//! four, drawn from a ChaCha8 generator seeded with the trial's [`TrialContext::seed`], so a
+//! trial's first controller does not depend on which thread runs it.
+//!
+//! policy.json is self-contained: the models, the estimator's settings, the Q-table,
+//! `first_controller`, the controller settings it assumes, and its provenance. "Always π_T12" is
+//! `{"format": "graspbag-policy", "version": 1, "first_controller": "T12"}`: no models, no
+//! Q-table, so it runs π_T12 to convergence and terminates ([`PolicyFile::always`]).
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+use std::sync::Arc;
+
+use grasp::contact::ContactSet;
+use grasp::trial::{Action, Observation, Outcome, Policy, TrialContext};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::Error;
+use crate::model::ModelSet;
+use crate::qlearn::{QSettings, QTable};
+use crate::state::{DecisionKind, DecisionTracker, Estimator, EstimatorSettings};
+
+/// The format name in policy.json.
+pub const POLICY_FORMAT: &str = "graspbag-policy";
+/// The version of the policy.json format.
+pub const POLICY_VERSION: u32 = 1;
+
+/// How a trial's first controller is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FirstController {
+    /// Uniformly at random, seeded by the trial's context ("random").
+    Random,
+    /// Always this one ("T1", "T2", "12" or "T12").
+    Fixed(ContactSet),
+}
+
+impl FirstController {
+    /// The first controller of the trial with `context`.
+    pub fn choose(self, context: &TrialContext) -> ContactSet {
+        match self {
+            FirstController::Fixed(c) => c,
+            FirstController::Random => {
+                let mut rng = ChaCha8Rng::seed_from_u64(context.seed);
+                ContactSet::ALL[rng.random_range(0..ContactSet::ALL.len())]
+            }
+        }
+    }
+}
+
+impl fmt::Display for FirstController {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FirstController::Random => f.write_str("random"),
+            FirstController::Fixed(c) => write!(f, "{c}"),
+        }
+    }
+}
+
+impl FromStr for FirstController {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "random" {
+            return Ok(FirstController::Random);
+        }
+        s.parse().map(FirstController::Fixed).map_err(|_| {
+            format!(
+                "first_controller {s:?}: expected \"random\", \"T1\", \"T2\", \"12\" or \"T12\""
+            )
+        })
+    }
+}
+
+impl Serialize for FirstController {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for FirstController {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+/// Where a policy came from: enough to say what it was trained on and to train it again.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Provenance {
+    /// How it was made: "online" (through an environment), "offline" (from a dataset), "fixed".
+    pub method: String,
+    /// The sha256 of the training dataset's sorted (session, sha256) pairs; `None` when it was
+    /// not trained on a dataset.
+    pub dataset_sha256: Option<String>,
+    /// The seeds used, by role ("learn", "models", …).
+    pub seeds: BTreeMap<String, u64>,
+    /// Counts, by name ("trials", "transitions_log", "transitions_reprobe", "states", …).
+    pub counts: BTreeMap<String, u64>,
+}
+
+/// The content of policy.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyFile {
+    /// Always [`POLICY_FORMAT`].
+    pub format: String,
+    /// [`POLICY_VERSION`].
+    pub version: u32,
+    /// The first controller of every trial.
+    pub first_controller: FirstController,
+    /// The generative models the state is estimated with; `None` for a policy that needs none.
+    #[serde(default)]
+    pub models: Option<ModelSet>,
+    /// The membership estimator's settings.
+    #[serde(default)]
+    pub estimator: EstimatorSettings,
+    /// The learned Q-table; `None` for a fixed policy (fallbacks everywhere).
+    #[serde(default)]
+    pub q_table: Option<QTable>,
+    /// The Q-learning settings it was learned with (informational).
+    #[serde(default)]
+    pub learning: Option<QSettings>,
+    /// The controller settings it assumes (δ, ℓ, gains, curvature prior), as the controllers
+    /// write them; `null` when unstated.
+    #[serde(default)]
+    pub controller: serde_json::Value,
+    /// Where it came from.
+    #[serde(default)]
+    pub provenance: Provenance,
+}
+
+impl PolicyFile {
+    /// "Always π_c": first controller `c`, no models, no Q-table — run π_c to convergence, then
+    /// terminate.
+    pub fn always(c: ContactSet) -> PolicyFile {
+        PolicyFile {
+            format: POLICY_FORMAT.to_owned(),
+            version: POLICY_VERSION,
+            first_controller: FirstController::Fixed(c),
+            models: None,
+            estimator: EstimatorSettings::default(),
+            q_table: None,
+            learning: None,
+            controller: serde_json::Value::Null,
+            provenance: Provenance {
+                method: "fixed".into(),
+                ..Provenance::default()
+            },
+        }
+    }
+
+    /// A learned policy: `models` and `q_table` as learned, with `estimator` and `learning` the
+    /// settings used.
+    pub fn learned(
+        first_controller: FirstController,
+        models: ModelSet,
+        estimator: EstimatorSettings,
+        q_table: QTable,
+        learning: QSettings,
+    ) -> PolicyFile {
+        PolicyFile {
+            format: POLICY_FORMAT.to_owned(),
+            version: POLICY_VERSION,
+            first_controller,
+            models: Some(models),
+            estimator,
+            q_table: Some(q_table),
+            learning: Some(learning),
+            controller: serde_json::Value::Null,
+            provenance: Provenance::default(),
+        }
+    }
+
+    /// The file with these controller settings.
+    pub fn with_controller(mut self, controller: serde_json::Value) -> PolicyFile {
+        self.controller = controller;
+        self
+    }
+
+    /// The file with this provenance.
+    pub fn with_provenance(mut self, provenance: Provenance) -> PolicyFile {
+        self.provenance = provenance;
+        self
+    }
+
+    /// Checks what serde cannot: format and version, the models, the threshold, and that every
+    /// model the Q-table names exists under the controller of its state.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.format != POLICY_FORMAT {
+            return Err(format!(
+                "format is {:?}, expected {POLICY_FORMAT:?}",
+                self.format
+            ));
+        }
+        if self.version != POLICY_VERSION {
+            return Err(format!(
+                "version is {}, this build reads {POLICY_VERSION}",
+                self.version
+            ));
+        }
+        let tau = self.estimator.membership_threshold;
+        if !(tau > 0.0 && tau <= 1.0) {
+            return Err(format!("membership_threshold {tau} is not in (0, 1]"));
+        }
+        if let Some(models) = &self.models {
+            models.validate().map_err(|e| format!("models: {e}"))?;
+        }
+        if let Some(table) = &self.q_table {
+            let models = self.models.as_ref().map_or(&[][..], |m| &m.models[..]);
+            for (controller, id) in table.referenced_models() {
+                match models.get(id as usize) {
+                    Some(m) if m.controller == controller => {}
+                    Some(m) => {
+                        return Err(format!(
+                            "q_table: a state of {controller} names model {id}, a model of {}",
+                            m.controller
+                        ));
+                    }
+                    None => {
+                        return Err(format!(
+                            "q_table: a state of {controller} names model {id}, which the \
+                             policy does not have"
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses and validates policy.json text.
+    pub fn from_json(text: &str) -> Result<PolicyFile, Error> {
+        let file: PolicyFile =
+            serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
+        file.validate()
+            .map_err(|reason| Error::Invalid { path: None, reason })?;
+        Ok(file)
+    }
+
+    /// The pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a policy serialises")
+    }
+
+    /// Reads and validates a policy file.
+    pub fn read(path: &Path) -> Result<PolicyFile, Error> {
+        let text = crate::read_text(path)?;
+        PolicyFile::from_json(&text).map_err(|e| e.at(path))
+    }
+
+    /// Writes the policy atomically (a temporary file in the same directory, then a rename).
+    pub fn write(&self, path: &Path) -> Result<(), Error> {
+        crate::write_atomic(path, self.to_json().as_bytes())
+    }
+}
+
+/// How often a learned policy met a state its Q-table lacks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Fallbacks {
+    /// At a q change: it kept.
+    pub at_pattern_change: u64,
+    /// At convergence: it terminated.
+    pub at_convergence: u64,
+}
+
+impl Fallbacks {
+    /// Both together.
+    pub fn total(&self) -> u64 {
+        self.at_pattern_change + self.at_convergence
+    }
+}
+
+/// A [`PolicyFile`] ready to run: greedy in its Q-table (module docs). Cheap to clone (the
+/// Q-table is shared), one clone per thread.
+#[derive(Debug, Clone)]
+pub struct LearnedPolicy {
+    first: FirstController,
+    estimator: Estimator,
+    table: Option<Arc<QTable>>,
+    tracker: DecisionTracker,
+    fallbacks: Fallbacks,
+    decisions: u64,
+}
+
+impl LearnedPolicy {
+    /// The policy of `file` (which should have been validated: [`PolicyFile::read`] does).
+    pub fn new(file: &PolicyFile) -> LearnedPolicy {
+        let empty;
+        let models = match &file.models {
+            Some(m) => m,
+            None => {
+                empty = ModelSet::empty();
+                &empty
+            }
+        };
+        LearnedPolicy {
+            first: file.first_controller,
+            estimator: Estimator::new(models, file.estimator),
+            table: file.q_table.clone().map(Arc::new),
+            tracker: DecisionTracker::new(),
+            fallbacks: Fallbacks::default(),
+            decisions: 0,
+        }
+    }
+
+    /// The fallbacks counted since the policy was made (or last [`LearnedPolicy::reset_counts`]).
+    pub fn fallbacks(&self) -> Fallbacks {
+        self.fallbacks
+    }
+
+    /// The decisions taken since the policy was made, fallbacks included.
+    pub fn decisions(&self) -> u64 {
+        self.decisions
+    }
+
+    /// Zeroes the fallback and decision counts.
+    pub fn reset_counts(&mut self) {
+        self.fallbacks = Fallbacks::default();
+        self.decisions = 0;
+    }
+
+    /// The first-controller rule.
+    pub fn first_controller(&self) -> FirstController {
+        self.first
+    }
+}
+
+impl Policy for LearnedPolicy {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        self.tracker.reset();
+        self.first.choose(context)
+    }
+
+    fn act(&mut self, observation: &Observation) -> Action {
+        let Some(decision) = self.tracker.observe(&self.estimator, observation) else {
+            return Action::Keep;
+        };
+        self.decisions += 1;
+        let action = match self.table.as_deref().and_then(|t| t.greedy(&decision)) {
+            Some(a) => a,
+            None => match decision.kind {
+                DecisionKind::PatternChanged => {
+                    self.fallbacks.at_pattern_change += 1;
+                    Action::Keep
+                }
+                DecisionKind::Converged => {
+                    self.fallbacks.at_convergence += 1;
+                    Action::Terminate
+                }
+            },
+        };
+        if matches!(action, Action::Switch(_)) {
+            self.tracker.switched();
+        }
+        action
+    }
+
+    fn end_trial(&mut self, _outcome: &Outcome) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_controller_names_round_trip() {
+        for s in ["random", "T1", "T2", "12", "T12"] {
+            let f: FirstController = s.parse().unwrap();
+            assert_eq!(f.to_string(), s);
+            let json = serde_json::to_string(&f).unwrap();
+            assert_eq!(serde_json::from_str::<FirstController>(&json).unwrap(), f);
+        }
+        assert!("T3".parse::<FirstController>().is_err());
+    }
+
+    #[test]
+    fn random_first_controller_depends_on_the_trial_seed_only() {
+        let pick = |seed| FirstController::Random.choose(&TrialContext { trial_id: 0, seed });
+        assert_eq!(pick(5), pick(5));
+        let mut seen = [0; 4];
+        for seed in 0..400 {
+            seen[pick(seed).index()] += 1;
+        }
+        assert!(seen.iter().all(|&n| n > 60), "{seen:?}");
+    }
+
+    #[test]
+    fn the_minimal_t12_file_loads_and_runs_t12_to_convergence() {
+        let file = PolicyFile::from_json(
+            r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T12"}"#,
+        )
+        .unwrap();
+        assert_eq!(file.models, None);
+        assert_eq!(file.q_table, None);
+        let mut policy = LearnedPolicy::new(&file);
+        let ctx = TrialContext {
+            trial_id: 3,
+            seed: 99,
+        };
+        assert_eq!(policy.begin_trial(&ctx), ContactSet::T12);
+        let obs = |probe, e, d, converged| Observation {
+            probe_index: probe,
+            contact_set: ContactSet::T12,
+            epsilon: e,
+            epsilon_dot: d,
+            converged,
+        };
+        assert_eq!(policy.act(&obs(0, 1.0, f64::NAN, false)), Action::Keep);
+        assert_eq!(policy.act(&obs(1, 0.6, -0.4, false)), Action::Keep);
+        assert_eq!(policy.act(&obs(2, 0.4, -0.2, false)), Action::Keep);
+        assert_eq!(policy.act(&obs(3, 0.395, -0.005, true)), Action::Terminate);
+        assert_eq!(
+            policy.fallbacks(),
+            Fallbacks {
+                at_pattern_change: 0,
+                at_convergence: 1
+            }
+        );
+        assert_eq!(
+            PolicyFile::always(ContactSet::T12).first_controller,
+            file.first_controller
+        );
+        let back = PolicyFile::from_json(&PolicyFile::always(ContactSet::T12).to_json()).unwrap();
+        assert_eq!(back, PolicyFile::always(ContactSet::T12));
+    }
+
+    #[test]
+    fn bad_policy_files_are_refused_with_a_reason() {
+        for (text, needle) in [
+            (
+                r#"{"format": "x", "version": 1, "first_controller": "T12"}"#,
+                "format",
+            ),
+            (
+                r#"{"format": "graspbag-policy", "version": 9, "first_controller": "T12"}"#,
+                "version",
+            ),
+            (
+                r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T4"}"#,
+                "first_controller",
+            ),
+            (
+                r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T1",
+                    "q_table": [{"state": "T1:3", "actions": {"keep": {"value": 0.5, "visits": 1}}}]}"#,
+                "model 3",
+            ),
+            (
+                r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T1",
+                    "estimator": {"membership_threshold": 0}}"#,
+                "membership_threshold",
+            ),
+        ] {
+            let e = PolicyFile::from_json(text).unwrap_err().to_string();
+            assert!(e.contains(needle), "{e} should name {needle}");
+        }
+    }
+}

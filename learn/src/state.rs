@@ -1,0 +1,524 @@
+//! The membership state estimator and the decision points (DESIGN.md §5; the paper's §5.2.1 and
+//! §5.2.3).
+//!
+//! Under controller π_c, after a probe with observation o = (ε, ε̇), the estimator computes the
+//! posterior over π_c's models
+//!
+//! ```text
+//!     P(M_k | o) = P(o | M_k) P(M_k) / Σᵢ P(o | Mᵢ) P(Mᵢ),    P(M_k) ∝ support_k
+//! ```
+//!
+//! and the membership pattern q = { k : P(M_k | o) ≥ τ } ∪ { argmax_k P(M_k | o) }, with the
+//! **membership threshold** τ = [`EstimatorSettings::membership_threshold`], default **0.1**
+//! (DESIGN.md §5a: near 0.1 learned better than 0.3). q is undefined when ε or ε̇ is NaN — at a
+//! segment's first probe, or when an enlisted finger lost contact. A controller without models
+//! has the empty pattern (defined, and never changing).
+//!
+//! The state is (π_c, q): a [`State`], hashable, written "T12:3,7" (controller, sorted model ids).
+//!
+//! **Decision points** ([`DecisionTracker`]): after each probe, if π_c converged the agent
+//! terminates or switches ([`DecisionKind::Converged`]); else if q changed — q at this probe ≠ q at
+//! the previous probe of the same segment, both defined — it keeps or switches
+//! ([`DecisionKind::PatternChanged`]); otherwise it keeps, and no decision is asked. A switch is to
+//! one of the three other controllers. At a converged probe whose q is undefined the state has the
+//! empty pattern.
+
+use std::fmt;
+use std::str::FromStr;
+
+use grasp::contact::ContactSet;
+use grasp::trial::{Action, Observation};
+use serde::{Deserialize, Serialize};
+
+use crate::model::ModelSet;
+
+/// The settings of the state estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EstimatorSettings {
+    /// τ: a model is in q when its posterior is at least this (default 0.1).
+    pub membership_threshold: f64,
+}
+
+impl Default for EstimatorSettings {
+    fn default() -> Self {
+        EstimatorSettings {
+            membership_threshold: 0.1,
+        }
+    }
+}
+
+/// A membership pattern q: the ids of the models consistent with the last observation, sorted.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+pub struct Pattern(Box<[u32]>);
+
+impl Pattern {
+    /// The pattern of these model ids (sorted and deduplicated).
+    pub fn new(mut ids: Vec<u32>) -> Pattern {
+        ids.sort_unstable();
+        ids.dedup();
+        Pattern(ids.into_boxed_slice())
+    }
+
+    /// The model ids, ascending.
+    pub fn ids(&self) -> &[u32] {
+        &self.0
+    }
+
+    /// Whether no model is in it (a controller without models, or q undefined at a convergence).
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+/// The discrete state (π_c, q).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct State {
+    /// The active controller.
+    pub controller: ContactSet,
+    /// The membership pattern.
+    pub pattern: Pattern,
+}
+
+impl fmt::Display for State {
+    /// "T12:3,7"; "T12:" for the empty pattern.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:", self.controller)?;
+        for (i, id) in self.pattern.ids().iter().enumerate() {
+            if i > 0 {
+                f.write_str(",")?;
+            }
+            write!(f, "{id}")?;
+        }
+        Ok(())
+    }
+}
+
+/// A string that is not a state "C:id,id,…".
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("not a state {0:?} (expected a contact set, ':', and model ids separated by commas)")]
+pub struct BadState(pub String);
+
+impl FromStr for State {
+    type Err = BadState;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || BadState(s.to_owned());
+        let (c, ids) = s.split_once(':').ok_or_else(bad)?;
+        let controller = c.parse().map_err(|_| bad())?;
+        let ids = if ids.is_empty() {
+            Vec::new()
+        } else {
+            ids.split(',')
+                .map(|id| id.parse::<u32>().map_err(|_| bad()))
+                .collect::<Result<_, _>>()?
+        };
+        Ok(State {
+            controller,
+            pattern: Pattern::new(ids),
+        })
+    }
+}
+
+impl Serialize for State {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for State {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Component {
+    id: u32,
+    k: f64,
+    epsilon0: f64,
+    sigma2: f64,
+    /// ln P(M) − ln L − ½ ln(2πσ²): everything but the residual term.
+    log_weight: f64,
+}
+
+/// The Bayesian membership estimator over a [`ModelSet`].
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    settings: EstimatorSettings,
+    by_controller: [Vec<Component>; 4],
+}
+
+impl Estimator {
+    /// An estimator over `models`; priors ∝ support within each controller.
+    pub fn new(models: &ModelSet, settings: EstimatorSettings) -> Estimator {
+        let mut by_controller: [Vec<Component>; 4] = Default::default();
+        for c in ContactSet::ALL {
+            let total: f64 = models.of(c).map(|m| f64::from(m.support)).sum();
+            by_controller[c.index()] = models
+                .of(c)
+                .map(|m| Component {
+                    id: m.id,
+                    k: m.theta.k,
+                    epsilon0: m.theta.epsilon0,
+                    sigma2: m.theta.sigma2,
+                    log_weight: (f64::from(m.support) / total).ln()
+                        - m.l.ln()
+                        - 0.5 * (2.0 * std::f64::consts::PI * m.theta.sigma2).ln(),
+                })
+                .collect();
+        }
+        Estimator {
+            settings,
+            by_controller,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &EstimatorSettings {
+        &self.settings
+    }
+
+    /// How many models controller `c` has.
+    pub fn model_count(&self, c: ContactSet) -> usize {
+        self.by_controller[c.index()].len()
+    }
+
+    /// P(M_k | o) for each model k of `controller`, as (model id, posterior) in id order; `None`
+    /// when ε or ε̇ is not finite. Empty when the controller has no models.
+    pub fn posterior(
+        &self,
+        controller: ContactSet,
+        epsilon: f64,
+        epsilon_dot: f64,
+    ) -> Option<Vec<(u32, f64)>> {
+        if !(epsilon.is_finite() && epsilon_dot.is_finite()) {
+            return None;
+        }
+        let components = &self.by_controller[controller.index()];
+        let logs: Vec<f64> = components
+            .iter()
+            .map(|m| {
+                let r = epsilon_dot + m.k * (epsilon - m.epsilon0);
+                m.log_weight - r * r / (2.0 * m.sigma2)
+            })
+            .collect();
+        let max = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let weights: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
+        let total: f64 = weights.iter().sum();
+        Some(
+            components
+                .iter()
+                .zip(weights)
+                .map(|(m, w)| (m.id, w / total))
+                .collect(),
+        )
+    }
+
+    /// The membership pattern q of `o` under `controller`; `None` when q is undefined.
+    pub fn pattern(
+        &self,
+        controller: ContactSet,
+        epsilon: f64,
+        epsilon_dot: f64,
+    ) -> Option<Pattern> {
+        let posterior = self.posterior(controller, epsilon, epsilon_dot)?;
+        let argmax = posterior
+            .iter()
+            .copied()
+            .reduce(|best, x| if x.1 > best.1 { x } else { best })
+            .map(|(id, _)| id);
+        let tau = self.settings.membership_threshold;
+        let ids = posterior
+            .iter()
+            .filter(|&&(id, p)| p >= tau || Some(id) == argmax)
+            .map(|&(id, _)| id)
+            .collect();
+        Some(Pattern::new(ids))
+    }
+}
+
+/// Why the agent is asked to choose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecisionKind {
+    /// π_c converged: terminate or switch.
+    Converged,
+    /// q changed: keep or switch.
+    PatternChanged,
+}
+
+/// A decision point: the state and what may be done there.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Decision {
+    /// (π_c, q) at the probe.
+    pub state: State,
+    /// Why a decision is asked.
+    pub kind: DecisionKind,
+}
+
+impl Decision {
+    /// The legal actions in the order greedy ties are broken in: Switch(T1), Switch(T2),
+    /// Switch(12), Switch(T12) (the current controller left out), then Keep (at a q change) or
+    /// Terminate (at convergence).
+    pub fn legal_actions(&self) -> impl Iterator<Item = Action> + '_ {
+        let stay = match self.kind {
+            DecisionKind::Converged => Action::Terminate,
+            DecisionKind::PatternChanged => Action::Keep,
+        };
+        ContactSet::ALL
+            .into_iter()
+            .filter(|&c| c != self.state.controller)
+            .map(Action::Switch)
+            .chain(std::iter::once(stay))
+    }
+
+    /// Whether `action` is legal here.
+    pub fn is_legal(&self, action: Action) -> bool {
+        self.legal_actions().any(|a| a == action)
+    }
+}
+
+/// Follows one trial's observations and says where the decision points are.
+#[derive(Debug, Clone, Default)]
+pub struct DecisionTracker {
+    /// The controller and q of the previous probe, `None` before the first.
+    last: Option<(ContactSet, Option<Pattern>)>,
+}
+
+impl DecisionTracker {
+    /// A tracker at the start of a trial.
+    pub fn new() -> DecisionTracker {
+        DecisionTracker::default()
+    }
+
+    /// Forgets the previous probe (call at the start of every trial).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// The decision point at this probe, if any (module docs).
+    pub fn observe(&mut self, estimator: &Estimator, obs: &Observation) -> Option<Decision> {
+        let q = estimator.pattern(obs.contact_set, obs.epsilon, obs.epsilon_dot);
+        let previous = match self.last.take() {
+            Some((c, q)) if c == obs.contact_set => q,
+            _ => None,
+        };
+        self.last = Some((obs.contact_set, q.clone()));
+        let state = |pattern: Pattern| State {
+            controller: obs.contact_set,
+            pattern,
+        };
+        if obs.converged {
+            return Some(Decision {
+                state: state(q.unwrap_or_default()),
+                kind: DecisionKind::Converged,
+            });
+        }
+        match (previous, q) {
+            (Some(before), Some(now)) if before != now => Some(Decision {
+                state: state(now),
+                kind: DecisionKind::PatternChanged,
+            }),
+            _ => None,
+        }
+    }
+
+    /// Tells the tracker the agent switched controllers after the last probe: the next probe
+    /// starts a segment, and q is compared only within a segment.
+    pub fn switched(&mut self) {
+        self.last = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{FitSettings, MergeSettings, SegmentObservations};
+
+    /// Two well-separated models under T12 (support 3 and 1) and one under T1.
+    fn models() -> ModelSet {
+        let line = |k: f64, e0: f64, jitter: f64| -> Vec<(f64, f64)> {
+            (0..12)
+                .map(|i| {
+                    let e = 0.1 + 0.1 * i as f64;
+                    (
+                        e,
+                        -k * (e - e0) + jitter * if i % 2 == 0 { 1.0 } else { -1.0 },
+                    )
+                })
+                .collect()
+        };
+        let seg = |c, obs| SegmentObservations {
+            controller: c,
+            label: None,
+            observations: obs,
+        };
+        let segments = vec![
+            seg(ContactSet::T12, line(0.5, 0.1, 0.004)),
+            seg(ContactSet::T12, line(0.5, 0.1, 0.005)),
+            seg(ContactSet::T12, line(0.5, 0.1, 0.003)),
+            seg(ContactSet::T12, line(0.1, 0.9, 0.004)),
+            seg(ContactSet::T1, line(0.3, 0.3, 0.004)),
+        ];
+        ModelSet::build(
+            &segments,
+            &FitSettings::default(),
+            &MergeSettings::default(),
+        )
+    }
+
+    #[test]
+    fn posterior_sums_to_one_and_q_holds_the_argmax() {
+        let set = models();
+        assert_eq!(set.of(ContactSet::T12).count(), 2);
+        let est = Estimator::new(&set, EstimatorSettings::default());
+        for (e, d) in [
+            (0.5, -0.2),
+            (0.5, 0.04),
+            (1.0, -0.01),
+            (3.0, 5.0),
+            (0.1, 0.0),
+        ] {
+            let post = est.posterior(ContactSet::T12, e, d).unwrap();
+            let total: f64 = post.iter().map(|p| p.1).sum();
+            assert!((total - 1.0).abs() < 1e-12, "{post:?}");
+            let argmax = post.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap().0;
+            let q = est.pattern(ContactSet::T12, e, d).unwrap();
+            assert!(q.ids().contains(&argmax));
+            for (id, p) in post {
+                assert_eq!(q.ids().contains(&id), p >= 0.1 || id == argmax);
+            }
+        }
+        // The fast model (support 3, id 0) explains a fast approach to 0.1.
+        let fast = set
+            .of(ContactSet::T12)
+            .find(|m| m.theta.k > 0.3)
+            .unwrap()
+            .id;
+        let q = est.pattern(ContactSet::T12, 0.5, -0.2).unwrap();
+        assert_eq!(q.ids(), &[fast]);
+        assert!(est.pattern(ContactSet::T12, 0.5, f64::NAN).is_none());
+        assert!(est.pattern(ContactSet::T12, f64::NAN, 0.1).is_none());
+        // No models under π_12: the empty pattern.
+        assert!(est.pattern(ContactSet::F12, 0.5, 0.1).unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_lower_threshold_lets_more_models_in() {
+        let set = models();
+        // Halfway between the two lines, both are plausible.
+        let (e, d) = (0.5, -0.1);
+        let tight = Estimator::new(
+            &set,
+            EstimatorSettings {
+                membership_threshold: 0.999,
+            },
+        );
+        let loose = Estimator::new(
+            &set,
+            EstimatorSettings {
+                membership_threshold: 1e-300,
+            },
+        );
+        assert_eq!(tight.pattern(ContactSet::T12, e, d).unwrap().ids().len(), 1);
+        assert_eq!(loose.pattern(ContactSet::T12, e, d).unwrap().ids().len(), 2);
+    }
+
+    #[test]
+    fn states_print_and_parse() {
+        let s = State {
+            controller: ContactSet::F12,
+            pattern: Pattern::new(vec![7, 3]),
+        };
+        assert_eq!(s.to_string(), "12:3,7");
+        assert_eq!("12:3,7".parse::<State>().unwrap(), s);
+        let empty: State = "T12:".parse().unwrap();
+        assert!(empty.pattern.is_empty());
+        assert!("T3:1".parse::<State>().is_err());
+        assert!("T1:a".parse::<State>().is_err());
+        assert!("T1".parse::<State>().is_err());
+        let json = serde_json::to_string(&s).unwrap();
+        assert_eq!(json, "\"12:3,7\"");
+        assert_eq!(serde_json::from_str::<State>(&json).unwrap(), s);
+    }
+
+    fn obs(probe: u32, c: ContactSet, e: f64, d: f64, converged: bool) -> Observation {
+        Observation {
+            probe_index: probe,
+            contact_set: c,
+            epsilon: e,
+            epsilon_dot: d,
+            converged,
+        }
+    }
+
+    #[test]
+    fn decisions_at_convergence_and_at_q_changes_only() {
+        let set = models();
+        let est = Estimator::new(&set, EstimatorSettings::default());
+        let fast = set
+            .of(ContactSet::T12)
+            .find(|m| m.theta.k > 0.3)
+            .unwrap()
+            .id;
+        let slow = set
+            .of(ContactSet::T12)
+            .find(|m| m.theta.k < 0.3)
+            .unwrap()
+            .id;
+        let t12 = ContactSet::T12;
+        let mut tr = DecisionTracker::new();
+        // First probe of a segment: ε̇ NaN, q undefined, no decision.
+        assert_eq!(tr.observe(&est, &obs(0, t12, 1.0, f64::NAN, false)), None);
+        // q defined for the first time: no previous q, no decision.
+        assert_eq!(tr.observe(&est, &obs(1, t12, 0.5, -0.2, false)), None);
+        // Same q again: keep without a decision.
+        assert_eq!(tr.observe(&est, &obs(2, t12, 0.4, -0.15, false)), None);
+        // q changes to the slow model: a decision, keep or switch.
+        let d = tr.observe(&est, &obs(3, t12, 0.3, 0.06, false)).unwrap();
+        assert_eq!(d.kind, DecisionKind::PatternChanged);
+        assert_eq!(d.state.pattern.ids(), &[slow]);
+        assert_eq!(d.state.to_string(), format!("T12:{slow}"));
+        assert_eq!(
+            d.legal_actions().collect::<Vec<_>>(),
+            vec![
+                Action::Switch(ContactSet::T1),
+                Action::Switch(ContactSet::T2),
+                Action::Switch(ContactSet::F12),
+                Action::Keep
+            ]
+        );
+        assert!(!d.is_legal(Action::Terminate) && !d.is_legal(Action::Switch(t12)));
+        // NaN in between: undefined q is never a change, on either side.
+        assert_eq!(
+            tr.observe(&est, &obs(4, t12, f64::NAN, f64::NAN, false)),
+            None
+        );
+        assert_eq!(tr.observe(&est, &obs(5, t12, 0.5, -0.2, false)), None);
+        // Convergence always asks, whatever q did.
+        let d = tr.observe(&est, &obs(6, t12, 0.1, 0.001, true)).unwrap();
+        assert_eq!(d.kind, DecisionKind::Converged);
+        assert_eq!(d.state.pattern.ids(), &[fast]);
+        assert_eq!(
+            d.legal_actions().last(),
+            Some(Action::Terminate),
+            "terminate, not keep, at convergence"
+        );
+        // After a switch, q of the new controller is not compared with the old one's.
+        tr.switched();
+        assert_eq!(
+            tr.observe(&est, &obs(7, ContactSet::T1, 0.5, f64::NAN, false)),
+            None
+        );
+        assert_eq!(
+            tr.observe(&est, &obs(8, ContactSet::T1, 0.5, -0.1, false)),
+            None
+        );
+        // A converged probe with undefined q: the empty pattern.
+        let d = tr
+            .observe(&est, &obs(9, ContactSet::T1, f64::NAN, f64::NAN, true))
+            .unwrap();
+        assert!(d.state.pattern.is_empty());
+    }
+}
