@@ -13,6 +13,36 @@
 //! name, ignoring fields we do not know ([`TypedDecoder::has_extra_fields`] says so, for a
 //! warning per topic). A field we need that is missing or has another type is a
 //! [`SchemaError`] when the decoder is built, naming the type and the field.
+//!
+//! ```
+//! use schemas::msgs::{Contact, Header, Point, RosMessage, TactileProbe, TypedDecoder, Vector3};
+//!
+//! let probe = TactileProbe {
+//!     header: Header { frame_id: "hand".into(), ..Header::default() },
+//!     trial_id: 7,
+//!     probe_index: 0,
+//!     contacts: vec![Contact {
+//!         finger: Contact::FINGER_T,
+//!         in_contact: true,
+//!         position: Point { x: 0.02, y: 0.0, z: 0.1 },
+//!         normal: Vector3 { x: -1.0, y: 0.0, z: 0.0 },
+//!         normal_force: 0.08,
+//!     }],
+//! };
+//! let payload = probe.to_cdr(); // little-endian CDR, 4-byte encapsulation header first
+//! assert_eq!(&payload[..2], &[0x00, 0x01]);
+//!
+//! // Reading a recording: plan once per channel from the schema found in the file.
+//! let decoder = TypedDecoder::<TactileProbe>::for_schema(&TactileProbe::schema_text())?;
+//! assert!(decoder.is_fast_path() && !decoder.has_extra_fields());
+//! assert_eq!(decoder.decode(&payload)?, probe);
+//!
+//! // Any schema decodes to dynamic values too.
+//! let value = TactileProbe::plan().decode(&payload)?;
+//! let probe_value = value.as_struct().unwrap();
+//! assert_eq!(probe_value.get("trial_id"), Some(&schemas::dynamic::Value::U32(7)));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use std::collections::BTreeSet;
 use std::marker::PhantomData;

@@ -595,7 +595,14 @@ impl Resolver {
         let mut sections = HashMap::new();
         let mut by_name: HashMap<String, Vec<TypeKey>> = HashMap::new();
         for s in list {
-            if !sections.contains_key(&s.key) {
+            // The first section of a name wins, except that a section with fields replaces an
+            // empty one (a writer that also heads the top-level type with `MSG: pkg/Type`).
+            let replaces_empty = sections
+                .get(&s.key)
+                .is_some_and(|old: &Section| old.fields.is_empty() && !s.fields.is_empty());
+            if replaces_empty {
+                sections.insert(s.key.clone(), s);
+            } else if !sections.contains_key(&s.key) {
                 by_name
                     .entry(s.key.name.clone())
                     .or_default()
@@ -913,6 +920,14 @@ MSG: geometry_msgs/msg/Point\nfloat64 x\nfloat64 y\nfloat64 z";
         let c = Plan::from_schema("p/A", "float64 x\nfloat32 y\n").unwrap();
         assert!(a.same_layout(&b));
         assert!(!a.same_layout(&c));
+    }
+
+    #[test]
+    fn a_top_level_type_headed_by_its_own_msg_line() {
+        let text = "================================================================================\n\
+                    MSG: p/msg/A\nint8 x\nB b\n===\nMSG: p/B\nint16 y";
+        let plan = Plan::from_schema("p/msg/A", text).unwrap();
+        assert_eq!(field_summary(&plan), ["int8 x", "p/msg/B b"]);
     }
 
     #[test]
