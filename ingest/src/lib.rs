@@ -1,4 +1,250 @@
 //! # ingest — recordings to Parquet observation tables
 //!
-//! Turns rosbag2/MCAP grasp recordings into the probes, segments and trials tables of DESIGN.md §4.
-//! Not built yet: `graspbag ingest` says so and exits 2.
+//! Turns rosbag2/MCAP grasp recordings into the probes, segments and trials tables of
+//! DESIGN.md §4, plus manifest.json, in one dataset directory. Every probe row carries ε of the
+//! active controller's enlisted contacts and ε̇ within its segment, recomputed from the recorded
+//! contacts (§3); segments are the stretches of one controller, from its ACTIVATED probe to its
+//! CONVERGED probe (or the probe before the next ACTIVATED, or the trial's last probe); each
+//! trial carries its object, how it ended and μ0 of its final grasp — logged, or measured from
+//! the final grasp's contacts when the log carries none.
+//!
+//! ```no_run
+//! use std::path::PathBuf;
+//! let report = ingest::ingest(
+//!     &[PathBuf::from("native-s1-0000")],
+//!     "dataset".as_ref(),
+//!     &ingest::IngestOptions::default(),
+//! )?;
+//! println!("{} probe rows added", report.rows_added.probes);
+//! # Ok::<(), ingest::Error>(())
+//! ```
+//!
+//! How it goes: every recording is hashed (its identity is its sha256, §4) and, unless the
+//! manifest holds it already, read and assembled, recordings in parallel (rayon); then the three
+//! tables are rewritten — old rows streamed from the old tables, new rows appended, sorted by
+//! session — into temporary files that replace the old ones only when all are complete
+//! ([`dataset`]). Nothing is written when every source is in the manifest already.
+//!
+//! Decisions the contract left open are written where the code makes them: [`assemble`] (the
+//! segment rules' corner cases), [`source`] (what counts as damage), [`dataset`] (the commit).
+//! The recorded `ℓ` is not consulted: ε uses the hand's characteristic length of §3,
+//! [`grasp::epsilon::ELL`]. The new rows of one call are held in memory (they are the §2 topics
+//! only: a few hundred bytes per probe); old rows are streamed.
+
+pub mod assemble;
+pub mod dataset;
+pub mod error;
+pub mod events;
+pub mod options;
+pub mod source;
+pub mod table;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+
+pub use crate::dataset::{Manifest, RowCounts, SourceEntry};
+pub use crate::error::Error;
+pub use crate::options::IngestOptions;
+
+use crate::assemble::{Assembled, Conflict};
+use crate::dataset::ABORT_AFTER_TEMP_ENV;
+use crate::source::Identity;
+
+/// What one ingest did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IngestReport {
+    /// The dataset directory.
+    pub out: PathBuf,
+    /// Rows added to each table by this call.
+    pub rows_added: RowCounts,
+    /// Rows in each table now.
+    pub row_counts: RowCounts,
+    /// The sources added, as their manifest entries (warnings and `partial` included).
+    pub added: Vec<SourceEntry>,
+    /// Sources skipped because the dataset holds them already (same sha256), as given.
+    pub skipped: Vec<PathBuf>,
+}
+
+impl IngestReport {
+    /// Every warning of the added sources, each prefixed with its source's path.
+    pub fn warnings(&self) -> impl Iterator<Item = String> + '_ {
+        self.added
+            .iter()
+            .flat_map(|s| s.warnings.iter().map(move |w| format!("{}: {w}", s.path)))
+    }
+}
+
+// What crosses rayon's threads is Send.
+const _: fn() = || {
+    fn is_send<T: Send>() {}
+    is_send::<IngestReport>();
+    is_send::<Error>();
+    is_send::<IngestOptions>();
+    is_send::<Assembled>();
+    is_send::<Identity>();
+};
+
+/// μ0 of a final grasp through [`grasp::mu0::mu0`].
+fn measured_mu0(points: &[grasp::contact::ContactPoint]) -> Result<Option<f64>, String> {
+    grasp::mu0::mu0(points).map_err(|e| e.to_string())
+}
+
+fn conflict_error(path: &Path, c: Conflict) -> Error {
+    let path = path.to_owned();
+    match c {
+        Conflict::ProbeTwice {
+            trial_id,
+            probe_index,
+        } => Error::ProbeTwice {
+            path,
+            trial_id,
+            probe_index,
+        },
+        Conflict::StartedTwice { trial_id } => Error::TrialTwice {
+            path,
+            trial_id,
+            event: "STARTED",
+        },
+        Conflict::EndedTwice { trial_id } => Error::TrialTwice {
+            path,
+            trial_id,
+            event: "ENDED",
+        },
+    }
+}
+
+/// Reads and assembles one recording into its rows and manifest entry.
+fn ingest_one(id: &Identity, options: &IngestOptions) -> Result<(SourceEntry, Assembled), Error> {
+    let rec = source::read(&id.path, options)?;
+    if options.strict {
+        if let Some(d) = rec.damage.first() {
+            return Err(Error::Damaged {
+                path: id.path.clone(),
+                what: d.what.clone(),
+            });
+        }
+    }
+    let partial = !rec.damage.is_empty();
+    let mut rows = assemble::assemble(rec.events, &rec.damage, measured_mu0)
+        .map_err(|c| conflict_error(&id.path, c))?;
+    let mut warnings = rec.warnings;
+    warnings.append(&mut rows.warnings);
+    let entry = SourceEntry {
+        path: id.path.to_string_lossy().into_owned(),
+        session: id.session.clone(),
+        size: id.size,
+        sha256: id.sha256.clone(),
+        partial,
+        warnings,
+        metadata: rec.metadata,
+    };
+    Ok((entry, rows))
+}
+
+/// The first error in input order, else all values.
+fn first_error<T>(results: Vec<Result<T, Error>>) -> Result<Vec<T>, Error> {
+    results.into_iter().collect()
+}
+
+/// Ingests `recordings` (bare .mcap files or rosbag2 directories) into the dataset directory
+/// `out` (created if absent), per DESIGN.md §4.
+///
+/// A recording whose sha256 the manifest holds already is skipped; the others are added, and
+/// the tables are rewritten with the old rows and the new, sorted. Errors name the file and,
+/// where it applies, the topic, type, field or trial; on any error the previous dataset is left
+/// as it was. The output does not depend on the number of threads.
+pub fn ingest(
+    recordings: &[PathBuf],
+    out: &Path,
+    options: &IngestOptions,
+) -> Result<IngestReport, Error> {
+    let abort_after_temp =
+        options.abort_after_temp || std::env::var(ABORT_AFTER_TEMP_ENV).is_ok_and(|v| v == "1");
+
+    let ids = first_error(recordings.par_iter().map(|p| source::identify(p)).collect())?;
+
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let old = dataset::read_manifest(out)?;
+    let had_tables = old.is_some();
+    let mut manifest = old.unwrap_or_default();
+
+    // Decide what is new: by sha256; two different sources with one session are an error.
+    let mut by_sha: HashMap<String, PathBuf> = manifest
+        .sources
+        .iter()
+        .map(|s| (s.sha256.clone(), PathBuf::from(&s.path)))
+        .collect();
+    let mut by_session: HashMap<String, (String, PathBuf)> = manifest
+        .sources
+        .iter()
+        .map(|s| {
+            (
+                s.session.clone(),
+                (s.sha256.clone(), PathBuf::from(&s.path)),
+            )
+        })
+        .collect();
+    let mut new_ids = Vec::new();
+    let mut skipped = Vec::new();
+    for id in ids {
+        if by_sha.contains_key(&id.sha256) {
+            skipped.push(id.path.clone());
+            continue;
+        }
+        if let Some((sha, first)) = by_session.get(&id.session) {
+            if *sha != id.sha256 {
+                return Err(Error::SessionConflict {
+                    session: id.session.clone(),
+                    first: first.clone(),
+                    second: id.path.clone(),
+                });
+            }
+        }
+        by_sha.insert(id.sha256.clone(), id.path.clone());
+        by_session.insert(id.session.clone(), (id.sha256.clone(), id.path.clone()));
+        new_ids.push(id);
+    }
+
+    let before = manifest.row_counts;
+    if new_ids.is_empty() {
+        return Ok(IngestReport {
+            out: out.to_owned(),
+            rows_added: RowCounts::default(),
+            row_counts: before,
+            added: Vec::new(),
+            skipped,
+        });
+    }
+
+    let results = first_error(
+        new_ids
+            .par_iter()
+            .map(|id| ingest_one(id, options))
+            .collect(),
+    )?;
+
+    dataset::remove_stale_temporaries(out)?;
+    let mut added = Vec::new();
+    let mut rows = Vec::new();
+    for (entry, assembled) in results {
+        rows.push((entry.session.clone(), assembled));
+        added.push(entry);
+    }
+    manifest.sources.extend(added.iter().cloned());
+    let sessions = dataset::sorted_sessions(&rows);
+    let row_counts =
+        dataset::write_dataset(out, had_tables, &sessions, manifest, abort_after_temp)?;
+    Ok(IngestReport {
+        out: out.to_owned(),
+        rows_added: RowCounts {
+            probes: row_counts.probes.saturating_sub(before.probes),
+            segments: row_counts.segments.saturating_sub(before.segments),
+            trials: row_counts.trials.saturating_sub(before.trials),
+        },
+        row_counts,
+        added,
+        skipped,
+    })
+}

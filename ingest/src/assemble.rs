@@ -1,0 +1,966 @@
+//! Assembly: one recording's decoded, de-duplicated events → probe, segment and trial rows
+//! (DESIGN.md §4). Pure: no I/O.
+//!
+//! Decisions the contract leaves open, made here:
+//! - A CONVERGED that names no recorded probe is dropped with a warning, like such an ACTIVATED;
+//!   so is an ACTIVATED or CONVERGED whose contact set is not one of "T1", "T2", "12", "T12",
+//!   and any event with an unknown event code. A CONVERGED whose contact set differs from the
+//!   active controller's still ends the segment, with a warning.
+//! - A segment that ends "at the probe before the next ACTIVATED" ends at k − 1 even when probe
+//!   k − 1 was not recorded (a gap); its `epsilon_final` is then NaN.
+//! - When the final grasp (§2a) cannot be scored (no segment, an enlisted finger off or with a
+//!   bad normal, or the solver failed), μ0 and score stay NaN and `mu0_source` stays "logged",
+//!   with a warning.
+//! - Two ENDED for one trial id are an error too (trial ids are unique within a recording).
+//! - Trials are ordered for the damage spans by the log time of their first message.
+
+use std::collections::BTreeMap;
+
+use grasp::contact::{Contact, ContactPoint, ContactSet, Finger, enlisted_points};
+use grasp::epsilon::{ELL, epsilon, epsilon_dot};
+use grasp::math::{Point, Real, Vector};
+
+use crate::events::{
+    ContactMsg, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
+    TrialKind, TrialMsg,
+};
+
+/// One row of probes.parquet (without the session).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbeRow {
+    /// The trial.
+    pub trial_id: u32,
+    /// The probe's index in the trial.
+    pub probe_index: u32,
+    /// header.stamp (ns).
+    pub stamp_ns: i64,
+    /// Ordinal of the segment that owns the probe; `None` outside segments.
+    pub segment: Option<i32>,
+    /// The owning segment's contact set; `None` outside segments.
+    pub contact_set: Option<ContactSet>,
+    /// The contacts in message order.
+    pub contacts: Vec<ContactMsg>,
+    /// ε of the enlisted contacts (§3); NaN outside segments or when undefined.
+    pub epsilon: Real,
+    /// εₖ − εₖ₋₁ within the segment; NaN at its first probe, across a gap, outside segments.
+    pub epsilon_dot: Real,
+    /// The probe is the last probe of a converged segment.
+    pub converged: bool,
+}
+
+/// One row of segments.parquet (without the session).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentRow {
+    /// The trial.
+    pub trial_id: u32,
+    /// 0-based ordinal of the trial's (kept) ACTIVATED events.
+    pub segment: i32,
+    /// The controller's contact set.
+    pub contact_set: ContactSet,
+    /// The ACTIVATED probe.
+    pub first_probe: u32,
+    /// The CONVERGED probe, the probe before the next ACTIVATED, or the trial's last probe.
+    pub last_probe: u32,
+    /// last − first + 1.
+    pub n_probes: u32,
+    /// The segment ended with a CONVERGED.
+    pub converged: bool,
+    /// ε at `last_probe` (NaN when undefined or not recorded).
+    pub epsilon_final: Real,
+}
+
+/// One row of trials.parquet (without the session).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialRow {
+    /// The trial.
+    pub trial_id: u32,
+    /// The object from STARTED; `None` without STARTED.
+    pub object: Option<ObjectMsg>,
+    /// The trial's probe rows.
+    pub n_probes: u32,
+    /// From ENDED; `None` without ENDED.
+    pub end_reason: Option<String>,
+    /// μ0 of the final grasp (+inf when infinite, NaN when unknown).
+    pub mu0: Real,
+    /// max(0, 1 − μ0) (NaN when unknown).
+    pub score: Real,
+    /// "logged" or "measured"; `None` without ENDED.
+    pub mu0_source: Option<&'static str>,
+}
+
+/// The rows of one recording and what assembly had to say about it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Assembled {
+    /// Sorted by (trial_id, probe_index).
+    pub probes: Vec<ProbeRow>,
+    /// Sorted by (trial_id, segment).
+    pub segments: Vec<SegmentRow>,
+    /// Sorted by trial_id.
+    pub trials: Vec<TrialRow>,
+    /// Human-readable warnings, in a deterministic order.
+    pub warnings: Vec<String>,
+    /// Trials dropped because damage could have touched them.
+    pub dropped_trials: Vec<u32>,
+}
+
+/// Ids are unique within a recording: these make it an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Conflict {
+    /// The same (trial_id, probe_index) logged twice with different contents.
+    ProbeTwice {
+        /// The trial.
+        trial_id: u32,
+        /// The probe.
+        probe_index: u32,
+    },
+    /// Two STARTED for one trial id.
+    StartedTwice {
+        /// The trial.
+        trial_id: u32,
+    },
+    /// Two ENDED (with different contents) for one trial id.
+    EndedTwice {
+        /// The trial.
+        trial_id: u32,
+    },
+}
+
+/// Computes μ0 of the final grasp: `Ok(None)` when infinite.
+pub type Mu0Fn = fn(&[ContactPoint]) -> Result<Option<Real>, String>;
+
+#[derive(Default)]
+struct TrialEvents {
+    probes: BTreeMap<u32, ProbeMsg>,
+    controller: Vec<(u64, ControllerMsg)>,
+    started: Option<(u64, ObjectMsg)>,
+    ended: Option<(u64, TrialMsg)>,
+    first_time: u64,
+    last_time: u64,
+    first_seq: usize,
+}
+
+/// Assembles one recording. `events` in file order, duplicates already dropped; `damage` as the
+/// reader reported it; `mu0` scores a final grasp when ENDED carries no μ0.
+pub fn assemble(events: Vec<Event>, damage: &[Damage], mu0: Mu0Fn) -> Result<Assembled, Conflict> {
+    let mut out = Assembled::default();
+    let mut trials: BTreeMap<u32, TrialEvents> = BTreeMap::new();
+    for (seq, event) in events.into_iter().enumerate() {
+        let trial_id = event.body.trial_id();
+        let t = trials.entry(trial_id).or_insert_with(|| TrialEvents {
+            first_time: event.log_time,
+            last_time: event.log_time,
+            first_seq: seq,
+            ..TrialEvents::default()
+        });
+        t.first_time = t.first_time.min(event.log_time);
+        t.last_time = t.last_time.max(event.log_time);
+        match event.body {
+            EventBody::Probe(p) => {
+                if t.probes.contains_key(&p.probe_index) {
+                    return Err(Conflict::ProbeTwice {
+                        trial_id,
+                        probe_index: p.probe_index,
+                    });
+                }
+                t.probes.insert(p.probe_index, p);
+            }
+            EventBody::Controller(c) => t.controller.push((event.log_time, c)),
+            EventBody::Trial(m) => match m.kind {
+                Ok(TrialKind::Started) => {
+                    if t.started.is_some() {
+                        return Err(Conflict::StartedTwice { trial_id });
+                    }
+                    t.started = Some((event.log_time, m.object));
+                }
+                Ok(TrialKind::Ended) => {
+                    if t.ended.is_some() {
+                        return Err(Conflict::EndedTwice { trial_id });
+                    }
+                    t.ended = Some((event.log_time, m));
+                }
+                Err(code) => out.warnings.push(format!(
+                    "trial {trial_id}: TrialEvent with unknown event code {code} dropped"
+                )),
+            },
+        }
+    }
+
+    drop_damaged(&mut trials, damage, &mut out);
+
+    for (trial_id, t) in trials {
+        assemble_trial(trial_id, t, mu0, &mut out);
+    }
+    Ok(out)
+}
+
+/// Drops every trial whose span overlaps a damaged stretch of log time (§4).
+fn drop_damaged(trials: &mut BTreeMap<u32, TrialEvents>, damage: &[Damage], out: &mut Assembled) {
+    if damage.is_empty() {
+        return;
+    }
+    let mut order: Vec<(u64, usize, u32)> = trials
+        .iter()
+        .map(|(&id, t)| (t.first_time, t.first_seq, id))
+        .collect();
+    order.sort_unstable();
+    let mut drop = Vec::new();
+    for (i, &(_, _, id)) in order.iter().enumerate() {
+        let t = &trials[&id];
+        let start = match &t.started {
+            Some((time, _)) => *time,
+            None if i > 0 => trials[&order[i - 1].2].last_time,
+            None => 0,
+        };
+        let end = match &t.ended {
+            Some((time, _)) => *time,
+            None => order.get(i + 1).map_or(u64::MAX, |next| next.0),
+        };
+        if let Some(d) = damage.iter().find(|d| start <= d.end && d.start <= end) {
+            drop.push((id, d.what.clone()));
+        }
+    }
+    drop.sort_unstable();
+    for (id, what) in drop {
+        trials.remove(&id);
+        out.dropped_trials.push(id);
+        out.warnings.push(format!(
+            "trial {id} dropped: its span overlaps damage ({what})"
+        ));
+    }
+}
+
+struct Segment {
+    set: ContactSet,
+    first: u32,
+    /// Set when the segment is closed (by CONVERGED or by the next ACTIVATED).
+    last: Option<u32>,
+    converged: bool,
+}
+
+fn to_contact(c: &ContactMsg) -> Option<Contact> {
+    Some(Contact {
+        finger: Finger::from_id(c.finger)?,
+        in_contact: c.in_contact,
+        position: Point::new(c.position[0], c.position[1], c.position[2]),
+        normal: Vector::new(c.normal[0], c.normal[1], c.normal[2]),
+        normal_force: c.normal_force,
+    })
+}
+
+/// The enlisted contact points of `set` in a probe, chosen by finger (§3 NaN rules).
+fn points(probe: &ProbeMsg, set: ContactSet) -> Option<Vec<ContactPoint>> {
+    let contacts: Vec<Contact> = probe.contacts.iter().filter_map(to_contact).collect();
+    // A finger listed twice is ambiguous: ε is undefined.
+    for f in set.fingers() {
+        if contacts.iter().filter(|c| c.finger == *f).count() > 1 {
+            return None;
+        }
+    }
+    enlisted_points(&contacts, set)
+}
+
+fn epsilon_at(probe: &ProbeMsg, set: ContactSet) -> Real {
+    points(probe, set).map_or(Real::NAN, |pts| epsilon(&pts, ELL))
+}
+
+/// The segments of one trial from its controller events (§4), with warnings.
+fn segments_of(
+    trial_id: u32,
+    controller: &mut [(u64, ControllerMsg)],
+    probes: &BTreeMap<u32, ProbeMsg>,
+    warnings: &mut Vec<String>,
+) -> Vec<Segment> {
+    // (probe_index, log time); the sort is stable, so file order breaks ties.
+    controller.sort_by_key(|(time, c)| (c.probe_index, *time));
+    let mut segments: Vec<Segment> = Vec::new();
+    for (_, c) in controller.iter() {
+        let k = c.probe_index;
+        let kind = match c.kind {
+            Ok(kind) => kind,
+            Err(code) => {
+                warnings.push(format!(
+                    "trial {trial_id}: ControllerEvent with unknown event code {code} at probe {k} dropped"
+                ));
+                continue;
+            }
+        };
+        let name = match kind {
+            ControllerKind::Activated => "ACTIVATED",
+            ControllerKind::Converged => "CONVERGED",
+        };
+        let Ok(set) = c.contact_set.parse::<ContactSet>() else {
+            warnings.push(format!(
+                "trial {trial_id}: {name} at probe {k} names an unknown contact set {:?}; dropped",
+                c.contact_set
+            ));
+            continue;
+        };
+        if !probes.contains_key(&k) {
+            warnings.push(format!(
+                "trial {trial_id}: {name}({set}) at probe {k} names no recorded probe; dropped"
+            ));
+            continue;
+        }
+        match kind {
+            ControllerKind::Activated => {
+                if let Some(prev) = segments.last_mut() {
+                    if prev.first == k {
+                        warnings.push(format!(
+                            "trial {trial_id}: two ACTIVATED at probe {k} ({}, then {set}); the earlier is dropped",
+                            prev.set
+                        ));
+                        segments.pop();
+                    } else if prev.last.is_none() {
+                        prev.last = Some(k - 1);
+                    } else if prev.converged && prev.last == Some(k) {
+                        // ACTIVATED at the CONVERGED probe: the new segment owns k.
+                        prev.last = Some(k - 1);
+                    }
+                }
+                segments.push(Segment {
+                    set,
+                    first: k,
+                    last: None,
+                    converged: false,
+                });
+            }
+            ControllerKind::Converged => match segments.last_mut() {
+                Some(seg) if seg.last.is_none() => {
+                    if seg.set != set {
+                        warnings.push(format!(
+                            "trial {trial_id}: CONVERGED({set}) at probe {k} while {} is active; taken as its convergence",
+                            seg.set
+                        ));
+                    }
+                    seg.last = Some(k);
+                    seg.converged = true;
+                }
+                _ => warnings.push(format!(
+                    "trial {trial_id}: CONVERGED({set}) at probe {k} is outside any segment; dropped"
+                )),
+            },
+        }
+    }
+    let last_probe = probes.keys().next_back().copied().unwrap_or(0);
+    for seg in &mut segments {
+        seg.last.get_or_insert(last_probe);
+    }
+    segments
+}
+
+fn assemble_trial(trial_id: u32, mut t: TrialEvents, mu0: Mu0Fn, out: &mut Assembled) {
+    let segments = segments_of(trial_id, &mut t.controller, &t.probes, &mut out.warnings);
+
+    // Probe rows: each probe belongs to at most one segment (segments are disjoint, in order).
+    let mut seg_iter = segments.iter().enumerate().peekable();
+    let mut previous: Option<(u32, usize, Real)> = None; // (probe_index, segment, ε)
+    for (&k, probe) in &t.probes {
+        while seg_iter
+            .peek()
+            .is_some_and(|(_, s)| s.last.is_some_and(|last| last < k))
+        {
+            seg_iter.next();
+        }
+        let owner = seg_iter.peek().filter(|(_, s)| s.first <= k).copied();
+        let (segment, contact_set, eps, eps_dot, converged) = match owner {
+            Some((ordinal, seg)) => {
+                let eps = epsilon_at(probe, seg.set);
+                let prev = previous
+                    .filter(|&(pk, ps, _)| ps == ordinal && pk + 1 == k)
+                    .map(|(_, _, e)| e);
+                previous = Some((k, ordinal, eps));
+                (
+                    Some(ordinal as i32),
+                    Some(seg.set),
+                    eps,
+                    epsilon_dot(prev, eps),
+                    seg.converged && seg.last == Some(k),
+                )
+            }
+            None => {
+                previous = None;
+                (None, None, Real::NAN, Real::NAN, false)
+            }
+        };
+        out.probes.push(ProbeRow {
+            trial_id,
+            probe_index: k,
+            stamp_ns: probe.stamp_ns,
+            segment,
+            contact_set,
+            contacts: probe.contacts.clone(),
+            epsilon: eps,
+            epsilon_dot: eps_dot,
+            converged,
+        });
+    }
+
+    for (ordinal, seg) in segments.iter().enumerate() {
+        let last = seg.last.unwrap_or(seg.first);
+        out.segments.push(SegmentRow {
+            trial_id,
+            segment: ordinal as i32,
+            contact_set: seg.set,
+            first_probe: seg.first,
+            last_probe: last,
+            n_probes: last - seg.first + 1,
+            converged: seg.converged,
+            epsilon_final: t
+                .probes
+                .get(&last)
+                .map_or(Real::NAN, |p| epsilon_at(p, seg.set)),
+        });
+    }
+
+    let n_probes = t.probes.len() as u32;
+    let object = t.started.map(|(_, o)| o);
+    let row = match t.ended {
+        None => TrialRow {
+            trial_id,
+            object,
+            n_probes,
+            end_reason: None,
+            mu0: Real::NAN,
+            score: Real::NAN,
+            mu0_source: None,
+        },
+        Some((_, ended)) => {
+            let mut row = TrialRow {
+                trial_id,
+                object,
+                n_probes,
+                end_reason: Some(ended.end_reason.clone()),
+                mu0: ended.mu0,
+                score: ended.score,
+                mu0_source: Some("logged"),
+            };
+            if ended.mu0.is_nan() && ended.end_reason != "aborted" {
+                match final_grasp(&segments, &t.probes) {
+                    Err(why) => out.warnings.push(format!(
+                        "trial {trial_id}: ENDED carries no μ0 and the final grasp cannot be scored ({why}); μ0 left NaN"
+                    )),
+                    Ok(pts) => match mu0(&pts) {
+                        Ok(m) => {
+                            let m = m.unwrap_or(Real::INFINITY);
+                            row.mu0 = m;
+                            row.score = (1.0 - m).max(0.0);
+                            row.mu0_source = Some("measured");
+                        }
+                        Err(e) => out.warnings.push(format!(
+                            "trial {trial_id}: μ0 of the final grasp failed ({e}); μ0 left NaN"
+                        )),
+                    },
+                }
+            }
+            row
+        }
+    };
+    out.trials.push(row);
+}
+
+/// The final grasp (§2a): the contacts of the last ACTIVATED contact set at the trial's last probe.
+fn final_grasp(
+    segments: &[Segment],
+    probes: &BTreeMap<u32, ProbeMsg>,
+) -> Result<Vec<ContactPoint>, String> {
+    let seg = segments.last().ok_or("no controller was activated")?;
+    let (k, probe) = probes.last_key_value().ok_or("no probe was recorded")?;
+    points(probe, seg.set).ok_or_else(|| {
+        format!(
+            "at probe {k} an enlisted finger of {} is missing, off the object, or has a bad normal",
+            seg.set
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn contact(finger: u8, x: f64, nx: f64) -> ContactMsg {
+        ContactMsg {
+            finger,
+            in_contact: true,
+            position: [x, 0.01 * finger as f64, 0.0],
+            normal: [nx, 0.1 * finger as f64, 0.0],
+            normal_force: 0.07,
+        }
+    }
+
+    /// A probe whose ε differs with `k` (the thumb drifts along y).
+    fn probe(trial_id: u32, k: u32) -> Event {
+        let mut contacts = vec![
+            contact(0, -0.03, -1.0),
+            contact(1, 0.03, 1.0),
+            contact(2, 0.03, 1.0),
+        ];
+        contacts[0].position[1] = 0.001 * k as f64;
+        Event {
+            log_time: 1000 + 10 * k as u64,
+            body: EventBody::Probe(ProbeMsg {
+                trial_id,
+                probe_index: k,
+                stamp_ns: 5_000 + k as i64,
+                contacts,
+            }),
+        }
+    }
+
+    fn ctl(trial_id: u32, k: u32, kind: ControllerKind, set: &str, log_time: u64) -> Event {
+        Event {
+            log_time,
+            body: EventBody::Controller(ControllerMsg {
+                trial_id,
+                probe_index: k,
+                kind: Ok(kind),
+                contact_set: set.into(),
+            }),
+        }
+    }
+
+    fn act(trial_id: u32, k: u32, set: &str) -> Event {
+        ctl(
+            trial_id,
+            k,
+            ControllerKind::Activated,
+            set,
+            999 + 10 * k as u64,
+        )
+    }
+
+    fn conv(trial_id: u32, k: u32, set: &str) -> Event {
+        ctl(
+            trial_id,
+            k,
+            ControllerKind::Converged,
+            set,
+            1001 + 10 * k as u64,
+        )
+    }
+
+    fn object() -> ObjectMsg {
+        ObjectMsg {
+            label: "cube".into(),
+            dimensions: vec![0.05, 0.06, 0.07],
+            pose: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0],
+            mesh_uri: String::new(),
+        }
+    }
+
+    fn trial(trial_id: u32, kind: TrialKind, log_time: u64, mu0: f64, reason: &str) -> Event {
+        Event {
+            log_time,
+            body: EventBody::Trial(TrialMsg {
+                trial_id,
+                kind: Ok(kind),
+                object: object(),
+                mu0,
+                score: if mu0.is_nan() {
+                    f64::NAN
+                } else {
+                    (1.0 - mu0).max(0.0)
+                },
+                end_reason: reason.into(),
+            }),
+        }
+    }
+
+    fn started(trial_id: u32) -> Event {
+        trial(trial_id, TrialKind::Started, 0, f64::NAN, "")
+    }
+
+    fn ended(trial_id: u32, mu0: f64, reason: &str) -> Event {
+        trial(trial_id, TrialKind::Ended, 1_000_000, mu0, reason)
+    }
+
+    fn no_mu0(_: &[ContactPoint]) -> Result<Option<Real>, String> {
+        Err("not called".into())
+    }
+
+    fn fixed_mu0(pts: &[ContactPoint]) -> Result<Option<Real>, String> {
+        Ok(Some(0.1 * pts.len() as f64))
+    }
+
+    fn run(events: Vec<Event>) -> Assembled {
+        assemble(events, &[], fixed_mu0).unwrap()
+    }
+
+    fn seg_of(a: &Assembled) -> Vec<(Option<i32>, bool)> {
+        a.probes.iter().map(|p| (p.segment, p.converged)).collect()
+    }
+
+    fn spans(a: &Assembled) -> Vec<(i32, &'static str, u32, u32, bool)> {
+        a.segments
+            .iter()
+            .map(|s| {
+                (
+                    s.segment,
+                    s.contact_set.as_str(),
+                    s.first_probe,
+                    s.last_probe,
+                    s.converged,
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_protocol_trial_gives_its_segments() {
+        // ACT T1 @0, CONV @2, ACT T12 @3, ended at probe 5 "probe_limit".
+        let mut ev = vec![started(1), act(1, 0, "T1")];
+        ev.extend((0..6).map(|k| probe(1, k)));
+        ev.push(conv(1, 2, "T1"));
+        ev.push(act(1, 3, "T12"));
+        ev.push(ended(1, 0.4, "probe_limit"));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 0, 2, true), (1, "T12", 3, 5, false)]);
+        assert_eq!(
+            seg_of(&a),
+            [
+                (Some(0), false),
+                (Some(0), false),
+                (Some(0), true),
+                (Some(1), false),
+                (Some(1), false),
+                (Some(1), false)
+            ]
+        );
+        assert_eq!(a.segments[1].n_probes, 3);
+        assert!(a.probes[0].epsilon_dot.is_nan());
+        assert!(a.probes[3].epsilon_dot.is_nan(), "a segment's first probe");
+        let d = a.probes[1].epsilon - a.probes[0].epsilon;
+        assert!((a.probes[1].epsilon_dot - d).abs() < 1e-12);
+        assert!((a.segments[0].epsilon_final - a.probes[2].epsilon).abs() < 1e-12);
+        assert_eq!(a.probes[4].contact_set, Some(ContactSet::T12));
+        assert_eq!(a.probes[0].stamp_ns, 5000);
+        let t = &a.trials[0];
+        assert_eq!(t.n_probes, 6);
+        assert_eq!(t.mu0_source, Some("logged"));
+        assert!((t.mu0 - 0.4).abs() < 1e-12);
+        assert_eq!(t.end_reason.as_deref(), Some("probe_limit"));
+        assert_eq!(t.object.as_ref().unwrap().label, "cube");
+        assert!(a.warnings.is_empty(), "{:?}", a.warnings);
+    }
+
+    #[test]
+    fn epsilon_uses_the_enlisted_fingers_by_finger_id() {
+        let mut ev = vec![act(1, 0, "T1")];
+        ev.extend((0..2).map(|k| probe(1, k)));
+        let mut shuffled = probe(1, 1);
+        if let EventBody::Probe(p) = &mut shuffled.body {
+            p.contacts.reverse();
+            p.probe_index = 2;
+        }
+        ev.push(shuffled);
+        let a = run(ev);
+        let pts = points(
+            match &probe(1, 1).body {
+                EventBody::Probe(p) => p,
+                _ => unreachable!(),
+            },
+            ContactSet::T1,
+        )
+        .unwrap();
+        let expected = epsilon(&pts, ELL);
+        assert!((a.probes[1].epsilon - expected).abs() < 1e-12);
+        assert!((a.probes[2].epsilon - expected).abs() < 1e-12);
+        // contacts keep message order
+        assert_eq!(a.probes[2].contacts[0].finger, 2);
+    }
+
+    #[test]
+    fn activated_at_the_converged_probe_owns_it() {
+        let mut ev = vec![act(1, 0, "T1")];
+        ev.extend((0..5).map(|k| probe(1, k)));
+        ev.push(conv(1, 2, "T1"));
+        // logged before the CONVERGED in log time order, but the same probe: (k, log time)
+        ev.push(ctl(1, 2, ControllerKind::Activated, "T2", 1025));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 0, 1, true), (1, "T2", 2, 4, false)]);
+        assert!(a.probes[1].converged, "the old segment's last probe");
+        assert!(!a.probes[2].converged);
+        assert!((a.segments[0].epsilon_final - a.probes[1].epsilon).abs() < 1e-12);
+    }
+
+    #[test]
+    fn two_activated_at_one_probe_the_later_wins() {
+        let mut ev = vec![
+            ctl(1, 0, ControllerKind::Activated, "T1", 5),
+            ctl(1, 0, ControllerKind::Activated, "12", 7),
+        ];
+        ev.extend((0..3).map(|k| probe(1, k)));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "12", 0, 2, false)]);
+        assert_eq!(a.warnings.len(), 1);
+        assert!(a.warnings[0].contains("two ACTIVATED at probe 0"));
+    }
+
+    #[test]
+    fn later_in_log_time_wins_even_when_logged_first() {
+        let mut ev = vec![
+            ctl(1, 0, ControllerKind::Activated, "T1", 9),
+            ctl(1, 0, ControllerKind::Activated, "12", 7),
+        ];
+        ev.extend((0..2).map(|k| probe(1, k)));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 0, 1, false)]);
+    }
+
+    #[test]
+    fn converged_outside_any_segment_is_dropped() {
+        let mut ev = vec![conv(1, 0, "T1"), act(1, 1, "T1")];
+        ev.extend((0..5).map(|k| probe(1, k)));
+        ev.push(conv(1, 2, "T1"));
+        ev.push(conv(1, 3, "T1")); // idle: after the segment converged
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 1, 2, true)]);
+        assert_eq!(a.warnings.len(), 2, "{:?}", a.warnings);
+        assert!(a.warnings.iter().all(|w| w.contains("outside any segment")));
+        // probe 0 before the first ACTIVATED, probes 3, 4 idle
+        assert_eq!(
+            seg_of(&a),
+            [
+                (None, false),
+                (Some(0), false),
+                (Some(0), true),
+                (None, false),
+                (None, false)
+            ]
+        );
+        for k in [0, 3, 4] {
+            let p = &a.probes[k];
+            assert!(p.epsilon.is_nan() && p.epsilon_dot.is_nan() && p.contact_set.is_none());
+        }
+    }
+
+    #[test]
+    fn activated_naming_no_recorded_probe_is_dropped() {
+        let mut ev = vec![act(1, 0, "T1"), act(1, 7, "T2")];
+        ev.extend((0..3).map(|k| probe(1, k)));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 0, 2, false)]);
+        assert!(a.warnings[0].contains("names no recorded probe"));
+        assert_eq!(a.segments.len(), 1);
+    }
+
+    #[test]
+    fn gaps_in_probe_index_break_epsilon_dot() {
+        let mut ev = vec![act(1, 0, "T1")];
+        ev.extend([0, 1, 3, 4].map(|k| probe(1, k)));
+        let a = run(ev);
+        let dots: Vec<bool> = a.probes.iter().map(|p| p.epsilon_dot.is_nan()).collect();
+        assert_eq!(dots, [true, false, true, false]);
+        assert_eq!(spans(&a), [(0, "T1", 0, 4, false)]);
+        assert_eq!(a.segments[0].n_probes, 5);
+        assert_eq!(a.trials[0].n_probes, 4);
+    }
+
+    #[test]
+    fn segment_ending_before_a_gap_has_nan_epsilon_final() {
+        let mut ev = vec![act(1, 0, "T1"), act(1, 3, "T2")];
+        ev.extend([0, 1, 3].map(|k| probe(1, k)));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 0, 2, false), (1, "T2", 3, 3, false)]);
+        assert!(a.segments[0].epsilon_final.is_nan());
+    }
+
+    #[test]
+    fn events_are_taken_in_probe_index_then_log_time_order() {
+        // Logged out of order: the ACTIVATED at 3 comes first in the file, with an earlier time.
+        let mut ev = vec![
+            ctl(1, 3, ControllerKind::Activated, "T2", 1),
+            act(1, 0, "T1"),
+        ];
+        ev.extend((0..5).rev().map(|k| probe(1, k)));
+        ev.push(ctl(1, 1, ControllerKind::Converged, "T1", 2));
+        let a = run(ev);
+        assert_eq!(spans(&a), [(0, "T1", 0, 1, true), (1, "T2", 3, 4, false)]);
+        assert_eq!(
+            a.probes.iter().map(|p| p.probe_index).collect::<Vec<_>>(),
+            [0, 1, 2, 3, 4]
+        );
+    }
+
+    #[test]
+    fn nan_inf_and_zero_normals_keep_the_probe_with_nan_epsilon() {
+        let mut ev = vec![act(1, 0, "T1")];
+        for (k, bad) in [[f64::NAN, 0.0, 0.0], [f64::INFINITY, 0.0, 0.0], [0.0; 3]]
+            .into_iter()
+            .enumerate()
+        {
+            let mut p = probe(1, k as u32);
+            if let EventBody::Probe(p) = &mut p.body {
+                p.contacts[1].normal = bad;
+            }
+            ev.push(p);
+        }
+        ev.push(probe(1, 3));
+        let a = run(ev);
+        assert_eq!(a.probes.len(), 4);
+        assert!(a.probes[..3].iter().all(|p| p.epsilon.is_nan()));
+        assert!(a.probes[3].epsilon.is_finite());
+        assert!(a.probes[3].epsilon_dot.is_nan());
+    }
+
+    #[test]
+    fn a_probe_logged_twice_with_other_contents_names_the_trial() {
+        let mut second = probe(4, 1);
+        if let EventBody::Probe(p) = &mut second.body {
+            p.stamp_ns += 1;
+        }
+        let ev = vec![probe(4, 0), probe(4, 1), second];
+        assert_eq!(
+            assemble(ev, &[], no_mu0),
+            Err(Conflict::ProbeTwice {
+                trial_id: 4,
+                probe_index: 1
+            })
+        );
+    }
+
+    #[test]
+    fn two_started_for_one_trial_id_is_an_error() {
+        let mut again = started(9);
+        again.log_time = 77;
+        let ev = vec![started(9), probe(9, 0), again];
+        assert_eq!(
+            assemble(ev, &[], no_mu0),
+            Err(Conflict::StartedTwice { trial_id: 9 })
+        );
+    }
+
+    #[test]
+    fn measured_mu0_when_ended_has_none() {
+        let mut ev = vec![started(1), act(1, 0, "T1")];
+        ev.extend((0..3).map(|k| probe(1, k)));
+        ev.push(act(1, 2, "T12"));
+        ev.push(ended(1, f64::NAN, "terminated"));
+        let a = run(ev);
+        let t = &a.trials[0];
+        assert_eq!(t.mu0_source, Some("measured"));
+        assert!(
+            (t.mu0 - 0.3).abs() < 1e-12,
+            "three fingers of T12: {}",
+            t.mu0
+        );
+        assert!((t.score - 0.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn measured_infinite_mu0_scores_zero() {
+        fn inf(_: &[ContactPoint]) -> Result<Option<Real>, String> {
+            Ok(None)
+        }
+        let ev = vec![
+            act(1, 0, "T1"),
+            probe(1, 0),
+            ended(1, f64::NAN, "probe_limit"),
+        ];
+        let a = assemble(ev, &[], inf).unwrap();
+        assert_eq!(a.trials[0].mu0, f64::INFINITY);
+        assert_eq!(a.trials[0].score, 0.0);
+        assert_eq!(a.trials[0].mu0_source, Some("measured"));
+    }
+
+    #[test]
+    fn aborted_trials_are_not_scored() {
+        let ev = vec![act(1, 0, "T1"), probe(1, 0), ended(1, f64::NAN, "aborted")];
+        let a = assemble(ev, &[], no_mu0).unwrap();
+        let t = &a.trials[0];
+        assert!(t.mu0.is_nan() && t.score.is_nan());
+        assert_eq!(t.mu0_source, Some("logged"));
+        assert_eq!(t.end_reason.as_deref(), Some("aborted"));
+    }
+
+    #[test]
+    fn trials_without_ended_or_started() {
+        let ev = vec![act(1, 0, "T1"), probe(1, 0), started(2), probe(2, 0)];
+        let a = run(ev);
+        assert_eq!(a.trials.len(), 2);
+        let t1 = &a.trials[0];
+        assert!(t1.object.is_none());
+        assert!(t1.end_reason.is_none() && t1.mu0_source.is_none());
+        assert!(t1.mu0.is_nan() && t1.score.is_nan());
+        let t2 = &a.trials[1];
+        assert_eq!(t2.object, Some(object()));
+        assert!(t2.end_reason.is_none());
+        // trial 2 has a probe but no segment
+        assert_eq!(a.probes[1].segment, None);
+    }
+
+    #[test]
+    fn unscorable_final_grasp_warns_and_stays_logged() {
+        let mut p = probe(1, 0);
+        if let EventBody::Probe(p) = &mut p.body {
+            p.contacts[0].in_contact = false;
+        }
+        let ev = vec![act(1, 0, "T1"), p, ended(1, f64::NAN, "terminated")];
+        let a = assemble(ev, &[], no_mu0).unwrap();
+        assert!(a.trials[0].mu0.is_nan());
+        assert_eq!(a.trials[0].mu0_source, Some("logged"));
+        assert_eq!(a.warnings.len(), 1);
+    }
+
+    fn timed_trial(id: u32, t0: u64, with_start: bool, with_end: bool) -> Vec<Event> {
+        let mut ev = Vec::new();
+        let at = |mut e: Event, t: u64| {
+            e.log_time = t;
+            e
+        };
+        if with_start {
+            ev.push(at(started(id), t0));
+        }
+        ev.push(at(act(id, 0, "T1"), t0 + 1));
+        ev.push(at(probe(id, 0), t0 + 2));
+        ev.push(at(probe(id, 1), t0 + 3));
+        if with_end {
+            ev.push(at(ended(id, 0.2, "probe_limit"), t0 + 4));
+        }
+        ev
+    }
+
+    fn damage(start: u64, end: u64) -> Damage {
+        Damage {
+            start,
+            end,
+            what: "test".into(),
+        }
+    }
+
+    #[test]
+    fn damage_drops_the_trials_whose_span_overlaps_it() {
+        let mut ev = timed_trial(1, 100, true, true);
+        ev.extend(timed_trial(2, 200, true, true));
+        ev.extend(timed_trial(3, 300, true, true));
+        let a = assemble(ev.clone(), &[damage(203, 210)], fixed_mu0).unwrap();
+        assert_eq!(a.dropped_trials, [2]);
+        assert_eq!(
+            a.trials.iter().map(|t| t.trial_id).collect::<Vec<_>>(),
+            [1, 3]
+        );
+        assert!(a.probes.iter().all(|p| p.trial_id != 2));
+        assert!(a.segments.iter().all(|s| s.trial_id != 2));
+        // between trials: touches none
+        let a = assemble(ev, &[damage(150, 190)], fixed_mu0).unwrap();
+        assert!(a.dropped_trials.is_empty());
+    }
+
+    #[test]
+    fn spans_without_started_or_ended_reach_the_neighbours() {
+        // Trial 2 lacks STARTED (span from trial 1's last message, 104) and ENDED (span to
+        // trial 3's first message, 300).
+        let mut ev = timed_trial(1, 100, true, true);
+        ev.extend(timed_trial(2, 200, false, false));
+        ev.extend(timed_trial(3, 300, true, true));
+        let a = assemble(ev.clone(), &[damage(150, 160)], fixed_mu0).unwrap();
+        assert_eq!(a.dropped_trials, [2]);
+        let a = assemble(ev.clone(), &[damage(250, 260)], fixed_mu0).unwrap();
+        assert_eq!(a.dropped_trials, [2]);
+        // a truncated tail cuts only the open last trial
+        let mut ev = timed_trial(1, 100, true, true);
+        ev.extend(timed_trial(2, 200, true, false));
+        let a = assemble(ev, &[damage(204, u64::MAX)], fixed_mu0).unwrap();
+        assert_eq!(a.dropped_trials, [2]);
+        assert_eq!(a.trials.len(), 1);
+    }
+}

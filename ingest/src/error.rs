@@ -1,0 +1,194 @@
+//! The crate's error type: every variant says where (file, topic, trial).
+
+use std::path::PathBuf;
+
+/// Everything that can make an ingest fail. The previous dataset is left intact whatever fails.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// An I/O operation on `path` failed.
+    #[error("{path}: {source}", path = .path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The recording could not be opened or read.
+    #[error("{path}: {source}", path = .path.display())]
+    Read {
+        /// The recording as given.
+        path: PathBuf,
+        /// The reader's error (it names the file and byte offset).
+        #[source]
+        source: schemas::error::Error,
+    },
+
+    /// The recording carries none of the topics ingest reads.
+    #[error(
+        "{path}: none of the topics {probe} (graspbag_msgs/msg/TactileProbe), {controller} \
+         (graspbag_msgs/msg/ControllerEvent), {trial} (graspbag_msgs/msg/TrialEvent) is in the \
+         recording (it has: {found}); see --topic-probe, --topic-controller, --topic-trial",
+        path = .path.display(),
+        found = if .found.is_empty() { "no topics".to_string() } else { .found.join(", ") }
+    )]
+    NoTopics {
+        /// The recording.
+        path: PathBuf,
+        /// The probe topic looked for.
+        probe: String,
+        /// The controller topic looked for.
+        controller: String,
+        /// The trial topic looked for.
+        trial: String,
+        /// The topics the recording has.
+        found: Vec<String>,
+    },
+
+    /// A topic's schema cannot give what ingest needs: a missing field, or a field of another
+    /// type (`expected` / `got`).
+    #[error(
+        "{path}: topic {topic} (type {type_name}): field {field}: {problem}",
+        path = .path.display()
+    )]
+    Schema {
+        /// The recording.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// The schema's type name.
+        type_name: String,
+        /// The field (dotted path inside the message).
+        field: String,
+        /// What is wrong with it (missing; expected X, got Y).
+        problem: String,
+    },
+
+    /// A message on a wanted topic does not decode.
+    #[error(
+        "{path}: topic {topic} (type {type_name}): message at log time {log_time} ns: {problem}",
+        path = .path.display()
+    )]
+    Decode {
+        /// The recording.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// The schema's type name.
+        type_name: String,
+        /// The message's log time.
+        log_time: u64,
+        /// What the decoder said.
+        problem: String,
+    },
+
+    /// The same (trial_id, probe_index) is logged twice with different contents.
+    #[error(
+        "{path}: trial {trial_id}: probe {probe_index} is logged twice with different contents \
+         (trial ids must be unique within a recording)",
+        path = .path.display()
+    )]
+    ProbeTwice {
+        /// The recording.
+        path: PathBuf,
+        /// The trial.
+        trial_id: u32,
+        /// The probe.
+        probe_index: u32,
+    },
+
+    /// A trial id is started (or ended) twice.
+    #[error(
+        "{path}: trial {trial_id}: two {event} events (trial ids must be unique within a recording)",
+        path = .path.display()
+    )]
+    TrialTwice {
+        /// The recording.
+        path: PathBuf,
+        /// The trial.
+        trial_id: u32,
+        /// "STARTED" or "ENDED".
+        event: &'static str,
+    },
+
+    /// Two different recordings have the same session name.
+    #[error(
+        "{first} and {second} are different recordings with the same session name {session:?}",
+        first = .first.display(), second = .second.display()
+    )]
+    SessionConflict {
+        /// The session name.
+        session: String,
+        /// One source (from the manifest or this call).
+        first: PathBuf,
+        /// The other.
+        second: PathBuf,
+    },
+
+    /// `--strict`: the recording is damaged.
+    #[error("{path}: damaged recording (--strict): {what}", path = .path.display())]
+    Damaged {
+        /// The recording.
+        path: PathBuf,
+        /// What the reader reported.
+        what: String,
+    },
+
+    /// Parquet failed on `path`.
+    #[error("{path}: {source}", path = .path.display())]
+    Parquet {
+        /// The table file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: parquet::errors::ParquetError,
+    },
+
+    /// Arrow failed building or reading a table.
+    #[error("{path}: {source}", path = .path.display())]
+    Arrow {
+        /// The table file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: arrow_schema::ArrowError,
+    },
+
+    /// The existing manifest.json does not parse.
+    #[error("{path}: {source}", path = .path.display())]
+    Manifest {
+        /// The manifest.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// An existing table does not have the schema of DESIGN.md §4.
+    #[error("{path}: not a graspbag table: {what}", path = .path.display())]
+    IncompatibleTable {
+        /// The table file.
+        path: PathBuf,
+        /// What differs.
+        what: String,
+    },
+
+    /// The test hook `GRASPBAG_INGEST_ABORT_AFTER_TEMP=1` stopped the ingest after its first
+    /// temporary file, as a crash would.
+    #[error("{path}: ingest aborted after writing this temporary file (GRASPBAG_INGEST_ABORT_AFTER_TEMP)", path = .path.display())]
+    AbortedForTest {
+        /// The temporary file left behind.
+        path: PathBuf,
+    },
+}
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

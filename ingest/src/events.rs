@@ -1,0 +1,138 @@
+//! The decoded events of one recording, as the assembly sees them.
+//!
+//! These are ingest's own plain types, filled from the typed decoders of `schemas`: assembly is
+//! a pure function of them (and of the damage the reader reported), so every rule of DESIGN.md §4
+//! is unit-tested without a file.
+
+/// One `graspbag_msgs/Contact` as recorded: hand frame, metres, newtons.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactMsg {
+    /// FINGER_T=0, FINGER_1=1, FINGER_2=2 (other values are kept in the table, ignored by ε).
+    pub finger: u8,
+    /// Whether the fingertip touches the object.
+    pub in_contact: bool,
+    /// Fingertip position (metres).
+    pub position: [f64; 3],
+    /// Outward surface normal (zeros when not in contact).
+    pub normal: [f64; 3],
+    /// Normal load (newtons).
+    pub normal_force: f64,
+}
+
+/// One `graspbag_msgs/TactileProbe`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbeMsg {
+    /// The trial.
+    pub trial_id: u32,
+    /// 0-based index of the probe within the trial.
+    pub probe_index: u32,
+    /// header.stamp as sec·1e9 + nanosec.
+    pub stamp_ns: i64,
+    /// The contacts in message order.
+    pub contacts: Vec<ContactMsg>,
+}
+
+/// `ControllerEvent.event`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// ACTIVATED = 0: probe_index is the first probe under the controller.
+    Activated,
+    /// CONVERGED = 1: probe_index is the probe at which it converged.
+    Converged,
+}
+
+/// One `graspbag_msgs/ControllerEvent`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerMsg {
+    /// The trial.
+    pub trial_id: u32,
+    /// See [`ControllerKind`].
+    pub probe_index: u32,
+    /// ACTIVATED or CONVERGED; `Err(code)` for an unknown event code.
+    pub kind: Result<ControllerKind, u8>,
+    /// "T1", "T2", "12" or "T12" as recorded.
+    pub contact_set: String,
+}
+
+/// `TrialEvent.event`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrialKind {
+    /// STARTED = 0.
+    Started,
+    /// ENDED = 1.
+    Ended,
+}
+
+/// One `graspbag_msgs/ObjectDescription`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectMsg {
+    /// "cylinder" | "cube" | "prism" | "mesh" | "" (unknown).
+    pub label: String,
+    /// As recorded.
+    pub dimensions: Vec<f64>,
+    /// Object frame in the hand frame: x y z qx qy qz qw.
+    pub pose: [f64; 7],
+    /// For "mesh" only.
+    pub mesh_uri: String,
+}
+
+/// One `graspbag_msgs/TrialEvent`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialMsg {
+    /// The trial.
+    pub trial_id: u32,
+    /// STARTED or ENDED; `Err(code)` for an unknown event code.
+    pub kind: Result<TrialKind, u8>,
+    /// The object (meaningful at STARTED).
+    pub object: ObjectMsg,
+    /// μ0 at ENDED (NaN when not computed, +inf when infinite).
+    pub mu0: f64,
+    /// Score at ENDED (NaN when not computed).
+    pub score: f64,
+    /// "terminated" | "probe_limit" | "aborted" at ENDED.
+    pub end_reason: String,
+}
+
+/// What a message said.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventBody {
+    /// From the probe topic.
+    Probe(ProbeMsg),
+    /// From the controller topic.
+    Controller(ControllerMsg),
+    /// From the trial topic.
+    Trial(TrialMsg),
+}
+
+impl EventBody {
+    /// The trial the message belongs to.
+    pub fn trial_id(&self) -> u32 {
+        match self {
+            EventBody::Probe(p) => p.trial_id,
+            EventBody::Controller(c) => c.trial_id,
+            EventBody::Trial(t) => t.trial_id,
+        }
+    }
+}
+
+/// A decoded message with its MCAP log time (ns). Events are handed to assembly in file order
+/// (after de-duplication); assembly sorts what needs sorting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// MCAP log time (ns).
+    pub log_time: u64,
+    /// The message.
+    pub body: EventBody,
+}
+
+/// A stretch of log time the reader could not deliver: a damaged chunk's message time range, or
+/// (for a truncated tail) from the first time that may have been lost to the end of time.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Damage {
+    /// First log time (ns) that may have been lost.
+    pub start: u64,
+    /// Last log time (ns) that may have been lost (`u64::MAX` for a truncated tail).
+    pub end: u64,
+    /// What happened and where (file and byte offset), for the warning.
+    pub what: String,
+}

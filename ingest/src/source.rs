@@ -1,0 +1,423 @@
+//! One recording: its identity (session, size, sha256) and its decoded events.
+//!
+//! Reading asks the reader for the three topics only: other topics are never decoded, and a
+//! chunk whose message indexes show none of them is not even decompressed. Decoding is planned
+//! once per channel from its schema (a schema with extra fields decodes, with one warning per
+//! topic; a missing or retyped field is an error naming topic, type and field). Repeats of a
+//! message (same topic, same payload bytes) are dropped before decoding.
+//!
+//! Damage the reader reports becomes a stretch of log time ([`Damage`]): a damaged chunk's
+//! message times; for a truncated or unfinished tail, from the last whole message on; when the
+//! reader does not know the times, the whole recording. A message of a wanted topic that does not
+//! decode is damage at its log time. A summary the reader could not use (it scanned the file
+//! instead) is only a warning.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use schemas::bag::{self, BagReader, ProblemKind, ReadOptions};
+use schemas::msgs::{ControllerEvent, RosMessage, TactileProbe, TrialEvent, TypedDecoder};
+use schemas::ros2msg::SchemaError;
+use sha2::{Digest, Sha256};
+
+use crate::error::Error;
+use crate::events::{
+    ContactMsg, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
+    TrialKind, TrialMsg,
+};
+use crate::options::IngestOptions;
+
+/// Who a recording is: DESIGN.md §4's identity.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Identity {
+    /// The path as given.
+    pub path: PathBuf,
+    /// File stem of a bare .mcap, or the bag directory's name.
+    pub session: String,
+    /// Bytes (a directory: the sum of its files).
+    pub size: u64,
+    /// Lowercase hex sha256; a directory: of its files' digests, each followed by "\n", in
+    /// relative_file_paths order.
+    pub sha256: String,
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn hash_file(path: &Path) -> Result<(u64, String), Error> {
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut size = 0u64;
+    loop {
+        let n = file.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+        size += n as u64;
+    }
+    Ok((size, hex(&hasher.finalize())))
+}
+
+/// The session name of a recording path.
+pub fn session_name(path: &Path) -> String {
+    let named = |p: &Path, dir: bool| {
+        if dir {
+            p.file_name().map(|s| s.to_string_lossy().into_owned())
+        } else {
+            p.file_stem().map(|s| s.to_string_lossy().into_owned())
+        }
+    };
+    let dir = path.is_dir();
+    named(path, dir)
+        .or_else(|| path.canonicalize().ok().and_then(|p| named(&p, dir)))
+        .unwrap_or_default()
+}
+
+/// Hashes a recording (a file, or a rosbag2 directory's files in relative_file_paths order).
+pub fn identify(path: &Path) -> Result<Identity, Error> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    let (size, sha256) = if meta.is_dir() {
+        let yaml = path.join("metadata.yaml");
+        let md = bag::metadata_yaml::BagMetadata::read(&yaml).map_err(|source| Error::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        let mut hasher = Sha256::new();
+        let mut size = 0;
+        for rel in &md.relative_file_paths {
+            let (n, digest) = hash_file(&path.join(rel))?;
+            size += n;
+            hasher.update(digest.as_bytes());
+            hasher.update(b"\n");
+        }
+        (size, hex(&hasher.finalize()))
+    } else {
+        hash_file(path)?
+    };
+    Ok(Identity {
+        path: path.to_owned(),
+        session: session_name(path),
+        size,
+        sha256,
+    })
+}
+
+/// A recording's events and what the reader had to say.
+#[derive(Debug, Default)]
+pub struct Recording {
+    /// Decoded, de-duplicated events in the reader's order (log time).
+    pub events: Vec<Event>,
+    /// Damage, as stretches of log time.
+    pub damage: Vec<Damage>,
+    /// Warnings (damage included), in order.
+    pub warnings: Vec<String>,
+    /// The `graspbag` Metadata record as a JSON object (each key's JSON text parsed).
+    pub metadata: Option<serde_json::Value>,
+    /// Bytes of payload on the three topics (before de-duplication).
+    pub payload_bytes: u64,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+enum Topic {
+    Probe,
+    Controller,
+    Trial,
+}
+
+enum Decoder {
+    Probe(TypedDecoder<TactileProbe>),
+    Controller(TypedDecoder<ControllerEvent>),
+    Trial(TypedDecoder<TrialEvent>),
+}
+
+fn schema_error(path: &Path, topic: &str, type_name: &str, e: SchemaError) -> Error {
+    let (field, problem) = match &e {
+        SchemaError::MissingField {
+            type_name: t,
+            field,
+            expected,
+        } => (
+            format!("{t}.{field}"),
+            format!("missing (ingest needs {expected})"),
+        ),
+        SchemaError::FieldType {
+            type_name: t,
+            field,
+            expected,
+            got,
+        } => (
+            format!("{t}.{field}"),
+            format!("expected {expected}, got {got}"),
+        ),
+        other => (String::new(), other.to_string()),
+    };
+    Error::Schema {
+        path: path.to_owned(),
+        topic: topic.to_owned(),
+        type_name: type_name.to_owned(),
+        field,
+        problem,
+    }
+}
+
+fn plan(path: &Path, topic: Topic, channel: &bag::ChannelInfo) -> Result<Decoder, Error> {
+    let fail = |problem: String| Error::Schema {
+        path: path.to_owned(),
+        topic: channel.topic.clone(),
+        type_name: channel.type_name.clone(),
+        field: String::new(),
+        problem,
+    };
+    if channel.message_encoding != bag::MESSAGE_ENCODING {
+        return Err(fail(format!(
+            "message encoding {:?}, expected {:?}",
+            channel.message_encoding,
+            bag::MESSAGE_ENCODING
+        )));
+    }
+    if channel.schema_encoding != bag::SCHEMA_ENCODING {
+        return Err(fail(format!(
+            "schema encoding {:?}, expected {:?}",
+            channel.schema_encoding,
+            bag::SCHEMA_ENCODING
+        )));
+    }
+    let t = &channel.type_name;
+    let text = &channel.schema_text;
+    let err = |e| schema_error(path, &channel.topic, t, e);
+    Ok(match topic {
+        Topic::Probe => Decoder::Probe(TypedDecoder::for_named_schema(t, text).map_err(err)?),
+        Topic::Controller => {
+            Decoder::Controller(TypedDecoder::for_named_schema(t, text).map_err(err)?)
+        }
+        Topic::Trial => Decoder::Trial(TypedDecoder::for_named_schema(t, text).map_err(err)?),
+    })
+}
+
+impl Decoder {
+    fn extra_fields(&self) -> &[String] {
+        match self {
+            Decoder::Probe(d) => d.extra_fields(),
+            Decoder::Controller(d) => d.extra_fields(),
+            Decoder::Trial(d) => d.extra_fields(),
+        }
+    }
+
+    fn decode(&self, payload: &[u8]) -> Result<EventBody, schemas::cdr::DecodeError> {
+        Ok(match self {
+            Decoder::Probe(d) => EventBody::Probe(probe_msg(d.decode(payload)?)),
+            Decoder::Controller(d) => EventBody::Controller(controller_msg(d.decode(payload)?)),
+            Decoder::Trial(d) => EventBody::Trial(trial_msg(d.decode(payload)?)),
+        })
+    }
+}
+
+fn probe_msg(m: TactileProbe) -> ProbeMsg {
+    ProbeMsg {
+        trial_id: m.trial_id,
+        probe_index: m.probe_index,
+        stamp_ns: m.header.stamp.as_nanos(),
+        contacts: m
+            .contacts
+            .into_iter()
+            .map(|c| ContactMsg {
+                finger: c.finger,
+                in_contact: c.in_contact,
+                position: c.position.to_array(),
+                normal: c.normal.to_array(),
+                normal_force: c.normal_force,
+            })
+            .collect(),
+    }
+}
+
+fn controller_msg(m: ControllerEvent) -> ControllerMsg {
+    ControllerMsg {
+        trial_id: m.trial_id,
+        probe_index: m.probe_index,
+        kind: match m.event {
+            ControllerEvent::ACTIVATED => Ok(ControllerKind::Activated),
+            ControllerEvent::CONVERGED => Ok(ControllerKind::Converged),
+            other => Err(other),
+        },
+        contact_set: m.contact_set,
+    }
+}
+
+fn trial_msg(m: TrialEvent) -> TrialMsg {
+    let p = m.object.pose;
+    TrialMsg {
+        trial_id: m.trial_id,
+        kind: match m.event {
+            TrialEvent::STARTED => Ok(TrialKind::Started),
+            TrialEvent::ENDED => Ok(TrialKind::Ended),
+            other => Err(other),
+        },
+        object: ObjectMsg {
+            label: m.object.label,
+            dimensions: m.object.dimensions,
+            pose: [
+                p.position.x,
+                p.position.y,
+                p.position.z,
+                p.orientation.x,
+                p.orientation.y,
+                p.orientation.z,
+                p.orientation.w,
+            ],
+            mesh_uri: m.object.mesh_uri,
+        },
+        mu0: m.mu0,
+        score: m.score,
+        end_reason: m.end_reason,
+    }
+}
+
+/// The `graspbag` metadata record as a JSON object: each value parsed as JSON, or kept as a
+/// string when it is not JSON.
+fn metadata_json(record: &BTreeMap<String, String>) -> serde_json::Value {
+    serde_json::Value::Object(
+        record
+            .iter()
+            .map(|(k, v)| {
+                let value = serde_json::from_str(v)
+                    .unwrap_or_else(|_| serde_json::Value::String(v.clone()));
+                (k.clone(), value)
+            })
+            .collect(),
+    )
+}
+
+/// Reads the three topics of a recording.
+pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
+    let wanted = [
+        (options.topic_probe.as_str(), Topic::Probe),
+        (options.topic_controller.as_str(), Topic::Controller),
+        (options.topic_trial.as_str(), Topic::Trial),
+    ];
+    let read_err = |source| Error::Read {
+        path: path.to_owned(),
+        source,
+    };
+    let reader = BagReader::open(
+        path,
+        ReadOptions::default().with_topics(wanted.iter().map(|(t, _)| t.to_string())),
+    )
+    .map_err(read_err)?;
+    let info = reader.info();
+    if !info
+        .topics
+        .iter()
+        .any(|t| wanted.iter().any(|(w, _)| *w == t.name))
+    {
+        return Err(Error::NoTopics {
+            path: path.to_owned(),
+            probe: options.topic_probe.clone(),
+            controller: options.topic_controller.clone(),
+            trial: options.topic_trial.clone(),
+            found: info
+                .topics
+                .iter()
+                .map(|t| format!("{} ({})", t.name, t.type_name))
+                .collect(),
+        });
+    }
+    let mut rec = Recording {
+        metadata: info.graspbag_metadata().map(metadata_json),
+        ..Recording::default()
+    };
+
+    let mut decoders: HashMap<(usize, u16), Arc<Decoder>> = HashMap::new();
+    let mut warned_extra: HashSet<String> = HashSet::new();
+    let mut seen: HashSet<(Topic, Vec<u8>)> = HashSet::new();
+    let mut last_time: Option<u64> = None;
+    for item in reader {
+        match item.map_err(read_err)? {
+            bag::Event::Message(m) => {
+                let Some(&(_, topic)) = wanted.iter().find(|(w, _)| *w == m.topic()) else {
+                    continue;
+                };
+                last_time = Some(last_time.map_or(m.log_time, |t| t.max(m.log_time)));
+                rec.payload_bytes += m.data.len() as u64;
+                let key = (m.channel.file_index, m.channel.channel_id);
+                let decoder = match decoders.get(&key) {
+                    Some(d) => d.clone(),
+                    None => {
+                        let d = Arc::new(plan(path, topic, &m.channel)?);
+                        if !d.extra_fields().is_empty() && warned_extra.insert(m.topic().to_owned())
+                        {
+                            rec.warnings.push(format!(
+                                "topic {} (type {}): the schema has fields ingest does not use, ignored: {}",
+                                m.topic(),
+                                m.type_name(),
+                                d.extra_fields().join(", ")
+                            ));
+                        }
+                        decoders.insert(key, d.clone());
+                        d
+                    }
+                };
+                if !seen.insert((topic, m.data.clone())) {
+                    continue;
+                }
+                match decoder.decode(&m.data) {
+                    Ok(body) => rec.events.push(Event {
+                        log_time: m.log_time,
+                        body,
+                    }),
+                    Err(e) => {
+                        let what = format!(
+                            "{}: at byte {}: topic {} (type {}): message at log time {} does not decode: {e}",
+                            m.file.display(),
+                            m.offset,
+                            m.topic(),
+                            m.type_name(),
+                            m.log_time
+                        );
+                        rec.damage.push(Damage {
+                            start: m.log_time,
+                            end: m.log_time,
+                            what,
+                        });
+                    }
+                }
+            }
+            bag::Event::Problem(p) => {
+                let what = p.to_string();
+                let range = match p.kind {
+                    ProblemKind::BadSummary { .. } => {
+                        rec.warnings.push(what);
+                        continue;
+                    }
+                    ProblemKind::Truncated { .. } | ProblemKind::NoFooter => p
+                        .time_range
+                        .unwrap_or((last_time.map_or(0, |t| t.saturating_add(1)), u64::MAX)),
+                    _ => p.time_range.unwrap_or((0, u64::MAX)),
+                };
+                rec.damage.push(Damage {
+                    start: range.0,
+                    end: range.1,
+                    what,
+                });
+            }
+        }
+    }
+    for d in &rec.damage {
+        rec.warnings.push(d.what.clone());
+    }
+    Ok(rec)
+}
+
+/// The message type names ingest reads, for messages.
+pub fn type_names() -> [&'static str; 3] {
+    [
+        TactileProbe::TYPE_NAME,
+        ControllerEvent::TYPE_NAME,
+        TrialEvent::TYPE_NAME,
+    ]
+}

@@ -1,0 +1,506 @@
+//! Table builders (rows in, `RecordBatch` out) and the Parquet table writer.
+//!
+//! A builder accumulates rows column by column; [`TableWriter`] hands a batch to Parquet every
+//! [`BATCH_ROWS`] rows, so memory stays bounded by one batch plus Parquet's open row group.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::builder::{
+    ArrayBuilder, BooleanBuilder, Float64Builder, Int32Builder, Int64Builder, StringBuilder,
+    UInt32Builder,
+};
+use arrow_array::{
+    ArrayRef, BooleanArray, FixedSizeListArray, Float64Array, ListArray, RecordBatch, StructArray,
+    UInt8Array,
+};
+use arrow_buffer::{NullBuffer, OffsetBuffer};
+use arrow_schema::{DataType, Field, SchemaRef};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+use schemas::tables;
+
+use crate::assemble::{ProbeRow, SegmentRow, TrialRow};
+use crate::error::Error;
+
+/// Rows per batch handed to Parquet.
+pub const BATCH_ROWS: usize = 8192;
+
+/// Builds one table's batches from rows.
+pub trait TableBuilder: Default {
+    /// The row type.
+    type Row;
+    /// The table's Arrow schema (DESIGN.md §4).
+    fn schema() -> SchemaRef;
+    /// Appends a row of `session`.
+    fn append(&mut self, session: &str, row: &Self::Row);
+    /// Rows appended since the last `finish`.
+    fn len(&self) -> usize;
+    /// Whether no rows are pending.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The pending rows as a batch; the builder is empty afterwards.
+    fn finish(&mut self) -> RecordBatch;
+}
+
+fn fixed_list(values: Vec<f64>, n: i32) -> ArrayRef {
+    let DataType::FixedSizeList(item, _) = tables::fixed_doubles(n) else {
+        unreachable!("fixed_doubles is a fixed-size list")
+    };
+    Arc::new(FixedSizeListArray::new(
+        item,
+        n,
+        Arc::new(Float64Array::from(values)),
+        None,
+    ))
+}
+
+fn item_field(list: DataType) -> Arc<Field> {
+    match list {
+        DataType::List(item) => item,
+        _ => unreachable!("a list type"),
+    }
+}
+
+/// Builds probes.parquet batches.
+#[derive(Default)]
+pub struct ProbesBuilder {
+    session: StringBuilder,
+    trial_id: UInt32Builder,
+    probe_index: UInt32Builder,
+    stamp_ns: Int64Builder,
+    segment: Int32Builder,
+    contact_set: StringBuilder,
+    offsets: Vec<i32>,
+    finger: Vec<u8>,
+    in_contact: Vec<bool>,
+    position: Vec<f64>,
+    normal: Vec<f64>,
+    normal_force: Vec<f64>,
+    epsilon: Float64Builder,
+    epsilon_dot: Float64Builder,
+    converged: BooleanBuilder,
+}
+
+impl TableBuilder for ProbesBuilder {
+    type Row = ProbeRow;
+
+    fn schema() -> SchemaRef {
+        tables::probes_schema()
+    }
+
+    fn append(&mut self, session: &str, row: &ProbeRow) {
+        if self.offsets.is_empty() {
+            self.offsets.push(0);
+        }
+        self.session.append_value(session);
+        self.trial_id.append_value(row.trial_id);
+        self.probe_index.append_value(row.probe_index);
+        self.stamp_ns.append_value(row.stamp_ns);
+        self.segment.append_option(row.segment);
+        self.contact_set
+            .append_option(row.contact_set.map(|c| c.as_str()));
+        for c in &row.contacts {
+            self.finger.push(c.finger);
+            self.in_contact.push(c.in_contact);
+            self.position.extend_from_slice(&c.position);
+            self.normal.extend_from_slice(&c.normal);
+            self.normal_force.push(c.normal_force);
+        }
+        self.offsets.push(self.finger.len() as i32);
+        self.epsilon.append_value(row.epsilon);
+        self.epsilon_dot.append_value(row.epsilon_dot);
+        self.converged.append_value(row.converged);
+    }
+
+    fn len(&self) -> usize {
+        self.trial_id.len()
+    }
+
+    fn finish(&mut self) -> RecordBatch {
+        let mut offsets = std::mem::take(&mut self.offsets);
+        if offsets.is_empty() {
+            offsets.push(0);
+        }
+        let contacts = StructArray::new(
+            tables::contact_fields(),
+            vec![
+                Arc::new(UInt8Array::from(std::mem::take(&mut self.finger))) as ArrayRef,
+                Arc::new(BooleanArray::from(std::mem::take(&mut self.in_contact))),
+                fixed_list(std::mem::take(&mut self.position), 3),
+                fixed_list(std::mem::take(&mut self.normal), 3),
+                Arc::new(Float64Array::from(std::mem::take(&mut self.normal_force))),
+            ],
+            None,
+        );
+        let contacts = ListArray::new(
+            item_field(tables::contacts_type()),
+            OffsetBuffer::new(offsets.into()),
+            Arc::new(contacts),
+            None,
+        );
+        RecordBatch::try_new(
+            Self::schema(),
+            vec![
+                Arc::new(self.session.finish()),
+                Arc::new(self.trial_id.finish()),
+                Arc::new(self.probe_index.finish()),
+                Arc::new(self.stamp_ns.finish()),
+                Arc::new(self.segment.finish()),
+                Arc::new(self.contact_set.finish()),
+                Arc::new(contacts),
+                Arc::new(self.epsilon.finish()),
+                Arc::new(self.epsilon_dot.finish()),
+                Arc::new(self.converged.finish()),
+            ],
+        )
+        .expect("the probes columns match their schema")
+    }
+}
+
+/// Builds segments.parquet batches.
+#[derive(Default)]
+pub struct SegmentsBuilder {
+    session: StringBuilder,
+    trial_id: UInt32Builder,
+    segment: Int32Builder,
+    contact_set: StringBuilder,
+    first_probe: UInt32Builder,
+    last_probe: UInt32Builder,
+    n_probes: UInt32Builder,
+    converged: BooleanBuilder,
+    epsilon_final: Float64Builder,
+}
+
+impl TableBuilder for SegmentsBuilder {
+    type Row = SegmentRow;
+
+    fn schema() -> SchemaRef {
+        tables::segments_schema()
+    }
+
+    fn append(&mut self, session: &str, row: &SegmentRow) {
+        self.session.append_value(session);
+        self.trial_id.append_value(row.trial_id);
+        self.segment.append_value(row.segment);
+        self.contact_set.append_value(row.contact_set.as_str());
+        self.first_probe.append_value(row.first_probe);
+        self.last_probe.append_value(row.last_probe);
+        self.n_probes.append_value(row.n_probes);
+        self.converged.append_value(row.converged);
+        self.epsilon_final.append_value(row.epsilon_final);
+    }
+
+    fn len(&self) -> usize {
+        self.trial_id.len()
+    }
+
+    fn finish(&mut self) -> RecordBatch {
+        RecordBatch::try_new(
+            Self::schema(),
+            vec![
+                Arc::new(self.session.finish()),
+                Arc::new(self.trial_id.finish()),
+                Arc::new(self.segment.finish()),
+                Arc::new(self.contact_set.finish()),
+                Arc::new(self.first_probe.finish()),
+                Arc::new(self.last_probe.finish()),
+                Arc::new(self.n_probes.finish()),
+                Arc::new(self.converged.finish()),
+                Arc::new(self.epsilon_final.finish()),
+            ],
+        )
+        .expect("the segments columns match their schema")
+    }
+}
+
+/// Builds trials.parquet batches.
+#[derive(Default)]
+pub struct TrialsBuilder {
+    session: StringBuilder,
+    trial_id: UInt32Builder,
+    object_label: StringBuilder,
+    dim_offsets: Vec<i32>,
+    dims: Vec<f64>,
+    has_object: Vec<bool>,
+    pose: Vec<f64>,
+    mesh_uri: StringBuilder,
+    n_probes: UInt32Builder,
+    end_reason: StringBuilder,
+    mu0: Float64Builder,
+    score: Float64Builder,
+    mu0_source: StringBuilder,
+}
+
+impl TableBuilder for TrialsBuilder {
+    type Row = TrialRow;
+
+    fn schema() -> SchemaRef {
+        tables::trials_schema()
+    }
+
+    fn append(&mut self, session: &str, row: &TrialRow) {
+        if self.dim_offsets.is_empty() {
+            self.dim_offsets.push(0);
+        }
+        self.session.append_value(session);
+        self.trial_id.append_value(row.trial_id);
+        match &row.object {
+            Some(o) => {
+                self.object_label.append_value(&o.label);
+                self.dims.extend_from_slice(&o.dimensions);
+                self.pose.extend_from_slice(&o.pose);
+                self.mesh_uri.append_value(&o.mesh_uri);
+            }
+            None => {
+                self.object_label.append_null();
+                self.pose.extend_from_slice(&[0.0; 7]);
+                self.mesh_uri.append_null();
+            }
+        }
+        self.has_object.push(row.object.is_some());
+        self.dim_offsets.push(self.dims.len() as i32);
+        self.n_probes.append_value(row.n_probes);
+        self.end_reason.append_option(row.end_reason.as_deref());
+        self.mu0.append_value(row.mu0);
+        self.score.append_value(row.score);
+        self.mu0_source.append_option(row.mu0_source);
+    }
+
+    fn len(&self) -> usize {
+        self.trial_id.len()
+    }
+
+    fn finish(&mut self) -> RecordBatch {
+        let mut offsets = std::mem::take(&mut self.dim_offsets);
+        if offsets.is_empty() {
+            offsets.push(0);
+        }
+        let nulls = NullBuffer::from(std::mem::take(&mut self.has_object));
+        let nulls = (nulls.null_count() > 0).then_some(nulls);
+        let dims = ListArray::new(
+            item_field(tables::dimensions_type()),
+            OffsetBuffer::new(offsets.into()),
+            Arc::new(Float64Array::from(std::mem::take(&mut self.dims))),
+            nulls.clone(),
+        );
+        let DataType::FixedSizeList(item, _) = tables::fixed_doubles(7) else {
+            unreachable!("fixed_doubles is a fixed-size list")
+        };
+        let pose = FixedSizeListArray::new(
+            item,
+            7,
+            Arc::new(Float64Array::from(std::mem::take(&mut self.pose))),
+            nulls,
+        );
+        RecordBatch::try_new(
+            Self::schema(),
+            vec![
+                Arc::new(self.session.finish()),
+                Arc::new(self.trial_id.finish()),
+                Arc::new(self.object_label.finish()),
+                Arc::new(dims),
+                Arc::new(pose),
+                Arc::new(self.mesh_uri.finish()),
+                Arc::new(self.n_probes.finish()),
+                Arc::new(self.end_reason.finish()),
+                Arc::new(self.mu0.finish()),
+                Arc::new(self.score.finish()),
+                Arc::new(self.mu0_source.finish()),
+            ],
+        )
+        .expect("the trials columns match their schema")
+    }
+}
+
+/// Writes one table to a Parquet file (zstd), from rows and from existing batches, in the order
+/// given. Close it with [`TableWriter::close`]; a writer dropped unclosed leaves an unreadable
+/// file, which the caller then deletes (it is a temporary file).
+pub struct TableWriter<B: TableBuilder> {
+    path: PathBuf,
+    builder: B,
+    writer: ArrowWriter<File>,
+    rows: u64,
+}
+
+impl<B: TableBuilder> TableWriter<B> {
+    /// Creates `path` (truncating it) for a table of `B`'s schema.
+    pub fn create(path: &Path) -> Result<Self, Error> {
+        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(ZstdLevel::default()))
+            .build();
+        let writer = ArrowWriter::try_new(file, B::schema(), Some(props)).map_err(|source| {
+            Error::Parquet {
+                path: path.to_owned(),
+                source,
+            }
+        })?;
+        Ok(TableWriter {
+            path: path.to_owned(),
+            builder: B::default(),
+            writer,
+            rows: 0,
+        })
+    }
+
+    fn parquet(&self, source: parquet::errors::ParquetError) -> Error {
+        Error::Parquet {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    fn flush_rows(&mut self) -> Result<(), Error> {
+        if !self.builder.is_empty() {
+            let batch = self.builder.finish();
+            self.writer.write(&batch).map_err(|e| self.parquet(e))?;
+        }
+        Ok(())
+    }
+
+    /// Appends one row.
+    pub fn append(&mut self, session: &str, row: &B::Row) -> Result<(), Error> {
+        self.builder.append(session, row);
+        self.rows += 1;
+        if self.builder.len() >= BATCH_ROWS {
+            self.flush_rows()?;
+        }
+        Ok(())
+    }
+
+    /// Appends a batch of this table's schema (rows carried over from an existing table).
+    pub fn append_batch(&mut self, batch: &RecordBatch) -> Result<(), Error> {
+        self.flush_rows()?;
+        let batch = batch
+            .clone()
+            .with_schema(B::schema())
+            .map_err(|source| Error::Arrow {
+                path: self.path.clone(),
+                source,
+            })?;
+        self.rows += batch.num_rows() as u64;
+        self.writer.write(&batch).map_err(|e| self.parquet(e))
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Writes what is pending, closes the file and syncs it to disk; returns the row count.
+    pub fn close(mut self) -> Result<u64, Error> {
+        self.flush_rows()?;
+        let path = self.path.clone();
+        let file = self.writer.into_inner().map_err(|source| Error::Parquet {
+            path: path.clone(),
+            source,
+        })?;
+        file.sync_all().map_err(|e| Error::io(&path, e))?;
+        Ok(self.rows)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::events::{ContactMsg, ObjectMsg};
+    use arrow_array::Array;
+    use grasp::contact::ContactSet;
+
+    fn probe_row(trial_id: u32, k: u32, segment: Option<i32>) -> ProbeRow {
+        ProbeRow {
+            trial_id,
+            probe_index: k,
+            stamp_ns: 7,
+            segment,
+            contact_set: segment.map(|_| ContactSet::T12),
+            contacts: vec![
+                ContactMsg {
+                    finger: 2,
+                    in_contact: true,
+                    position: [1.0, 2.0, 3.0],
+                    normal: [0.0, 0.0, 1.0],
+                    normal_force: 0.08,
+                };
+                (k % 3) as usize
+            ],
+            epsilon: 0.5,
+            epsilon_dot: f64::NAN,
+            converged: false,
+        }
+    }
+
+    #[test]
+    fn probes_batch_has_the_schema_and_nulls() {
+        let mut b = ProbesBuilder::default();
+        b.append("s", &probe_row(1, 0, None));
+        b.append("s", &probe_row(1, 1, Some(0)));
+        b.append("s", &probe_row(1, 2, Some(0)));
+        let batch = b.finish();
+        assert_eq!(batch.schema(), tables::probes_schema());
+        assert_eq!(batch.num_rows(), 3);
+        assert!(batch.column(4).is_null(0) && batch.column(5).is_null(0));
+        assert!(batch.column(4).is_valid(1));
+        let contacts = batch
+            .column(6)
+            .as_any()
+            .downcast_ref::<ListArray>()
+            .unwrap();
+        assert_eq!(contacts.value_length(2), 2);
+        assert_eq!(contacts.value_length(0), 0);
+        assert!(b.is_empty());
+        assert_eq!(b.finish().num_rows(), 0);
+    }
+
+    #[test]
+    fn trials_without_started_have_null_object_fields() {
+        let mut b = TrialsBuilder::default();
+        let row = |object| TrialRow {
+            trial_id: 1,
+            object,
+            n_probes: 3,
+            end_reason: None,
+            mu0: f64::NAN,
+            score: f64::NAN,
+            mu0_source: None,
+        };
+        b.append("s", &row(None));
+        b.append(
+            "s",
+            &row(Some(ObjectMsg {
+                label: String::new(),
+                dimensions: vec![0.1, 0.2],
+                pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+                mesh_uri: String::new(),
+            })),
+        );
+        let batch = b.finish();
+        assert_eq!(batch.schema(), tables::trials_schema());
+        for col in 2..6 {
+            assert!(batch.column(col).is_null(0), "column {col}");
+            assert!(batch.column(col).is_valid(1), "column {col}");
+        }
+        assert!(batch.column(7).is_null(1) && batch.column(10).is_null(1));
+    }
+
+    #[test]
+    fn writer_flushes_batches_and_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.parquet");
+        let mut w = TableWriter::<ProbesBuilder>::create(&path).unwrap();
+        for k in 0..(BATCH_ROWS as u32 + 10) {
+            w.append("s", &probe_row(k / 50, k % 50, Some(0))).unwrap();
+        }
+        assert_eq!(w.close().unwrap(), BATCH_ROWS as u64 + 10);
+        let file = File::open(&path).unwrap();
+        let reader =
+            parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+        assert_eq!(reader.schema().as_ref(), tables::probes_schema().as_ref());
+        let rows: usize = reader.build().unwrap().map(|b| b.unwrap().num_rows()).sum();
+        assert_eq!(rows, BATCH_ROWS + 10);
+    }
+}
