@@ -2,7 +2,12 @@
 //! independent trials, McNemar's exact test for two policies on the same objects, and
 //! percentile-bootstrap intervals.
 
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
 use crate::math::Real;
+use crate::trial::TrialRecord;
 
 /// z for a two-sided 95% interval.
 pub const Z95: Real = 1.959_963_984_540_054;
@@ -58,6 +63,78 @@ pub fn mean(values: &[Real]) -> Real {
     values.iter().sum::<Real>() / values.len() as Real
 }
 
+/// The score threshold of the paper's headline: a grasp "scores above 0.8".
+pub const GOOD_SCORE: Real = 0.8;
+
+/// How a set of independent trials scored: the fraction above 0.8 with its Wilson interval and
+/// the mean score (the JSON shape of DESIGN.md §5 and §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScoreSummary {
+    /// Fraction of trials scoring above 0.8.
+    #[serde(rename = "frac_above_0.8")]
+    pub frac_above: Real,
+    /// Its 95% interval.
+    #[serde(rename = "frac_above_0.8_ci")]
+    pub frac_above_ci: (Real, Real),
+    /// How the interval was computed.
+    pub ci_method: String,
+    /// Mean score.
+    pub mean_score: Real,
+    /// Trials counted.
+    pub trials: u64,
+}
+
+impl ScoreSummary {
+    /// The summary of `scores` (NaN scores — not computed — are left out).
+    pub fn of(scores: &[Real]) -> ScoreSummary {
+        let scores: Vec<Real> = scores.iter().copied().filter(|s| !s.is_nan()).collect();
+        let n = scores.len() as u64;
+        let good = scores.iter().filter(|&&s| s > GOOD_SCORE).count() as u64;
+        ScoreSummary {
+            frac_above: frac_above(&scores, GOOD_SCORE),
+            frac_above_ci: wilson(good, n, Z95),
+            ci_method: WILSON.to_owned(),
+            mean_score: if scores.is_empty() {
+                Real::NAN
+            } else {
+                mean(&scores)
+            },
+            trials: n,
+        }
+    }
+}
+
+/// Overall and per-family summaries of simulated trials (`simulate`'s summary).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialsSummary {
+    /// All trials.
+    #[serde(flatten)]
+    pub overall: ScoreSummary,
+    /// By object label.
+    pub per_family: BTreeMap<String, ScoreSummary>,
+}
+
+impl TrialsSummary {
+    /// The summary of `records`' scores, overall and by object label.
+    pub fn of(records: &[TrialRecord]) -> TrialsSummary {
+        let scores: Vec<Real> = records.iter().map(|r| r.outcome.score).collect();
+        let mut by_label: BTreeMap<String, Vec<Real>> = BTreeMap::new();
+        for r in records {
+            by_label
+                .entry(r.object.label.clone())
+                .or_default()
+                .push(r.outcome.score);
+        }
+        TrialsSummary {
+            overall: ScoreSummary::of(&scores),
+            per_family: by_label
+                .into_iter()
+                .map(|(k, v)| (k, ScoreSummary::of(&v)))
+                .collect(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,6 +165,17 @@ mod tests {
         // Large and lopsided: tiny but positive, no underflow to a wrong value.
         let p = mcnemar_exact(3, 200);
         assert!(p > 0.0 && p < 1e-50, "{p}");
+    }
+
+    #[test]
+    fn summaries_serialize_with_the_contract_keys() {
+        let s = ScoreSummary::of(&[0.9, 0.5, Real::NAN, 1.0]);
+        assert_eq!(s.trials, 3);
+        let v = serde_json::to_value(&s).unwrap();
+        assert!((v["frac_above_0.8"].as_f64().unwrap() - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(v["frac_above_0.8_ci"].as_array().unwrap().len(), 2);
+        assert_eq!(v["ci_method"], "wilson");
+        assert!((v["mean_score"].as_f64().unwrap() - 0.8).abs() < 1e-12);
     }
 
     #[test]

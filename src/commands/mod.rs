@@ -6,6 +6,9 @@ use anyhow::bail;
 
 use crate::cli::Command;
 
+mod quality;
+mod simulate;
+
 /// What a verb that did not fail reports.
 #[allow(dead_code)] // CheckFailed arrives with `replay --require`
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,13 +23,20 @@ pub enum Outcome {
 pub fn run(command: Command) -> anyhow::Result<Outcome> {
     match command {
         Command::Experiment { .. } => not_built("experiment"),
-        Command::Simulate { .. } => not_built("simulate"),
+        Command::Simulate {
+            trials,
+            policy,
+            seed,
+            trials_per_session,
+            out,
+            json,
+        } => simulate::run(trials, &policy, seed, trials_per_session, &out, json),
         Command::Inspect { .. } => not_built("inspect"),
         Command::Ingest { .. } => not_built("ingest"),
         Command::Fit { .. } => not_built("fit"),
         Command::Learn { .. } => not_built("learn"),
         Command::Replay { .. } => not_built("replay"),
-        Command::Quality { .. } => not_built("quality"),
+        Command::Quality { file } => quality::run(&file),
     }
 }
 
