@@ -13,6 +13,7 @@ pub mod contact;
 pub mod controller;
 pub mod epsilon;
 pub mod math;
+pub mod mu0;
 pub mod policies;
 pub mod stats;
 pub mod trial;

@@ -1,0 +1,770 @@
+//! μ0: the least friction coefficient that lets a contact set hold an object in equilibrium
+//! (DESIGN.md §3, PAPER.md §5.2.2), and the grasp score 1 − μ0.
+//!
+//! # Definition
+//!
+//! For contacts at positions rᵢ (metres, any common frame) with outward surface normals nᵢ and
+//! n̂ᵢ = nᵢ/‖nᵢ‖,
+//!
+//! ```text
+//! μ0 = inf { μ ≥ 0 : there are forces fᵢ = λᵢ(−n̂ᵢ) + tᵢ with tᵢ ⊥ n̂ᵢ, λᵢ ≥ 1, ‖tᵢ‖ ≤ μλᵢ,
+//!                    Σ fᵢ = 0 and Σ rᵢ × fᵢ = 0 }
+//! ```
+//!
+//! Every contact pushes (λᵢ ≥ 1 in units of the least normal load) and the friction cones are
+//! true circular cones, not pyramids. μ0 need not be attained: an antipodal pair plus a third
+//! contact needs ever less friction as the pair squeezes harder, so μ0 = 0 there although no
+//! force distribution achieves it.
+//!
+//! # Method
+//!
+//! * Fewer than two contacts, or all outward normals equal: infinite.
+//! * Two contacts: closed form. Force and torque balance of two forces leave only f₁ = −f₂ along
+//!   the line u between them, so the pair needs (u·n̂₁)(u·n̂₂) < 0 (either squeezing, or the
+//!   "inside-out" branch u·n̂₁ > 0 > u·n̂₂ pushing apart), and then μ0 = maxᵢ tan ∠(±u, −n̂ᵢ),
+//!   attained. (Coincident points: f₁ may take any direction, μ0 = tan(φ/2) with φ the angle
+//!   between −n̂₁ and n̂₂.) The tests check this against the second-order-cone program below.
+//! * Three or more contacts: μ0 is the minimum of the quasi-convex max-ratio maxᵢ ‖tᵢ‖/λᵢ over
+//!   the convex set {1 ≤ λᵢ ≤ Λ, equilibrium}, found with clarabel. Each step solves, for a
+//!   trial value θ and weights 0 < wᵢ ≤ 1, the margin problem
+//!   `min z  s.t.  ‖tᵢ‖ ≤ θλᵢ + z·wᵢ, 1 ≤ λᵢ ≤ Λ, equilibrium` (a second-order-cone program in
+//!   λ, t and z). Its answer brackets the optimum: the maximum ratio of its minimiser is an upper
+//!   bound (a genuine force distribution, re-balanced exactly before the ratio is taken), and
+//!   θ + min(z*, 0) a lower bound. Trial values come from a generalized Dinkelbach iteration
+//!   (θ just below the best ratio found, weights the best point's normal forces; it typically
+//!   closes the bracket in a handful of solves) guarded by bisection of the bracket whenever a
+//!   step makes too little progress. This is the bisection on second-order-cone feasibility
+//!   the contract asks for, with far fewer solves than halving [0, 1e3] down to 1e-6.
+//!
+//! * Where the infimum is not attained it is approached as the ratio of the largest to the
+//!   smallest normal force grows without bound. With three contacts that can only happen one way:
+//!   a pair (i, j) squeezes ever harder while the third contact l keeps a unit load. The pair's
+//!   unbounded forces can cancel every wrench without a moment about their line, so the value
+//!   approached is max(μ0 of the pair, tan of the angle between −n̂_l and the plane through r_l
+//!   and the pair's line), computed in closed form for the three pairs. μ0 is the least of
+//!   these limits and the optimum over force distributions of bounded spread, and the bracket
+//!   starts from that limit (an antipodal pair plus a third contact is answered without a
+//!   solve).
+//!
+//! The normal forces of the SOCPs are capped at Λ = [`LAMBDA_CAP`] (1e6, in units of the least
+//! one) so that every subproblem is bounded. With four or more contacts the unattained limits are
+//! not enumerated: the cap then approaches them from above, to within about (tangential load of
+//! the weak contacts)/Λ, below 1e-6 for unit loads. The hand of DESIGN.md has three fingers.
+//!
+//! # Tolerance and the infinite threshold
+//!
+//! The answer is within [`TOLERANCE`] (1e-6, absolute) of μ0. A μ0 above [`MU_INFINITE`] (1e3)
+//! is reported as infinite (`Ok(None)`): no physical finger has a friction coefficient of a
+//! thousand, the grasp scores 0 either way, and the threshold keeps the numbers that reach the
+//! solver bounded (the friction cones stay within 89.94° of their axes).
+//!
+//! The paper's own heuristic — minimise Σ‖tᵢ‖ + λᵢ without a friction limit, then take
+//! maxᵢ ‖tᵢ‖/λᵢ — is available as [`Mu0Method::PaperHeuristic`]; it is an upper bound on μ0,
+//! never the default.
+//!
+//! ```
+//! use grasp::contact::ContactPoint;
+//! use grasp::math::{Point, Vector};
+//! use grasp::mu0::{mu0, score};
+//!
+//! // A cylinder of radius 3 cm, three fingers 120° apart, normals through the axis.
+//! let contacts: Vec<ContactPoint> = (0..3)
+//!     .map(|i| {
+//!         let a = i as f64 * 2.0 * std::f64::consts::PI / 3.0;
+//!         let n = Vector::new(a.cos(), a.sin(), 0.0);
+//!         ContactPoint::new(Point::from(0.03 * n), n)
+//!     })
+//!     .collect();
+//! let m = mu0(&contacts).unwrap().expect("finite");
+//! assert!(m < 1e-6);
+//! assert!(score(Some(m)) > 1.0 - 1e-6);
+//!
+//! // Two fingers on one face of a box: no friction will do.
+//! let same_face = [
+//!     ContactPoint::new(Point::new(0.0, 0.03, 0.0), Vector::y()),
+//!     ContactPoint::new(Point::new(0.01, 0.03, 0.0), Vector::y()),
+//! ];
+//! assert_eq!(mu0(&same_face).unwrap(), None);
+//! assert_eq!(score(None), 0.0);
+//! ```
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+
+use crate::contact::ContactPoint;
+use crate::math::{Point, Real, Vector};
+
+/// Absolute tolerance of μ0 (DESIGN.md §3).
+pub const TOLERANCE: Real = 1e-6;
+/// μ0 above this is infinite (DESIGN.md §3).
+pub const MU_INFINITE: Real = 1e3;
+/// Default cap Λ on the normal forces λᵢ (in units of the least normal force).
+pub const LAMBDA_CAP: Real = 1e6;
+/// Normals shorter than this are refused (DESIGN.md §3).
+pub const MIN_NORMAL: Real = 1e-9;
+
+/// Points closer than this (metres) count as coincident in the two-contact closed form.
+const COINCIDENT: Real = 1e-12;
+/// Most margin solves one μ0 may take before it reports the bracket as a solver failure.
+const MAX_SOLVES: usize = 80;
+/// A margin z* above −ZERO_MARGIN counts as none (clarabel's accuracy on problems of order 1).
+const ZERO_MARGIN: Real = 1e-8;
+
+/// How [`mu0_with`] computes μ0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mu0Method {
+    /// The infimum of DESIGN.md §3 to the tolerance: closed form for two contacts, bracketed
+    /// second-order-cone feasibility (Dinkelbach steps guarded by bisection) otherwise.
+    #[default]
+    Bisection,
+    /// The paper's heuristic: the force distribution minimising Σ‖tᵢ‖ + λᵢ without a friction
+    /// limit, then maxᵢ ‖tᵢ‖/λᵢ. An upper bound on μ0, often a loose one.
+    PaperHeuristic,
+}
+
+/// Options of [`mu0_with`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mu0Options {
+    /// Absolute tolerance of the answer (default [`TOLERANCE`]); at least 1e-9.
+    pub tolerance: Real,
+    /// The method (default [`Mu0Method::Bisection`]).
+    pub method: Mu0Method,
+    /// The cap Λ on normal forces λᵢ ≤ Λ (default [`LAMBDA_CAP`]); at least 1.
+    pub lambda_cap: Real,
+}
+
+impl Default for Mu0Options {
+    fn default() -> Self {
+        Mu0Options {
+            tolerance: TOLERANCE,
+            method: Mu0Method::Bisection,
+            lambda_cap: LAMBDA_CAP,
+        }
+    }
+}
+
+impl Mu0Options {
+    /// With another tolerance.
+    pub fn with_tolerance(mut self, tolerance: Real) -> Self {
+        self.tolerance = tolerance;
+        self
+    }
+
+    /// With another method.
+    pub fn with_method(mut self, method: Mu0Method) -> Self {
+        self.method = method;
+        self
+    }
+
+    /// With another cap on the normal forces.
+    pub fn with_lambda_cap(mut self, lambda_cap: Real) -> Self {
+        self.lambda_cap = lambda_cap;
+        self
+    }
+}
+
+/// Why μ0 could not be computed. "Infinite" is not an error: it is `Ok(None)`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Mu0Error {
+    /// A contact position has a NaN or infinite coordinate.
+    #[error("contact {index}: non-finite position {position:?}")]
+    NonFinitePosition {
+        /// Index of the contact in the slice.
+        index: usize,
+        /// The position as given.
+        position: [Real; 3],
+    },
+    /// A contact normal has a NaN or infinite coordinate.
+    #[error("contact {index}: non-finite normal {normal:?}")]
+    NonFiniteNormal {
+        /// Index of the contact in the slice.
+        index: usize,
+        /// The normal as given.
+        normal: [Real; 3],
+    },
+    /// A contact normal is shorter than [`MIN_NORMAL`].
+    #[error("contact {index}: normal of length {length:e} is shorter than 1e-9")]
+    ShortNormal {
+        /// Index of the contact in the slice.
+        index: usize,
+        /// Its length.
+        length: Real,
+    },
+    /// An option is out of range.
+    #[error("mu0 option {name} = {value} is out of range (expected {expected})")]
+    BadOption {
+        /// The option's field name.
+        name: &'static str,
+        /// Its value.
+        value: Real,
+        /// What it must be.
+        expected: &'static str,
+    },
+    /// clarabel refused the problem.
+    #[error("clarabel rejected the mu0 problem of {contacts} contacts: {message}")]
+    SolverSetup {
+        /// Number of contacts.
+        contacts: usize,
+        /// clarabel's message.
+        message: String,
+    },
+    /// clarabel ended without a usable answer.
+    #[error("clarabel ended with {status:?} at trial mu {theta} ({contacts} contacts)")]
+    Solver {
+        /// Number of contacts.
+        contacts: usize,
+        /// The trial friction coefficient of the failing solve.
+        theta: Real,
+        /// clarabel's status.
+        status: SolverStatus,
+    },
+    /// The bracket did not close within the solve budget.
+    #[error(
+        "mu0 of {contacts} contacts not resolved after {solves} solves: bracket [{lower}, {upper}]"
+    )]
+    NoConvergence {
+        /// Number of contacts.
+        contacts: usize,
+        /// Solves made.
+        solves: usize,
+        /// The best lower bound.
+        lower: Real,
+        /// The best upper bound.
+        upper: Real,
+    },
+}
+
+/// μ0 of a contact set with the default options: `Ok(None)` when it is infinite (no μ ≤ 1e3
+/// lets the contacts hold the object), `Err` when the input is bad or the solver failed.
+///
+/// Positions in metres, normals outward (any nonzero length). The answer does not depend on the
+/// frame or on the order of the contacts.
+pub fn mu0(contacts: &[ContactPoint]) -> Result<Option<Real>, Mu0Error> {
+    mu0_with(contacts, &Mu0Options::default())
+}
+
+/// The grasp score max(0, 1 − μ0); 0 for an infinite μ0. The reward of DESIGN.md §5.
+pub fn score(mu0: Option<Real>) -> Real {
+    mu0.map_or(0.0, |m| (1.0 - m).max(0.0))
+}
+
+/// μ0 of a contact set with explicit options (see [`mu0`]).
+pub fn mu0_with(contacts: &[ContactPoint], opts: &Mu0Options) -> Result<Option<Real>, Mu0Error> {
+    check_options(opts)?;
+    let normals = unit_normals(contacts)?;
+    if contacts.len() < 2 || all_equal(&normals) {
+        return Ok(None);
+    }
+    let problem = Problem::new(contacts, &normals, opts.lambda_cap);
+    let value = match opts.method {
+        Mu0Method::PaperHeuristic => problem.heuristic()?,
+        Mu0Method::Bisection if contacts.len() == 2 => two_contacts(
+            [contacts[0].position, contacts[1].position],
+            [normals[0], normals[1]],
+        ),
+        Mu0Method::Bisection => {
+            let limit = if contacts.len() == 3 {
+                three_contact_limit(contacts, &normals)
+            } else {
+                Real::INFINITY
+            };
+            problem.exact(opts.tolerance, limit)?
+        }
+    };
+    Ok(value.filter(|m| *m <= MU_INFINITE))
+}
+
+fn check_options(opts: &Mu0Options) -> Result<(), Mu0Error> {
+    if !(opts.tolerance >= 1e-9 && opts.tolerance.is_finite()) {
+        return Err(Mu0Error::BadOption {
+            name: "tolerance",
+            value: opts.tolerance,
+            expected: "finite and at least 1e-9",
+        });
+    }
+    if !(opts.lambda_cap >= 1.0 && opts.lambda_cap.is_finite()) {
+        return Err(Mu0Error::BadOption {
+            name: "lambda_cap",
+            value: opts.lambda_cap,
+            expected: "finite and at least 1",
+        });
+    }
+    Ok(())
+}
+
+/// The normalised normals, or the error naming the first bad contact.
+fn unit_normals(contacts: &[ContactPoint]) -> Result<Vec<Vector>, Mu0Error> {
+    contacts
+        .iter()
+        .enumerate()
+        .map(|(index, c)| {
+            if !c.position.iter().all(|v| v.is_finite()) {
+                return Err(Mu0Error::NonFinitePosition {
+                    index,
+                    position: [c.position.x, c.position.y, c.position.z],
+                });
+            }
+            if !c.normal.iter().all(|v| v.is_finite()) {
+                return Err(Mu0Error::NonFiniteNormal {
+                    index,
+                    normal: [c.normal.x, c.normal.y, c.normal.z],
+                });
+            }
+            let length = c.normal.norm();
+            if length < MIN_NORMAL {
+                return Err(Mu0Error::ShortNormal { index, length });
+            }
+            Ok(c.normal / length)
+        })
+        .collect()
+}
+
+/// All outward normals equal: every force presses the same way and nothing balances it.
+fn all_equal(normals: &[Vector]) -> bool {
+    normals.iter().all(|n| n.dot(&normals[0]) > 1.0 - 1e-15)
+}
+
+/// tan of the angle between a force direction `f` (unit) and the inward normal `inward` (unit),
+/// infinite when the force does not press into the surface.
+fn tan_angle(f: &Vector, inward: &Vector) -> Real {
+    let c = f.dot(inward);
+    if c <= 0.0 {
+        return Real::INFINITY;
+    }
+    let s = f.cross(inward).norm();
+    s / c
+}
+
+/// The closed form for two contacts (see the module docs).
+fn two_contacts(r: [Point; 2], n: [Vector; 2]) -> Option<Real> {
+    let d = r[1] - r[0];
+    let dist = d.norm();
+    let mu = if dist <= COINCIDENT {
+        // f₁ = −f₂ in any direction v: the best v bisects −n̂₁ and n̂₂.
+        let a = -n[0];
+        let b = n[1];
+        let v = a + b;
+        if v.norm() < 1e-15 {
+            return None;
+        }
+        let v = v.normalize();
+        tan_angle(&v, &a).max(tan_angle(&v, &b))
+    } else {
+        let u = d / dist;
+        let (c1, c2) = (u.dot(&n[0]), u.dot(&n[1]));
+        if c1 * c2 >= 0.0 {
+            return None;
+        }
+        // f₁ = αu presses into contact 1 when α u·n̂₁ < 0.
+        let f1 = if c1 < 0.0 { u } else { -u };
+        tan_angle(&f1, &(-n[0])).max(tan_angle(&(-f1), &(-n[1])))
+    };
+    mu.is_finite().then_some(mu)
+}
+
+/// The least friction that three contacts approach as a pair (i, j) squeezes ever harder and
+/// the third, l, presses with a vanishing share of the load: the unattained part of the
+/// infimum (see the module docs). Infinite when no pair opposes.
+fn three_contact_limit(contacts: &[ContactPoint], normals: &[Vector]) -> Real {
+    let r: Vec<Point> = contacts.iter().map(|c| c.position).collect();
+    [(0, 1, 2), (0, 2, 1), (1, 2, 0)]
+        .iter()
+        .map(|&(i, j, l)| {
+            let pair = two_contacts([r[i], r[j]], [normals[i], normals[j]]);
+            pair.map_or(Real::INFINITY, |m| {
+                m.max(weak_contact_friction(r[i], r[j], r[l], &normals[l]))
+            })
+        })
+        .fold(Real::INFINITY, Real::min)
+}
+
+/// The least friction with which a weak contact at `rl` (outward normal `nl`) can be balanced by
+/// a pair at `ri`, `rj` pressing with unbounded forces. Every wrench with no moment about the
+/// pair's line is theirs to cancel, so the weak contact's force must lie in the plane through
+/// its position and that line (through the pair's point, when the pair coincides).
+fn weak_contact_friction(ri: Point, rj: Point, rl: Point, nl: &Vector) -> Real {
+    let inward = -nl;
+    let d = rj - ri;
+    let p = rl - ri;
+    if d.norm() <= COINCIDENT {
+        if p.norm() <= COINCIDENT {
+            return 0.0;
+        }
+        let v = p.normalize();
+        return tan_angle(&v, &inward).min(tan_angle(&(-v), &inward));
+    }
+    let m = p.cross(&d.normalize());
+    if m.norm() <= COINCIDENT {
+        return 0.0;
+    }
+    let sin = nl.dot(&m.normalize()).abs().min(1.0);
+    let cos = (1.0 - sin * sin).sqrt();
+    if cos <= 0.0 {
+        Real::INFINITY
+    } else {
+        sin / cos
+    }
+}
+
+/// A tangent basis (e₁, e₂) of the plane ⊥ n (n unit).
+fn tangent_basis(n: &Vector) -> (Vector, Vector) {
+    let a = if n.x.abs() <= n.y.abs() && n.x.abs() <= n.z.abs() {
+        Vector::x()
+    } else if n.y.abs() <= n.z.abs() {
+        Vector::y()
+    } else {
+        Vector::z()
+    };
+    let e1 = n.cross(&a).normalize();
+    let e2 = n.cross(&e1);
+    (e1, e2)
+}
+
+/// One force distribution: normal forces λᵢ and tangential components tᵢ (tangent basis).
+#[derive(Debug, Clone)]
+struct Forces {
+    lambda: Vec<Real>,
+    t: Vec<[Real; 2]>,
+}
+
+impl Forces {
+    /// maxᵢ ‖tᵢ‖/λᵢ.
+    fn ratio(&self) -> Real {
+        self.lambda
+            .iter()
+            .zip(&self.t)
+            .map(|(l, t)| t[0].hypot(t[1]) / l)
+            .fold(0.0, Real::max)
+    }
+}
+
+/// What one margin solve found.
+enum Margin {
+    /// No force distribution balances, whatever the friction.
+    NoEquilibrium,
+    /// The optimal margin z* and the minimiser's forces, re-balanced exactly; `exact` is false
+    /// when clarabel stopped short of its tolerances (z is then only indicative).
+    Point {
+        z: Real,
+        forces: Forces,
+        exact: bool,
+    },
+}
+
+/// What one clarabel solve found.
+enum Outcome {
+    /// The primal solution; `exact` when clarabel reached its tolerances.
+    Solved { x: Vec<Real>, exact: bool },
+    /// Primal infeasible.
+    Infeasible,
+}
+
+/// The contact set, prepared for the SOCPs: variables per contact i are (λᵢ, tᵢ₁, tᵢ₂) in
+/// columns 3i, 3i+1, 3i+2.
+struct Problem {
+    k: usize,
+    /// Orthonormal rows spanning the equilibrium equations (torques about the centroid, scaled by
+    /// the largest distance from it): redundant rows of collinear or coincident contacts removed.
+    eq: DMatrix<Real>,
+    /// The full 6 × 3k wrench matrix (same scaling), for re-balancing.
+    wrench: DMatrix<Real>,
+    cap: Real,
+}
+
+impl Problem {
+    fn new(contacts: &[ContactPoint], normals: &[Vector], cap: Real) -> Problem {
+        let k = contacts.len();
+        let centroid = contacts
+            .iter()
+            .fold(Vector::zeros(), |acc, c| acc + c.position.coords)
+            / k as Real;
+        let offsets: Vec<Vector> = contacts
+            .iter()
+            .map(|c| c.position.coords - centroid)
+            .collect();
+        let scale = offsets.iter().map(|p| p.norm()).fold(0.0, Real::max);
+        let scale = if scale > 1e-12 { scale } else { 1.0 };
+        let mut wrench = DMatrix::zeros(6, 3 * k);
+        for (i, (p, n)) in offsets.iter().zip(normals).enumerate() {
+            let p = p / scale;
+            let (e1, e2) = tangent_basis(n);
+            for (j, f) in [-n, e1, e2].iter().enumerate() {
+                let tau = p.cross(f);
+                let col = [f.x, f.y, f.z, tau.x, tau.y, tau.z];
+                for (row, v) in col.iter().enumerate() {
+                    wrench[(row, 3 * i + j)] = *v;
+                }
+            }
+        }
+        let svd = wrench.clone().svd(false, true);
+        let v_t = svd.v_t.expect("requested V^T");
+        let s_max = svd.singular_values.max();
+        let keep: Vec<usize> = (0..svd.singular_values.len())
+            .filter(|&j| svd.singular_values[j] > 1e-10 * s_max)
+            .collect();
+        let mut eq = DMatrix::zeros(keep.len(), 3 * k);
+        for (row, &j) in keep.iter().enumerate() {
+            eq.set_row(row, &v_t.row(j));
+        }
+        Problem { k, eq, wrench, cap }
+    }
+
+    /// Triplets of the equilibrium rows (zero cone, first).
+    fn push_equilibrium(&self, a: &mut Triplets) {
+        for row in 0..self.eq.nrows() {
+            for col in 0..3 * self.k {
+                let v = self.eq[(row, col)];
+                if v != 0.0 {
+                    a.push(row, col, v);
+                }
+            }
+        }
+    }
+
+    /// Triplets and right-hand sides of `lo` ≤ λᵢ ≤ `hi` (nonnegative cone), from row `first`.
+    fn push_bounds(&self, a: &mut Triplets, b: &mut Vec<Real>, first: usize, lo: Real, hi: Real) {
+        for i in 0..self.k {
+            a.push(first + 2 * i, 3 * i, -1.0);
+            b.push(-lo);
+            a.push(first + 2 * i + 1, 3 * i, 1.0);
+            b.push(hi);
+        }
+    }
+
+    /// The margin problem at θ with weights w (see the module docs).
+    fn margin(&self, theta: Real, w: &[Real]) -> Result<Margin, Mu0Error> {
+        let k = self.k;
+        let n = 3 * k + 1;
+        let z = 3 * k;
+        let r = self.eq.nrows();
+        let mut a = Triplets::default();
+        let mut b = vec![0.0; r];
+        self.push_equilibrium(&mut a);
+        // The margin grows with the scale of the forces, so the largest normal force sits at the
+        // cap: normalise it to 1 (the same problem as 1 ≤ λᵢ ≤ Λ, with numbers of order 1).
+        self.push_bounds(&mut a, &mut b, r, 1.0 / self.cap, 1.0);
+        let soc = r + 2 * k;
+        for (i, wi) in w.iter().enumerate() {
+            let row = soc + 3 * i;
+            a.push(row, 3 * i, -theta);
+            a.push(row, z, -wi);
+            a.push(row + 1, 3 * i + 1, -1.0);
+            a.push(row + 2, 3 * i + 2, -1.0);
+            b.extend([0.0, 0.0, 0.0]);
+        }
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(r),
+            SupportedConeT::NonnegativeConeT(2 * k),
+        ];
+        cones.extend((0..k).map(|_| SupportedConeT::SecondOrderConeT(3)));
+        let mut q = vec![0.0; n];
+        q[z] = 1.0;
+        match self.solve(n, &q, a, &b, &cones, theta)? {
+            Outcome::Infeasible => Ok(Margin::NoEquilibrium),
+            Outcome::Solved { x, exact } => Ok(Margin::Point {
+                z: x[z],
+                forces: self.rebalance(&x),
+                exact,
+            }),
+        }
+    }
+
+    /// The paper's heuristic: minimise Σ sᵢ + λᵢ with ‖tᵢ‖ ≤ sᵢ, then maxᵢ ‖tᵢ‖/λᵢ.
+    fn heuristic(&self) -> Result<Option<Real>, Mu0Error> {
+        let k = self.k;
+        let n = 4 * k;
+        let r = self.eq.nrows();
+        let mut a = Triplets::default();
+        let mut b = vec![0.0; r];
+        self.push_equilibrium(&mut a);
+        self.push_bounds(&mut a, &mut b, r, 1.0, self.cap);
+        let soc = r + 2 * k;
+        for i in 0..k {
+            let row = soc + 3 * i;
+            a.push(row, 3 * k + i, -1.0);
+            a.push(row + 1, 3 * i + 1, -1.0);
+            a.push(row + 2, 3 * i + 2, -1.0);
+            b.extend([0.0, 0.0, 0.0]);
+        }
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(r),
+            SupportedConeT::NonnegativeConeT(2 * k),
+        ];
+        cones.extend((0..k).map(|_| SupportedConeT::SecondOrderConeT(3)));
+        let mut q = vec![1.0; n];
+        for i in 0..k {
+            q[3 * i + 1] = 0.0;
+            q[3 * i + 2] = 0.0;
+        }
+        match self.solve(n, &q, a, &b, &cones, Real::INFINITY)? {
+            Outcome::Infeasible => Ok(None),
+            Outcome::Solved { x, .. } => Ok(Some(self.rebalance(&x[..3 * k]).ratio())),
+        }
+    }
+
+    /// Solve with clarabel.
+    fn solve(
+        &self,
+        n: usize,
+        q: &[Real],
+        a: Triplets,
+        b: &[Real],
+        cones: &[SupportedConeT<Real>],
+        theta: Real,
+    ) -> Result<Outcome, Mu0Error> {
+        let m = b.len();
+        let p = CscMatrix::zeros((n, n));
+        let a = CscMatrix::new_from_triplets(m, n, a.rows, a.cols, a.vals);
+        let settings = DefaultSettings {
+            verbose: false,
+            ..DefaultSettings::default()
+        };
+        let mut solver = DefaultSolver::new(&p, q, &a, b, cones, settings).map_err(|e| {
+            Mu0Error::SolverSetup {
+                contacts: self.k,
+                message: e.to_string(),
+            }
+        })?;
+        solver.solve();
+        let x = std::mem::take(&mut solver.solution.x);
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                Ok(Outcome::Solved { x, exact: true })
+            }
+            // Near the boundary the margin problem is degenerate; the last iterate is still a
+            // force distribution whose ratio can be checked.
+            SolverStatus::InsufficientProgress | SolverStatus::MaxIterations
+                if x.iter().all(|v| v.is_finite()) =>
+            {
+                Ok(Outcome::Solved { x, exact: false })
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                Ok(Outcome::Infeasible)
+            }
+            status => Err(Mu0Error::Solver {
+                contacts: self.k,
+                theta,
+                status,
+            }),
+        }
+    }
+
+    /// The solver's forces, corrected to exact equilibrium by the least change weighted by each
+    /// contact's normal force (so that weak contacts keep their ratio), then scaled so that the
+    /// least normal force is at least 1.
+    fn rebalance(&self, x: &[Real]) -> Forces {
+        let k = self.k;
+        let x = DVector::from_column_slice(&x[..3 * k]);
+        let residual = &self.wrench * &x;
+        // δ = D Wᵀ y with D = diag(λᵢ²), (W D Wᵀ) y = −residual.
+        let d = DVector::from_iterator(3 * k, (0..3 * k).map(|j| x[3 * (j / 3)].max(1.0).powi(2)));
+        let wd = DMatrix::from_fn(6, 3 * k, |r, c| self.wrench[(r, c)] * d[c]);
+        let gram = &wd * self.wrench.transpose();
+        let y = gram
+            .svd(true, true)
+            .solve(&(-&residual), 1e-14 * d.max())
+            .unwrap_or_else(|_| DVector::zeros(6));
+        let x = x + wd.transpose() * y;
+        let lambda: Vec<Real> = (0..k).map(|i| x[3 * i]).collect();
+        let least = lambda.iter().copied().fold(Real::INFINITY, Real::min);
+        let s = if least > 0.0 && least < 1.0 {
+            1.0 / least
+        } else {
+            1.0
+        };
+        Forces {
+            lambda: lambda.iter().map(|l| l * s).collect(),
+            t: (0..k)
+                .map(|i| [x[3 * i + 1] * s, x[3 * i + 2] * s])
+                .collect(),
+        }
+    }
+
+    /// The exact μ0, bracketed to `tol`: the capped SOCP's optimum, or `limit` (a value the
+    /// infimum approaches without attaining it) when that is lower.
+    fn exact(&self, tol: Real, limit: Real) -> Result<Option<Real>, Mu0Error> {
+        let k = self.k;
+        if limit <= tol {
+            return Ok(Some(limit));
+        }
+        let start = limit.min(MU_INFINITE);
+        let ones = vec![1.0; k];
+        let (z, mut best) = match self.margin(start, &ones)? {
+            Margin::NoEquilibrium => return Ok(None),
+            Margin::Point { z, forces, .. } => (z, forces),
+        };
+        let mut upper = best.ratio();
+        if z >= -ZERO_MARGIN || upper > start {
+            // No force distribution of bounded spread does better than `start`.
+            return Ok((start < MU_INFINITE).then_some(start));
+        }
+        let mut lower: Real = 0.0;
+        let mut solves = 1;
+        let mut bisect = false;
+        while upper > tol && upper - lower > tol {
+            if solves >= MAX_SOLVES {
+                return Err(Mu0Error::NoConvergence {
+                    contacts: k,
+                    solves,
+                    lower,
+                    upper,
+                });
+            }
+            let theta = if bisect {
+                0.5 * (lower + upper)
+            } else {
+                (upper - 0.5 * tol).max(lower)
+            };
+            let top = best.lambda.iter().copied().fold(0.0, Real::max);
+            let w: Vec<Real> = best
+                .lambda
+                .iter()
+                .map(|l| (l / top).max(1.0 / self.cap))
+                .collect();
+            let (z, forces, exact) = match self.margin(theta, &w)? {
+                Margin::NoEquilibrium => {
+                    return Err(Mu0Error::Solver {
+                        contacts: k,
+                        theta,
+                        status: SolverStatus::PrimalInfeasible,
+                    });
+                }
+                Margin::Point { z, forces, exact } => (z, forces, exact),
+            };
+            solves += 1;
+            let gap = upper - lower;
+            let ratio = forces.ratio();
+            if ratio < upper {
+                upper = ratio;
+                best = forces;
+            }
+            if exact && z >= -ZERO_MARGIN && ratio >= theta {
+                // No force distribution keeps every contact inside the cones of θ.
+                lower = lower.max(theta);
+            }
+            // Too little progress from a Dinkelbach step: halve the bracket next.
+            bisect = !bisect && upper - lower > 0.5 * gap;
+        }
+        Ok(Some(upper))
+    }
+}
+
+/// Sparse matrix entries in triplet form.
+#[derive(Default)]
+struct Triplets {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<Real>,
+}
+
+impl Triplets {
+    fn push(&mut self, row: usize, col: usize, val: Real) {
+        self.rows.push(row);
+        self.cols.push(col);
+        self.vals.push(val);
+    }
+}
+
+#[cfg(test)]
+mod tests;
