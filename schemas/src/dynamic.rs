@@ -6,6 +6,8 @@
 
 use std::sync::Arc;
 
+use serde::ser::{Serialize, SerializeMap, Serializer};
+
 use crate::cdr::{CdrReader, DecodeError};
 use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
 
@@ -91,11 +93,19 @@ impl Value {
     }
 }
 
+/// A message type's name and field names, shared by every decoded value of the type.
+#[derive(Debug, PartialEq, Eq)]
+pub struct StructMeta {
+    /// The type's full name, `pkg/msg/Type`.
+    pub type_name: Box<str>,
+    /// The field names in wire order.
+    pub field_names: Box<[Box<str>]>,
+}
+
 /// A decoded message: its type name and its fields in wire order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StructValue {
-    type_name: Arc<str>,
-    names: Arc<[Arc<str>]>,
+    meta: Arc<StructMeta>,
     values: Vec<Value>,
 }
 
@@ -104,23 +114,26 @@ impl StructValue {
     ///
     /// # Panics
     /// If they differ in length.
-    pub fn new(type_name: Arc<str>, names: Arc<[Arc<str>]>, values: Vec<Value>) -> Self {
+    pub fn new(type_name: &str, names: &[&str], values: Vec<Value>) -> Self {
         assert_eq!(names.len(), values.len(), "one value per field name");
         StructValue {
-            type_name,
-            names,
+            meta: Arc::new(StructMeta {
+                type_name: type_name.into(),
+                field_names: names.iter().map(|n| (*n).into()).collect(),
+            }),
             values,
         }
     }
 
     /// The type's full name, `pkg/msg/Type`.
     pub fn type_name(&self) -> &str {
-        &self.type_name
+        &self.meta.type_name
     }
 
     /// The field named `name`.
     pub fn get(&self, name: &str) -> Option<&Value> {
-        self.names
+        self.meta
+            .field_names
             .iter()
             .position(|n| &**n == name)
             .map(|i| &self.values[i])
@@ -128,7 +141,7 @@ impl StructValue {
 
     /// The fields in wire order.
     pub fn fields(&self) -> impl Iterator<Item = (&str, &Value)> {
-        self.names.iter().map(|n| &**n).zip(&self.values)
+        self.meta.field_names.iter().map(|n| &**n).zip(&self.values)
     }
 
     /// Number of fields.
@@ -139,6 +152,40 @@ impl StructValue {
     /// Whether the type has no fields.
     pub fn is_empty(&self) -> bool {
         self.values.is_empty()
+    }
+}
+
+/// Serializes as JSON-like data: a message as a map of its fields in wire order, arrays and
+/// byte arrays as sequences, floats as floats (serde_json writes NaN and ±inf as `null`).
+impl Serialize for Value {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Value::Bool(v) => ser.serialize_bool(*v),
+            Value::I8(v) => ser.serialize_i8(*v),
+            Value::U8(v) => ser.serialize_u8(*v),
+            Value::I16(v) => ser.serialize_i16(*v),
+            Value::U16(v) => ser.serialize_u16(*v),
+            Value::I32(v) => ser.serialize_i32(*v),
+            Value::U32(v) => ser.serialize_u32(*v),
+            Value::I64(v) => ser.serialize_i64(*v),
+            Value::U64(v) => ser.serialize_u64(*v),
+            Value::F32(v) => ser.serialize_f32(*v),
+            Value::F64(v) => ser.serialize_f64(*v),
+            Value::String(v) => ser.serialize_str(v),
+            Value::Bytes(v) => ser.collect_seq(v),
+            Value::Array(v) => ser.collect_seq(v),
+            Value::Struct(v) => v.serialize(ser),
+        }
+    }
+}
+
+impl Serialize for StructValue {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        let mut map = ser.serialize_map(Some(self.values.len()))?;
+        for (name, value) in self.fields() {
+            map.serialize_entry(name, value)?;
+        }
+        map.end()
     }
 }
 
@@ -173,8 +220,7 @@ impl Plan {
             values.push(v);
         }
         Ok(Value::Struct(StructValue {
-            type_name: s.name.clone(),
-            names: s.field_names.clone(),
+            meta: s.meta.clone(),
             values,
         }))
     }
@@ -312,6 +358,25 @@ mod tests {
         ));
         let plan = Plan::from_schema("p/A", "float64[4000000000] a").unwrap();
         assert!(plan.decode(&[0, 1, 0, 0, 1, 2, 3]).is_err());
+    }
+
+    #[test]
+    fn values_serialize_as_json() {
+        let plan = Plan::from_schema(
+            "p/A",
+            "uint8[] a\nfloat64 b\nInner c\n===\nMSG: p/Inner\nstring s",
+        )
+        .unwrap();
+        let mut w = CdrWriter::new(Endianness::Little);
+        w.write_seq_len(2);
+        w.write_bytes(&[1, 2]);
+        w.write_f64(f64::NAN);
+        w.write_string("é");
+        let v = plan.decode(&w.finish()).unwrap();
+        assert_eq!(
+            serde_json::to_string(&v).unwrap(),
+            r#"{"a":[1,2],"b":null,"c":{"s":"é"}}"#
+        );
     }
 
     #[test]

@@ -25,6 +25,8 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
+use crate::dynamic::StructMeta;
+
 /// Deepest nesting of message types that a plan accepts (ROS 2 types nest a handful deep).
 pub const MAX_DEPTH: usize = 64;
 
@@ -259,8 +261,8 @@ pub struct PlanStruct {
     /// Its fields in wire order. Empty for a type without fields, which CDR encodes as one
     /// placeholder byte (ROS 2's `structure_needs_at_least_one_member`).
     pub fields: Vec<PlanField>,
-    /// The field names, shared by every decoded value of this type.
-    pub field_names: Arc<[Arc<str>]>,
+    /// The name and field names, shared by every decoded value of this type.
+    pub meta: Arc<StructMeta>,
     /// A lower bound on the bytes one value takes, used to bound sequence lengths.
     pub min_size: usize,
 }
@@ -718,11 +720,15 @@ impl Resolver {
             min_size = 1;
         }
         self.in_progress.pop();
-        let field_names: Arc<[Arc<str>]> = fields.iter().map(|f| f.name.clone()).collect();
+        let name: Arc<str> = key.full().into();
+        let meta = Arc::new(StructMeta {
+            type_name: (*name).into(),
+            field_names: fields.iter().map(|f| (*f.name).into()).collect(),
+        });
         self.structs.push(PlanStruct {
-            name: key.full().into(),
+            name,
             fields,
-            field_names,
+            meta,
             min_size,
         });
         let index = self.structs.len() - 1;

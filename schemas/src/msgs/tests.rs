@@ -394,13 +394,7 @@ fn missing_or_retyped_fields_are_named() {
 
 #[test]
 fn converting_a_hand_built_value_names_the_missing_field() {
-    use std::sync::Arc;
-    let names: Arc<[Arc<str>]> = vec![Arc::<str>::from("sec")].into();
-    let v = StructValue::new(
-        "builtin_interfaces/msg/Time".into(),
-        names,
-        vec![Value::I32(1)],
-    );
+    let v = StructValue::new("builtin_interfaces/msg/Time", &["sec"], vec![Value::I32(1)]);
     let e = Time::from_struct(&v).unwrap_err();
     assert_eq!(
         e.to_string(),
@@ -772,4 +766,58 @@ fn every_message_of_the_rosbags_fixture_decodes() {
         assert!(counts[&format!("graspbag_msgs/msg/{t}")] > 0);
     }
     assert!(counts.len() > 3, "an unrelated topic too: {counts:?}");
+}
+
+/// Decoding throughput of the fast path, the plan, and the plan through a schema with extra
+/// fields. `cargo test --release -p schemas decode_throughput -- --ignored --nocapture`
+#[test]
+#[ignore = "a measurement, not a check"]
+fn decode_throughput() {
+    use std::time::Instant;
+    let payloads: Vec<Vec<u8>> = (0..200_000u32)
+        .map(|i| {
+            TactileProbe {
+                probe_index: i,
+                contacts: vec![contact(); 3],
+                ..probe()
+            }
+            .to_cdr()
+        })
+        .collect();
+    let extra: Vec<Vec<u8>> = payloads
+        .iter()
+        .map(|p| extra_field_payload(&TactileProbe::from_cdr(p).unwrap(), Endianness::Little))
+        .collect();
+    let bytes: usize = payloads.iter().map(Vec::len).sum();
+    let report = |name: &str, f: &dyn Fn() -> u64| {
+        let t = Instant::now();
+        let n = f();
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "{name}: {:.0} MB/s, {:.2} M messages/s ({n})",
+            bytes as f64 / s / 1e6,
+            payloads.len() as f64 / s / 1e6
+        );
+    };
+    let fast = TypedDecoder::<TactileProbe>::native();
+    report("typed fast path", &|| {
+        payloads
+            .iter()
+            .map(|p| fast.decode(p).unwrap().probe_index as u64)
+            .sum()
+    });
+    let plan = TactileProbe::plan();
+    report("plan → Value", &|| {
+        payloads
+            .iter()
+            .map(|p| plan.decode(p).unwrap().as_struct().unwrap().len() as u64)
+            .sum()
+    });
+    let slow = TypedDecoder::<TactileProbe>::for_schema(EXTRA_FIELD_SCHEMA).unwrap();
+    report("plan → Value → typed (extra fields)", &|| {
+        extra
+            .iter()
+            .map(|p| slow.decode(p).unwrap().probe_index as u64)
+            .sum()
+    });
 }
