@@ -27,6 +27,16 @@ pub struct TopicArgs {
     pub topic_trial: String,
 }
 
+impl From<TopicArgs> for schemas::topics::Topics {
+    fn from(t: TopicArgs) -> Self {
+        schemas::topics::Topics {
+            probe: t.topic_probe,
+            controller: t.topic_controller,
+            trial: t.topic_trial,
+        }
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// The paper's study in the simulator: models, online learning, and evaluation of native,

@@ -6,6 +6,7 @@ use anyhow::bail;
 
 use crate::cli::Command;
 
+mod inspect;
 mod quality;
 mod simulate;
 
@@ -31,7 +32,11 @@ pub fn run(command: Command) -> anyhow::Result<Outcome> {
             out,
             json,
         } => simulate::run(trials, &policy, seed, trials_per_session, &out, json),
-        Command::Inspect { .. } => not_built("inspect"),
+        Command::Inspect {
+            recording,
+            json,
+            topics,
+        } => inspect::run(&recording, &topics.into(), json),
         Command::Ingest { .. } => not_built("ingest"),
         Command::Fit { .. } => not_built("fit"),
         Command::Learn { .. } => not_built("learn"),
@@ -47,7 +52,11 @@ fn not_built(verb: &str) -> anyhow::Result<Outcome> {
 /// True when the error is a write to a closed pipe (`graspbag inspect … | head`): success.
 pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
-        c.downcast_ref::<io::Error>()
-            .is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe)
+        let io_kind = c.downcast_ref::<io::Error>().map(io::Error::kind);
+        // serde_json's writer errors hide the io::Error from `source()`.
+        let json_kind = c
+            .downcast_ref::<serde_json::Error>()
+            .and_then(serde_json::Error::io_error_kind);
+        io_kind.or(json_kind) == Some(io::ErrorKind::BrokenPipe)
     })
 }
