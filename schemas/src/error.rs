@@ -131,6 +131,45 @@ pub enum Error {
         channel: u16,
     },
 
+    /// A message payload did not decode (the message layer's error, with where the message is).
+    #[error(
+        "{path}: topic {topic}: message at byte {offset}{in_chunk} (log time {log_time} ns): {source}",
+        path = .path.display(),
+        in_chunk = .offset_in_chunk.map(|o| format!(" (record {o} of its chunk)")).unwrap_or_default()
+    )]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The message's topic.
+        topic: String,
+        /// Byte offset of the message record, or of the chunk holding it.
+        offset: u64,
+        /// Offset of the record in its chunk's decompressed records.
+        offset_in_chunk: Option<u64>,
+        /// The message's log time.
+        log_time: u64,
+        /// What the decoder found (its offsets count from the payload's first byte).
+        #[source]
+        source: Box<crate::cdr::DecodeError>,
+    },
+
+    /// A channel's schema text did not parse, or lacks a field that is needed.
+    #[error(
+        "{path}: topic {topic}: schema of {type_name}: {source}",
+        path = .path.display()
+    )]
+    Schema {
+        /// The file.
+        path: PathBuf,
+        /// The channel's topic.
+        topic: String,
+        /// The schema's type name.
+        type_name: String,
+        /// What the schema parser found.
+        #[source]
+        source: Box<crate::ros2msg::SchemaError>,
+    },
+
     /// An earlier operation on this recorder failed; it stays failed and writes nothing more.
     #[error("{path}: the recorder failed earlier and accepts no more writes", path = .path.display())]
     RecorderFailed {

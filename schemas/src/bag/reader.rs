@@ -127,6 +127,32 @@ impl BagMessage {
     pub fn schema_text(&self) -> &str {
         &self.channel.schema_text
     }
+
+    /// Wraps the message layer's decode error with where this message is (file, topic, offset,
+    /// log time).
+    pub fn decode_error(&self, source: crate::cdr::DecodeError) -> Error {
+        Error::Decode {
+            path: self.file.to_path_buf(),
+            topic: self.channel.topic.clone(),
+            offset: self.offset,
+            offset_in_chunk: self.offset_in_chunk,
+            log_time: self.log_time,
+            source: Box::new(source),
+        }
+    }
+}
+
+impl ChannelInfo {
+    /// Wraps a schema parser error with this channel's topic and type, in `file`
+    /// ([`BagInfo::files`]`[self.file_index]`).
+    pub fn schema_error(&self, file: &Path, source: crate::ros2msg::SchemaError) -> Error {
+        Error::Schema {
+            path: file.to_path_buf(),
+            topic: self.topic.clone(),
+            type_name: self.type_name.clone(),
+            source: Box::new(source),
+        }
+    }
 }
 
 /// What kind of damage.

@@ -732,3 +732,95 @@ fn reader_is_send() {
     is_send::<BagReader>();
     is_send::<Recorder>();
 }
+
+#[test]
+fn reads_the_rosbags_written_fixture() {
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/rosbags/rosbags_session");
+    let expected: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(bag.with_extension("json")).unwrap())
+            .unwrap();
+    let reader = BagReader::open(&bag, ReadOptions::default()).unwrap();
+    let info = reader.info().clone();
+    assert!(info.problems.is_empty(), "{:?}", info.problems);
+    assert_eq!(info.bag_metadata.as_ref().unwrap().version, 9);
+    let topics = expected["topics"].as_object().unwrap();
+    assert_eq!(info.topics.len(), topics.len());
+    for t in &info.topics {
+        let e = &topics[&t.name];
+        assert_eq!(t.type_name, e["type"].as_str().unwrap());
+        assert_eq!(t.message_encoding, "cdr");
+        assert_eq!(t.schema_encoding, "ros2msg");
+        assert_eq!(
+            t.message_count,
+            e["messages"].as_array().unwrap().len() as u64
+        );
+    }
+    let (msgs, problems, _) = read_all(&bag, ReadOptions::default());
+    assert!(problems.is_empty());
+    assert_eq!(msgs.len() as u64, info.message_count);
+    assert!(msgs.windows(2).all(|w| w[0].log_time <= w[1].log_time));
+    // Per topic, the log times are the expected ones, in order.
+    for (name, e) in topics {
+        let want: Vec<u64> = e["messages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| m["log_time_ns"].as_u64().unwrap())
+            .collect();
+        let got: Vec<u64> = msgs
+            .iter()
+            .filter(|m| m.topic() == name)
+            .map(|m| m.log_time)
+            .collect();
+        assert_eq!(got, want, "{name}");
+    }
+    // The bare file reads the same.
+    let (bare, _, _) = read_all(&bag.join("rosbags_session.mcap"), ReadOptions::default());
+    assert_eq!(bare.len(), msgs.len());
+}
+
+/// Writes a sample recording for checking it with Python rosbags by hand:
+/// `GRASPBAG_SAMPLE_OUT=/tmp/x cargo test --release -p schemas -- --ignored write_a_sample`.
+#[test]
+#[ignore = "writes into $GRASPBAG_SAMPLE_OUT"]
+fn write_a_sample_recording() {
+    let out = PathBuf::from(std::env::var_os("GRASPBAG_SAMPLE_OUT").unwrap());
+    let mut msgs = many("/tactile/probe", 1_700_000_000_000_000_000, 500);
+    msgs.extend(many("/grasp/trial", 1_700_000_000_000_000_005, 20));
+    record(&out.join("bag"), small_chunks(), &msgs);
+    record(&out.join("bare.mcap"), small_chunks(), &msgs);
+}
+
+#[test]
+fn decode_errors_carry_file_topic_and_offset() {
+    use crate::msgs::{RosMessage, TactileProbe, TypedDecoder};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("short.mcap");
+    let text = TactileProbe::schema_text();
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let ch = rec
+        .add_channel("/tactile/probe", "graspbag_msgs/msg/TactileProbe", &text)
+        .unwrap();
+    // A payload shorter than its schema needs.
+    rec.write(ch, 7, 7, &[0, 1, 0, 0, 1, 0]).unwrap();
+    rec.finish().unwrap();
+    let (msgs, _, _) = read_all(&path, ReadOptions::default());
+    let m = &msgs[0];
+    let decoder = TypedDecoder::<TactileProbe>::for_schema(m.schema_text())
+        .map_err(|e| m.channel.schema_error(&m.file, e))
+        .unwrap();
+    let err = m.decode_error(decoder.decode(&m.data).unwrap_err());
+    let text = err.to_string();
+    assert!(text.contains("short.mcap"), "{text}");
+    assert!(text.contains("topic /tactile/probe"), "{text}");
+    assert!(text.contains(&format!("at byte {}", m.offset)), "{text}");
+    assert!(text.contains("log time 7"), "{text}");
+    let bad = m.channel.schema_error(
+        &m.file,
+        crate::ros2msg::Plan::from_schema("pkg/msg/X", "int32 x\nfoo/Bar y\n").unwrap_err(),
+    );
+    assert!(
+        bad.to_string().contains("graspbag_msgs/msg/TactileProbe"),
+        "{bad}"
+    );
+}
