@@ -118,13 +118,11 @@ fn conflict_error(path: &Path, c: Conflict) -> Error {
 /// Reads and assembles one recording into its rows and manifest entry.
 fn ingest_one(id: &Identity, options: &IngestOptions) -> Result<(SourceEntry, Assembled), Error> {
     let rec = source::read(&id.path, options)?;
-    if options.strict {
-        if let Some(d) = rec.damage.first() {
-            return Err(Error::Damaged {
-                path: id.path.clone(),
-                what: d.what.clone(),
-            });
-        }
+    if let Some(d) = rec.damage.first().filter(|_| options.strict) {
+        return Err(Error::Damaged {
+            path: id.path.clone(),
+            what: d.what.clone(),
+        });
     }
     let partial = !rec.damage.is_empty();
     let mut rows = assemble::assemble(rec.events, &rec.damage, measured_mu0)
@@ -193,14 +191,15 @@ pub fn ingest(
             skipped.push(id.path.clone());
             continue;
         }
-        if let Some((sha, first)) = by_session.get(&id.session) {
-            if *sha != id.sha256 {
-                return Err(Error::SessionConflict {
-                    session: id.session.clone(),
-                    first: first.clone(),
-                    second: id.path.clone(),
-                });
-            }
+        if let Some((_, first)) = by_session
+            .get(&id.session)
+            .filter(|(sha, _)| *sha != id.sha256)
+        {
+            return Err(Error::SessionConflict {
+                session: id.session.clone(),
+                first: first.clone(),
+                second: id.path.clone(),
+            });
         }
         by_sha.insert(id.sha256.clone(), id.path.clone());
         by_session.insert(id.session.clone(), (id.sha256.clone(), id.path.clone()));

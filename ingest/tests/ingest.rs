@@ -1,0 +1,876 @@
+//! End-to-end tests of `ingest::ingest` on recordings written with the schemas Recorder.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, Int32Type, UInt32Type};
+use arrow_array::{Array, RecordBatch};
+use ingest::{Error, IngestOptions, Manifest};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use schemas::bag::{ChannelId, RecordOptions, Recorder};
+use schemas::cdr::{CdrWriter, Endianness};
+use schemas::msgs::{
+    Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
+    TactileProbe, Time, TrialEvent, Vector3,
+};
+
+const PROBE: &str = "/tactile/probe";
+const CONTROLLER: &str = "/grasp/controller";
+const TRIAL: &str = "/grasp/trial";
+
+/// A recording being written, with a clock for log times.
+struct Rec {
+    rec: Recorder,
+    probe: ChannelId,
+    ctl: ChannelId,
+    trial: ChannelId,
+    /// Next log time (ns).
+    t: u64,
+    /// Log times of (first, last) message per trial, as written.
+    spans: BTreeMap<u32, (u64, u64)>,
+}
+
+impl Rec {
+    fn create(path: &Path, options: RecordOptions) -> Rec {
+        let mut rec = Recorder::create(path, options).unwrap();
+        let probe = rec
+            .add_channel(PROBE, TactileProbe::TYPE_NAME, &TactileProbe::schema_text())
+            .unwrap();
+        let ctl = rec
+            .add_channel(
+                CONTROLLER,
+                ControllerEvent::TYPE_NAME,
+                &ControllerEvent::schema_text(),
+            )
+            .unwrap();
+        let trial = rec
+            .add_channel(TRIAL, TrialEvent::TYPE_NAME, &TrialEvent::schema_text())
+            .unwrap();
+        let mut metadata = BTreeMap::new();
+        metadata.insert("hand".to_string(), r#"{"fingers":3}"#.to_string());
+        metadata.insert("controller".to_string(), r#"{"delta":0.01}"#.to_string());
+        rec.set_metadata("graspbag", metadata).unwrap();
+        Rec {
+            rec,
+            probe,
+            ctl,
+            trial,
+            t: 1_000_000_000,
+            spans: BTreeMap::new(),
+        }
+    }
+
+    fn new(path: &Path) -> Rec {
+        Rec::create(path, RecordOptions::default())
+    }
+
+    fn put(&mut self, channel: ChannelId, trial_id: u32, payload: &[u8]) {
+        self.t += 1_000;
+        let t = self.t;
+        self.rec.write(channel, t, t, payload).unwrap();
+        let span = self.spans.entry(trial_id).or_insert((t, t));
+        span.1 = t;
+    }
+
+    fn header(&self) -> Header {
+        Header {
+            stamp: Time::from_nanos(self.t as i64 + 1_000),
+            frame_id: "hand".into(),
+        }
+    }
+
+    fn started(&mut self, trial_id: u32) {
+        let m = TrialEvent {
+            header: self.header(),
+            trial_id,
+            event: TrialEvent::STARTED,
+            object: object(),
+            mu0: f64::NAN,
+            score: f64::NAN,
+            end_reason: String::new(),
+        };
+        self.put(self.trial, trial_id, &m.to_cdr());
+    }
+
+    fn ended(&mut self, trial_id: u32, mu0: f64, reason: &str) {
+        let m = TrialEvent {
+            header: self.header(),
+            trial_id,
+            event: TrialEvent::ENDED,
+            object: ObjectDescription::default(),
+            mu0,
+            score: if mu0.is_nan() {
+                f64::NAN
+            } else {
+                (1.0 - mu0).max(0.0)
+            },
+            end_reason: reason.into(),
+        };
+        self.put(self.trial, trial_id, &m.to_cdr());
+    }
+
+    fn controller(&mut self, trial_id: u32, k: u32, event: u8, set: &str) {
+        let m = ControllerEvent {
+            header: self.header(),
+            trial_id,
+            probe_index: k,
+            event,
+            contact_set: set.into(),
+        };
+        self.put(self.ctl, trial_id, &m.to_cdr());
+    }
+
+    fn probe_msg(&self, trial_id: u32, k: u32) -> TactileProbe {
+        TactileProbe {
+            header: self.header(),
+            trial_id,
+            probe_index: k,
+            contacts: contacts(k),
+        }
+    }
+
+    fn probe(&mut self, trial_id: u32, k: u32) {
+        let m = self.probe_msg(trial_id, k);
+        self.put(self.probe, trial_id, &m.to_cdr());
+    }
+
+    /// A protocol trial (§2a): STARTED, ACTIVATED T1 at 0, probes 0..n, CONVERGED at
+    /// `converge`, ENDED.
+    fn trial(&mut self, trial_id: u32, n: u32, converge: Option<u32>, mu0: f64) {
+        self.started(trial_id);
+        self.controller(trial_id, 0, ControllerEvent::ACTIVATED, "T1");
+        for k in 0..n {
+            self.probe(trial_id, k);
+            if converge == Some(k) {
+                self.controller(trial_id, k, ControllerEvent::CONVERGED, "T1");
+            }
+        }
+        let reason = if converge.is_some() {
+            "terminated"
+        } else {
+            "probe_limit"
+        };
+        self.ended(trial_id, mu0, reason);
+    }
+
+    fn finish(self) -> BTreeMap<u32, (u64, u64)> {
+        self.rec.finish().unwrap();
+        self.spans
+    }
+}
+
+fn object() -> ObjectDescription {
+    ObjectDescription {
+        label: "cylinder".into(),
+        dimensions: vec![0.03, 0.1],
+        pose: Pose {
+            position: Point {
+                x: 0.0,
+                y: 0.0,
+                z: 0.12,
+            },
+            orientation: Quaternion::default(),
+        },
+        mesh_uri: String::new(),
+    }
+}
+
+/// Three fingers on a cylinder of radius 0.03, the thumb drifting with `k`.
+fn contacts(k: u32) -> Vec<Contact> {
+    let at = |finger: u8, angle: f64| {
+        let (s, c) = angle.sin_cos();
+        Contact {
+            finger,
+            in_contact: true,
+            position: Point {
+                x: 0.03 * c,
+                y: 0.03 * s,
+                z: 0.0,
+            },
+            normal: Vector3 { x: c, y: s, z: 0.0 },
+            normal_force: 0.07,
+        }
+    };
+    vec![
+        at(0, std::f64::consts::PI + 0.3 / (1.0 + k as f64)),
+        at(1, 0.2),
+        at(2, -0.4),
+    ]
+}
+
+fn read_table(path: &Path) -> (arrow_schema::SchemaRef, Vec<RecordBatch>) {
+    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
+    let schema = builder.schema().clone();
+    let batches = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    (schema, batches)
+}
+
+fn strings(batches: &[RecordBatch], col: &str) -> Vec<Option<String>> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            let a = b.column_by_name(col).unwrap().as_string::<i32>().clone();
+            (0..a.len())
+                .map(move |i| a.is_valid(i).then(|| a.value(i).to_string()))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+fn u32s(batches: &[RecordBatch], col: &str) -> Vec<u32> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            b.column_by_name(col)
+                .unwrap()
+                .as_primitive::<UInt32Type>()
+                .values()
+                .to_vec()
+        })
+        .collect()
+}
+
+fn f64s(batches: &[RecordBatch], col: &str) -> Vec<f64> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            b.column_by_name(col)
+                .unwrap()
+                .as_primitive::<Float64Type>()
+                .values()
+                .to_vec()
+        })
+        .collect()
+}
+
+fn manifest(dir: &Path) -> Manifest {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+fn opts() -> IngestOptions {
+    IngestOptions::default()
+}
+
+/// A bag directory with `trials` protocol trials of 6 probes, converging at 3 on even ids.
+fn simple_bag(path: &Path, trials: std::ops::Range<u32>) {
+    let mut r = Rec::new(path);
+    for id in trials {
+        r.trial(id, 6, (id % 2 == 0).then_some(3), 0.25);
+    }
+    r.finish();
+}
+
+#[test]
+fn a_bag_becomes_three_tables_and_a_manifest() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = tmp.path().join("native-s1-0000");
+    simple_bag(&bag, 0..3);
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&bag), &out, &opts()).unwrap();
+    assert_eq!(report.rows_added.probes, 18);
+    assert_eq!(report.rows_added.segments, 3);
+    assert_eq!(report.rows_added.trials, 3);
+    assert_eq!(report.added.len(), 1);
+    assert!(report.skipped.is_empty());
+
+    let (schema, probes) = read_table(&out.join("probes.parquet"));
+    assert_eq!(schema.fields(), schemas::tables::probes_schema().fields());
+    assert_eq!(
+        strings(&probes, "session"),
+        vec![Some("native-s1-0000".to_string()); 18]
+    );
+    assert_eq!(u32s(&probes, "trial_id")[..7], [0, 0, 0, 0, 0, 0, 1]);
+    assert_eq!(u32s(&probes, "probe_index")[..7], [0, 1, 2, 3, 4, 5, 0]);
+    let eps = f64s(&probes, "epsilon");
+    assert!(eps[..4].iter().all(|e| e.is_finite()));
+    // trial 0 converged at 3: probes 4, 5 are idle
+    assert!(eps[4].is_nan() && eps[5].is_nan());
+    let seg = probes[0].column_by_name("segment").unwrap();
+    assert!(seg.is_valid(3) && seg.is_null(4));
+    assert_eq!(seg.as_primitive::<Int32Type>().value(0), 0);
+    let stamp = probes[0]
+        .column_by_name("stamp_ns")
+        .unwrap()
+        .as_primitive::<arrow_array::types::Int64Type>()
+        .value(0);
+    assert!(stamp > 1_000_000_000);
+
+    let (schema, segments) = read_table(&out.join("segments.parquet"));
+    assert_eq!(schema.fields(), schemas::tables::segments_schema().fields());
+    assert_eq!(u32s(&segments, "last_probe"), [3, 5, 3]);
+    assert_eq!(u32s(&segments, "n_probes"), [4, 6, 4]);
+    assert!((f64s(&segments, "epsilon_final")[0] - eps[3]).abs() < 1e-12);
+
+    let (schema, trials) = read_table(&out.join("trials.parquet"));
+    assert_eq!(schema.fields(), schemas::tables::trials_schema().fields());
+    assert_eq!(
+        strings(&trials, "end_reason"),
+        [
+            Some("terminated".to_string()),
+            Some("probe_limit".to_string()),
+            Some("terminated".to_string())
+        ]
+    );
+    assert_eq!(strings(&trials, "mu0_source")[0].as_deref(), Some("logged"));
+    assert_eq!(
+        strings(&trials, "object_label")[0].as_deref(),
+        Some("cylinder")
+    );
+    assert_eq!(u32s(&trials, "n_probes"), [6, 6, 6]);
+
+    let m = manifest(&out);
+    assert_eq!(m.row_counts.probes, 18);
+    assert_eq!(m.sources.len(), 1);
+    let s = &m.sources[0];
+    assert_eq!(s.path, bag.to_string_lossy());
+    assert_eq!(s.session, "native-s1-0000");
+    assert!(!s.partial);
+    let file = bag.join("native-s1-0000_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    assert_eq!(s.size, bytes.len() as u64);
+    assert_eq!(
+        s.sha256,
+        sha256_hex(format!("{}\n", sha256_hex(&bytes)).as_bytes())
+    );
+    assert_eq!(s.metadata.as_ref().unwrap()["controller"]["delta"], 0.01);
+    // no temporaries left
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 4, "{names:?}");
+}
+
+#[test]
+fn reingest_is_a_noop_and_new_sources_merge_sorted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let b = tmp.path().join("b.mcap");
+    let a = tmp.path().join("a.mcap");
+    simple_bag(&b, 0..2);
+    simple_bag(&a, 0..3);
+    let out = tmp.path().join("ds");
+    ingest::ingest(std::slice::from_ref(&b), &out, &opts()).unwrap();
+    let before = std::fs::read(out.join("probes.parquet")).unwrap();
+    let again = ingest::ingest(std::slice::from_ref(&b), &out, &opts()).unwrap();
+    assert_eq!(again.skipped, std::slice::from_ref(&b));
+    assert_eq!(again.rows_added.probes, 0);
+    assert_eq!(std::fs::read(out.join("probes.parquet")).unwrap(), before);
+
+    let report = ingest::ingest(&[a.clone(), b.clone()], &out, &opts()).unwrap();
+    assert_eq!(report.skipped, std::slice::from_ref(&b));
+    assert_eq!(report.rows_added.trials, 3);
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let sessions: Vec<_> = strings(&trials, "session").into_iter().flatten().collect();
+    assert_eq!(sessions, ["a", "a", "a", "b", "b"]);
+    assert_eq!(u32s(&trials, "trial_id"), [0, 1, 2, 0, 1]);
+    let m = manifest(&out);
+    assert_eq!(m.row_counts.trials, 5);
+    assert_eq!(
+        m.sources
+            .iter()
+            .map(|s| s.session.as_str())
+            .collect::<Vec<_>>(),
+        ["b", "a"]
+    );
+
+    // The same dataset from one call, in either order: the same tables.
+    for order in [[a.clone(), b.clone()], [b.clone(), a.clone()]] {
+        let out2 = tmp
+            .path()
+            .join(format!("ds-{}", order[0].display()).replace('/', "_"));
+        ingest::ingest(&order, &out2, &opts()).unwrap();
+        for table in ["probes.parquet", "segments.parquet", "trials.parquet"] {
+            assert_eq!(
+                read_table(&out.join(table)).1,
+                read_table(&out2.join(table)).1,
+                "{table}"
+            );
+        }
+    }
+}
+
+#[test]
+fn two_recordings_with_one_session_name_are_an_error_naming_both() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::create_dir(tmp.path().join("x")).unwrap();
+    std::fs::create_dir(tmp.path().join("y")).unwrap();
+    let first = tmp.path().join("x/run.mcap");
+    let second = tmp.path().join("y/run.mcap");
+    simple_bag(&first, 0..1);
+    simple_bag(&second, 0..2);
+    let out = tmp.path().join("ds");
+    let err = ingest::ingest(&[first.clone(), second.clone()], &out, &opts()).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::SessionConflict { .. }), "{msg}");
+    assert!(
+        msg.contains("x/run.mcap") && msg.contains("y/run.mcap"),
+        "{msg}"
+    );
+    // and against the manifest
+    ingest::ingest(std::slice::from_ref(&first), &out, &opts()).unwrap();
+    let err = ingest::ingest(std::slice::from_ref(&second), &out, &opts()).unwrap_err();
+    assert!(matches!(err, Error::SessionConflict { .. }), "{err}");
+}
+
+#[test]
+fn an_interrupted_ingest_leaves_the_previous_dataset_intact() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a.mcap");
+    let b = tmp.path().join("b.mcap");
+    simple_bag(&a, 0..2);
+    simple_bag(&b, 0..3);
+    let out = tmp.path().join("ds");
+    ingest::ingest(std::slice::from_ref(&a), &out, &opts()).unwrap();
+    let snapshot = |dir: &Path| -> BTreeMap<String, Vec<u8>> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect()
+    };
+    let before = snapshot(&out);
+    let err = ingest::ingest(
+        std::slice::from_ref(&b),
+        &out,
+        &opts().with_abort_after_temp(true),
+    )
+    .unwrap_err();
+    assert!(matches!(err, Error::AbortedForTest { .. }), "{err}");
+    let after = snapshot(&out);
+    // The tables and the manifest are untouched; only the temporary file is new.
+    for (name, bytes) in &before {
+        assert_eq!(after.get(name), Some(bytes), "{name}");
+    }
+    assert_eq!(after.len(), before.len() + 1);
+    // The next ingest cleans up and adds b.
+    let report = ingest::ingest(std::slice::from_ref(&b), &out, &opts()).unwrap();
+    assert_eq!(report.rows_added.trials, 3);
+    assert_eq!(snapshot(&out).len(), 4);
+    assert_eq!(manifest(&out).row_counts.trials, 5);
+}
+
+#[test]
+fn a_truncated_recording_keeps_its_complete_trials() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("cut.mcap");
+    let mut r = Rec::create(&path, RecordOptions::default().with_chunk_size(2048));
+    for id in 0..8 {
+        r.trial(id, 8, Some(4), 0.2);
+    }
+    r.finish();
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let chunk = &summary.chunk_indexes[summary.chunk_indexes.len() / 2];
+    let cut = chunk.chunk_start_offset + chunk.chunk_length / 2;
+    std::fs::write(&path, &bytes[..cut as usize]).unwrap();
+
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let ids = u32s(&trials, "trial_id");
+    assert!(!ids.is_empty() && ids.len() < 8, "{ids:?}");
+    assert_eq!(ids, (0..ids.len() as u32).collect::<Vec<_>>());
+    assert!(u32s(&trials, "n_probes").iter().all(|&n| n == 8));
+    assert!(strings(&trials, "end_reason").iter().all(|r| r.is_some()));
+    let s = &report.added[0];
+    assert!(s.partial);
+    assert!(
+        s.warnings.iter().any(|w| w.contains("dropped")),
+        "{:?}",
+        s.warnings
+    );
+    assert!(manifest(&out).sources[0].partial);
+
+    let strict_out = tmp.path().join("strict");
+    let err = ingest::ingest(
+        std::slice::from_ref(&path),
+        &strict_out,
+        &opts().with_strict(true),
+    )
+    .unwrap_err();
+    assert!(matches!(err, Error::Damaged { .. }), "{err}");
+    assert!(err.to_string().contains("cut.mcap"), "{err}");
+    assert!(!strict_out.join("manifest.json").exists());
+}
+
+#[test]
+fn a_damaged_chunk_drops_every_trial_it_overlaps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("damaged.mcap");
+    let mut r = Rec::create(&path, RecordOptions::default().with_chunk_size(3000));
+    for id in 0..10 {
+        r.trial(id, 8, Some(4), 0.2);
+    }
+    let spans = r.finish();
+    let mut bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.chunk_indexes.len() >= 5);
+    let chunk = &summary.chunk_indexes[summary.chunk_indexes.len() / 2];
+    let at = (chunk.chunk_start_offset + chunk.chunk_length - 20) as usize;
+    bytes[at] ^= 0xff;
+    bytes[at - 7] ^= 0x55;
+    std::fs::write(&path, &bytes).unwrap();
+
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let kept = u32s(&trials, "trial_id");
+    let overlaps =
+        |&(a, b): &(u64, u64)| a <= chunk.message_end_time && chunk.message_start_time <= b;
+    let expected: Vec<u32> = spans
+        .iter()
+        .filter(|(_, span)| !overlaps(span))
+        .map(|(&id, _)| id)
+        .collect();
+    assert!(expected.len() < 10);
+    assert_eq!(kept, expected);
+    let (_, probes) = read_table(&out.join("probes.parquet"));
+    assert_eq!(
+        probes.iter().map(|b| b.num_rows()).sum::<usize>(),
+        kept.len() * 8
+    );
+    assert!(report.added[0].partial);
+}
+
+#[test]
+fn no_graspbag_topics_is_an_error_naming_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("camera.mcap");
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let ch = rec
+        .add_channel("/camera/image", "sensor_msgs/msg/Image", "uint8[] data\n")
+        .unwrap();
+    rec.write(ch, 1, 1, &[0, 1, 0, 0, 0, 0, 0, 0]).unwrap();
+    rec.finish().unwrap();
+    let err =
+        ingest::ingest(std::slice::from_ref(&path), &tmp.path().join("ds"), &opts()).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::NoTopics { .. }), "{msg}");
+    for needle in [PROBE, CONTROLLER, TRIAL, "camera.mcap", "/camera/image"] {
+        assert!(msg.contains(needle), "{needle} not in {msg}");
+    }
+}
+
+#[test]
+fn topics_are_configurable() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("renamed.mcap");
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let ch = rec
+        .add_channel(
+            "/hand/probe",
+            TactileProbe::TYPE_NAME,
+            &TactileProbe::schema_text(),
+        )
+        .unwrap();
+    let r = Rec::new(&tmp.path().join("unused.mcap"));
+    rec.write(ch, 5, 5, &r.probe_msg(3, 0).to_cdr()).unwrap();
+    rec.finish().unwrap();
+    let out = tmp.path().join("ds");
+    let err = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap_err();
+    assert!(matches!(err, Error::NoTopics { .. }));
+    let report = ingest::ingest(
+        std::slice::from_ref(&path),
+        &out,
+        &opts().with_topic_probe("/hand/probe"),
+    )
+    .unwrap();
+    assert_eq!(report.rows_added.probes, 1);
+    assert_eq!(report.rows_added.trials, 1);
+}
+
+const PROBE_WITHOUT_INDEX: &str = "std_msgs/Header header
+uint32 trial_id
+graspbag_msgs/Contact[] contacts
+================================================================================
+MSG: graspbag_msgs/Contact
+uint8 finger
+bool in_contact
+geometry_msgs/Point position
+geometry_msgs/Vector3 normal
+float64 normal_force
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+";
+
+#[test]
+fn a_schema_lacking_a_needed_field_is_an_error_naming_topic_type_and_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("old.mcap");
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let ch = rec
+        .add_channel(PROBE, TactileProbe::TYPE_NAME, PROBE_WITHOUT_INDEX)
+        .unwrap();
+    rec.write(ch, 5, 5, &[0, 1, 0, 0, 0, 0, 0, 0]).unwrap();
+    rec.finish().unwrap();
+    let err =
+        ingest::ingest(std::slice::from_ref(&path), &tmp.path().join("ds"), &opts()).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::Schema { .. }), "{msg}");
+    for needle in [
+        PROBE,
+        "graspbag_msgs/msg/TactileProbe",
+        "probe_index",
+        "old.mcap",
+    ] {
+        assert!(msg.contains(needle), "{needle} not in {msg}");
+    }
+}
+
+#[test]
+fn a_schema_with_extra_fields_decodes_with_one_warning_per_topic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("newer.mcap");
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let text = TactileProbe::schema_text().replacen(
+        "graspbag_msgs/Contact[] contacts",
+        "graspbag_msgs/Contact[] contacts\nuint8 quality",
+        1,
+    );
+    assert_ne!(text, TactileProbe::schema_text());
+    let ch = rec
+        .add_channel(PROBE, TactileProbe::TYPE_NAME, &text)
+        .unwrap();
+    let r = Rec::new(&tmp.path().join("unused.mcap"));
+    for k in 0..3 {
+        let mut w = CdrWriter::new(Endianness::Little);
+        r.probe_msg(1, k).write_fields(&mut w);
+        w.write_u8(9);
+        rec.write(ch, 10 + k as u64, 10, &w.finish()).unwrap();
+    }
+    rec.finish().unwrap();
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    assert_eq!(report.rows_added.probes, 3);
+    let warnings: Vec<String> = report.warnings().collect();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].contains("quality") && warnings[0].contains(PROBE));
+    let (_, probes) = read_table(&out.join("probes.parquet"));
+    assert_eq!(u32s(&probes, "probe_index"), [0, 1, 2]);
+}
+
+#[test]
+fn unrelated_topics_are_never_decoded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("robot.mcap");
+    let mut r = Rec::new(&path);
+    // A topic whose schema would not even parse, and whose payloads are junk.
+    let junk = r
+        .rec
+        .add_channel(
+            "/camera/image",
+            "sensor_msgs/msg/Image",
+            "this is not a schema !!",
+        )
+        .unwrap();
+    for i in 0..50 {
+        r.rec.write(junk, 500 + i, 500 + i, &[0xde, 0xad]).unwrap();
+    }
+    r.trial(0, 4, Some(2), 0.1);
+    r.finish();
+    let report =
+        ingest::ingest(std::slice::from_ref(&path), &tmp.path().join("ds"), &opts()).unwrap();
+    assert_eq!(report.rows_added.probes, 4);
+    assert_eq!(report.warnings().count(), 0);
+}
+
+#[test]
+fn duplicates_out_of_order_times_and_reused_ids() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Every message logged twice, and log times running backwards.
+    let path = tmp.path().join("messy.mcap");
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let probe = rec
+        .add_channel(PROBE, TactileProbe::TYPE_NAME, &TactileProbe::schema_text())
+        .unwrap();
+    let ctl = rec
+        .add_channel(
+            CONTROLLER,
+            ControllerEvent::TYPE_NAME,
+            &ControllerEvent::schema_text(),
+        )
+        .unwrap();
+    let r = Rec::new(&tmp.path().join("unused.mcap"));
+    let act = ControllerEvent {
+        header: Header::default(),
+        trial_id: 2,
+        probe_index: 0,
+        event: ControllerEvent::ACTIVATED,
+        contact_set: "T12".into(),
+    };
+    let mut t = 1_000_000;
+    for k in (0..5).rev() {
+        for _ in 0..2 {
+            rec.write(probe, t, t, &r.probe_msg(2, k).to_cdr()).unwrap();
+            t -= 10;
+        }
+    }
+    rec.write(ctl, t, t, &act.to_cdr()).unwrap();
+    rec.write(ctl, t + 3, t + 3, &act.to_cdr()).unwrap();
+    rec.finish().unwrap();
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    assert_eq!(report.rows_added.probes, 5);
+    assert_eq!(report.rows_added.segments, 1);
+    let (_, probes) = read_table(&out.join("probes.parquet"));
+    assert_eq!(u32s(&probes, "probe_index"), [0, 1, 2, 3, 4]);
+    let dots = f64s(&probes, "epsilon_dot");
+    assert!(dots[0].is_nan() && dots[1..].iter().all(|d| d.is_finite()));
+
+    // The same probe index with other contents: an error naming the trial.
+    let path = tmp.path().join("reused.mcap");
+    let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
+    let probe = rec
+        .add_channel(PROBE, TactileProbe::TYPE_NAME, &TactileProbe::schema_text())
+        .unwrap();
+    let mut m = r.probe_msg(7, 1);
+    rec.write(probe, 1, 1, &m.to_cdr()).unwrap();
+    m.contacts[0].normal_force = 0.09;
+    rec.write(probe, 2, 2, &m.to_cdr()).unwrap();
+    rec.finish().unwrap();
+    let err = ingest::ingest(
+        std::slice::from_ref(&path),
+        &tmp.path().join("ds2"),
+        &opts(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, Error::ProbeTwice { trial_id: 7, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("trial 7"), "{err}");
+}
+
+#[test]
+fn the_same_trial_ids_in_two_recordings_are_told_apart_by_session() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("robot-a");
+    let b = tmp.path().join("robot-b");
+    simple_bag(&a, 0..2);
+    let mut r = Rec::new(&b);
+    r.trial(0, 3, None, 0.5);
+    r.trial(1, 3, None, 0.5);
+    r.finish();
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(&[b, a], &out, &opts()).unwrap();
+    assert_eq!(report.rows_added.trials, 4);
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    assert_eq!(u32s(&trials, "trial_id"), [0, 1, 0, 1]);
+    assert_eq!(u32s(&trials, "n_probes"), [6, 6, 3, 3]);
+}
+
+#[test]
+fn measured_mu0_when_the_log_has_none() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("robot.mcap");
+    let mut r = Rec::new(&path);
+    r.started(0);
+    r.controller(0, 0, ControllerEvent::ACTIVATED, "T12");
+    for k in 0..3 {
+        r.probe(0, k);
+    }
+    r.ended(0, f64::NAN, "terminated");
+    r.started(1);
+    r.controller(1, 0, ControllerEvent::ACTIVATED, "T12");
+    r.probe(1, 0);
+    r.ended(1, f64::NAN, "aborted");
+    r.finish();
+    let out = tmp.path().join("ds");
+    ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    assert_eq!(
+        strings(&trials, "mu0_source"),
+        [Some("measured".to_string()), Some("logged".to_string())]
+    );
+    let mu0 = f64s(&trials, "mu0");
+    let expected = grasp::mu0::mu0(
+        &contacts(2)
+            .iter()
+            .map(|c| {
+                grasp::contact::ContactPoint::new(
+                    grasp::math::Point::new(c.position.x, c.position.y, c.position.z),
+                    grasp::math::Vector::new(c.normal.x, c.normal.y, c.normal.z),
+                )
+            })
+            .collect::<Vec<_>>(),
+    )
+    .unwrap()
+    .unwrap_or(f64::INFINITY);
+    assert!((mu0[0] - expected).abs() < 1e-9, "{} vs {expected}", mu0[0]);
+    assert!(mu0[1].is_nan());
+    let score = f64s(&trials, "score");
+    assert!((score[0] - grasp::mu0::score(Some(expected).filter(|m| m.is_finite()))).abs() < 1e-9);
+}
+
+#[test]
+fn bad_normals_keep_the_probe_with_nan_epsilon() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("bad.mcap");
+    let mut r = Rec::new(&path);
+    r.controller(0, 0, ControllerEvent::ACTIVATED, "T1");
+    for (k, n) in [
+        [f64::NAN, 0.0, 0.0],
+        [f64::NEG_INFINITY, 0.0, 0.0],
+        [0.0; 3],
+        [1.0, 0.0, 0.0],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut m = r.probe_msg(0, k as u32);
+        m.contacts[1].normal = Vector3 {
+            x: n[0],
+            y: n[1],
+            z: n[2],
+        };
+        r.put(r.probe, 0, &m.to_cdr());
+    }
+    r.finish();
+    let out = tmp.path().join("ds");
+    ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let (_, probes) = read_table(&out.join("probes.parquet"));
+    let eps = f64s(&probes, "epsilon");
+    assert_eq!(eps.len(), 4);
+    assert!(eps[..3].iter().all(|e| e.is_nan()));
+    assert!(eps[3].is_finite());
+}
+
+#[test]
+fn missing_recording_is_an_error_naming_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let missing: PathBuf = tmp.path().join("nope.mcap");
+    let err = ingest::ingest(&[missing], &tmp.path().join("ds"), &opts()).unwrap_err();
+    assert!(err.to_string().contains("nope.mcap"), "{err}");
+    assert!(!tmp.path().join("ds").join("manifest.json").exists());
+}
