@@ -82,49 +82,47 @@ impl SegmentObservations {
     pub fn from_record(record: &TrialRecord) -> Vec<SegmentObservations> {
         let label = (!record.object.label.is_empty()).then(|| record.object.label.clone());
         let mut out = Vec::new();
-        let mut current: Option<(ContactSet, Vec<(f64, f64)>, bool)> = None;
+        let mut open: Option<OpenSegment> = None;
+        let close = |open: Option<OpenSegment>, out: &mut Vec<SegmentObservations>| {
+            if let Some(segment) = open.filter(|s| s.converged) {
+                out.push(SegmentObservations {
+                    controller: segment.controller,
+                    label: label.clone(),
+                    observations: segment.observations,
+                });
+            }
+        };
         for step in &record.steps {
             let obs = &step.observation;
-            let (controller, observations, converged) =
-                current.get_or_insert_with(|| (obs.contact_set, Vec::new(), false));
-            if *controller != obs.contact_set {
-                // A switch the record did not mark: close the segment here.
-                if *converged {
-                    out.push(SegmentObservations {
-                        controller: *controller,
-                        label: label.clone(),
-                        observations: std::mem::take(observations),
-                    });
-                }
-                *controller = obs.contact_set;
-                observations.clear();
-                *converged = false;
+            if open
+                .as_ref()
+                .is_some_and(|s| s.controller != obs.contact_set)
+            {
+                // A switch the record did not mark: the segment ends here all the same.
+                close(open.take(), &mut out);
             }
-            if !*converged {
-                observations.push((obs.epsilon, obs.epsilon_dot));
-                *converged = obs.converged;
+            let segment = open.get_or_insert_with(|| OpenSegment {
+                controller: obs.contact_set,
+                observations: Vec::new(),
+                converged: false,
+            });
+            if !segment.converged {
+                segment.observations.push((obs.epsilon, obs.epsilon_dot));
+                segment.converged = obs.converged;
             }
             if matches!(step.action, Some(Action::Switch(_))) {
-                let (controller, observations, converged) =
-                    current.take().expect("a segment is open");
-                if converged {
-                    out.push(SegmentObservations {
-                        controller,
-                        label: label.clone(),
-                        observations,
-                    });
-                }
+                close(open.take(), &mut out);
             }
         }
-        if let Some((controller, observations, true)) = current {
-            out.push(SegmentObservations {
-                controller,
-                label,
-                observations,
-            });
-        }
+        close(open, &mut out);
         out
     }
+}
+
+struct OpenSegment {
+    controller: ContactSet,
+    observations: Vec<(f64, f64)>,
+    converged: bool,
 }
 
 /// Sufficient statistics of a set of (ε, ε̇) observations: everything the fit, the likelihood and
@@ -811,6 +809,64 @@ mod tests {
         );
         assert_eq!(set.counts.after, 2);
         assert_eq!(set.of(ContactSet::T1).count(), 1);
+    }
+
+    #[test]
+    fn converged_segments_are_read_from_a_trial_record() {
+        use grasp::math::Pose;
+        use grasp::trial::{EndReason, ObjectInfo, Observation, Outcome, Step};
+        let step = |probe, c, e: f64, d: f64, converged, action| Step {
+            contacts: Vec::new(),
+            observation: Observation {
+                probe_index: probe,
+                contact_set: c,
+                epsilon: e,
+                epsilon_dot: d,
+                converged,
+            },
+            action,
+        };
+        let (t1, t12) = (ContactSet::T1, ContactSet::T12);
+        let nan = f64::NAN;
+        let steps = vec![
+            // π_T1 converges at probe 2 and the agent switches: a converged segment of 3 probes.
+            step(0, t1, 1.0, nan, false, Some(Action::Keep)),
+            step(1, t1, 0.5, -0.5, false, Some(Action::Keep)),
+            step(2, t1, 0.495, -0.005, true, Some(Action::Switch(t12))),
+            // π_T12 switched away before converging: no model.
+            step(3, t12, 0.495, nan, false, Some(Action::Keep)),
+            step(4, t12, 0.3, -0.195, false, Some(Action::Switch(t1))),
+            // π_T1 again, converged at the last probe.
+            step(5, t1, 0.3, nan, false, Some(Action::Keep)),
+            step(6, t1, 0.2, -0.1, false, Some(Action::Keep)),
+            step(7, t1, 0.195, -0.005, true, None),
+        ];
+        let record = TrialRecord {
+            trial_id: 4,
+            family: None,
+            object: ObjectInfo {
+                label: "prism".into(),
+                dimensions: Vec::new(),
+                pose: Pose::identity(),
+                mesh_uri: String::new(),
+            },
+            steps,
+            outcome: Outcome {
+                trial_id: 4,
+                end_reason: EndReason::Terminated,
+                mu0: Some(0.1),
+                score: 0.9,
+                n_probes: 8,
+            },
+        };
+        let segments = SegmentObservations::from_record(&record);
+        assert_eq!(segments.len(), 2);
+        assert!(segments.iter().all(|s| s.controller == t1));
+        assert!(segments.iter().all(|s| s.label.as_deref() == Some("prism")));
+        assert_eq!(segments[0].observations.len(), 3);
+        assert_eq!(segments[0].observations[2], (0.495, -0.005));
+        assert_eq!(segments[1].observations.len(), 3);
+        assert_eq!(segments[1].observations[0].0, 0.3);
     }
 
     #[test]

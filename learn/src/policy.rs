@@ -24,6 +24,7 @@ use std::str::FromStr;
 use std::sync::Arc;
 
 use grasp::contact::ContactSet;
+use grasp::controller::ControllerSettings;
 use grasp::trial::{Action, Observation, Outcome, Policy, TrialContext};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -134,10 +135,10 @@ pub struct PolicyFile {
     /// The Q-learning settings it was learned with (informational).
     #[serde(default)]
     pub learning: Option<QSettings>,
-    /// The controller settings it assumes (δ, ℓ, gains, curvature prior), as the controllers
-    /// write them; `null` when unstated.
+    /// The controller settings it assumes (δ, ℓ, gains, curvature prior); `None` (`null`) when
+    /// unstated, and then whoever runs it uses the controllers' defaults.
     #[serde(default)]
-    pub controller: serde_json::Value,
+    pub controller: Option<ControllerSettings>,
     /// Where it came from.
     #[serde(default)]
     pub provenance: Provenance,
@@ -155,7 +156,7 @@ impl PolicyFile {
             estimator: EstimatorSettings::default(),
             q_table: None,
             learning: None,
-            controller: serde_json::Value::Null,
+            controller: None,
             provenance: Provenance {
                 method: "fixed".into(),
                 ..Provenance::default()
@@ -180,14 +181,14 @@ impl PolicyFile {
             estimator,
             q_table: Some(q_table),
             learning: Some(learning),
-            controller: serde_json::Value::Null,
+            controller: None,
             provenance: Provenance::default(),
         }
     }
 
     /// The file with these controller settings.
-    pub fn with_controller(mut self, controller: serde_json::Value) -> PolicyFile {
-        self.controller = controller;
+    pub fn with_controller(mut self, controller: ControllerSettings) -> PolicyFile {
+        self.controller = Some(controller);
         self
     }
 
