@@ -91,7 +91,7 @@ pub fn encapsulation_name(id: u16) -> &'static str {
 
 /// Why a CDR payload did not decode. Offsets count from the first byte of the payload, the
 /// 4-byte encapsulation header included.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[non_exhaustive]
 pub enum DecodeError {
     /// Fewer bytes remain than the next item needs.

@@ -3,12 +3,13 @@
 //! Integers and floats keep their ROS width; `uint8`, `byte` and `char` arrays and sequences
 //! become [`Value::Bytes`]; other arrays and sequences become [`Value::Array`]; messages become
 //! [`Value::Struct`], whose field names are shared with the plan (no allocation per name).
+//! [`Plan::encode`] is the inverse, for writing topics that have no Rust type.
 
 use std::sync::Arc;
 
 use serde::ser::{Serialize, SerializeMap, Serializer};
 
-use crate::cdr::{CdrReader, DecodeError};
+use crate::cdr::{CdrReader, CdrWriter, DecodeError, Endianness};
 use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
 
 /// A decoded value of any ROS 2 type.
@@ -280,10 +281,195 @@ impl Plan {
     }
 }
 
+/// Why a [`Value`] could not be encoded with a [`Plan`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EncodeError {
+    /// The value is not of the field's type.
+    #[error("field `{path}`: expected {expected}, got {got}")]
+    Mismatch {
+        /// Dotted path of the field, with indices.
+        path: String,
+        /// The schema's type.
+        expected: String,
+        /// The value's kind (`"float64"`, `"message"`, …), or `"nothing"` for a missing field.
+        got: String,
+    },
+    /// A fixed array of the wrong length, or a bounded string or sequence over its bound.
+    #[error("field `{path}`: {what} must be {expected}, is {got}")]
+    Length {
+        /// Dotted path of the field, with indices.
+        path: String,
+        /// `"fixed array length"`, `"sequence length"` or `"string length"`.
+        what: &'static str,
+        /// The required length or bound (`"3"`, `"at most 8"`).
+        expected: String,
+        /// The value's length.
+        got: usize,
+    },
+}
+
+fn join(path: &str, segment: &str) -> String {
+    match (path.is_empty(), segment.starts_with('[')) {
+        (true, _) | (false, true) => format!("{path}{segment}"),
+        (false, false) => format!("{path}.{segment}"),
+    }
+}
+
+impl Plan {
+    /// Encodes a [`Value::Struct`] of the plan's top-level type as a CDR payload (header
+    /// included): the inverse of [`Plan::decode`]. Fields are taken by name, in the plan's
+    /// order; extra fields of the value are ignored. Integer and float widths must match the
+    /// schema exactly; `uint8`/`byte`/`char` arrays take [`Value::Bytes`] (or an array of
+    /// [`Value::U8`]).
+    pub fn encode(&self, value: &Value, endianness: Endianness) -> Result<Vec<u8>, EncodeError> {
+        let mut w = CdrWriter::new(endianness);
+        self.encode_struct(self.root, value, "", &mut w)?;
+        Ok(w.finish())
+    }
+
+    fn encode_struct(
+        &self,
+        index: usize,
+        value: &Value,
+        path: &str,
+        w: &mut CdrWriter,
+    ) -> Result<(), EncodeError> {
+        let s = &self.structs[index];
+        let Value::Struct(sv) = value else {
+            return Err(EncodeError::Mismatch {
+                path: path.to_string(),
+                expected: s.name.to_string(),
+                got: value.kind().to_string(),
+            });
+        };
+        if s.fields.is_empty() {
+            w.write_u8(0);
+        }
+        for field in &s.fields {
+            let fpath = join(path, &field.name);
+            let v = sv.get(&field.name).ok_or_else(|| EncodeError::Mismatch {
+                path: fpath.clone(),
+                expected: self.describe(field),
+                got: "nothing".into(),
+            })?;
+            self.encode_field(field, v, &fpath, w)?;
+        }
+        Ok(())
+    }
+
+    fn encode_field(
+        &self,
+        field: &PlanField,
+        v: &Value,
+        path: &str,
+        w: &mut CdrWriter,
+    ) -> Result<(), EncodeError> {
+        if field.arity == Arity::Single {
+            return self.encode_elem(field.elem, v, path, w);
+        }
+        let mismatch = || EncodeError::Mismatch {
+            path: path.to_string(),
+            expected: self.describe(field),
+            got: v.kind().to_string(),
+        };
+        let octets = matches!(field.elem, ElemType::Primitive(p) if p.is_octet());
+        let len = match v {
+            Value::Bytes(b) if octets => b.len(),
+            Value::Array(a) => a.len(),
+            _ => return Err(mismatch()),
+        };
+        match field.arity {
+            Arity::Fixed(n) if n != len => {
+                return Err(EncodeError::Length {
+                    path: path.to_string(),
+                    what: "fixed array length",
+                    expected: n.to_string(),
+                    got: len,
+                });
+            }
+            Arity::Sequence { bound: Some(b) } if len > b => {
+                return Err(EncodeError::Length {
+                    path: path.to_string(),
+                    what: "sequence length",
+                    expected: format!("at most {b}"),
+                    got: len,
+                });
+            }
+            Arity::Sequence { .. } => w.write_seq_len(len),
+            _ => {}
+        }
+        match v {
+            Value::Bytes(b) => w.write_bytes(b),
+            Value::Array(items) => {
+                for (i, item) in items.iter().enumerate() {
+                    self.encode_elem(field.elem, item, &join(path, &format!("[{i}]")), w)?;
+                }
+            }
+            _ => unreachable!("checked above"),
+        }
+        Ok(())
+    }
+
+    fn encode_elem(
+        &self,
+        elem: ElemType,
+        v: &Value,
+        path: &str,
+        w: &mut CdrWriter,
+    ) -> Result<(), EncodeError> {
+        let mismatch = |expected: String| EncodeError::Mismatch {
+            path: path.to_string(),
+            expected,
+            got: v.kind().to_string(),
+        };
+        let check_bound = |bound: Option<usize>, len: usize| match bound {
+            Some(b) if len > b => Err(EncodeError::Length {
+                path: path.to_string(),
+                what: "string length",
+                expected: format!("at most {b}"),
+                got: len,
+            }),
+            _ => Ok(()),
+        };
+        match (elem, v) {
+            (ElemType::Primitive(p), _) => match (p, v) {
+                (Primitive::Bool, Value::Bool(x)) => w.write_bool(*x),
+                (Primitive::Byte | Primitive::Char | Primitive::U8, Value::U8(x)) => w.write_u8(*x),
+                (Primitive::I8, Value::I8(x)) => w.write_i8(*x),
+                (Primitive::I16, Value::I16(x)) => w.write_i16(*x),
+                (Primitive::U16, Value::U16(x)) => w.write_u16(*x),
+                (Primitive::I32, Value::I32(x)) => w.write_i32(*x),
+                (Primitive::U32, Value::U32(x)) => w.write_u32(*x),
+                (Primitive::I64, Value::I64(x)) => w.write_i64(*x),
+                (Primitive::U64, Value::U64(x)) => w.write_u64(*x),
+                (Primitive::F32, Value::F32(x)) => w.write_f32(*x),
+                (Primitive::F64, Value::F64(x)) => w.write_f64(*x),
+                _ => return Err(mismatch(p.name().to_string())),
+            },
+            (ElemType::String { bound }, Value::String(s)) => {
+                check_bound(bound, s.len())?;
+                w.write_string(s);
+            }
+            (ElemType::WString { bound }, Value::String(s)) => {
+                let units: Vec<u16> = s.encode_utf16().collect();
+                check_bound(bound, units.len())?;
+                w.write_seq_len(units.len());
+                for u in units {
+                    w.write_u16(u);
+                }
+            }
+            (ElemType::Struct(i), _) => self.encode_struct(i, v, path, w)?,
+            (ElemType::String { .. }, _) => return Err(mismatch("string".into())),
+            (ElemType::WString { .. }, _) => return Err(mismatch("wstring".into())),
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cdr::{CdrWriter, Endianness};
 
     #[test]
     fn decodes_a_hand_computed_layout() {
@@ -385,5 +571,182 @@ mod tests {
         let v = plan.decode(&[0, 1, 0, 0, 0]).unwrap();
         assert!(v.as_struct().unwrap().is_empty());
         assert!(plan.decode(&[0, 1, 0, 0]).is_err());
+    }
+
+    mod random_schemas {
+        use super::*;
+        use proptest::prelude::*;
+
+        #[derive(Debug, Clone)]
+        enum GenElem {
+            Prim(&'static str),
+            Str(Option<usize>),
+            WStr,
+            Nested(Vec<GenField>),
+        }
+
+        #[derive(Debug, Clone)]
+        struct GenField {
+            elem: GenElem,
+            arity: Arity,
+        }
+
+        const PRIMS: &[&str] = &[
+            "bool", "byte", "char", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+            "uint64", "float32", "float64",
+        ];
+
+        fn gen_arity() -> impl Strategy<Value = Arity> {
+            prop_oneof![
+                3 => Just(Arity::Single),
+                1 => (1usize..4).prop_map(Arity::Fixed),
+                1 => Just(Arity::Sequence { bound: None }),
+                1 => (0usize..4).prop_map(|b| Arity::Sequence { bound: Some(b) }),
+            ]
+        }
+
+        fn gen_field() -> impl Strategy<Value = GenField> {
+            let leaf = prop_oneof![
+                4 => prop::sample::select(PRIMS).prop_map(GenElem::Prim),
+                1 => prop::option::of(1usize..6).prop_map(GenElem::Str),
+                1 => Just(GenElem::WStr),
+            ];
+            let elem = leaf.prop_recursive(3, 12, 4, |inner| {
+                prop::collection::vec((inner, gen_arity()), 0..4).prop_map(|fs| {
+                    GenElem::Nested(
+                        fs.into_iter()
+                            .map(|(elem, arity)| GenField { elem, arity })
+                            .collect(),
+                    )
+                })
+            });
+            (elem, gen_arity()).prop_map(|(elem, arity)| GenField { elem, arity })
+        }
+
+        /// Renders fields as .msg lines; nested types become sections `p/T<n>`.
+        fn render(fields: &[GenField], sections: &mut Vec<String>) -> String {
+            let mut out = String::new();
+            for (i, f) in fields.iter().enumerate() {
+                let base = match &f.elem {
+                    GenElem::Prim(p) => (*p).to_string(),
+                    GenElem::Str(None) => "string".into(),
+                    GenElem::Str(Some(n)) => format!("string<={n}"),
+                    GenElem::WStr => "wstring".into(),
+                    GenElem::Nested(inner) => {
+                        let slot = sections.len();
+                        sections.push(String::new());
+                        let body = render(inner, sections);
+                        sections[slot] = format!("MSG: p/T{slot}\n{body}");
+                        format!("T{slot}")
+                    }
+                };
+                let suffix = match f.arity {
+                    Arity::Single => String::new(),
+                    Arity::Fixed(n) => format!("[{n}]"),
+                    Arity::Sequence { bound: None } => "[]".into(),
+                    Arity::Sequence { bound: Some(n) } => format!("[<={n}]"),
+                };
+                out.push_str(&format!("{base}{suffix} f{i}\n"));
+            }
+            out
+        }
+
+        fn schema_text(fields: &[GenField]) -> String {
+            let mut sections = Vec::new();
+            let mut text = render(fields, &mut sections);
+            for s in sections {
+                text.push_str("================================================================================\n");
+                text.push_str(&s);
+            }
+            text
+        }
+
+        fn elem_value(plan: &Plan, elem: ElemType) -> BoxedStrategy<Value> {
+            match elem {
+                ElemType::Primitive(p) => match p {
+                    Primitive::Bool => any::<bool>().prop_map(Value::Bool).boxed(),
+                    Primitive::Byte | Primitive::Char | Primitive::U8 => {
+                        any::<u8>().prop_map(Value::U8).boxed()
+                    }
+                    Primitive::I8 => any::<i8>().prop_map(Value::I8).boxed(),
+                    Primitive::I16 => any::<i16>().prop_map(Value::I16).boxed(),
+                    Primitive::U16 => any::<u16>().prop_map(Value::U16).boxed(),
+                    Primitive::I32 => any::<i32>().prop_map(Value::I32).boxed(),
+                    Primitive::U32 => any::<u32>().prop_map(Value::U32).boxed(),
+                    Primitive::I64 => any::<i64>().prop_map(Value::I64).boxed(),
+                    Primitive::U64 => any::<u64>().prop_map(Value::U64).boxed(),
+                    Primitive::F32 => proptest::num::f32::ANY.prop_map(Value::F32).boxed(),
+                    Primitive::F64 => proptest::num::f64::ANY.prop_map(Value::F64).boxed(),
+                },
+                ElemType::String { bound: Some(n) } => {
+                    proptest::string::string_regex(&format!("[a-z]{{0,{n}}}"))
+                        .unwrap()
+                        .prop_map(Value::String)
+                        .boxed()
+                }
+                ElemType::String { bound: None } | ElemType::WString { .. } => {
+                    "\\PC{0,12}".prop_map(Value::String).boxed()
+                }
+                ElemType::Struct(i) => struct_value(plan, i),
+            }
+        }
+
+        fn field_value(plan: &Plan, f: &PlanField) -> BoxedStrategy<Value> {
+            let octets = matches!(f.elem, ElemType::Primitive(p) if p.is_octet());
+            let range = match f.arity {
+                Arity::Single => return elem_value(plan, f.elem),
+                Arity::Fixed(n) => n..n + 1,
+                Arity::Sequence { bound } => 0..bound.unwrap_or(6) + 1,
+            };
+            if octets {
+                prop::collection::vec(any::<u8>(), range)
+                    .prop_map(Value::Bytes)
+                    .boxed()
+            } else {
+                prop::collection::vec(elem_value(plan, f.elem), range)
+                    .prop_map(Value::Array)
+                    .boxed()
+            }
+        }
+
+        fn struct_value(plan: &Plan, index: usize) -> BoxedStrategy<Value> {
+            let s = plan.struct_at(index);
+            let meta = s.meta.clone();
+            let fields: Vec<BoxedStrategy<Value>> =
+                s.fields.iter().map(|f| field_value(plan, f)).collect();
+            fields
+                .prop_map(move |values| {
+                    Value::Struct(StructValue {
+                        meta: meta.clone(),
+                        values,
+                    })
+                })
+                .boxed()
+        }
+
+        fn plan_and_value() -> impl Strategy<Value = (String, Plan, Value, Endianness)> {
+            prop::collection::vec(gen_field(), 0..6).prop_flat_map(|fields| {
+                let text = schema_text(&fields);
+                let plan = Plan::from_schema("p/msg/Root", &text).unwrap();
+                let value = struct_value(&plan, plan.root);
+                let endianness = prop_oneof![Just(Endianness::Little), Just(Endianness::Big)];
+                (Just(text), Just(plan), value, endianness)
+            })
+        }
+
+        proptest! {
+            /// Random schemas: encode → decode → encode gives the same bytes (NaN by bits), and
+            /// every strict prefix of a payload is an error, never a panic.
+            #[test]
+            fn random_schemas_round_trip((text, plan, value, e) in plan_and_value()) {
+                let bytes = plan.encode(&value, e).unwrap();
+                let decoded = plan.decode(&bytes)
+                    .map_err(|err| TestCaseError::fail(format!("{err}\n{text}")))?;
+                prop_assert_eq!(plan.encode(&decoded, e).unwrap(), bytes.clone());
+                for n in 0..bytes.len() {
+                    prop_assert!(plan.decode(&bytes[..n]).is_err(), "{} of {} bytes\n{}", n, bytes.len(), text);
+                }
+            }
+        }
     }
 }

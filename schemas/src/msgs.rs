@@ -212,6 +212,10 @@ fn our_plan(type_name: &'static str) -> &'static Plan {
 }
 
 /// A ROS 2 message type with a hand-written CDR codec.
+///
+/// Implemented by this module's types. A type defined elsewhere can implement it too, but must
+/// then override [`schema_text`](Self::schema_text) and [`plan`](Self::plan), whose defaults
+/// know only the definitions of this module.
 pub trait RosMessage: Sized + Clone + Send + Sync + 'static {
     /// Full type name, `pkg/msg/Type` (what MCAP channels and rosbag2 metadata carry).
     const TYPE_NAME: &'static str;
