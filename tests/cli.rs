@@ -231,3 +231,53 @@ fn a_closed_pipe_is_success() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn simulate_then_ingest_and_reingest() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let ds = dir.path().join("ds");
+    stdout_json(&run(&[
+        "simulate",
+        "--trials",
+        "12",
+        "--trials-per-session",
+        "6",
+        "--policy",
+        "explore",
+        "--out",
+        sim.to_str().unwrap(),
+        "--json",
+    ]));
+    let sessions = [sim.join("explore-s0-0000"), sim.join("explore-s0-0001")];
+    let args = |extra: &[&str]| {
+        let mut a = vec!["ingest".to_owned()];
+        a.extend(sessions.iter().map(|s| s.to_str().unwrap().to_owned()));
+        a.extend(["--out".to_owned(), ds.to_str().unwrap().to_owned()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let first = graspbag().args(args(&[])).output().unwrap();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ds.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["row_counts"]["trials"], 12);
+    assert_eq!(manifest["sources"].as_array().unwrap().len(), 2);
+    let before: Vec<Vec<u8>> = ["probes", "segments", "trials"]
+        .iter()
+        .map(|t| std::fs::read(ds.join(format!("{t}.parquet"))).unwrap())
+        .collect();
+    let again = graspbag().args(args(&[])).output().unwrap();
+    assert!(again.status.success());
+    assert!(String::from_utf8_lossy(&again.stdout).contains("skipped"));
+    for (t, b) in ["probes", "segments", "trials"].iter().zip(before) {
+        assert!(
+            std::fs::read(ds.join(format!("{t}.parquet"))).unwrap() == b,
+            "{t} changed on re-ingest"
+        );
+    }
+}

@@ -6,6 +6,7 @@ use anyhow::bail;
 
 use crate::cli::Command;
 
+mod ingest;
 mod inspect;
 mod quality;
 mod simulate;
@@ -37,7 +38,12 @@ pub fn run(command: Command) -> anyhow::Result<Outcome> {
             json,
             topics,
         } => inspect::run(&recording, &topics.into(), json),
-        Command::Ingest { .. } => not_built("ingest"),
+        Command::Ingest {
+            recordings,
+            out,
+            strict,
+            topics,
+        } => ingest::run(&recordings, &out, strict, topics.into()),
         Command::Fit { .. } => not_built("fit"),
         Command::Learn { .. } => not_built("learn"),
         Command::Replay { .. } => not_built("replay"),

@@ -1,0 +1,54 @@
+//! `graspbag ingest RECORDING… --out DATASET`: recordings → Parquet tables (DESIGN.md §4).
+//!
+//! A summary goes to stdout; each source's warnings go to stderr.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use ingest::IngestOptions;
+use schemas::topics::Topics;
+
+use super::Outcome;
+
+/// Runs the verb.
+pub fn run(
+    recordings: &[PathBuf],
+    out: &Path,
+    strict: bool,
+    topics: Topics,
+) -> anyhow::Result<Outcome> {
+    let options = IngestOptions::default()
+        .with_topic_probe(topics.probe)
+        .with_topic_controller(topics.controller)
+        .with_topic_trial(topics.trial)
+        .with_strict(strict);
+    let report = ingest::ingest(recordings, out, &options)?;
+    for w in report.warnings() {
+        eprintln!("graspbag: warning: {w}");
+    }
+    let mut stdout = std::io::stdout().lock();
+    for s in &report.added {
+        let partial = if s.partial { " (partial)" } else { "" };
+        writeln!(
+            stdout,
+            "added    {} as session {}{partial}",
+            s.path, s.session
+        )?;
+    }
+    for s in &report.skipped {
+        writeln!(stdout, "skipped  {} (already in the dataset)", s.display())?;
+    }
+    let (a, n) = (&report.rows_added, &report.row_counts);
+    writeln!(
+        stdout,
+        "{}: probes {} (+{}), segments {} (+{}), trials {} (+{})",
+        report.out.display(),
+        n.probes,
+        a.probes,
+        n.segments,
+        a.segments,
+        n.trials,
+        a.trials
+    )?;
+    Ok(Outcome::Success)
+}
