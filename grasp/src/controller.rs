@@ -24,9 +24,13 @@
 //!
 //! with κ₀ = 1 / curvature_prior and w = [`ControllerSettings::curvature_prior_weight`] (m²:
 //! how much squared displacement the prior is worth). At a segment's first probe κ = κ₀; on a
-//! flat face κ falls towards 0 as the contact moves, on a cylinder it stays near 1/R. Both a
-//! fixed prior (w → ∞) and an estimate (w → 0) worked in a prototype; the blend is robust to
-//! tactile noise when the moves are small (then the prior dominates).
+//! flat face κ falls towards 0 as the contact travels (a few centimetres), on a cylinder it
+//! stays near 1/R. Both a fixed prior (w → ∞) and an estimate (w → 0) worked in a prototype; the
+//! blend is robust to tactile noise when the moves are small (then the prior dominates).
+//! Defaults: prior radius 4 cm (κ₀ = 25/m) and w = 1e-3 m² (the prior is worth about 3 cm of
+//! travel). A lingering belief in curvature keeps a contact moving across a flat face towards a
+//! vertex, where the normal does turn; with a weak prior (w = 2.5e-5) the thumb pairs on boxes
+//! stalled more often (about 80% good grasps against 85–88%) in the simulator's tuning.
 //!
 //! # The step
 //!
@@ -109,7 +113,7 @@ impl Default for ControllerSettings {
             damping: 100.0,
             max_step: 0.008,
             curvature_prior: 0.04,
-            curvature_prior_weight: 2.5e-5,
+            curvature_prior_weight: 1e-3,
             max_curvature: 200.0,
         }
     }

@@ -66,6 +66,27 @@ impl Policy for Native {
     fn end_trial(&mut self, _outcome: &Outcome) {}
 }
 
+/// One given controller for every trial, run to convergence, then terminate: the "best single
+/// controller" and per-family oracle baselines of DESIGN.md §5 are made of these.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Always(pub ContactSet);
+
+impl Policy for Always {
+    fn begin_trial(&mut self, _context: &TrialContext) -> ContactSet {
+        self.0
+    }
+
+    fn act(&mut self, observation: &Observation) -> Action {
+        if observation.converged {
+            Action::Terminate
+        } else {
+            Action::Keep
+        }
+    }
+
+    fn end_trial(&mut self, _outcome: &Outcome) {}
+}
+
 /// The exploration policy: the first controller uniformly at random; at a converged probe it
 /// terminates with probability ¼, else switches to one of the other three controllers
 /// uniformly; at any other probe it switches with probability 0.1 to one of the other three

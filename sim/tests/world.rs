@@ -1,0 +1,294 @@
+//! The simulated world: as hard as the paper's (the thresholds of the simulator's issue, 300
+//! seeded trials per family and controller), deterministic, and faithful to the recording
+//! protocol of DESIGN.md §2a. Fast in --release (a few seconds on 2 cores).
+//!
+//! `cargo test --release -p sim --test world -- --nocapture` prints the table.
+
+use std::sync::OnceLock;
+
+use grasp::contact::{ContactSet, Finger};
+use grasp::policies::{Always, Explore, Native};
+use grasp::trial::{
+    Action, EndReason, Environment, MAX_PROBES, ObjectFamily, Observation, Outcome, Policy,
+    TrialContext, TrialRecord, TrialSpec,
+};
+use sim::hardness::HardnessTable;
+use sim::{SimSettings, Simulator, run_trials};
+
+/// The seed of the hardness tests.
+const SEED: u64 = 1;
+
+fn sim(seed: u64) -> Simulator {
+    Simulator::new(SimSettings::default().with_seed(seed)).unwrap()
+}
+
+fn table() -> &'static HardnessTable {
+    static TABLE: OnceLock<HardnessTable> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let table = HardnessTable::compute(&sim(SEED), 300);
+        println!("{table}");
+        table
+    })
+}
+
+fn above(family: ObjectFamily, set: ContactSet) -> f64 {
+    table().cell(family, set).above
+}
+
+#[test]
+fn native_baseline_is_between_50_and_72_percent() {
+    let native = table().native.above;
+    assert!(
+        (0.50..=0.72).contains(&native),
+        "native {native}\n{}",
+        table()
+    );
+}
+
+#[test]
+fn cylinders_are_good_with_the_thumb_pairs_and_all_three() {
+    for set in [ContactSet::T1, ContactSet::T2, ContactSet::T12] {
+        let f = above(ObjectFamily::Cylinder, set);
+        assert!(f >= 0.85, "cylinder π_{set}: {f}\n{}", table());
+    }
+}
+
+#[test]
+fn cubes_are_best_with_the_thumb_pairs() {
+    for set in [ContactSet::T1, ContactSet::T2] {
+        let f = above(ObjectFamily::Cube, set);
+        assert!(f >= 0.75, "cube π_{set}: {f}\n{}", table());
+    }
+    let f = above(ObjectFamily::Cube, ContactSet::T12);
+    assert!(f <= 0.70, "cube π_T12: {f}\n{}", table());
+}
+
+#[test]
+fn prisms_are_good_only_with_three_fingers() {
+    let f = above(ObjectFamily::Prism, ContactSet::T12);
+    assert!(f >= 0.70, "prism π_T12: {f}\n{}", table());
+    for set in [ContactSet::T1, ContactSet::T2, ContactSet::F12] {
+        let f = above(ObjectFamily::Prism, set);
+        assert!(f <= 0.40, "prism π_{set}: {f}\n{}", table());
+    }
+}
+
+#[test]
+fn the_state_is_worth_having_best_single_trails_the_oracle_by_8_points() {
+    let (best, best_frac) = table().best_single();
+    let (_, oracle) = table().oracle();
+    assert!(
+        oracle - best_frac >= 0.08,
+        "best single π_{best} {best_frac} vs oracle {oracle}\n{}",
+        table()
+    );
+}
+
+fn specs(n: u32, family: Option<ObjectFamily>) -> Vec<TrialSpec> {
+    (0..n).map(|index| TrialSpec { index, family }).collect()
+}
+
+/// Records compared by their debug text (ε̇ is NaN at segment starts, and NaN ≠ NaN).
+fn text(records: &[TrialRecord]) -> Vec<String> {
+    records.iter().map(|r| format!("{r:?}")).collect()
+}
+
+#[test]
+fn runs_are_deterministic_whatever_the_thread_count() {
+    let sim = sim(7);
+    let specs = specs(60, None);
+    let on = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_trials(&sim, &specs, |_| Explore::new()))
+    };
+    let one = on(1);
+    assert_eq!(text(&one), text(&on(2)));
+    assert_eq!(text(&one), text(&on(3)));
+    // and a trial run alone is the same trial
+    let alone = sim.run_trial(specs[41], &mut Explore::new());
+    assert_eq!(format!("{alone:?}"), text(&one)[41]);
+}
+
+#[test]
+fn trial_i_is_the_same_object_and_start_under_any_policy() {
+    let sim = sim(3);
+    for spec in specs(30, None) {
+        let a = sim.run_trial(spec, &mut Native::new());
+        let b = sim.run_trial(spec, &mut Explore::new());
+        let c = sim.run_trial(spec, &mut Always(ContactSet::F12));
+        assert_eq!(a.object, b.object);
+        assert_eq!(a.object, c.object);
+        assert_eq!(a.steps[0].contacts, b.steps[0].contacts);
+        assert_eq!(a.steps[0].contacts, c.steps[0].contacts);
+    }
+    // the family given is the family drawn: the same object when the spec names it
+    for index in 0..30 {
+        let open = sim.run_trial(
+            TrialSpec {
+                index,
+                family: None,
+            },
+            &mut Native::new(),
+        );
+        let named = sim.run_trial(
+            TrialSpec {
+                index,
+                family: open.family,
+            },
+            &mut Native::new(),
+        );
+        assert_eq!(open.object, named.object);
+    }
+    // other seeds, other objects
+    let other = Simulator::new(SimSettings::default().with_seed(4)).unwrap();
+    let spec = TrialSpec {
+        index: 0,
+        family: Some(ObjectFamily::Cube),
+    };
+    assert_ne!(
+        sim.run_trial(spec, &mut Native::new()).object,
+        other.run_trial(spec, &mut Native::new()).object
+    );
+}
+
+fn check_protocol(r: &TrialRecord, settings: &SimSettings) {
+    let n = r.steps.len();
+    assert!(n >= 1 && n <= MAX_PROBES as usize);
+    assert_eq!(r.outcome.n_probes as usize, n);
+    assert!(r.steps[0].observation.epsilon_dot.is_nan());
+    let label = r.family.unwrap().label();
+    assert_eq!(r.object.label, label);
+    for (k, step) in r.steps.iter().enumerate() {
+        let obs = &step.observation;
+        assert_eq!(obs.probe_index as usize, k);
+        // every finger, on the surface, loads within the supervisor's range
+        assert_eq!(
+            step.contacts.iter().map(|c| c.finger).collect::<Vec<_>>(),
+            Finger::ALL
+        );
+        for c in &step.contacts {
+            assert!(c.in_contact);
+            assert!((c.normal.norm() - 1.0).abs() < 1e-9);
+            let [lo, hi] = settings.noise.load_range;
+            assert!(c.normal_force >= lo && c.normal_force <= hi);
+        }
+        assert!(obs.epsilon.is_finite());
+        assert_eq!(
+            obs.converged,
+            obs.epsilon_dot.abs() < settings.controller.delta
+        );
+        let last = k + 1 == n;
+        match step.action {
+            None => assert!(last && n == MAX_PROBES as usize),
+            Some(Action::Terminate) => assert!(last && obs.converged),
+            Some(Action::Switch(next)) => {
+                assert!(!last);
+                let following = &r.steps[k + 1].observation;
+                assert_eq!(following.contact_set, next);
+                assert!(following.epsilon_dot.is_nan(), "a new segment starts");
+            }
+            Some(Action::Keep) => {
+                assert!(!last);
+                assert_eq!(r.steps[k + 1].observation.contact_set, obs.contact_set);
+            }
+        }
+    }
+    let last = r.steps.last().unwrap();
+    let expected = match last.action {
+        Some(Action::Terminate) => EndReason::Terminated,
+        None if last.observation.converged => EndReason::Terminated,
+        None => EndReason::ProbeLimit,
+        other => panic!("trial ended after {other:?}"),
+    };
+    assert_eq!(r.outcome.end_reason, expected);
+    assert!(
+        (0.0..=1.0).contains(&r.outcome.score),
+        "score {}",
+        r.outcome.score
+    );
+    if let Some(mu0) = r.outcome.mu0 {
+        assert!((r.outcome.score - (1.0 - mu0).max(0.0)).abs() < 1e-12);
+    } else {
+        assert_eq!(r.outcome.score, 0.0);
+    }
+}
+
+#[test]
+fn trials_follow_the_recording_protocol() {
+    let sim = sim(11);
+    let records = run_trials(&sim, &specs(300, None), |_| Explore::new());
+    let mut switches = 0;
+    for r in &records {
+        check_protocol(r, sim.settings());
+        switches += r
+            .steps
+            .iter()
+            .filter(|s| matches!(s.action, Some(Action::Switch(_))))
+            .count();
+    }
+    assert!(switches > 300, "explore switches ({switches})");
+    let natives = run_trials(&sim, &specs(300, None), |_| Native::new());
+    for r in &natives {
+        check_protocol(r, sim.settings());
+    }
+    // δ = 1e-2 with 4° of normal noise converges reliably and quickly
+    let terminated = natives
+        .iter()
+        .filter(|r| r.outcome.end_reason == EndReason::Terminated)
+        .count();
+    assert!(
+        terminated >= 240,
+        "{terminated} of 300 native trials converged"
+    );
+}
+
+/// Terminates at every probe, legal or not.
+struct Impatient;
+
+impl Policy for Impatient {
+    fn begin_trial(&mut self, _: &TrialContext) -> ContactSet {
+        ContactSet::T12
+    }
+    fn act(&mut self, _: &Observation) -> Action {
+        Action::Terminate
+    }
+    fn end_trial(&mut self, _: &Outcome) {}
+}
+
+#[test]
+fn an_illegal_terminate_is_taken_and_recorded_as_keep() {
+    let sim = sim(5);
+    for spec in specs(20, Some(ObjectFamily::Prism)) {
+        let r = sim.run_trial(spec, &mut Impatient);
+        check_protocol(&r, sim.settings());
+        for step in &r.steps[..r.steps.len() - 1] {
+            assert_eq!(step.action, Some(Action::Keep));
+            assert!(!step.observation.converged);
+        }
+    }
+}
+
+#[test]
+fn the_metadata_record_rebuilds_the_same_world() {
+    let sim = sim(9);
+    let record = sim.settings().to_metadata_record();
+    let keys: Vec<&str> = record.keys().map(String::as_str).collect();
+    assert_eq!(keys, ["controller", "hand", "noise", "simulator"]);
+    let again = Simulator::from_metadata_record(&record).unwrap();
+    let objects = sim.settings().to_json_objects();
+    let third = Simulator::from_json_objects(&objects).unwrap();
+    for spec in specs(10, None) {
+        let a = format!("{:?}", sim.run_trial(spec, &mut Explore::new()));
+        assert_eq!(
+            a,
+            format!("{:?}", again.run_trial(spec, &mut Explore::new()))
+        );
+        assert_eq!(
+            a,
+            format!("{:?}", third.run_trial(spec, &mut Explore::new()))
+        );
+    }
+}
