@@ -56,6 +56,52 @@ impl Value {
         }
     }
 
+    /// The value as a bool, when it is one.
+    pub fn as_bool(&self) -> Option<bool> {
+        match self {
+            Value::Bool(v) => Some(*v),
+            _ => None,
+        }
+    }
+
+    /// Any unsigned integer, widened to u64.
+    pub fn as_u64(&self) -> Option<u64> {
+        match self {
+            Value::U8(v) => Some(u64::from(*v)),
+            Value::U16(v) => Some(u64::from(*v)),
+            Value::U32(v) => Some(u64::from(*v)),
+            Value::U64(v) => Some(*v),
+            _ => None,
+        }
+    }
+
+    /// Any signed integer, widened to i64.
+    pub fn as_i64(&self) -> Option<i64> {
+        match self {
+            Value::I8(v) => Some(i64::from(*v)),
+            Value::I16(v) => Some(i64::from(*v)),
+            Value::I32(v) => Some(i64::from(*v)),
+            Value::I64(v) => Some(*v),
+            _ => None,
+        }
+    }
+
+    /// The elements of an array or sequence (not of a [`Value::Bytes`]).
+    pub fn as_array(&self) -> Option<&[Value]> {
+        match self {
+            Value::Array(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// The bytes of a `uint8`/`byte`/`char` array or sequence.
+    pub fn as_bytes(&self) -> Option<&[u8]> {
+        match self {
+            Value::Bytes(v) => Some(v),
+            _ => None,
+        }
+    }
+
     /// The value as a message, when it is one.
     pub fn as_struct(&self) -> Option<&StructValue> {
         match self {

@@ -825,6 +825,11 @@ pub struct TactileProbe {
     pub contacts: Vec<Contact>,
 }
 
+impl TactileProbe {
+    /// The topic it is published on by default (DESIGN.md §2; every reader takes another).
+    pub const DEFAULT_TOPIC: &str = "/tactile/probe";
+}
+
 impl RosMessage for TactileProbe {
     const TYPE_NAME: &'static str = "graspbag_msgs/msg/TactileProbe";
     const MSG_TEXT: &'static str = TACTILE_PROBE_MSG;
@@ -881,6 +886,8 @@ impl ControllerEvent {
     pub const ACTIVATED: u8 = 0;
     /// The controller declared |ε̇| < δ at `probe_index`.
     pub const CONVERGED: u8 = 1;
+    /// The topic it is published on by default (DESIGN.md §2; every reader takes another).
+    pub const DEFAULT_TOPIC: &str = "/grasp/controller";
 }
 
 impl RosMessage for ControllerEvent {
@@ -988,6 +995,8 @@ impl TrialEvent {
     pub const STARTED: u8 = 0;
     /// The trial ended; `mu0`, `score` and `end_reason` are set.
     pub const ENDED: u8 = 1;
+    /// The topic it is published on by default (DESIGN.md §2; every reader takes another).
+    pub const DEFAULT_TOPIC: &str = "/grasp/trial";
 }
 
 impl RosMessage for TrialEvent {
