@@ -7,15 +7,15 @@
 //!    ε̇ its change per probe. Its model is the closed-form maximum-likelihood fit
 //!    θ = [σ², K, ε0] of ε̇ = −K(ε − ε0) with Gaussian residuals, P(o | M) = N(ε̇; −K(ε − ε0), σ²)/L,
 //!    L the width of the controller's ε range. Redundant models of one controller are merged
-//!    greedily by a likelihood-ratio test (χ²(3) at 10⁻⁵, or down to a target count); a
+//!    greedily by a likelihood-ratio test (χ²(3) at 0.999, or down to a target count); a
 //!    [`model::ModelSet`] is models.json.
 //! 2. **Membership state** ([`state`]). Under π_c the posterior P(M_k | o) over π_c's models
 //!    (priors ∝ support) gives the membership pattern q = the models with posterior ≥ 0.1 (the
 //!    most probable always in); the state is (π_c, q). The agent decides only at **decision
 //!    points**: when π_c converged (terminate or switch) and when q changed (keep or switch).
 //! 3. **Q-learning** ([`qlearn`]). Tabular Q(s, a), reward = the final grasp's score 1 − μ0 and
-//!    nothing else, discount γ = 0.9 per decision, rate n^(−0.6), Boltzmann exploration with the
-//!    temperature halving towards 0.01 every 200 trials, the first controller at random. Online
+//!    nothing else, discount γ = 0.9 per decision, rate n^(−0.6), Boltzmann exploration from
+//!    T = 0.4, halving towards 0.01 every 400 trials, the first controller at random. Online
 //!    through a [`grasp::trial::Environment`] ([`qlearn::learn_online`]), or in batch from
 //!    [`qlearn::Transition`]s that carry their source, `log` or `reprobe`
 //!    ([`qlearn::learn_batch`]).

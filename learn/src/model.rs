@@ -308,29 +308,34 @@ impl FitSettings {
 
 /// How redundant models are merged (module docs).
 ///
-/// The default threshold on Λ is **25.9**, the 1 − 10⁻⁵ quantile of χ²(3). The test is strict
-/// because greedy merging picks, at every step, the closest of many pairs, and the clusters it
-/// grows are chosen by their noise: on synthetic segments of one generator (20 segments of 10
-/// observations) the 0.999 quantile (16.27) left two models in 7 seeds of 10, 25.9 left one in
-/// all 10. (Λ grows with the number of observations, so on many long, not quite linear segments
-/// even a strict test keeps many models: set `target_models` to fix the count — DESIGN.md §5a
-/// found about 60 models learned best, 20 or 150 worse; the paper had 61.)
+/// The default threshold on Λ is **16.27**, the 0.999 quantile of χ²(3). On the simulator's
+/// model trials (35 native trials per family per controller, 420 trials, about 340 segments
+/// converged with at least 3 observations) it left 52–60 models over seeds 1–8 (mean 56), near
+/// the paper's 61 and the ~60 that DESIGN.md §5a found to learn best; a stricter 25.9 (χ²(3) at
+/// 10⁻⁵) left about 41, and learned about 0.6 points worse. Greedy merging picks, at every step,
+/// the closest of many pairs, so the clusters it grows are partly chosen by their noise: on
+/// synthetic segments of a single generator (20 segments of 10 observations) 16.27 left two
+/// near-identical models in 7 seeds of 10, and 25.9 one in all 10 — harmless for the state,
+/// since two models with one θ share every membership pattern. `target_models` fixes the count
+/// instead (60 learned as well as 16.27 on the simulator).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct MergeSettings {
-    /// Merge while the smallest likelihood-ratio statistic Λ is at most this (default 25.9).
+    /// Merge while the smallest likelihood-ratio statistic Λ is at most this (default 16.27).
     pub lr_threshold: f64,
     /// When set, merge the closest pair until this many models are left, whatever Λ.
     pub target_models: Option<usize>,
 }
 
-/// The 1 − 10⁻⁵ quantile of χ² with 3 degrees of freedom.
+/// The 0.999 quantile of χ² with 3 degrees of freedom (the default merge threshold).
+pub const CHI2_3_999: f64 = 16.266;
+/// The 1 − 10⁻⁵ quantile of χ² with 3 degrees of freedom (a stricter merge threshold).
 pub const CHI2_3_1E5: f64 = 25.902;
 
 impl Default for MergeSettings {
     fn default() -> Self {
         MergeSettings {
-            lr_threshold: CHI2_3_1E5,
+            lr_threshold: CHI2_3_999,
             target_models: None,
         }
     }
@@ -765,24 +770,29 @@ mod tests {
             epsilon0: 0.4,
         };
         let mut segments = Vec::new();
+        let labelled = |mut s: SegmentObservations, label: &str| {
+            s.label = Some(label.to_owned());
+            s
+        };
         for _ in 0..20 {
-            segments.push(synthetic(&mut rng, ContactSet::T12, slow, 10, (0.1, 1.2)));
-            segments.push(synthetic(&mut rng, ContactSet::T12, fast, 10, (0.4, 1.5)));
+            let s = synthetic(&mut rng, ContactSet::T12, slow, 10, (0.1, 1.2));
+            segments.push(labelled(s, "slow"));
+            let s = synthetic(&mut rng, ContactSet::T12, fast, 10, (0.4, 1.5));
+            segments.push(labelled(s, "fast"));
         }
         // The same dynamics under another controller never merge with π_T12's.
         for _ in 0..5 {
-            segments.push(synthetic(&mut rng, ContactSet::T1, slow, 10, (0.1, 1.2)));
+            let s = synthetic(&mut rng, ContactSet::T1, slow, 10, (0.1, 1.2));
+            segments.push(labelled(s, "slow"));
         }
         segments.push(SegmentObservations {
             controller: ContactSet::T1,
             label: None,
             observations: vec![(1.0, f64::NAN), (0.9, -0.1)],
         });
-        let set = ModelSet::build(
-            &segments,
-            &FitSettings::default(),
-            &MergeSettings::default(),
-        );
+        // The strict test: one model per generator.
+        let strict = MergeSettings::default().with_lr_threshold(CHI2_3_1E5);
+        let set = ModelSet::build(&segments, &FitSettings::default(), &strict);
         set.validate().unwrap();
         assert_eq!(set.counts.segments, 46);
         assert_eq!(set.counts.skipped, 1);
@@ -800,7 +810,27 @@ mod tests {
         let t1: Vec<&Model> = set.of(ContactSet::T1).collect();
         assert_eq!(t1.len(), 1);
         assert_eq!(t1[0].support, 5);
-        assert_eq!(t1[0].labels["toy"], 5);
+        assert_eq!(t1[0].labels["slow"], 5);
+        // The default test: never a model that mixes the generators, at most two of each.
+        let set = ModelSet::build(
+            &segments,
+            &FitSettings::default(),
+            &MergeSettings::default(),
+        );
+        assert!(set.of(ContactSet::T12).count() <= 4, "{:?}", set.counts);
+        for m in set.of(ContactSet::T12) {
+            assert_eq!(m.labels.len(), 1, "{:?}", m.labels);
+            let want = if m.labels.contains_key("slow") {
+                slow
+            } else {
+                fast
+            };
+            assert!(
+                (m.theta.k - want.k).abs() < 0.03,
+                "{:?} vs {want:?}",
+                m.theta
+            );
+        }
         // A target count overrides the test.
         let set = ModelSet::build(
             &segments,

@@ -9,16 +9,20 @@
 //!   decision t is r + γ·max_{a′} Q(s_{t+1}, a′), the max over the actions legal at the next
 //!   decision point. With γ = 1 a prototype of this design switched back and forth about 17 times a
 //!   trial and learned worse (78% of grasps above 0.8 against 90% at γ = 0.9): γ < 1 makes every
-//!   detour cost.
+//!   detour cost. (On this project's simulator, seeds 1–8, γ = 1 learned about as well, 0.885
+//!   against 0.883, with 4.0 switches a trial against 3.9.)
 //! - **Learning rate** α = n^(−ω) with n the number of updates of (s, a) so far, this one included,
 //!   ω = [`QSettings::learning_rate_exponent`], default **0.6** (polynomial rate; the first update
 //!   sets Q to its target). Untried actions count as Q = [`QSettings::q_init`] (default 0) in
 //!   the backups' max.
 //! - **Exploration**: Boltzmann, P(a | s) ∝ exp(Q(s, a) / T), with the temperature decaying per
 //!   trial: T(n) = T_min + (T_0 − T_min)·2^(−n / h), n the number of trials learned so far;
-//!   defaults T_0 = **0.2**, T_min = **0.01**, half-life h = **200** trials ([`Temperature`]).
-//!   Scores lie in [0, 1], so at T_0 an advantage of 0.2 makes an action e ≈ 2.7 times likelier,
-//!   and after ~1000 trials the agent is nearly greedy.
+//!   defaults T_0 = **0.4**, T_min = **0.01**, half-life h = **400** trials ([`Temperature`]).
+//!   Scores lie in [0, 1], so at T_0 an advantage of 0.4 makes an action e ≈ 2.7 times likelier;
+//!   by the 1600th trial T = 0.034 and the agent is nearly greedy. On the simulator (seeds 1–8,
+//!   1600 trials, 600 evaluation objects, greedy evaluation) this schedule learned 0.87–0.92 of
+//!   grasps above 0.8 (mean 0.896); T_0 = 0.2 with h = 200 explored too little (mean 0.883,
+//!   worst seed 0.83), T_0 = 0.1 less still (0.855); T_0 up to 1.0 or h = 800 did as well.
 //! - **The first controller** of a trial is drawn uniformly at random (it is not learned).
 //!
 //! The online learner [`QLearner`] implements [`Policy`]: it updates from each decision and from
@@ -287,20 +291,20 @@ impl<'de> Deserialize<'de> for QTable {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Temperature {
-    /// T_0, at the first trial (default 0.2).
+    /// T_0, at the first trial (default 0.4).
     pub initial: f64,
     /// T_min, approached as trials accumulate (default 0.01).
     pub floor: f64,
-    /// h, the trials over which T − T_min halves (default 200).
+    /// h, the trials over which T − T_min halves (default 400).
     pub half_life_trials: f64,
 }
 
 impl Default for Temperature {
     fn default() -> Self {
         Temperature {
-            initial: 0.2,
+            initial: 0.4,
             floor: 0.01,
-            half_life_trials: 200.0,
+            half_life_trials: 400.0,
         }
     }
 }
@@ -445,24 +449,75 @@ impl TransitionBuilder {
 }
 
 /// The transitions of a trial as it ran (or as a log records it), its decision points found by
-/// the estimator and its actions read from `record.steps[k].action`.
-///
-/// A step whose logged action is a switch at a probe that is no decision point for the estimator
-/// (a behaviour policy such as `explore` switches anywhere) is taken as a decision point of kind
-/// [`DecisionKind::PatternChanged`] with the probe's q (empty when undefined): the experience is
-/// kept, and run-time policies never meet such a state unless q changed there too.
+/// the estimator and its actions read from `record.steps[k].action`; see
+/// [`transitions_from_steps`].
 pub fn transitions_from_record(
     record: &TrialRecord,
     estimator: &Estimator,
     source: Source,
 ) -> Vec<Transition> {
+    transitions_from_steps(
+        record.steps.iter().map(|s| (s.observation, s.action)),
+        record.outcome.score,
+        estimator,
+        source,
+        0,
+    )
+}
+
+/// The transitions of a re-probed trial (the logged steps up to `at_probe`, simulated ones
+/// after, as [`grasp::trial::Reprober::reprobe`] returns it) from the decision at `at_probe` on,
+/// marked [`Source::Reprobe`]: the counterfactual experience the log lacks.
+pub fn transitions_from_reprobe(
+    record: &TrialRecord,
+    at_probe: u32,
+    estimator: &Estimator,
+) -> Vec<Transition> {
+    transitions_from_steps(
+        record.steps.iter().map(|s| (s.observation, s.action)),
+        record.outcome.score,
+        estimator,
+        Source::Reprobe,
+        at_probe,
+    )
+}
+
+/// The transitions of one trial given as its probes' (observation, action) pairs in probe order
+/// (`None` after the last probe) and its final score — from a [`TrialRecord`] or from a
+/// dataset's tables. Transitions whose state was decided before probe `from_probe` are left out
+/// (the estimator still follows those probes).
+///
+/// Reading a behaviour policy's choices:
+/// - a logged action at a decision point that is legal there is a decision;
+/// - a logged switch at a probe that is no decision point (`explore` switches anywhere) is taken
+///   as a decision of kind [`DecisionKind::PatternChanged`] with the probe's q (empty when
+///   undefined): the experience is kept, and a run-time policy meets such a state only where q
+///   changed too;
+/// - a logged action illegal at its decision point (Keep at a converged probe) ends the chain:
+///   the previous decision's transition leads to this decision point, and nothing is learned
+///   from the illegal action or until the next decision.
+pub fn transitions_from_steps<I>(
+    steps: I,
+    score: f64,
+    estimator: &Estimator,
+    source: Source,
+    from_probe: u32,
+) -> Vec<Transition>
+where
+    I: IntoIterator<Item = (Observation, Option<Action>)>,
+{
     let mut tracker = DecisionTracker::new();
     let mut builder = TransitionBuilder::new();
+    let mut pending_probe = 0;
     let mut out = Vec::new();
-    for step in &record.steps {
-        let obs = &step.observation;
-        let decision = tracker.observe(estimator, obs);
-        let Some(action) = step.action else { continue };
+    let emit = |t: Option<Transition>, decided_at: u32, out: &mut Vec<Transition>| {
+        if decided_at >= from_probe {
+            out.extend(t);
+        }
+    };
+    for (obs, action) in steps {
+        let decision = tracker.observe(estimator, &obs);
+        let Some(action) = action else { continue };
         let decision = match decision {
             Some(d) => Some(d),
             None if matches!(action, Action::Switch(c) if c != obs.contact_set) => Some(Decision {
@@ -476,16 +531,20 @@ pub fn transitions_from_record(
             }),
             None => None,
         };
-        if let Some(d) = decision
-            && d.is_legal(action)
-        {
-            out.extend(builder.decide(&d, action, source));
+        if let Some(d) = decision {
+            let legal = d.is_legal(action);
+            let t = builder.decide(&d, action, source);
+            emit(t, pending_probe, &mut out);
+            pending_probe = obs.probe_index;
+            if !legal {
+                builder = TransitionBuilder::new();
+            }
         }
         if matches!(action, Action::Switch(_)) {
             tracker.switched();
         }
     }
-    out.extend(builder.end(record.outcome.score, source));
+    emit(builder.end(score, source), pending_probe, &mut out);
     out
 }
 
@@ -885,8 +944,8 @@ mod tests {
     #[test]
     fn temperature_decays_to_its_floor() {
         let t = Temperature::default();
-        assert!((t.at(0) - 0.2).abs() < 1e-12);
-        assert!((t.at(200) - (0.01 + 0.095)).abs() < 1e-12);
+        assert!((t.at(0) - 0.4).abs() < 1e-12);
+        assert!((t.at(400) - (0.01 + 0.195)).abs() < 1e-12);
         assert!((t.at(100_000) - 0.01).abs() < 1e-9);
     }
 
@@ -943,6 +1002,73 @@ mod tests {
             table.row(&s2.state).unwrap().visits[slot(Action::Terminate)],
             2
         );
+    }
+
+    #[test]
+    fn logged_choices_are_read_back_into_transitions() {
+        use crate::model::ModelSet;
+        use crate::state::EstimatorSettings;
+        let estimator = Estimator::new(&ModelSet::empty(), EstimatorSettings::default());
+        let (t1, t2, t12) = (ContactSet::T1, ContactSet::T2, ContactSet::T12);
+        let step = |probe, c, converged, action| {
+            let d = if converged { 0.001 } else { -0.2 };
+            let observation = Observation {
+                probe_index: probe,
+                contact_set: c,
+                epsilon: 0.5,
+                epsilon_dot: d,
+                converged,
+            };
+            (observation, action)
+        };
+        let steps = vec![
+            step(0, t1, false, Some(Action::Keep)),
+            // explore switches where no decision is asked: a decision all the same.
+            step(1, t1, false, Some(Action::Switch(t2))),
+            step(2, t2, false, Some(Action::Keep)),
+            // Keep at convergence is illegal: the chain ends here.
+            step(3, t2, true, Some(Action::Keep)),
+            step(4, t2, true, Some(Action::Switch(t12))),
+            step(5, t12, false, Some(Action::Keep)),
+            step(6, t12, true, Some(Action::Terminate)),
+        ];
+        let all = transitions_from_steps(steps.clone(), 0.8, &estimator, Source::Log, 0);
+        let summary: Vec<(String, Action, f64, Option<String>)> = all
+            .iter()
+            .map(|t| {
+                let next = t
+                    .next_state
+                    .as_ref()
+                    .map(|d| format!("{} {:?}", d.state, d.kind));
+                (t.state.to_string(), t.action, t.reward, next)
+            })
+            .collect();
+        assert_eq!(
+            summary,
+            vec![
+                (
+                    "T1:".into(),
+                    Action::Switch(t2),
+                    0.0,
+                    Some("T2: Converged".into())
+                ),
+                (
+                    "T2:".into(),
+                    Action::Switch(t12),
+                    0.0,
+                    Some("T12: Converged".into())
+                ),
+                ("T12:".into(), Action::Terminate, 0.8, None),
+            ]
+        );
+        assert!(all.iter().all(|t| t.source == Source::Log));
+        // From probe 4 on (a re-probe from there): the first transition is the log's, not ours.
+        let later = transitions_from_steps(steps.clone(), 0.8, &estimator, Source::Reprobe, 4);
+        assert_eq!(later.len(), 2);
+        assert_eq!(later[0].state.to_string(), "T2:");
+        // No score, no terminal transition.
+        let unscored = transitions_from_steps(steps, f64::NAN, &estimator, Source::Log, 0);
+        assert_eq!(unscored.len(), 2);
     }
 
     #[test]
