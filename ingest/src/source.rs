@@ -293,6 +293,61 @@ fn metadata_json(record: &BTreeMap<String, String>) -> serde_json::Value {
     )
 }
 
+/// A 64-bit hash of a payload (FNV-1a over 8-byte words, then a final mix): only to bucket
+/// payloads for the exact comparison of [`Seen`], so it needs to be fast, not strong.
+fn payload_hash(topic: Topic, data: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ topic as u64;
+    let mut words = data.chunks_exact(8);
+    for w in &mut words {
+        h = (h ^ u64::from_le_bytes(w.try_into().expect("8 bytes"))).wrapping_mul(0x0100_0000_01b3);
+        h ^= h >> 29;
+    }
+    for &b in words.remainder() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h ^= data.len() as u64;
+    h = (h ^ (h >> 33)).wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^ (h >> 33)
+}
+
+/// Passes a [`payload_hash`] through as the bucket hash.
+#[derive(Default)]
+struct PassThrough(u64);
+
+impl std::hash::Hasher for PassThrough {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 << 8) | u64::from(b);
+        }
+    }
+    fn write_u64(&mut self, n: u64) {
+        self.0 = n;
+    }
+}
+
+/// The payloads seen so far on the three topics, for dropping exact repeats (§4). The topic
+/// is part of the hash; payloads of different topics differ in their schema anyway, and a
+/// collision only costs a byte comparison.
+#[derive(Default)]
+struct Seen {
+    buckets: HashMap<u64, Vec<Vec<u8>>, std::hash::BuildHasherDefault<PassThrough>>,
+}
+
+impl Seen {
+    fn contains(&self, hash: u64, data: &[u8]) -> bool {
+        self.buckets
+            .get(&hash)
+            .is_some_and(|b| b.iter().any(|d| d.as_slice() == data))
+    }
+
+    fn insert(&mut self, hash: u64, data: Vec<u8>) {
+        self.buckets.entry(hash).or_default().push(data);
+    }
+}
+
 /// Reads the three topics of a recording.
 pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     let wanted = [
@@ -334,7 +389,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
 
     let mut decoders: HashMap<(usize, u16), Arc<Decoder>> = HashMap::new();
     let mut warned_extra: HashSet<String> = HashSet::new();
-    let mut seen: HashSet<(Topic, Vec<u8>)> = HashSet::new();
+    let mut seen = Seen::default();
     let mut last_time: Option<u64> = None;
     for item in reader {
         match item.map_err(read_err)? {
@@ -362,26 +417,32 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
                         d
                     }
                 };
-                if !seen.insert((topic, m.data.clone())) {
+                let hash = payload_hash(topic, &m.data);
+                if seen.contains(hash, &m.data) {
                     continue;
                 }
-                match decoder.decode(&m.data) {
-                    Ok(body) => rec.events.push(Event {
-                        log_time: m.log_time,
-                        body,
-                    }),
+                let decoded = decoder.decode(&m.data);
+                let bag::BagMessage {
+                    channel,
+                    log_time,
+                    data,
+                    file,
+                    offset,
+                    ..
+                } = m;
+                seen.insert(hash, data);
+                match decoded {
+                    Ok(body) => rec.events.push(Event { log_time, body }),
                     Err(e) => {
                         let what = format!(
-                            "{}: at byte {}: topic {} (type {}): message at log time {} does not decode: {e}",
-                            m.file.display(),
-                            m.offset,
-                            m.topic(),
-                            m.type_name(),
-                            m.log_time
+                            "{}: at byte {offset}: topic {} (type {}): message at log time {log_time} does not decode: {e}",
+                            file.display(),
+                            channel.topic,
+                            channel.type_name,
                         );
                         rec.damage.push(Damage {
-                            start: m.log_time,
-                            end: m.log_time,
+                            start: log_time,
+                            end: log_time,
                             what,
                         });
                     }

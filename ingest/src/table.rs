@@ -20,6 +20,7 @@ use arrow_schema::{DataType, Field, SchemaRef};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
 use schemas::tables;
 
 use crate::assemble::{ProbeRow, SegmentRow, TrialRow};
@@ -330,9 +331,21 @@ impl<B: TableBuilder> TableWriter<B> {
     /// Creates `path` (truncating it) for a table of `B`'s schema.
     pub fn create(path: &Path) -> Result<Self, Error> {
         let file = File::create(path).map_err(|e| Error::io(path, e))?;
-        let props = WriterProperties::builder()
+        // Dictionary encoding only where values repeat (names); measurements are plain.
+        let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::default()))
-            .build();
+            .set_dictionary_enabled(false);
+        for name in [
+            "session",
+            "contact_set",
+            "object_label",
+            "object_mesh_uri",
+            "end_reason",
+            "mu0_source",
+        ] {
+            props = props.set_column_dictionary_enabled(ColumnPath::from(name), true);
+        }
+        let props = props.build();
         let writer = ArrowWriter::try_new(file, B::schema(), Some(props)).map_err(|source| {
             Error::Parquet {
                 path: path.to_owned(),

@@ -874,3 +874,32 @@ fn missing_recording_is_an_error_naming_it() {
     assert!(err.to_string().contains("nope.mcap"), "{err}");
     assert!(!tmp.path().join("ds").join("manifest.json").exists());
 }
+
+#[test]
+fn the_rosbags_written_fixture_ingests() {
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/rosbags/rosbags_session");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&bag), &out, &opts()).unwrap();
+    assert_eq!(report.warnings().count(), 0);
+    assert_eq!(report.row_counts.trials, 5);
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    assert_eq!(
+        strings(&trials, "object_label"),
+        ["cylinder", "cube", "prism", "mesh", ""].map(|s| Some(s.to_string()))
+    );
+    assert_eq!(
+        strings(&trials, "mu0_source"),
+        ["logged", "logged", "logged", "logged", "measured"].map(|s| Some(s.to_string()))
+    );
+    let mu0 = f64s(&trials, "mu0");
+    assert_eq!(mu0[1], f64::INFINITY);
+    assert!(mu0[3].is_nan() && mu0[4].is_finite());
+    assert_eq!(u32s(&trials, "n_probes")[2], 50);
+    let (_, probes) = read_table(&out.join("probes.parquet"));
+    assert_eq!(
+        probes.iter().map(|b| b.num_rows()).sum::<usize>() as u64,
+        report.row_counts.probes
+    );
+    assert_eq!(manifest(&out).sources[0].session, "rosbags_session");
+}

@@ -1,0 +1,302 @@
+//! Ingest throughput against the floor of a plain mcap iteration of the same file.
+//!
+//! `cargo bench -p ingest --bench ingest` writes two recordings into a temporary directory —
+//! (a) only the §2 topics, (b) dominated by 640×480 rgb8 images at 30 Hz with probes at 30 Hz —
+//! then, for each, times (1) reading the file and iterating every message with the mcap crate
+//! (`MessageStream`, every chunk decompressed), and (2) `ingest::ingest` into a fresh dataset
+//! (hashing, reading the three topics, decoding, assembling, writing Parquet). Best of
+//! `GRASPBAG_BENCH_RUNS` (default 3) runs. Prints MB/s of recording and probes/s.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use schemas::bag::{ChannelId, RecordOptions, Recorder};
+use schemas::msgs::{
+    Contact, ControllerEvent, Header, ObjectDescription, Point, RosMessage, TactileProbe, Time,
+    TrialEvent, Vector3,
+};
+
+const IMAGE_SCHEMA: &str = "std_msgs/Header header
+uint32 height
+uint32 width
+string encoding
+uint8 is_bigendian
+uint32 step
+uint8[] data
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+";
+
+struct Writer {
+    rec: Recorder,
+    probe: ChannelId,
+    ctl: ChannelId,
+    trial: ChannelId,
+    probes: u64,
+}
+
+fn header(t: u64) -> Header {
+    Header {
+        stamp: Time::from_nanos(t as i64),
+        frame_id: "hand".into(),
+    }
+}
+
+impl Writer {
+    fn new(path: &Path) -> Writer {
+        let mut rec = Recorder::create(path, RecordOptions::default()).unwrap();
+        let probe = rec
+            .add_channel(
+                "/tactile/probe",
+                TactileProbe::TYPE_NAME,
+                &TactileProbe::schema_text(),
+            )
+            .unwrap();
+        let ctl = rec
+            .add_channel(
+                "/grasp/controller",
+                ControllerEvent::TYPE_NAME,
+                &ControllerEvent::schema_text(),
+            )
+            .unwrap();
+        let trial = rec
+            .add_channel(
+                "/grasp/trial",
+                TrialEvent::TYPE_NAME,
+                &TrialEvent::schema_text(),
+            )
+            .unwrap();
+        let mut md = BTreeMap::new();
+        md.insert("hand".to_string(), "{}".to_string());
+        rec.set_metadata("graspbag", md).unwrap();
+        Writer {
+            rec,
+            probe,
+            ctl,
+            trial,
+            probes: 0,
+        }
+    }
+
+    fn trial_event(&mut self, t: u64, trial_id: u32, event: u8) {
+        let m = TrialEvent {
+            header: header(t),
+            trial_id,
+            event,
+            object: ObjectDescription {
+                label: "cylinder".into(),
+                dimensions: vec![0.03, 0.1],
+                ..ObjectDescription::default()
+            },
+            mu0: if event == TrialEvent::ENDED {
+                0.2
+            } else {
+                f64::NAN
+            },
+            score: 0.8,
+            end_reason: if event == TrialEvent::ENDED {
+                "terminated".into()
+            } else {
+                String::new()
+            },
+        };
+        self.rec.write(self.trial, t, t, &m.to_cdr()).unwrap();
+    }
+
+    fn controller(&mut self, t: u64, trial_id: u32, k: u32, event: u8) {
+        let m = ControllerEvent {
+            header: header(t),
+            trial_id,
+            probe_index: k,
+            event,
+            contact_set: "T12".into(),
+        };
+        self.rec.write(self.ctl, t, t, &m.to_cdr()).unwrap();
+    }
+
+    fn probe(&mut self, t: u64, trial_id: u32, k: u32) {
+        let contact = |finger: u8, a: f64| Contact {
+            finger,
+            in_contact: true,
+            position: Point {
+                x: 0.03 * a.cos(),
+                y: 0.03 * a.sin(),
+                z: 0.0,
+            },
+            normal: Vector3 {
+                x: a.cos(),
+                y: a.sin(),
+                z: 0.0,
+            },
+            normal_force: 0.07,
+        };
+        let m = TactileProbe {
+            header: header(t),
+            trial_id,
+            probe_index: k,
+            contacts: vec![
+                contact(0, 3.0 + 0.01 * k as f64),
+                contact(1, 0.3),
+                contact(2, -0.5),
+            ],
+        };
+        self.rec.write(self.probe, t, t, &m.to_cdr()).unwrap();
+        self.probes += 1;
+    }
+}
+
+/// (a): `trials` trials of 50 probes, the §2 topics only.
+fn tactile_only(path: &Path, trials: u32) -> u64 {
+    let mut w = Writer::new(path);
+    let mut t = 1_000_000_000u64;
+    for id in 0..trials {
+        w.trial_event(t, id, TrialEvent::STARTED);
+        w.controller(t + 1, id, 0, ControllerEvent::ACTIVATED);
+        for k in 0..50 {
+            t += 33_333_333;
+            w.probe(t, id, k);
+        }
+        w.controller(t + 1, id, 49, ControllerEvent::CONVERGED);
+        w.trial_event(t + 2, id, TrialEvent::ENDED);
+        t += 1_000_000;
+    }
+    let n = w.probes;
+    w.rec.finish().unwrap();
+    n
+}
+
+/// (b): `seconds` of 640×480 rgb8 images at 30 Hz, with a probe after every frame.
+fn image_heavy(path: &Path, seconds: u32) -> u64 {
+    let mut w = Writer::new(path);
+    let image = w
+        .rec
+        .add_channel("/camera/image_raw", "sensor_msgs/msg/Image", IMAGE_SCHEMA)
+        .unwrap();
+    let (width, height) = (640u32, 480u32);
+    let mut t = 1_000_000_000u64;
+    let frames = seconds * 30;
+    let mut id = 0;
+    let mut k = 0;
+    for frame in 0..frames {
+        let mut cdr = schemas::cdr::CdrWriter::new(schemas::cdr::Endianness::Little);
+        header(t).write_fields(&mut cdr);
+        cdr.write_u32(height);
+        cdr.write_u32(width);
+        cdr.write_string("rgb8");
+        cdr.write_u8(0);
+        cdr.write_u32(width * 3);
+        // A gradient with sensor noise in the low bits: compresses about as badly as a camera.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64 ^ u64::from(frame);
+        let data: Vec<u8> = (0..(width * height * 3))
+            .map(|i| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let x = (i / 3) % width;
+                let y = (i / 3) / width;
+                ((x + y + frame * 7) as u8).wrapping_add((state >> 59) as u8)
+            })
+            .collect();
+        cdr.write_seq_len(data.len());
+        cdr.write_bytes(&data);
+        w.rec.write(image, t, t, &cdr.finish()).unwrap();
+        if k == 0 {
+            w.trial_event(t + 1, id, TrialEvent::STARTED);
+            w.controller(t + 2, id, 0, ControllerEvent::ACTIVATED);
+        }
+        w.probe(t + 3, id, k);
+        k += 1;
+        if k == 50 {
+            w.trial_event(t + 4, id, TrialEvent::ENDED);
+            id += 1;
+            k = 0;
+        }
+        t += 33_333_333;
+    }
+    let n = w.probes;
+    w.rec.finish().unwrap();
+    n
+}
+
+fn best(runs: usize, mut f: impl FnMut() -> Duration) -> Duration {
+    (0..runs).map(|_| f()).min().unwrap()
+}
+
+fn mcap_floor(file: &Path) -> (Duration, u64) {
+    let start = Instant::now();
+    let bytes = std::fs::read(file).unwrap();
+    let mut n = 0u64;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        n += m.data.len() as u64;
+    }
+    (start.elapsed(), n)
+}
+
+fn report(name: &str, recording: &Path, file: &Path, probes: u64, runs: usize, tmp: &Path) {
+    let size = std::fs::metadata(file).unwrap().len() as f64;
+    let mb = size / 1e6;
+    let floor = best(runs, || mcap_floor(file).0);
+    let mut i = 0;
+    let ingest_time = best(runs, || {
+        i += 1;
+        let out = tmp.join(format!("ds-{name}-{i}"));
+        let start = Instant::now();
+        let r = ingest::ingest(
+            &[recording.to_path_buf()],
+            &out,
+            &ingest::IngestOptions::default(),
+        )
+        .unwrap();
+        let took = start.elapsed();
+        assert_eq!(r.rows_added.probes, probes);
+        std::fs::remove_dir_all(&out).unwrap();
+        took
+    });
+    let f = floor.as_secs_f64();
+    let g = ingest_time.as_secs_f64();
+    println!(
+        "{name}: {mb:.1} MB, {probes} probes\n  mcap iteration: {f:.3} s  {:.0} MB/s  {:.0} probes/s\n  ingest:         {g:.3} s  {:.0} MB/s  {:.0} probes/s  ({:.2}x the floor)",
+        mb / f,
+        probes as f64 / f,
+        mb / g,
+        probes as f64 / g,
+        g / f
+    );
+}
+
+fn main() {
+    let runs: usize = std::env::var("GRASPBAG_BENCH_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
+    // GRASPBAG_BENCH_ONLY=a or =b runs one workload (for profiling).
+    let only = std::env::var("GRASPBAG_BENCH_ONLY").unwrap_or_default();
+    let tmp = tempfile::tempdir().unwrap();
+    let gen_start = Instant::now();
+    let mut paths: Vec<(&str, PathBuf, u64)> = Vec::new();
+    if only != "b" {
+        let a = tmp.path().join("tactile.mcap");
+        let n = tactile_only(&a, 2000);
+        paths.push(("(a) §2 topics only", a, n));
+    }
+    if only != "a" {
+        let b = tmp.path().join("images.mcap");
+        let n = image_heavy(&b, 20);
+        paths.push(("(b) 640x480 rgb8 images at 30 Hz", b, n));
+    }
+    eprintln!(
+        "generated the recordings in {:.1} s",
+        gen_start.elapsed().as_secs_f64()
+    );
+    for (name, path, probes) in &paths {
+        report(name, path, path, *probes, runs, tmp.path());
+    }
+}
