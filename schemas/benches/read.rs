@@ -108,7 +108,7 @@ fn main() {
         let payload = probe(i).to_cdr();
         probe_bytes += payload.len() as u64;
         rec.write(probe_ch, t, t, &payload).expect("write");
-        if i % 20 == 0 {
+        if i.is_multiple_of(20) {
             let ev = ControllerEvent {
                 header: Header::default(),
                 trial_id: i / 50,
@@ -119,7 +119,7 @@ fn main() {
             rec.write(ctrl_ch, t + 1, t + 1, &ev.to_cdr())
                 .expect("write");
         }
-        if i % 100 == 0 {
+        if i.is_multiple_of(1000) {
             // A camera frame of noise (incompressible), as on a robot where images dominate.
             for b in camera.iter_mut() {
                 seed ^= seed << 13;

@@ -1,7 +1,6 @@
 //! The streaming reader of bare `.mcap` files and rosbag2 directories.
 
-use std::cmp::{Ordering, Reverse};
-use std::collections::{BTreeMap, BTreeSet, BinaryHeap, HashMap, HashSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet, VecDeque};
 use std::fmt;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
@@ -9,10 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use mcap::records::{Record, op};
-use mcap::sans_io::{
-    LinearReadEvent, LinearReader, LinearReaderOptions, SummaryReadEvent, SummaryReader,
-    SummaryReaderOptions,
-};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::{MAGIC, McapError};
 
 use super::GRASPBAG_METADATA;
@@ -451,28 +447,6 @@ struct FilePlan {
     time_range: Option<(u64, u64)>,
 }
 
-struct Pending {
-    key: (u64, u64),
-    message: BagMessage,
-}
-
-impl PartialEq for Pending {
-    fn eq(&self, other: &Self) -> bool {
-        self.key == other.key
-    }
-}
-impl Eq for Pending {}
-impl PartialOrd for Pending {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Pending {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.key.cmp(&other.key)
-    }
-}
-
 /// Streams the messages of a bare `.mcap` or a rosbag2 directory in log-time order, reporting
 /// recoverable damage as it goes. See the [module docs](super).
 ///
@@ -500,10 +474,10 @@ pub struct BagReader {
     wanted: Vec<Option<HashSet<u16>>>,
     plans: Vec<Plan>,
     next_plan: usize,
-    heap: BinaryHeap<Reverse<Pending>>,
+    /// Messages of loaded chunks, one queue per chunk in load order, each in log-time order.
+    queues: Vec<VecDeque<BagMessage>>,
     problems: VecDeque<Problem>,
     unknown_reported: HashSet<(usize, u16)>,
-    seq: u64,
     max_chunk: u64,
     stats: ReadStats,
     done: bool,
@@ -647,10 +621,9 @@ impl BagReader {
             wanted,
             plans,
             next_plan: 0,
-            heap: BinaryHeap::new(),
+            queues: Vec::new(),
             problems: problems.into(),
             unknown_reported: HashSet::new(),
-            seq: 0,
             max_chunk: options.max_chunk_bytes,
             stats,
             done: false,
@@ -745,6 +718,7 @@ impl BagReader {
             }
         }
         let fs = &self.files[plan.file];
+        let mut queue = Vec::with_capacity(out.len());
         for (header, data, offset, offset_in_chunk) in out {
             let Some(channel) = fs.channels.get(&header.channel_id) else {
                 if self.unknown_reported.insert((plan.file, header.channel_id)) {
@@ -758,22 +732,36 @@ impl BagReader {
                 }
                 continue;
             };
-            self.seq += 1;
-            self.heap.push(Reverse(Pending {
-                key: (header.log_time, self.seq),
-                message: BagMessage {
-                    channel: channel.clone(),
-                    log_time: header.log_time,
-                    publish_time: header.publish_time,
-                    sequence: header.sequence,
-                    data,
-                    file: fs.path.clone(),
-                    offset,
-                    offset_in_chunk,
-                },
-            }));
+            queue.push(BagMessage {
+                channel: channel.clone(),
+                log_time: header.log_time,
+                publish_time: header.publish_time,
+                sequence: header.sequence,
+                data,
+                file: fs.path.clone(),
+                offset,
+                offset_in_chunk,
+            });
+        }
+        // Stable, and linear when the chunk is already in order (the usual case).
+        queue.sort_by_key(|m| m.log_time);
+        if !queue.is_empty() {
+            self.queues.push(queue.into());
         }
         Ok(())
+    }
+
+    /// The queue whose next message comes first (ties: the chunk loaded first), and its time.
+    fn earliest(&self) -> Option<(usize, u64)> {
+        let mut best: Option<(usize, u64)> = None;
+        for (i, q) in self.queues.iter().enumerate() {
+            if let Some(m) = q.front()
+                && best.is_none_or(|(_, t)| m.log_time < t)
+            {
+                best = Some((i, m.log_time));
+            }
+        }
+        best
     }
 }
 
@@ -789,23 +777,32 @@ impl Iterator for BagReader {
                 return None;
             }
             if let Some(plan) = self.plans.get(self.next_plan) {
-                let due = match self.heap.peek() {
+                let due = match self.earliest() {
                     None => true,
-                    Some(Reverse(top)) => plan.start <= top.key.0,
+                    Some((_, t)) => plan.start <= t,
                 };
                 if due {
                     let plan = plan.clone();
                     self.next_plan += 1;
                     if let Err(e) = self.load(plan) {
                         self.done = true;
-                        self.heap.clear();
+                        self.queues.clear();
                         return Some(Err(e));
                     }
                     continue;
                 }
             }
-            match self.heap.pop() {
-                Some(Reverse(p)) => return Some(Ok(Event::Message(p.message))),
+            match self.earliest() {
+                Some((i, _)) => {
+                    let queue = &mut self.queues[i];
+                    let message = queue.pop_front();
+                    if queue.is_empty() {
+                        self.queues.remove(i);
+                    }
+                    if let Some(m) = message {
+                        return Some(Ok(Event::Message(m)));
+                    }
+                }
                 None => self.done = true,
             }
         }
@@ -1033,55 +1030,91 @@ fn plan_from_summary(
     summary_start: u64,
     max_chunk: u64,
 ) -> Result<Option<FilePlan>, SummaryError> {
-    let limit = usize::try_from(max_chunk.max(MAX_RECORD_BYTES)).unwrap_or(usize::MAX);
-    let mut sr = SummaryReader::new_with_options(
-        SummaryReaderOptions::default()
-            .with_file_size(fs.size)
-            .with_record_length_limit(limit),
-    );
-    let io = |fs: &FileState, e: std::io::Error| SummaryError::Io(Error::io(&*fs.path, e));
-    while let Some(event) = sr.next_event() {
-        match event.map_err(|e| SummaryError::Bad(e.to_string()))? {
-            SummaryReadEvent::ReadRequest(n) => {
-                let k = fs.file.read(sr.insert(n)).map_err(|e| io(fs, e))?;
-                sr.notify_read(k);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = fs.file.seek(to).map_err(|e| io(fs, e))?;
-                sr.notify_seeked(pos);
-            }
+    // The summary section runs from `summary_start` to the footer. It is parsed here, record by
+    // record with bounded lengths, taking only the records the plan needs.
+    let summary_end = fs.size - FOOTER_AND_MAGIC;
+    let summary_len = summary_end - summary_start;
+    let limit = max_chunk.max(MAX_RECORD_BYTES);
+    if summary_len > limit {
+        return Err(SummaryError::Bad(format!(
+            "summary section of {summary_len} bytes is larger than {limit}"
+        )));
+    }
+    // Read through the footer's summary_offset_start: the summary CRC covers those bytes too.
+    let crc_len = summary_len + PREFIX + 16;
+    let mut buf = fs
+        .read_vec(summary_start, crc_len + 4)
+        .map_err(SummaryError::Io)?;
+    let saved = u32::from_le_bytes([
+        buf[crc_len as usize],
+        buf[crc_len as usize + 1],
+        buf[crc_len as usize + 2],
+        buf[crc_len as usize + 3],
+    ]);
+    if saved != 0 {
+        let got = crc32fast::hash(&buf[..crc_len as usize]);
+        if got != saved {
+            return Err(SummaryError::Bad(format!(
+                "summary CRC mismatch: expected {saved:08x}, got {got:08x}"
+            )));
         }
     }
-    let Some(summary) = sr.finish() else {
+    buf.truncate(summary_len as usize);
+    let mut schemas = Vec::new();
+    let mut channels = Vec::new();
+    let mut chunk_indexes = Vec::new();
+    let mut metadata_indexes = Vec::new();
+    let mut stats = None;
+    let mut pos = 0usize;
+    while pos < buf.len() {
+        let at = summary_start + pos as u64;
+        if buf.len() - pos < PREFIX as usize {
+            return Err(SummaryError::Bad(format!("record at byte {at} cut short")));
+        }
+        let (opcode, len) = split_prefix(&buf[pos..pos + PREFIX as usize]);
+        let start = pos + PREFIX as usize;
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|l| start.checked_add(l))
+            .filter(|&e| e <= buf.len())
+            .ok_or_else(|| {
+                SummaryError::Bad(format!(
+                    "record at byte {at} (opcode {opcode:#04x}) claims {len} bytes, beyond the summary"
+                ))
+            })?;
+        if matches!(
+            opcode,
+            op::SCHEMA | op::CHANNEL | op::CHUNK_INDEX | op::STATISTICS | op::METADATA_INDEX
+        ) {
+            let record = mcap::parse_record(opcode, &buf[start..end]).map_err(|e| {
+                SummaryError::Bad(format!("record at byte {at} (opcode {opcode:#04x}): {e}"))
+            })?;
+            match record {
+                Record::Schema { header, data } => schemas.push((header, data.into_owned())),
+                Record::Channel(c) => channels.push(c),
+                Record::ChunkIndex(ci) => chunk_indexes.push(ci),
+                Record::Statistics(st) => stats = Some(st),
+                Record::MetadataIndex(mi) => metadata_indexes.push(mi),
+                _ => {}
+            }
+        }
+        pos = end;
+    }
+    let Some(stats) = stats else {
         return Ok(None);
     };
-    let Some(stats) = summary.stats.clone() else {
-        return Ok(None);
-    };
-    if summary.chunk_indexes.is_empty() && stats.message_count > 0 {
+    if chunk_indexes.is_empty() && stats.message_count > 0 {
         return Ok(None);
     }
-    let mut ids: Vec<_> = summary.schemas.keys().copied().collect();
-    ids.sort_unstable();
-    for id in ids {
-        let s = &summary.schemas[&id];
-        fs.add_schema(id, s.name.clone(), s.encoding.clone(), &s.data);
+    for (header, data) in schemas {
+        fs.add_schema(header.id, header.name, header.encoding, &data);
     }
-    let mut ids: Vec<_> = summary.channels.keys().copied().collect();
-    ids.sort_unstable();
-    for id in ids {
-        let c = &summary.channels[&id];
-        fs.add_channel(mcap::records::Channel {
-            id,
-            schema_id: c.schema.as_ref().map_or(0, |s| s.id),
-            topic: c.topic.clone(),
-            message_encoding: c.message_encoding.clone(),
-            metadata: c.metadata.clone(),
-        });
+    for c in channels {
+        fs.add_channel(c);
     }
     let mut problems = Vec::new();
     let mut plans = Vec::new();
-    for ci in &summary.chunk_indexes {
+    for ci in &chunk_indexes {
         let range = Some((ci.message_start_time, ci.message_end_time));
         let fits = ci.chunk_start_offset >= 8
             && ci.chunk_length >= PREFIX
@@ -1128,7 +1161,7 @@ fn plan_from_summary(
         });
     }
     let mut metadata = Vec::new();
-    for mi in &summary.metadata_indexes {
+    for mi in &metadata_indexes {
         let fits = mi.offset >= 8
             && mi.length >= PREFIX
             && mi.length <= MAX_RECORD_BYTES
