@@ -35,6 +35,9 @@
 //!   before the messages that follow them. All of them carry the damaged chunk's log-time range
 //!   when it is known, so that ingest can drop the trials it overlaps.
 //! - Messages with equal log times keep file order (file by file, chunk by chunk).
+//! - Memory holds the chunks whose log-time ranges overlap the message being yielded: one or two
+//!   for a recording written in log-time order (what rosbag2 and [`Recorder`] do); a file whose
+//!   chunks all span the whole recording would be held whole.
 //! - A file with a summary but messages outside chunks (unchunked MCAP) is read by scanning.
 
 pub mod metadata_yaml;
