@@ -821,3 +821,34 @@ fn decode_throughput() {
             .sum()
     });
 }
+
+#[test]
+fn reordered_fields_and_a_fixed_array_decode_by_name() {
+    // Contact's position and normal swapped, and contacts a fixed array of 2.
+    let text = EXTRA_FIELD_SCHEMA
+        .replace(
+            "geometry_msgs/Point position\ngeometry_msgs/Vector3 normal\n",
+            "geometry_msgs/Vector3 normal\ngeometry_msgs/Point position\n",
+        )
+        .replace(
+            "graspbag_msgs/Contact[] contacts",
+            "graspbag_msgs/Contact[2] contacts",
+        );
+    let d = TypedDecoder::<TactileProbe>::for_schema(&text).unwrap();
+    assert!(!d.is_fast_path());
+    let p = probe();
+    let mut w = CdrWriter::new(Endianness::Little);
+    p.header.write_fields(&mut w);
+    w.write_string("s");
+    w.write_u32(p.trial_id);
+    w.write_u32(p.probe_index);
+    for c in &p.contacts {
+        w.write_u8(c.finger);
+        w.write_bool(c.in_contact);
+        w.write_f32(0.5);
+        c.normal.write_fields(&mut w);
+        c.position.write_fields(&mut w);
+        w.write_f64(c.normal_force);
+    }
+    assert_eq!(d.decode(&w.finish()).unwrap(), p);
+}
