@@ -207,6 +207,38 @@ pub struct LoggedTrial {
     pub probes: Vec<Vec<Contact>>,
     /// The logged ACTIVATED events: (probe_index, contact set), in order.
     pub activations: Vec<(u32, ContactSet)>,
+    /// The probe indices of the logged CONVERGED events, in order (logged events are the
+    /// truth: a re-prober takes convergence from them, never by re-thresholding ε̇).
+    pub convergences: Vec<u32>,
+}
+
+impl LoggedTrial {
+    /// The log a recorder makes of `record` (DESIGN.md §2a): its object (label "" → `None`),
+    /// every probe's contacts, ACTIVATED at 0 and at k + 1 after each switch, CONVERGED where
+    /// an observation says converged.
+    pub fn from_record(record: &TrialRecord) -> LoggedTrial {
+        let mut activations = Vec::new();
+        if let Some(first) = record.steps.first() {
+            activations.push((0, first.observation.contact_set));
+        }
+        for (k, step) in record.steps.iter().enumerate() {
+            if let (Some(Action::Switch(_)), Some(next)) = (step.action, record.steps.get(k + 1)) {
+                activations.push((k as u32 + 1, next.observation.contact_set));
+            }
+        }
+        LoggedTrial {
+            trial_id: record.trial_id,
+            object: (!record.object.label.is_empty()).then(|| record.object.clone()),
+            probes: record.steps.iter().map(|s| s.contacts.clone()).collect(),
+            activations,
+            convergences: record
+                .steps
+                .iter()
+                .filter(|s| s.observation.converged)
+                .map(|s| s.observation.probe_index)
+                .collect(),
+        }
+    }
 }
 
 /// Why a trial cannot be continued in simulation.
@@ -228,6 +260,23 @@ pub enum ReprobeError {
         trial_id: u32,
         /// The probe asked for.
         probe_index: u32,
+    },
+    /// No logged ACTIVATED event precedes the requested probe: no controller memory to rebuild.
+    #[error("trial {trial_id}: no controller was active at probe {probe_index}")]
+    NoController {
+        /// The trial id.
+        trial_id: u32,
+        /// The probe asked for.
+        probe_index: u32,
+    },
+    /// The recorded object is not one the re-prober can rebuild (an unknown label, or
+    /// dimensions that do not fit it).
+    #[error("trial {trial_id}: cannot rebuild the object {label:?} from its description")]
+    BadObject {
+        /// The trial id.
+        trial_id: u32,
+        /// The recorded label.
+        label: String,
     },
 }
 

@@ -78,6 +78,7 @@ pub mod error;
 pub mod hardness;
 pub mod object;
 pub mod record;
+pub mod reprobe;
 pub mod runner;
 pub mod settings;
 pub mod simulator;

@@ -28,6 +28,8 @@ pub enum Stream {
     Noise = 3,
     /// The policy's seed ([`TrialContext::seed`]).
     Policy = 4,
+    /// The noise of re-probed continuations (mixed with the probe and the action).
+    Reprobe = 5,
 }
 
 fn splitmix(mut x: u64) -> u64 {

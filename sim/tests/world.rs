@@ -292,3 +292,108 @@ fn the_metadata_record_rebuilds_the_same_world() {
         );
     }
 }
+
+mod reprobe {
+    use super::*;
+    use grasp::trial::{LoggedTrial, ReprobeError, Reprober};
+
+    #[test]
+    fn a_reprobe_keeps_the_log_up_to_the_probe_and_continues_by_the_protocol() {
+        let sim = sim(13);
+        let mut continued = 0;
+        for spec in specs(40, None) {
+            let original = sim.run_trial(spec, &mut Explore::new());
+            let log = LoggedTrial::from_record(&original);
+            for at in [
+                0,
+                original.steps.len() as u32 / 2,
+                original.steps.len() as u32 - 1,
+            ] {
+                for action in [
+                    Action::Keep,
+                    Action::Switch(ContactSet::T12),
+                    Action::Terminate,
+                ] {
+                    let r = sim.reprobe(&log, at, action, &mut Explore::new()).unwrap();
+                    check_protocol(&r, sim.settings());
+                    assert_eq!(r.object, original.object);
+                    for k in 0..=at as usize {
+                        let (a, b) = (&r.steps[k], &original.steps[k]);
+                        assert_eq!(a.contacts, b.contacts);
+                        assert_eq!(
+                            format!("{:?}", a.observation),
+                            format!("{:?}", b.observation)
+                        );
+                        if k < at as usize {
+                            assert_eq!(a.action, b.action);
+                        }
+                    }
+                    if r.steps.len() > at as usize + 1 {
+                        continued += 1;
+                    }
+                    let again = sim.reprobe(&log, at, action, &mut Explore::new()).unwrap();
+                    assert_eq!(format!("{r:?}"), format!("{again:?}"), "deterministic");
+                }
+            }
+        }
+        assert!(continued > 40);
+    }
+
+    #[test]
+    fn a_reprobe_that_repeats_the_logged_action_scores_like_the_log() {
+        // The rebuilt scene starts from projected measurements and the continuation has its
+        // own noise, so scores differ trial by trial but agree on average.
+        let sim = sim(17);
+        let (mut logged, mut reprobed, mut n) = (0.0, 0.0, 0.0);
+        for spec in specs(150, None) {
+            let original = sim.run_trial(spec, &mut Native::new());
+            let log = LoggedTrial::from_record(&original);
+            let at = 1.min(original.steps.len() as u32 - 1);
+            let action = original.steps[at as usize].action.unwrap_or(Action::Keep);
+            let r = sim.reprobe(&log, at, action, &mut Native::new()).unwrap();
+            logged += original.outcome.score;
+            reprobed += r.outcome.score;
+            n += 1.0;
+        }
+        assert!(
+            ((logged - reprobed) / n).abs() < 0.05,
+            "mean logged {} vs reprobed {}",
+            logged / n,
+            reprobed / n
+        );
+    }
+
+    #[test]
+    fn a_reprobe_refuses_what_it_cannot_rebuild() {
+        let sim = sim(19);
+        let original = sim.run_trial(
+            TrialSpec {
+                index: 0,
+                family: Some(ObjectFamily::Cube),
+            },
+            &mut Native::new(),
+        );
+        let mut log = LoggedTrial::from_record(&original);
+        let n = log.probes.len() as u32;
+        assert!(matches!(
+            sim.reprobe(&log, n, Action::Keep, &mut Native::new()),
+            Err(ReprobeError::NoSuchProbe { .. })
+        ));
+        let mut no_activation = log.clone();
+        no_activation.activations.clear();
+        assert!(matches!(
+            sim.reprobe(&no_activation, 0, Action::Keep, &mut Native::new()),
+            Err(ReprobeError::NoController { .. })
+        ));
+        log.object.as_mut().unwrap().label = "mesh".into();
+        assert!(matches!(
+            sim.reprobe(&log, 0, Action::Keep, &mut Native::new()),
+            Err(ReprobeError::BadObject { .. })
+        ));
+        log.object = None;
+        assert!(matches!(
+            sim.reprobe(&log, 0, Action::Keep, &mut Native::new()),
+            Err(ReprobeError::UnknownObject { .. })
+        ));
+    }
+}

@@ -1,0 +1,215 @@
+//! Re-probing (DESIGN.md §6): continuing a recorded trial in simulation from a recorded probe.
+//!
+//! The scene is rebuilt from the recording: the object from its description (with the
+//! simulator's corner rounding, taken from the recording's metadata record), and each finger at
+//! the point of the object's surface nearest to its *measured* position at `at_probe` (projected
+//! in the hand's working plane, its direction clamped into its workspace). The active
+//! controller's memory is rebuilt by observing the segment's logged probes in order. The
+//! logged steps up to `at_probe` are returned as the log has them: ε and ε̇ from the measured
+//! contacts (DESIGN.md §3), convergence from the logged CONVERGED events, the log's choices
+//! read back by §2a (Switch where an ACTIVATED names the next probe, else Keep), and at
+//! `at_probe` the `action` asked for.
+//!
+//! The policy is brought up to date before it acts: it gets `begin_trial` with the trial's
+//! context (its answer is ignored: the log's first controller stands) and sees every logged
+//! observation up to `at_probe` through `act` (its answers there are ignored). From probe
+//! `at_probe + 1` on it drives the simulation; `end_trial` gets the outcome.
+//!
+//! The continuation's noise comes from its own stream, seeded by (seed, trial, at_probe,
+//! action), so a re-probe is deterministic. An illegal `Terminate` (at a probe the log did not
+//! mark converged) is taken as `Keep`, as in a live trial.
+
+use grasp::contact::{ContactSet, Finger};
+use grasp::controller::Controller;
+use grasp::epsilon::epsilon_of;
+use grasp::trial::{
+    Action, EndReason, LoggedTrial, MAX_PROBES, Observation, Outcome, Policy, ReprobeError,
+    Reprober, Step, TrialRecord,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::object::Object;
+use crate::simulator::{Scene, Simulator, Stream, stream_seed};
+
+fn action_code(action: Action) -> u64 {
+    match action {
+        Action::Keep => 0,
+        Action::Terminate => 1,
+        Action::Switch(set) => 2 + set.index() as u64,
+    }
+}
+
+impl Simulator {
+    /// The logged steps 0 ..= `at_probe` of `trial` as a trial record holds them (ε, ε̇ from
+    /// the measured contacts, convergence from the CONVERGED events, the log's choices), the
+    /// last one without an action. `None` when no ACTIVATED precedes `at_probe`.
+    pub fn logged_steps(&self, trial: &LoggedTrial, at_probe: u32) -> Option<Vec<Step>> {
+        let ell = self.settings().controller.ell;
+        let mut steps = Vec::new();
+        let mut set: Option<ContactSet> = None;
+        let mut previous: Option<f64> = None;
+        for k in 0..=at_probe {
+            let contacts = trial.probes.get(k as usize)?.clone();
+            let activated = trial
+                .activations
+                .iter()
+                .rev()
+                .find(|(p, _)| *p == k)
+                .map(|&(_, s)| s);
+            if let Some(s) = activated {
+                set = Some(s);
+                previous = None;
+            }
+            let active = set?;
+            let epsilon = epsilon_of(&contacts, active, ell);
+            let epsilon_dot = match previous {
+                Some(p) if epsilon.is_finite() => epsilon - p,
+                _ => f64::NAN,
+            };
+            previous = epsilon.is_finite().then_some(epsilon);
+            let observation = Observation {
+                probe_index: k,
+                contact_set: active,
+                epsilon,
+                epsilon_dot,
+                converged: trial.convergences.contains(&k),
+            };
+            let action = (k < at_probe).then(|| {
+                trial
+                    .activations
+                    .iter()
+                    .rev()
+                    .find(|(p, _)| *p == k + 1)
+                    .map_or(Action::Keep, |&(_, s)| Action::Switch(s))
+            });
+            steps.push(Step {
+                contacts,
+                observation,
+                action,
+            });
+        }
+        Some(steps)
+    }
+}
+
+impl Reprober for Simulator {
+    fn reprobe(
+        &self,
+        trial: &LoggedTrial,
+        at_probe: u32,
+        action: Action,
+        policy: &mut dyn Policy,
+    ) -> Result<TrialRecord, ReprobeError> {
+        let trial_id = trial.trial_id;
+        let info = match &trial.object {
+            Some(info) if !info.label.is_empty() => info,
+            _ => return Err(ReprobeError::UnknownObject { trial_id }),
+        };
+        let object = Object::from_info(info, self.settings().simulator.corner_rounding).ok_or(
+            ReprobeError::BadObject {
+                trial_id,
+                label: info.label.clone(),
+            },
+        )?;
+        if at_probe as usize >= trial.probes.len() || at_probe >= MAX_PROBES {
+            return Err(ReprobeError::NoSuchProbe {
+                trial_id,
+                probe_index: at_probe,
+            });
+        }
+        let mut steps = self
+            .logged_steps(trial, at_probe)
+            .ok_or(ReprobeError::NoController {
+                trial_id,
+                probe_index: at_probe,
+            })?;
+
+        // The scene at `at_probe`: measured contacts projected onto the object.
+        let hand = &self.settings().hand;
+        let latest = steps.last().expect("at least one step").contacts.clone();
+        let mut angles = [0.0; 3];
+        for finger in Finger::ALL {
+            let workspace = hand.workspace(finger);
+            let (centre, _) = workspace.centre_half_width();
+            angles[finger.index()] = latest
+                .iter()
+                .find(|c| c.finger == finger && c.position.iter().all(|v| v.is_finite()))
+                .map_or(centre, |c| {
+                    let (p, _) = object.project(&c.position, hand.plane_z);
+                    workspace.clamp(p.y.atan2(p.x))
+                });
+        }
+        let mut scene = Scene { object, angles };
+
+        // Controller memory from the segment's logged probes.
+        let last = steps.last().expect("at least one step").observation;
+        let mut controller = Controller::new(last.contact_set, self.settings().controller);
+        let first_of_segment = trial
+            .activations
+            .iter()
+            .filter(|(p, _)| *p <= at_probe)
+            .map(|(p, _)| *p as usize)
+            .next_back()
+            .expect("logged_steps found an activation");
+        for step in &steps[first_of_segment..] {
+            controller.observe(&step.contacts);
+        }
+
+        // Bring the policy up to date.
+        let context = self.trial_context(trial_id);
+        let _ = policy.begin_trial(&context);
+        for step in &steps {
+            let _ = policy.act(&step.observation);
+        }
+
+        let action = match action {
+            Action::Terminate if !last.converged => Action::Keep,
+            a => a,
+        };
+        let at_last_probe = at_probe + 1 == MAX_PROBES;
+        steps.last_mut().expect("at least one step").action = (!at_last_probe).then_some(action);
+        let mut noise = ChaCha8Rng::seed_from_u64(stream_seed(
+            stream_seed(self.seed(), trial_id, Stream::Reprobe) ^ u64::from(at_probe),
+            action_code(action) as u32,
+            Stream::Noise,
+        ));
+        let outcome = if at_last_probe || action == Action::Terminate {
+            let end_reason = if last.converged {
+                EndReason::Terminated
+            } else {
+                EndReason::ProbeLimit
+            };
+            let (mu0, score) = self.score(&scene, last.contact_set);
+            Outcome {
+                trial_id,
+                end_reason,
+                mu0,
+                score,
+                n_probes: at_probe + 1,
+            }
+        } else {
+            if let Action::Switch(next) = action {
+                controller = Controller::new(next, self.settings().controller);
+            }
+            self.run_from(
+                &mut scene,
+                controller,
+                at_probe + 1,
+                Some(latest),
+                &mut noise,
+                policy,
+                &mut steps,
+                trial_id,
+            )
+        };
+        policy.end_trial(&outcome);
+        Ok(TrialRecord {
+            trial_id,
+            family: Some(scene.object.family),
+            object: info.clone(),
+            steps,
+            outcome,
+        })
+    }
+}
