@@ -59,10 +59,7 @@ fn every_message_equals_what_rosbags_wrote() {
                 typed += 1;
             }
             "/grasp/controller" => {
-                assert_eq!(
-                    controller.decode(&m.data).unwrap().contact_set.is_empty(),
-                    false
-                );
+                assert!(!controller.decode(&m.data).unwrap().contact_set.is_empty());
                 typed += 1;
             }
             "/grasp/trial" => {
