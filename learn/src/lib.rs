@@ -65,6 +65,8 @@
 //! let _policy = LearnedPolicy::new(&always);
 //! ```
 
+#![deny(missing_docs)]
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -72,6 +74,10 @@ pub mod model;
 pub mod policy;
 pub mod qlearn;
 pub mod state;
+
+static_assertions::assert_impl_all!(policy::LearnedPolicy: Send, Sync);
+static_assertions::assert_impl_all!(model::ModelSet: Send, Sync);
+static_assertions::assert_impl_all!(qlearn::QTable: Send, Sync);
 
 /// What can go wrong reading or writing learn's files.
 #[derive(Debug, thiserror::Error)]

@@ -310,9 +310,9 @@ impl FitSettings {
 ///
 /// The default threshold on Λ is **16.27**, the 0.999 quantile of χ²(3). On the simulator's
 /// model trials (35 native trials per family per controller, 420 trials, about 340 segments
-/// converged with at least 3 observations) it left 52–60 models over seeds 1–8 (mean 56), near
-/// the paper's 61 and the ~60 that DESIGN.md §5a found to learn best; a stricter 25.9 (χ²(3) at
-/// 10⁻⁵) left about 41, and learned about 0.6 points worse. Greedy merging picks, at every step,
+/// converged with at least 3 observations) it left 52–60 models over seeds 1–8 (mean 56; 53 on a
+/// later state of the simulator), near the paper's 61 and the ~60 that DESIGN.md §5a found to
+/// learn best; a stricter 25.9 (χ²(3) at 10⁻⁵) left about 40 and learned within a point of it. Greedy merging picks, at every step,
 /// the closest of many pairs, so the clusters it grows are partly chosen by their noise: on
 /// synthetic segments of a single generator (20 segments of 10 observations) 16.27 left two
 /// near-identical models in 7 seeds of 10, and 25.9 one in all 10 — harmless for the state,

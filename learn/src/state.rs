@@ -10,8 +10,9 @@
 //!
 //! and the membership pattern q = { k : P(M_k | o) ≥ τ } ∪ { argmax_k P(M_k | o) }, with the
 //! **membership threshold** τ = [`EstimatorSettings::membership_threshold`], default **0.1**
-//! (DESIGN.md §5a: near 0.1 learned better than 0.3; on this project's simulator, seeds 1–8,
-//! τ = 0.3 learned 0.866 of grasps above 0.8 against 0.883 at 0.1). q is undefined when ε or ε̇ is NaN — at a
+//! (DESIGN.md §5a: near 0.1 learned better than 0.3; on this project's simulator τ = 0.3
+//! learned 0.936 of grasps above 0.8 against 0.944 at 0.1, seeds 1–6, and 0.866 against 0.883
+//! on an earlier, harder state of it). q is undefined when ε or ε̇ is NaN — at a
 //! segment's first probe, or when an enlisted finger lost contact. A controller without models
 //! has the empty pattern (defined, and never changing).
 //!
