@@ -114,6 +114,27 @@ pub struct Provenance {
     pub counts: BTreeMap<String, u64>,
 }
 
+/// The `dataset_sha256` of [`Provenance`]: the lowercase hex sha256 of the dataset's sources as
+/// `session`, a tab, the source's sha256 (as the manifest has it), and a newline each, sorted by
+/// (session, sha256).
+pub fn dataset_sha256<'a>(sources: impl IntoIterator<Item = (&'a str, &'a str)>) -> String {
+    use sha2::{Digest, Sha256};
+    let mut pairs: Vec<(&str, &str)> = sources.into_iter().collect();
+    pairs.sort_unstable();
+    let mut hasher = Sha256::new();
+    for (session, sha) in pairs {
+        hasher.update(session.as_bytes());
+        hasher.update(b"\t");
+        hasher.update(sha.as_bytes());
+        hasher.update(b"\n");
+    }
+    hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
 /// The content of policy.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyFile {
@@ -376,6 +397,27 @@ impl Policy for LearnedPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_dataset_hash_is_the_sha256_of_the_sorted_pairs() {
+        let a = dataset_sha256([("s1", "aa"), ("s0", "bb")]);
+        assert_eq!(
+            a,
+            dataset_sha256([("s0", "bb"), ("s1", "aa")]),
+            "order does not matter"
+        );
+        assert_ne!(a, dataset_sha256([("s0", "bb")]));
+        // sha256("") for no sources.
+        assert_eq!(
+            dataset_sha256([]),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        // sha256("s0\tbb\n") computed independently (`printf 's0\tbb\n' | sha256sum`).
+        assert_eq!(
+            dataset_sha256([("s0", "bb")]),
+            "0f20da853edc89f90db54cf281e333a327109cfe71bcb6f75c03cbba6869403b"
+        );
+    }
 
     #[test]
     fn first_controller_names_round_trip() {

@@ -407,6 +407,33 @@ mod tests {
     }
 
     #[test]
+    fn the_posterior_is_bayes_rule_over_the_model_densities() {
+        let set = models();
+        let est = Estimator::new(&set, EstimatorSettings::default());
+        let (e, d) = (0.45, -0.12);
+        let total: f64 = set.of(ContactSet::T12).map(|m| f64::from(m.support)).sum();
+        let joint: Vec<(u32, f64)> = set
+            .of(ContactSet::T12)
+            .map(|m| {
+                (
+                    m.id,
+                    m.log_density(e, d).exp() * f64::from(m.support) / total,
+                )
+            })
+            .collect();
+        let evidence: f64 = joint.iter().map(|j| j.1).sum();
+        for ((id, p), (jid, j)) in est
+            .posterior(ContactSet::T12, e, d)
+            .unwrap()
+            .into_iter()
+            .zip(joint)
+        {
+            assert_eq!(id, jid);
+            assert!((p - j / evidence).abs() < 1e-9, "{p} vs {}", j / evidence);
+        }
+    }
+
+    #[test]
     fn a_lower_threshold_lets_more_models_in() {
         let set = models();
         // Halfway between the two lines, both are plausible.
