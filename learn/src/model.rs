@@ -581,38 +581,75 @@ fn merge_statistic(
     (lambda.max(0.0), pooled, theta)
 }
 
+/// A candidate pair for merging in the heap: Λ, the two indices, and the versions of the two
+/// models when Λ was computed (an entry is stale once either model has changed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PairEntry {
+    lambda: f64,
+    i: usize,
+    j: usize,
+    version_i: u32,
+    version_j: u32,
+}
+
+impl Eq for PairEntry {}
+
+impl Ord for PairEntry {
+    /// Reversed, so that `BinaryHeap` pops the smallest Λ first, ties to the lowest (i, j).
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other
+            .lambda
+            .total_cmp(&self.lambda)
+            .then(other.i.cmp(&self.i))
+            .then(other.j.cmp(&self.j))
+    }
+}
+
+impl PartialOrd for PairEntry {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Greedy agglomerative merging (module docs), the closest pair first, with a heap of candidate
+/// pairs and lazy invalidation: O(m² log m) time and O(m²) memory for m segments of one
+/// controller.
 fn merge_candidates(
     mut models: Vec<Candidate>,
     fit: &FitSettings,
     merge: &MergeSettings,
 ) -> Vec<Candidate> {
+    use std::collections::BinaryHeap;
     let n = models.len();
     let mut alive = vec![true; n];
+    let mut version = vec![0u32; n];
     let mut count = n;
-    // Λ of every same-controller pair (i < j); NaN for pairs of different controllers.
-    let mut lambda = vec![f64::NAN; n * n];
+    let entry = |models: &[Candidate], version: &[u32], i: usize, j: usize| PairEntry {
+        lambda: merge_statistic(&models[i], &models[j], fit).0,
+        i,
+        j,
+        version_i: version[i],
+        version_j: version[j],
+    };
+    let mut heap = BinaryHeap::new();
     for i in 0..n {
         for j in i + 1..n {
             if models[i].controller == models[j].controller {
-                lambda[i * n + j] = merge_statistic(&models[i], &models[j], fit).0;
+                heap.push(entry(&models, &version, i, j));
             }
         }
     }
-    loop {
+    while let Some(best) = heap.pop() {
         if merge.target_models.is_some_and(|t| count <= t) {
             break;
         }
-        let mut best: Option<(usize, usize, f64)> = None;
-        for i in (0..n).filter(|&i| alive[i]) {
-            for j in (i + 1..n).filter(|&j| alive[j]) {
-                let l = lambda[i * n + j];
-                if !l.is_nan() && best.is_none_or(|(_, _, b)| l < b) {
-                    best = Some((i, j, l));
-                }
-            }
+        let (i, j) = (best.i, best.j);
+        let current =
+            alive[i] && alive[j] && version[i] == best.version_i && version[j] == best.version_j;
+        if !current {
+            continue;
         }
-        let Some((i, j, l)) = best else { break };
-        if merge.target_models.is_none() && l > merge.lr_threshold {
+        if merge.target_models.is_none() && best.lambda > merge.lr_threshold {
             break;
         }
         let (_, stats, theta) = merge_statistic(&models[i], &models[j], fit);
@@ -626,11 +663,11 @@ fn merge_candidates(
             *target.labels.entry(label).or_default() += k;
         }
         alive[j] = false;
+        version[i] += 1;
         count -= 1;
         for k in (0..n).filter(|&k| alive[k] && k != i) {
             if models[k].controller == models[i].controller {
-                let (lo, hi) = (k.min(i), k.max(i));
-                lambda[lo * n + hi] = merge_statistic(&models[lo], &models[hi], fit).0;
+                heap.push(entry(&models, &version, k.min(i), k.max(i)));
             }
         }
     }
@@ -646,6 +683,115 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// The plain O(m³) search the heap replaces: the reference it must agree with.
+    fn merge_candidates_brute(
+        mut models: Vec<Candidate>,
+        fit: &FitSettings,
+        merge: &MergeSettings,
+    ) -> Vec<Candidate> {
+        let n = models.len();
+        let mut alive = vec![true; n];
+        let mut count = n;
+        // Λ of every same-controller pair (i < j); NaN for pairs of different controllers.
+        let mut lambda = vec![f64::NAN; n * n];
+        for i in 0..n {
+            for j in i + 1..n {
+                if models[i].controller == models[j].controller {
+                    lambda[i * n + j] = merge_statistic(&models[i], &models[j], fit).0;
+                }
+            }
+        }
+        loop {
+            if merge.target_models.is_some_and(|t| count <= t) {
+                break;
+            }
+            let mut best: Option<(usize, usize, f64)> = None;
+            for i in (0..n).filter(|&i| alive[i]) {
+                for j in (i + 1..n).filter(|&j| alive[j]) {
+                    let l = lambda[i * n + j];
+                    if !l.is_nan() && best.is_none_or(|(_, _, b)| l < b) {
+                        best = Some((i, j, l));
+                    }
+                }
+            }
+            let Some((i, j, l)) = best else { break };
+            if merge.target_models.is_none() && l > merge.lr_threshold {
+                break;
+            }
+            let (_, stats, theta) = merge_statistic(&models[i], &models[j], fit);
+            let absorbed = std::mem::take(&mut models[j].labels);
+            let absorbed_support = models[j].support;
+            let target = &mut models[i];
+            target.stats = stats;
+            target.theta = theta;
+            target.support += absorbed_support;
+            for (label, k) in absorbed {
+                *target.labels.entry(label).or_default() += k;
+            }
+            alive[j] = false;
+            count -= 1;
+            for k in (0..n).filter(|&k| alive[k] && k != i) {
+                if models[k].controller == models[i].controller {
+                    let (lo, hi) = (k.min(i), k.max(i));
+                    lambda[lo * n + hi] = merge_statistic(&models[lo], &models[hi], fit).0;
+                }
+            }
+        }
+        models
+            .into_iter()
+            .zip(alive)
+            .filter_map(|(m, a)| a.then_some(m))
+            .collect()
+    }
+
+    #[test]
+    fn heap_merging_agrees_with_the_plain_search() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let mut segments = Vec::new();
+        let generators: Vec<Theta> = (0..4)
+            .map(|_| Theta {
+                sigma2: 1e-4 * rng.random_range(0.5..2.0),
+                k: rng.random_range(0.1..0.7),
+                epsilon0: rng.random_range(0.0..0.5),
+            })
+            .collect();
+        for i in 0..60 {
+            let c = ContactSet::ALL[i % 2];
+            let theta = generators[rng.random_range(0..4)];
+            let n = rng.random_range(4..15);
+            segments.push(synthetic(&mut rng, c, theta, n, (0.1, 1.4)));
+        }
+        let fit = FitSettings::default();
+        let candidates = || -> Vec<Candidate> {
+            segments
+                .iter()
+                .map(|s| {
+                    let stats = SufficientStats::from_observations(&s.observations).unwrap();
+                    Candidate {
+                        controller: s.controller,
+                        stats,
+                        theta: fit.fit(&stats).unwrap(),
+                        support: 1,
+                        labels: BTreeMap::new(),
+                    }
+                })
+                .collect()
+        };
+        for merge in [
+            MergeSettings::default(),
+            MergeSettings::default().with_lr_threshold(1e9),
+            MergeSettings::default().with_target_models(7),
+        ] {
+            let fast = merge_candidates(candidates(), &fit, &merge);
+            let slow = merge_candidates_brute(candidates(), &fit, &merge);
+            assert_eq!(fast.len(), slow.len(), "{merge:?}");
+            for (a, b) in fast.iter().zip(&slow) {
+                assert_eq!((a.controller, a.support), (b.controller, b.support));
+                assert_eq!(a.stats, b.stats);
+            }
+        }
+    }
 
     /// A segment generated by ε̇ = −K(ε − ε0) + N(0, σ²), ε sampled across a range.
     fn synthetic(
