@@ -240,6 +240,31 @@ fn mcap_floor(file: &Path) -> (Duration, u64) {
     (start.elapsed(), n)
 }
 
+/// The schemas reader alone on the three topics (no hashing, no decoding, no tables).
+fn reader_only(file: &Path) -> Duration {
+    let start = Instant::now();
+    let opts = schemas::bag::ReadOptions::default().with_topics([
+        "/tactile/probe",
+        "/grasp/controller",
+        "/grasp/trial",
+    ]);
+    let mut n = 0u64;
+    for e in schemas::bag::BagReader::open(file, opts).unwrap() {
+        if let schemas::bag::Event::Message(m) = e.unwrap() {
+            n += m.data.len() as u64;
+        }
+    }
+    assert!(n > 0);
+    start.elapsed()
+}
+
+/// sha256 of the file alone.
+fn hash_only(file: &Path) -> Duration {
+    let start = Instant::now();
+    ingest::source::identify(file).unwrap();
+    start.elapsed()
+}
+
 fn report(name: &str, recording: &Path, file: &Path, probes: u64, runs: usize, tmp: &Path) {
     let size = std::fs::metadata(file).unwrap().len() as f64;
     let mb = size / 1e6;
@@ -260,6 +285,8 @@ fn report(name: &str, recording: &Path, file: &Path, probes: u64, runs: usize, t
         std::fs::remove_dir_all(&out).unwrap();
         took
     });
+    let reader = best(runs, || reader_only(file)).as_secs_f64();
+    let hash = best(runs, || hash_only(file)).as_secs_f64();
     let f = floor.as_secs_f64();
     let g = ingest_time.as_secs_f64();
     println!(
@@ -269,6 +296,11 @@ fn report(name: &str, recording: &Path, file: &Path, probes: u64, runs: usize, t
         mb / g,
         probes as f64 / g,
         g / f
+    );
+    println!(
+        "  of which, alone: schemas reader on the 3 topics {reader:.3} s ({:.0} MB/s), sha256 {hash:.3} s ({:.0} MB/s)",
+        mb / reader,
+        mb / hash
     );
 }
 

@@ -116,8 +116,15 @@ fn conflict_error(path: &Path, c: Conflict) -> Error {
 }
 
 /// Reads and assembles one recording into its rows and manifest entry.
-fn ingest_one(id: &Identity, options: &IngestOptions) -> Result<(SourceEntry, Assembled), Error> {
-    let rec = source::read(&id.path, options)?;
+fn ingest_one(
+    id: &Identity,
+    read: Option<Result<source::Recording, Error>>,
+    options: &IngestOptions,
+) -> Result<(SourceEntry, Assembled), Error> {
+    let rec = match read {
+        Some(read) => read?,
+        None => source::read(&id.path, options)?,
+    };
     if let Some(d) = rec.damage.first().filter(|_| options.strict) {
         return Err(Error::Damaged {
             path: id.path.clone(),
@@ -161,12 +168,37 @@ pub fn ingest(
     let abort_after_temp =
         options.abort_after_temp || std::env::var(ABORT_AFTER_TEMP_ENV).is_ok_and(|v| v == "1");
 
-    let ids = first_error(recordings.par_iter().map(|p| source::identify(p)).collect())?;
-
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let old = dataset::read_manifest(out)?;
     let had_tables = old.is_some();
     let mut manifest = old.unwrap_or_default();
+
+    // Hash every recording. One that the manifest does not list by path is most likely new:
+    // read it while it is hashed (two passes over the file at once instead of one after the
+    // other); the read is thrown away if its sha256 shows it known after all.
+    let listed: HashMap<&str, u64> = manifest
+        .sources
+        .iter()
+        .map(|s| (s.path.as_str(), s.size))
+        .collect();
+    let identified = first_error(
+        recordings
+            .par_iter()
+            .map(|p| {
+                let known = listed
+                    .get(p.to_string_lossy().as_ref())
+                    .is_some_and(|&size| {
+                        std::fs::metadata(p).is_ok_and(|m| m.is_dir() || m.len() == size)
+                    });
+                if known {
+                    source::identify(p).map(|id| (id, None))
+                } else {
+                    let (id, read) =
+                        rayon::join(|| source::identify(p), || source::read(p, options));
+                    id.map(|id| (id, Some(read)))
+                }
+            })
+            .collect(),
+    )?;
 
     // Decide what is new: by sha256; two different sources with one session are an error.
     let mut by_sha: HashMap<String, PathBuf> = manifest
@@ -186,7 +218,7 @@ pub fn ingest(
         .collect();
     let mut new_ids = Vec::new();
     let mut skipped = Vec::new();
-    for id in ids {
+    for (id, read) in identified {
         if by_sha.contains_key(&id.sha256) {
             skipped.push(id.path.clone());
             continue;
@@ -203,7 +235,7 @@ pub fn ingest(
         }
         by_sha.insert(id.sha256.clone(), id.path.clone());
         by_session.insert(id.session.clone(), (id.sha256.clone(), id.path.clone()));
-        new_ids.push(id);
+        new_ids.push((id, read));
     }
 
     let before = manifest.row_counts;
@@ -219,11 +251,12 @@ pub fn ingest(
 
     let results = first_error(
         new_ids
-            .par_iter()
-            .map(|id| ingest_one(id, options))
+            .into_par_iter()
+            .map(|(id, read)| ingest_one(&id, read, options))
             .collect(),
     )?;
 
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     dataset::remove_stale_temporaries(out)?;
     let mut added = Vec::new();
     let mut rows = Vec::new();

@@ -328,23 +328,37 @@ impl std::hash::Hasher for PassThrough {
     }
 }
 
-/// The payloads seen so far on the three topics, for dropping exact repeats (§4). The topic
-/// is part of the hash; payloads of different topics differ in their schema anyway, and a
-/// collision only costs a byte comparison.
+/// The payloads seen so far on the three topics, for dropping exact repeats (§4): all of
+/// them in one arena (one allocation to grow and free, not one per message), found through
+/// their [`payload_hash`] and compared byte for byte. The topic is part of the hash, so equal
+/// payloads on two topics are not repeats.
 #[derive(Default)]
 struct Seen {
-    buckets: HashMap<u64, Vec<Vec<u8>>, std::hash::BuildHasherDefault<PassThrough>>,
+    arena: Vec<u8>,
+    /// hash → (offset, length) of the first payload with that hash.
+    first: HashMap<u64, (usize, usize), std::hash::BuildHasherDefault<PassThrough>>,
+    /// Further payloads whose hash collides with an earlier one's (rare).
+    more: HashMap<u64, Vec<(usize, usize)>, std::hash::BuildHasherDefault<PassThrough>>,
 }
 
 impl Seen {
     fn contains(&self, hash: u64, data: &[u8]) -> bool {
-        self.buckets
-            .get(&hash)
-            .is_some_and(|b| b.iter().any(|d| d.as_slice() == data))
+        let is = |&(at, len): &(usize, usize)| &self.arena[at..at + len] == data;
+        self.first.get(&hash).is_some_and(is)
+            || self.more.get(&hash).is_some_and(|v| v.iter().any(is))
     }
 
-    fn insert(&mut self, hash: u64, data: Vec<u8>) {
-        self.buckets.entry(hash).or_default().push(data);
+    fn insert(&mut self, hash: u64, data: &[u8]) {
+        let span = (self.arena.len(), data.len());
+        self.arena.extend_from_slice(data);
+        match self.first.entry(hash) {
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(span);
+            }
+            std::collections::hash_map::Entry::Occupied(_) => {
+                self.more.entry(hash).or_default().push(span)
+            }
+        }
     }
 }
 
@@ -430,7 +444,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
                     offset,
                     ..
                 } = m;
-                seen.insert(hash, data);
+                seen.insert(hash, &data);
                 match decoded {
                     Ok(body) => rec.events.push(Event { log_time, body }),
                     Err(e) => {
@@ -481,4 +495,25 @@ pub fn type_names() -> [&'static str; 3] {
         ControllerEvent::TYPE_NAME,
         TrialEvent::TYPE_NAME,
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn repeats_are_found_by_bytes_and_topic() {
+        let mut seen = Seen::default();
+        let a = [0u8, 1, 0, 0, 7, 7, 7, 7, 9];
+        let h = payload_hash(Topic::Probe, &a);
+        assert!(!seen.contains(h, &a));
+        seen.insert(h, &a);
+        assert!(seen.contains(h, &a));
+        assert!(!seen.contains(payload_hash(Topic::Trial, &a), &a));
+        // a forced collision still compares bytes
+        let b = [0u8, 1, 0, 0, 7, 7, 7, 7, 8];
+        assert!(!seen.contains(h, &b));
+        seen.insert(h, &b);
+        assert!(seen.contains(h, &b) && seen.contains(h, &a));
+    }
 }
