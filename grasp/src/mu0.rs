@@ -27,14 +27,18 @@
 //! * Three or more contacts: μ0 is the minimum of the quasi-convex max-ratio maxᵢ ‖tᵢ‖/λᵢ over
 //!   the convex set {1 ≤ λᵢ ≤ Λ, equilibrium}, found with clarabel. Each step solves, for a
 //!   trial value θ and weights 0 < wᵢ ≤ 1, the margin problem
-//!   `min z  s.t.  ‖tᵢ‖ ≤ θλᵢ + z·wᵢ, 1 ≤ λᵢ ≤ Λ, equilibrium` (a second-order-cone program in
-//!   λ, t and z). Its answer brackets the optimum: the maximum ratio of its minimiser is an upper
-//!   bound (a genuine force distribution, re-balanced exactly before the ratio is taken), and
-//!   θ + min(z*, 0) a lower bound. Trial values come from a generalized Dinkelbach iteration
-//!   (θ just below the best ratio found, weights the best point's normal forces; it typically
-//!   closes the bracket in a handful of solves) guarded by bisection of the bracket whenever a
-//!   step makes too little progress. This is the bisection on second-order-cone feasibility
-//!   the contract asks for, with far fewer solves than halving [0, 1e3] down to 1e-6.
+//!   `min z  s.t.  ‖tᵢ‖ ≤ θλᵢ + z·wᵢ, 1/Λ ≤ λᵢ ≤ 1, equilibrium` (a second-order-cone program
+//!   in λ, t and z; the margin grows with the forces' scale, so the largest normal force sits at
+//!   the cap, normalised to 1 to keep the numbers of order 1). It always has a solution when any
+//!   equilibrium exists, and brackets the optimum from both sides: the maximum ratio of its
+//!   minimiser is an upper bound (a genuine force distribution, re-balanced exactly before the
+//!   ratio is taken), and z* ≥ 0 (to clarabel's accuracy, 1e-8·(1 + θ)) proves that no force
+//!   distribution fits the cones of θ, a lower bound. Trial values come from a generalized
+//!   Dinkelbach iteration (θ just below the best ratio found, weights the best point's normal
+//!   forces), which converges superlinearly and on grasp-like sets closes the bracket in two to
+//!   five solves, guarded by bisection of the bracket whenever a step stalls or converges only
+//!   linearly. This is the contract's bisection on second-order-cone feasibility, with far fewer
+//!   solves than halving [0, 1e3] down to 1e-6 (about thirty).
 //!
 //! * Where the infimum is not attained it is approached as the ratio of the largest to the
 //!   smallest normal force grows without bound. With three contacts that can only happen one way:
@@ -53,7 +57,9 @@
 //!
 //! # Tolerance and the infinite threshold
 //!
-//! The answer is within [`TOLERANCE`] (1e-6, absolute) of μ0. A μ0 above [`MU_INFINITE`] (1e3)
+//! The answer is within [`TOLERANCE`] (1e-6, absolute) of μ0 — the two-contact closed form to
+//! rounding, the SOCP bracket to 1e-6 plus clarabel's relative accuracy (about 1e-8·μ0, which
+//! matters only far above 1, where the score is 0 anyway). A μ0 above [`MU_INFINITE`] (1e3)
 //! is reported as infinite (`Ok(None)`): no physical finger has a friction coefficient of a
 //! thousand, the grasp scores 0 either way, and the threshold keeps the numbers that reach the
 //! solver bounded (the friction cones stay within 89.94° of their axes).
@@ -108,8 +114,11 @@ pub const MIN_NORMAL: Real = 1e-9;
 const COINCIDENT: Real = 1e-12;
 /// Most margin solves one μ0 may take before it reports the bracket as a solver failure.
 const MAX_SOLVES: usize = 80;
-/// A margin z* above −ZERO_MARGIN counts as none (clarabel's accuracy on problems of order 1).
-const ZERO_MARGIN: Real = 1e-8;
+/// A margin z* above −zero_margin(θ) counts as none: clarabel's accuracy on the margin problem,
+/// whose data are of order 1 and θ.
+fn zero_margin(theta: Real) -> Real {
+    1e-8 * (1.0 + theta)
+}
 
 /// How [`mu0_with`] computes μ0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -434,7 +443,13 @@ impl Forces {
         self.lambda
             .iter()
             .zip(&self.t)
-            .map(|(l, t)| t[0].hypot(t[1]) / l)
+            .map(|(l, t)| {
+                if *l > 0.0 {
+                    t[0].hypot(t[1]) / l
+                } else {
+                    Real::INFINITY
+                }
+            })
             .fold(0.0, Real::max)
     }
 }
@@ -658,7 +673,8 @@ impl Problem {
         let x = DVector::from_column_slice(&x[..3 * k]);
         let residual = &self.wrench * &x;
         // δ = D Wᵀ y with D = diag(λᵢ²), (W D Wᵀ) y = −residual.
-        let d = DVector::from_iterator(3 * k, (0..3 * k).map(|j| x[3 * (j / 3)].max(1.0).powi(2)));
+        let d =
+            DVector::from_iterator(3 * k, (0..3 * k).map(|j| x[3 * (j / 3)].max(1e-12).powi(2)));
         let wd = DMatrix::from_fn(6, 3 * k, |r, c| self.wrench[(r, c)] * d[c]);
         let gram = &wd * self.wrench.transpose();
         let y = gram
@@ -695,13 +711,14 @@ impl Problem {
             Margin::Point { z, forces, .. } => (z, forces),
         };
         let mut upper = best.ratio();
-        if z >= -ZERO_MARGIN || upper > start {
+        if z >= -zero_margin(start) || upper > start {
             // No force distribution of bounded spread does better than `start`.
             return Ok((start < MU_INFINITE).then_some(start));
         }
         let mut lower: Real = 0.0;
         let mut solves = 1;
         let mut bisect = false;
+        let mut last_drop = Real::INFINITY;
         while upper > tol && upper - lower > tol {
             if solves >= MAX_SOLVES {
                 return Err(Mu0Error::NoConvergence {
@@ -733,18 +750,26 @@ impl Problem {
                 Margin::Point { z, forces, exact } => (z, forces, exact),
             };
             solves += 1;
-            let gap = upper - lower;
+            let (was_upper, was_lower) = (upper, lower);
             let ratio = forces.ratio();
             if ratio < upper {
                 upper = ratio;
                 best = forces;
             }
-            if exact && z >= -ZERO_MARGIN && ratio >= theta {
+            if exact && z >= -zero_margin(theta) && ratio >= theta {
                 // No force distribution keeps every contact inside the cones of θ.
                 lower = lower.max(theta);
             }
-            // Too little progress from a Dinkelbach step: halve the bracket next.
-            bisect = !bisect && upper - lower > 0.5 * gap;
+            // Dinkelbach steps converge superlinearly near the optimum: halve the bracket next
+            // when one stalls, or gains more than half of what the step before it gained.
+            let drop = was_upper - upper;
+            let stalled = drop <= 0.0 && lower <= was_lower;
+            if bisect {
+                bisect = false;
+            } else {
+                bisect = stalled || drop > 0.5 * last_drop;
+                last_drop = drop;
+            }
         }
         Ok(Some(upper))
     }

@@ -29,7 +29,7 @@ fn socp(contacts: &[ContactPoint]) -> Option<Real> {
     let normals = unit_normals(contacts).unwrap();
     Problem::new(contacts, &normals, LAMBDA_CAP)
         .exact(TOL, Real::INFINITY)
-        .unwrap()
+        .unwrap_or_else(|e| panic!("{e}: {contacts:?}"))
         .filter(|m| *m <= MU_INFINITE)
 }
 
@@ -41,7 +41,7 @@ fn plain_bisection(contacts: &[ContactPoint]) -> Option<Real> {
     let ones = vec![1.0; contacts.len()];
     let feasible = |theta: Real| match problem.margin(theta, &ones).unwrap() {
         Margin::NoEquilibrium => false,
-        Margin::Point { z, .. } => z < -ZERO_MARGIN,
+        Margin::Point { z, .. } => z < -zero_margin(theta),
     };
     let limit = if contacts.len() == 3 {
         three_contact_limit(contacts, &normals)
@@ -61,6 +61,12 @@ fn plain_bisection(contacts: &[ContactPoint]) -> Option<Real> {
         }
     }
     Some(hi)
+}
+
+/// How closely [`plain_bisection`] is expected to agree: its sign test has clarabel's relative
+/// accuracy, which matters only for values above 1 (a score of 0 either way).
+fn reference_tolerance(value: Real) -> Real {
+    2.0 * TOL + 1e-5 * (value - 1.0).max(0.0)
 }
 
 /// A small deterministic RNG (SplitMix64).
@@ -359,7 +365,7 @@ fn random_sets_agree_with_plain_bisection_and_heuristic_bounds_them() {
             (Some(e), Some(r)) => {
                 finite_count += 1;
                 assert!(
-                    (e - r).abs() <= 2.0 * TOL,
+                    (e - r).abs() <= reference_tolerance(e),
                     "case {case}: exact {e} vs bisection {r}: {contacts:?}"
                 );
             }
@@ -380,6 +386,21 @@ fn random_sets_agree_with_plain_bisection_and_heuristic_bounds_them() {
                 (e, s) => panic!("case {case}: closed form {e:?} vs socp {s:?}: {contacts:?}"),
             }
         }
+        if k == 3 {
+            // The answer is the lesser of the capped SOCP and the unattained limits.
+            let normals = unit_normals(&contacts).unwrap();
+            let limit = three_contact_limit(&contacts, &normals);
+            let capped = socp(&contacts).unwrap_or(Real::INFINITY);
+            let e = exact.unwrap_or(Real::INFINITY);
+            assert!(
+                e <= limit + TOL || limit > MU_INFINITE,
+                "case {case}: {e} above the limit {limit}"
+            );
+            assert!(
+                e <= capped + reference_tolerance(capped) || capped > MU_INFINITE,
+                "case {case}: {e} above the SOCP {capped}"
+            );
+        }
         let h = mu0_with(&contacts, &heuristic).unwrap();
         match (exact, h) {
             (Some(e), Some(h)) => {
@@ -390,6 +411,57 @@ fn random_sets_agree_with_plain_bisection_and_heuristic_bounds_them() {
         }
     }
     assert!(finite_count >= 20, "only {finite_count} finite cases");
+}
+
+#[test]
+fn unattained_three_contact_limit_regression() {
+    // A nearly antipodal pair (1, 2) on a cylinder and a weak third contact (0): the infimum is
+    // the pair-limit, which the capped SOCP only approaches (from above) as λ₀/λ₁ → 0.
+    let c = [
+        cp(
+            [
+                -0.015293764157052133,
+                0.025808928259586205,
+                0.00803736552069492,
+            ],
+            [-0.5602026329081834, 0.8277338995267308, 0.03208740651736801],
+        ),
+        cp(
+            [
+                0.01653717325429023,
+                0.025030419508222147,
+                -0.00542267292993196,
+            ],
+            [
+                0.49528831142707436,
+                0.8683830497933451,
+                0.024502395705845063,
+            ],
+        ),
+        cp(
+            [
+                -0.01971657457279416,
+                -0.02261098598282363,
+                0.003036108376787616,
+            ],
+            [
+                -0.6090823503492258,
+                -0.7929499951972968,
+                -0.015779594724509963,
+            ],
+        ),
+    ];
+    let normals = unit_normals(&c).unwrap();
+    let limit = three_contact_limit(&c, &normals);
+    let pair = two_contacts([c[1].position, c[2].position], [normals[1], normals[2]]).unwrap();
+    let weak = weak_contact_friction(c[1].position, c[2].position, c[0].position, &normals[0]);
+    assert_close(limit, pair.max(weak), "limit of pair (1, 2)");
+    assert_close(finite(&c), limit, "mu0");
+    let capped = socp(&c).unwrap();
+    assert!(
+        capped >= limit - TOL && capped <= limit + 1e-4,
+        "capped {capped} vs limit {limit}"
+    );
 }
 
 #[test]
@@ -500,4 +572,45 @@ fn heuristic_is_an_upper_bound_and_loose_on_a_known_case() {
     let h = mu0_with(&third, &heuristic).unwrap().unwrap();
     assert!(h > 0.1, "heuristic {h}");
     assert_close(finite(&third), 0.0, "exact");
+}
+
+/// Arbitrary (not grasp-like) sets: no errors, no panics, and agreement with plain bisection.
+#[test]
+#[ignore = "slow stress test: cargo test --release -p grasp mu0 -- --ignored"]
+fn stress_random_sets() {
+    let mut rng = Rng(99);
+    let mut worst: Real = 0.0;
+    let mut finite_count = 0;
+    for case in 0..3000 {
+        let k = 2 + case % 2;
+        let contacts: Vec<_> = (0..k)
+            .map(|_| {
+                if case % 5 == 0 {
+                    ContactPoint::new(Point::from(rng.unit() * rng.uniform(0.0, 0.05)), rng.unit())
+                } else {
+                    let noise = rng.uniform(0.0, 0.3);
+                    random_contact(&mut rng, case % 3 == 0, noise)
+                }
+            })
+            .collect();
+        let exact = mu0(&contacts).unwrap_or_else(|e| panic!("case {case}: {e}: {contacts:?}"));
+        let reference = plain_bisection(&contacts);
+        match (exact, reference) {
+            (Some(e), Some(r)) => {
+                finite_count += 1;
+                // The plain sign test resolves large values only relatively.
+                worst = worst.max((e - r).abs() / e.max(1.0));
+                assert!(
+                    (e - r).abs() <= reference_tolerance(e),
+                    "case {case}: exact {e} vs bisection {r}: {contacts:?}"
+                );
+            }
+            (None, None) => {}
+            (e, r) => assert!(
+                e.or(r).unwrap() > 0.99 * MU_INFINITE,
+                "case {case}: exact {e:?} vs bisection {r:?}: {contacts:?}"
+            ),
+        }
+    }
+    eprintln!("{finite_count} finite, worst difference {worst:e}");
 }
