@@ -24,8 +24,11 @@
 //!    convergence, and counts it. policy.json ([`policy::PolicyFile`]) carries everything it
 //!    needs.
 //!
-//! Not here yet: offline learning from a dataset's tables with re-probing, and the study
-//! (`graspbag experiment`).
+//! Offline learning has its parts here — [`model::SegmentObservations`] for a table's segments,
+//! [`qlearn::transitions_from_steps`] for a logged trial's (observation, action) pairs,
+//! [`qlearn::transitions_from_reprobe`] for a [`grasp::trial::Reprober`]'s continuations,
+//! [`qlearn::learn_batch`] — but not yet the reading of a dataset's Parquet tables or the choice of
+//! which actions to re-probe. The study (`graspbag experiment`) is not here yet either.
 //!
 //! ```
 //! use grasp::contact::ContactSet;
