@@ -90,29 +90,26 @@ fn sets(k: usize, seed: u64) -> Vec<Vec<ContactPoint>> {
         .collect()
 }
 
-struct Measured {
-    per_second: Real,
-    finite: usize,
-}
-
-fn measure(sets: &[Vec<ContactPoint>], opts: &Mu0Options) -> Measured {
-    // Warm up, and count the finite answers.
-    let finite = sets
-        .iter()
-        .filter(|s| mu0_with(s, opts).expect("mu0").is_some())
-        .count();
-    let mut rounds = 0usize;
-    let start = Instant::now();
-    while start.elapsed().as_secs_f64() < 1.5 || rounds == 0 {
+/// Solves per second of two option sets on the same sets, timed in alternating rounds so that
+/// both see the same machine load (the ratio is the figure to trust on a shared machine).
+fn measure(sets: &[Vec<ContactPoint>], a: &Mu0Options, b: &Mu0Options) -> (Real, Real) {
+    let round = |opts: &Mu0Options| {
+        let start = Instant::now();
         for s in sets {
             black_box(mu0_with(black_box(s), opts).expect("mu0"));
         }
+        start.elapsed().as_secs_f64()
+    };
+    round(a);
+    round(b);
+    let (mut ta, mut tb, mut rounds) = (0.0, 0.0, 0usize);
+    while ta + tb < 3.0 || rounds < 3 {
+        ta += round(a);
+        tb += round(b);
         rounds += 1;
     }
-    Measured {
-        per_second: (rounds * sets.len()) as Real / start.elapsed().as_secs_f64(),
-        finite,
-    }
+    let n = (rounds * sets.len()) as Real;
+    (n / ta, n / tb)
 }
 
 fn main() {
@@ -127,15 +124,18 @@ fn main() {
     );
     for (k, seed) in [(2, 1), (3, 2)] {
         let sets = sets(k, seed);
-        let e = measure(&sets, &exact);
-        let h = measure(&sets, &heuristic);
+        let finite = sets
+            .iter()
+            .filter(|s| mu0_with(s, &exact).expect("mu0").is_some())
+            .count();
+        let (e, h) = measure(&sets, &exact, &heuristic);
         println!(
             "{:<10} {:>16.0} {:>16.0} {:>10.3} {:>9}/{SETS}",
             k,
-            e.per_second,
-            h.per_second,
-            e.per_second / h.per_second,
-            e.finite
+            e,
+            h,
+            e / h,
+            finite
         );
     }
 }
