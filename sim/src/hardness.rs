@@ -26,6 +26,8 @@ pub struct Cell {
     pub mean_probes: f64,
     /// Fraction that ended "terminated" (converged).
     pub terminated: f64,
+    /// Trials whose μ0 solve failed (score NaN).
+    pub solver_failures: usize,
 }
 
 impl Cell {
@@ -57,6 +59,7 @@ impl Cell {
                 .filter(|r| r.outcome.end_reason == EndReason::Terminated)
                 .count() as f64
                 / nf,
+            solver_failures: records.iter().filter(|r| r.outcome.score.is_nan()).count(),
         }
     }
 }
@@ -184,6 +187,16 @@ impl fmt::Display for HardnessTable {
             self.native.mean_probes,
             100.0 * self.native.terminated
         )?;
+        let failures: usize = self
+            .cells
+            .iter()
+            .flatten()
+            .map(|c| c.solver_failures)
+            .sum::<usize>()
+            + self.native.solver_failures;
+        if failures > 0 {
+            writeln!(f, "μ0 solver failures (counted as score 0): {failures}")?;
+        }
         let (best, best_frac) = self.best_single();
         let (sets, oracle) = self.oracle();
         writeln!(

@@ -21,13 +21,17 @@
 //!   the object (the grasp centre lies inside every object), so the hand starts "next to the
 //!   object" with every finger on its surface.
 //!
-//!   Why these arcs: a triangular prism whose vertex points at the thumb can only be grasped
-//!   without friction by three fingers if finger 1 or 2 reaches about 0° or 180° (onto the lower
-//!   faces); narrower arcs (1 [15°, 85°], 2 [95°, 165°]) capped π_T12 on prisms near 65–70%.
-//!   Arcs that wide let π_12 reach antipodal pairs on cylinders and opposite faces on boxes, so
-//!   unlike the prototype of DESIGN.md §5a π_12 is good on cylinders and cubes here; the thumb
-//!   pairs stay the best on cubes (π_T12 about half the time) and π_T12 the only good one on
-//!   prisms. The table in `tests/world.rs` is the measured structure.
+//!   Fingers 1 and 2 stand side by side on the palm: their spread (from 1's direction to 2's)
+//!   is limited to 150° (`hand.max_finger_spread_deg`), so they cannot splay into opposition.
+//!
+//!   Why these numbers: a triangular prism whose vertex points at the thumb can only be grasped
+//!   without friction by three fingers if finger 1 or 2 reaches about 0° or 180° (onto a lower
+//!   face); with narrower arcs (1 [15°, 85°], 2 [95°, 165°]) π_T12 on prisms stayed near
+//!   65–70%. Arcs that wide alone let π_12 reach antipodal pairs on cylinders (π_12 ~100% there,
+//!   native ~69%); the spread limit takes that away again — one finger may reach far, not both —
+//!   which gives the prototype's structure of DESIGN.md §5a: cylinders good with every
+//!   controller but π_12, cubes best with the thumb pairs and π_T12 about half the time, prisms
+//!   good only with π_T12, natives near 58%. `tests/world.rs` holds the world to it.
 //! - **Objects** ([`object`]): sizes from [`object::ObjectDistributions`], drawn uniformly
 //!   (defaults: cylinder radius 25–45 mm; cube edges each 50–80 mm independently; prism nominal
 //!   side 70–100 mm, each side within ±10% of it; heights 80–150 mm); a uniform rotation about

@@ -140,6 +140,7 @@ impl Reprober for Simulator {
                     workspace.clamp(p.y.atan2(p.x))
                 });
         }
+        hand.limit_spread(&mut angles, [false; 3]);
         let mut scene = Scene { object, angles };
 
         // Controller memory from the segment's logged probes.

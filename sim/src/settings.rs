@@ -70,6 +70,11 @@ pub struct HandSettings {
     /// Initial fingertip directions are drawn uniformly from the central `initial_arc_fraction`
     /// of each arc.
     pub initial_arc_fraction: Real,
+    /// The largest spread (degrees) of fingers 1 and 2, measured counter-clockwise from finger
+    /// 1's direction to finger 2's: the two fingers stand side by side on the palm and cannot
+    /// splay apart into opposition (`null`: no limit). A move that would exceed it is cut back
+    /// (shared between the fingers that moved).
+    pub max_finger_spread_deg: Option<Real>,
 }
 
 impl Default for HandSettings {
@@ -92,6 +97,7 @@ impl Default for HandSettings {
             ],
             plane_z: 0.0,
             initial_arc_fraction: 0.3,
+            max_finger_spread_deg: Some(150.0),
         }
     }
 }
@@ -100,6 +106,26 @@ impl HandSettings {
     /// The workspace of `finger`.
     pub fn workspace(&self, finger: Finger) -> &FingerWorkspace {
         &self.fingers[finger.index()]
+    }
+
+    /// Cuts back the spread of fingers 1 and 2 (radians, in their arcs' own angle ranges) to
+    /// `max_finger_spread_deg`: the fingers in `moved` share the cut (both when neither moved).
+    pub fn limit_spread(&self, angles: &mut [Real; 3], moved: [bool; 3]) {
+        let Some(max) = self.max_finger_spread_deg else {
+            return;
+        };
+        let (i1, i2) = (Finger::F1.index(), Finger::F2.index());
+        let excess = (angles[i2] - angles[i1]) - max.to_radians();
+        if excess <= 0.0 {
+            return;
+        }
+        let (m1, m2) = match (moved[i1], moved[i2]) {
+            (true, false) => (1.0, 0.0),
+            (false, true) => (0.0, 1.0),
+            _ => (0.5, 0.5),
+        };
+        angles[i1] = self.fingers[i1].clamp(angles[i1] + m1 * excess);
+        angles[i2] = self.fingers[i2].clamp(angles[i2] - m2 * excess);
     }
 }
 

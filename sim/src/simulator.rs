@@ -128,11 +128,12 @@ impl Simulator {
             &mut rng,
         );
         let fraction = hand.initial_arc_fraction.clamp(0.0, 1.0);
-        let angles = hand.fingers.map(|ws| {
+        let mut angles = hand.fingers.map(|ws| {
             let (centre, half) = ws.centre_half_width();
             let u: Real = rng.random_range(-1.0..1.0);
             centre + u * half * fraction
         });
+        hand.limit_spread(&mut angles, [false; 3]);
         Scene { object, angles }
     }
 
@@ -175,10 +176,13 @@ impl Simulator {
     }
 
     /// Moves the commanded fingertips: each slides from its true position by the horizontal
-    /// part of its displacement, its direction is clamped into its workspace, and it settles on
-    /// the surface there. Fingers without a command stay put.
+    /// part of its displacement, its direction is clamped into its workspace (and the spread of
+    /// fingers 1 and 2 limited), and it settles on the surface there. Fingers without a command
+    /// stay put.
     pub fn apply(&self, scene: &mut Scene, command: &[Displacement]) {
+        let mut moved = [false; 3];
         for d in command {
+            moved[d.finger.index()] = true;
             let truth = self.true_contact(scene, d.finger);
             let target = truth.position + d.displacement;
             let phi = if target.x.hypot(target.y) > 1e-9
@@ -190,6 +194,7 @@ impl Simulator {
             };
             scene.angles[d.finger.index()] = self.settings.hand.workspace(d.finger).clamp(phi);
         }
+        self.settings.hand.limit_spread(&mut scene.angles, moved);
     }
 
     /// μ0 and score of the true, noise-free contacts of `set` in `scene` (the final grasp):

@@ -240,7 +240,7 @@ fn trials_follow_the_recording_protocol() {
         .filter(|r| r.outcome.end_reason == EndReason::Terminated)
         .count();
     assert!(
-        terminated >= 240,
+        terminated >= 225,
         "{terminated} of 300 native trials converged"
     );
 }
