@@ -903,3 +903,93 @@ fn the_rosbags_written_fixture_ingests() {
     );
     assert_eq!(manifest(&out).sources[0].session, "rosbags_session");
 }
+
+/// The child half of [`kill_9_mid_write_leaves_the_previous_dataset`]: ingests when told to.
+#[test]
+fn kill_9_child() {
+    if let Ok(args) = std::env::var("GRASPBAG_TEST_KILL9_CHILD") {
+        let (out, rec) = args.split_once('\n').unwrap();
+        let _ = ingest::ingest(&[PathBuf::from(rec)], Path::new(out), &opts());
+    }
+}
+
+#[test]
+fn kill_9_mid_write_leaves_the_previous_dataset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let small = tmp.path().join("small.mcap");
+    simple_bag(&small, 0..2);
+    let big = tmp.path().join("big.mcap");
+    let mut r = Rec::new(&big);
+    for id in 0..3000 {
+        r.trial(id, 50, None, 0.3);
+    }
+    r.finish();
+    let out = tmp.path().join("ds");
+    ingest::ingest(std::slice::from_ref(&small), &out, &opts()).unwrap();
+    let tables = |dir: &Path| -> BTreeMap<String, Vec<u8>> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap())
+            .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect()
+    };
+    let before = tables(&out);
+
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "kill_9_child", "--nocapture", "--test-threads=1"])
+        .env(
+            "GRASPBAG_TEST_KILL9_CHILD",
+            format!("{}\n{}", out.display(), big.display()),
+        )
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let mut killed = false;
+    while started.elapsed() < std::time::Duration::from_secs(60) {
+        let temp_seen = std::fs::read_dir(&out).unwrap().any(|e| {
+            e.unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with(".graspbag-tmp-")
+        });
+        if temp_seen {
+            child.kill().unwrap(); // SIGKILL
+            killed = true;
+            break;
+        }
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_micros(200));
+    }
+    child.wait().unwrap();
+    let m = manifest(&out);
+    if killed && m.sources.len() == 1 {
+        // Killed before the commit: the previous dataset, byte for byte.
+        assert_eq!(tables(&out), before);
+    } else {
+        // The child won the race and committed: the whole new dataset.
+        assert_eq!(m.sources.len(), 2);
+        assert_eq!(m.row_counts.trials, 3002);
+    }
+    // The next ingest cleans up whatever the kill left and completes.
+    ingest::ingest(std::slice::from_ref(&big), &out, &opts()).unwrap();
+    let m = manifest(&out);
+    assert_eq!(m.row_counts.trials, 3002);
+    assert_eq!(m.row_counts.probes, 12 + 150_000);
+    assert!(
+        std::fs::read_dir(&out).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with('.'))
+    );
+}
