@@ -1,5 +1,4 @@
-//! Diagnostics for tuning: per trial of one family and controller, the object's yaw modulo its
-//! symmetry, the score, the end reason and the final measured fingertip directions.
+//! Diagnostics for tuning: per trial of one family and controller, the object's yaw, the score, the end reason and the final measured fingertip directions.
 //!
 //! `cargo run --release -p sim --example diag -- FAMILY SET [TRIALS] [SETTINGS.json]`
 
@@ -25,11 +24,6 @@ fn main() {
             family: Some(family),
         })
         .collect();
-    let _period = match family {
-        ObjectFamily::Cylinder => 360.0,
-        ObjectFamily::Cube => 90.0,
-        ObjectFamily::Prism => 120.0,
-    };
     let mut rows: Vec<(f64, String)> = run_trials(&sim, &specs, |_| Always(set))
         .into_iter()
         .map(|r| {
