@@ -77,6 +77,7 @@ pub mod model;
 pub mod policy;
 pub mod qlearn;
 pub mod state;
+pub mod study;
 
 static_assertions::assert_impl_all!(policy::LearnedPolicy: Send, Sync);
 static_assertions::assert_impl_all!(model::ModelSet: Send, Sync);

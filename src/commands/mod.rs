@@ -6,6 +6,7 @@ use anyhow::bail;
 
 use crate::cli::Command;
 
+mod experiment;
 mod ingest;
 mod inspect;
 mod quality;
@@ -24,7 +25,14 @@ pub enum Outcome {
 /// Runs one verb.
 pub fn run(command: Command) -> anyhow::Result<Outcome> {
     match command {
-        Command::Experiment { .. } => not_built("experiment"),
+        Command::Experiment {
+            trials,
+            model_trials,
+            eval_trials,
+            seed,
+            out,
+            json,
+        } => experiment::run(trials, model_trials, eval_trials, seed, &out, json),
         Command::Simulate {
             trials,
             policy,
