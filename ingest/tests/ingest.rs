@@ -993,3 +993,83 @@ fn kill_9_mid_write_leaves_the_previous_dataset() {
             .starts_with('.'))
     );
 }
+
+#[test]
+fn a_trial_spanning_two_files_of_a_split_bag_is_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("split");
+    std::fs::create_dir(&dir).unwrap();
+    let first = tmp.path().join("split_0.mcap");
+    let second = tmp.path().join("split_1.mcap");
+    let mut r = Rec::new(&first);
+    r.trial(0, 4, Some(2), 0.2);
+    r.started(1);
+    r.controller(1, 0, ControllerEvent::ACTIVATED, "T2");
+    for k in 0..3 {
+        r.probe(1, k);
+    }
+    let t = r.t;
+    r.finish();
+    let mut r = Rec::new(&second);
+    r.t = t;
+    for k in 3..6 {
+        r.probe(1, k);
+    }
+    r.ended(1, 0.4, "probe_limit");
+    r.trial(2, 2, None, 0.6);
+    r.finish();
+    for f in [&first, &second] {
+        std::fs::rename(f, dir.join(f.file_name().unwrap())).unwrap();
+    }
+    let yaml = "rosbag2_bagfile_information:
+  version: 8
+  storage_identifier: \"mcap\"
+  duration:
+    nanoseconds: 1
+  starting_time:
+    nanoseconds_since_epoch: 1000000000
+  message_count: 0
+  topics_with_message_count: []
+  compression_format: \"\"
+  compression_mode: \"\"
+  relative_file_paths:
+    - \"split_0.mcap\"
+    - \"split_1.mcap\"
+  files:
+    - path: \"split_0.mcap\"
+      starting_time:
+        nanoseconds_since_epoch: 1000000000
+      duration:
+        nanoseconds: 1
+      message_count: 0
+    - path: \"split_1.mcap\"
+      starting_time:
+        nanoseconds_since_epoch: 1000000000
+      duration:
+        nanoseconds: 1
+      message_count: 0
+  custom_data: {}
+  ros_distro: \"iron\"
+";
+    std::fs::write(dir.join("metadata.yaml"), yaml).unwrap();
+    let out = tmp.path().join("ds");
+    let report = ingest::ingest(std::slice::from_ref(&dir), &out, &opts()).unwrap();
+    assert_eq!(report.rows_added.trials, 3);
+    let (_, trials) = read_table(&out.join("trials.parquet"));
+    assert_eq!(u32s(&trials, "n_probes"), [4, 6, 2]);
+    assert_eq!(
+        strings(&trials, "end_reason")[1].as_deref(),
+        Some("probe_limit")
+    );
+    let (_, segments) = read_table(&out.join("segments.parquet"));
+    assert_eq!(u32s(&segments, "last_probe"), [2, 5, 1]);
+    let s = &manifest(&out).sources[0];
+    assert_eq!(s.session, "split");
+    let a = std::fs::read(dir.join("split_0.mcap")).unwrap();
+    let b = std::fs::read(dir.join("split_1.mcap")).unwrap();
+    assert_eq!(s.size, (a.len() + b.len()) as u64);
+    assert_eq!(
+        s.sha256,
+        sha256_hex(format!("{}\n{}\n", sha256_hex(&a), sha256_hex(&b)).as_bytes())
+    );
+}
