@@ -20,7 +20,8 @@
 //! ```
 //!
 //! How it goes: every recording is hashed (its identity is its sha256, §4) and, unless the
-//! manifest holds it already, read and assembled, recordings in parallel (rayon); then the three
+//! manifest holds it already, read and assembled, recordings in parallel (rayon; a recording the
+//! manifest does not list by path is read while it is hashed); then the three
 //! tables are rewritten — old rows streamed from the old tables, new rows appended, sorted by
 //! session — into temporary files that replace the old ones only when all are complete
 //! ([`dataset`]). Nothing is written when every source is in the manifest already.
@@ -29,7 +30,20 @@
 //! segment rules' corner cases), [`source`] (what counts as damage), [`dataset`] (the commit).
 //! The recorded `ℓ` is not consulted: ε uses the hand's characteristic length of §3,
 //! [`grasp::epsilon::ELL`]. The new rows of one call are held in memory (they are the §2 topics
-//! only: a few hundred bytes per probe); old rows are streamed.
+//! only: a few hundred bytes per probe), and so are the payloads of the §2 topics for dropping
+//! repeats; old rows are streamed. `--strict` turns damage (a truncated or unfinished tail, a
+//! damaged chunk, a §2 message that does not decode) into an error; other warnings (a dropped
+//! event, extra schema fields) stay warnings.
+//!
+//! Throughput (`cargo bench -p ingest --bench ingest`, 2 cores shared with other builds, so
+//! ±20%): (a) the §2 topics only, 3.8 MB, 100 000 probes: ingest ≈ 0.28 s (≈ 13 MB/s,
+//! ≈ 350 000 probes/s) against 0.03 s for a plain mcap iteration — bounded by per-message work
+//! (decoding, the repeat check, assembly) and the Parquet encoding of the probe rows, not by
+//! reading; (b) 553 MB of 640×480 rgb8 images at 30 Hz with a probe per frame: ingest ≈ 1.2–1.6×
+//! the mcap iteration (≈ 0.44–0.6 s), bounded by the sha256 of the file (≈ 1.2 GB/s); the reader
+//! on the three topics alone takes ≈ 0.26 s.
+
+#![deny(missing_docs)]
 
 pub mod assemble;
 pub mod dataset;
