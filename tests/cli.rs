@@ -197,14 +197,9 @@ fn quality_names_a_bad_contact() {
 
 #[test]
 fn verbs_not_built_yet_exit_2() {
-    for args in [
-        &["fit", "d", "--out", "m.json"][..],
-        &["experiment", "--trials", "1"][..],
-    ] {
-        let out = run(args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        assert!(String::from_utf8_lossy(&out.stderr).contains("not built yet"));
-    }
+    let out = run(&["replay", "--policy", "p.json", "recording"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not built yet"));
 }
 
 #[test]
