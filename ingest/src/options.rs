@@ -1,11 +1,11 @@
 //! What `ingest` reads and how strict it is.
 
 /// The default topic of `graspbag_msgs/msg/TactileProbe`.
-pub const DEFAULT_TOPIC_PROBE: &str = "/tactile/probe";
+pub const DEFAULT_TOPIC_PROBE: &str = schemas::topics::PROBE;
 /// The default topic of `graspbag_msgs/msg/ControllerEvent`.
-pub const DEFAULT_TOPIC_CONTROLLER: &str = "/grasp/controller";
+pub const DEFAULT_TOPIC_CONTROLLER: &str = schemas::topics::CONTROLLER;
 /// The default topic of `graspbag_msgs/msg/TrialEvent`.
-pub const DEFAULT_TOPIC_TRIAL: &str = "/grasp/trial";
+pub const DEFAULT_TOPIC_TRIAL: &str = schemas::topics::TRIAL;
 
 /// Options of [`crate::ingest`]: the three topics (`--topic-probe`, `--topic-controller`,
 /// `--topic-trial`) and `--strict`.
