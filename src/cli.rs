@@ -17,13 +17,13 @@ pub struct Cli {
 #[derive(Debug, Clone, Args)]
 pub struct TopicArgs {
     /// Topic of graspbag_msgs/TactileProbe messages.
-    #[arg(long, default_value = "/tactile/probe")]
+    #[arg(long, default_value = schemas::topics::PROBE)]
     pub topic_probe: String,
     /// Topic of graspbag_msgs/ControllerEvent messages.
-    #[arg(long, default_value = "/grasp/controller")]
+    #[arg(long, default_value = schemas::topics::CONTROLLER)]
     pub topic_controller: String,
     /// Topic of graspbag_msgs/TrialEvent messages.
-    #[arg(long, default_value = "/grasp/trial")]
+    #[arg(long, default_value = schemas::topics::TRIAL)]
     pub topic_trial: String,
 }
 
