@@ -47,11 +47,12 @@ fn every_message_equals_what_rosbags_wrote() {
         let value = plan
             .decode(&m.data)
             .unwrap_or_else(|e| panic!("{} at {}: {e}", m.topic(), m.offset));
-        // rosbags writes the stripped schema variant, so the typed decoders run by name here;
-        // the native (our layout) path must agree on these bytes.
+        // rosbags writes the stripped schema variant (no comments, dependencies in field order):
+        // it must still take the fast path, and agree with the plan.
         match m.topic() {
             "/tactile/probe" => {
                 let schema = TypedDecoder::<TactileProbe>::for_schema(m.schema_text()).unwrap();
+                assert!(schema.is_fast_path(), "rosbags' stripped schema is laid out as ours");
                 assert_eq!(
                     schema.decode(&m.data).unwrap(),
                     probe.decode(&m.data).unwrap()

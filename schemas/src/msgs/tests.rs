@@ -723,51 +723,6 @@ proptest! {
     }
 }
 
-/// Python rosbags' schema texts (stripped, dependencies in field order) parse, and every message
-/// of the committed rosbags fixture decodes with its plan; ours take the fast path.
-#[test]
-fn every_message_of_the_rosbags_fixture_decodes() {
-    use std::collections::HashMap;
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../fixtures/rosbags/rosbags_session/rosbags_session.mcap"
-    );
-    let bytes = std::fs::read(path).expect("the rosbags fixture is committed");
-    let mut plans: HashMap<u16, Plan> = HashMap::new();
-    let mut counts: HashMap<String, usize> = HashMap::new();
-    for msg in mcap::MessageStream::new(&bytes).unwrap() {
-        let msg = msg.unwrap();
-        let schema = msg.channel.schema.as_ref().unwrap();
-        assert_eq!(schema.encoding, "ros2msg");
-        assert_eq!(msg.channel.message_encoding, "cdr");
-        let text = std::str::from_utf8(&schema.data).unwrap();
-        let plan = plans.entry(msg.channel.id).or_insert_with(|| {
-            if std::env::var_os("GRASPBAG_PRINT_SCHEMAS").is_some() {
-                println!("---- {} ----\n{text}", schema.name);
-            }
-            Plan::from_schema(&schema.name, text).unwrap()
-        });
-        plan.decode(&msg.data)
-            .unwrap_or_else(|e| panic!("{}: {e}", msg.channel.topic));
-        fn typed<M: RosMessage>(text: &str, data: &[u8]) {
-            let d = TypedDecoder::<M>::for_schema(text).unwrap();
-            assert!(d.is_fast_path(), "{}", M::TYPE_NAME);
-            d.decode(data).unwrap();
-        }
-        match schema.name.as_str() {
-            "graspbag_msgs/msg/TactileProbe" => typed::<TactileProbe>(text, &msg.data),
-            "graspbag_msgs/msg/ControllerEvent" => typed::<ControllerEvent>(text, &msg.data),
-            "graspbag_msgs/msg/TrialEvent" => typed::<TrialEvent>(text, &msg.data),
-            _ => {}
-        }
-        *counts.entry(schema.name.clone()).or_default() += 1;
-    }
-    for t in ["TactileProbe", "ControllerEvent", "TrialEvent"] {
-        assert!(counts[&format!("graspbag_msgs/msg/{t}")] > 0);
-    }
-    assert!(counts.len() > 3, "an unrelated topic too: {counts:?}");
-}
-
 /// Decoding throughput of the fast path, the plan, and the plan through a schema with extra
 /// fields. `cargo test --release -p schemas decode_throughput -- --ignored --nocapture`
 #[test]
