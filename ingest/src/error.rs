@@ -6,8 +6,9 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// An I/O operation on `path` failed.
-    #[error("{path}: {source}", path = .path.display())]
+    /// An I/O operation on `path` failed. (Display names the path; the cause is the source,
+    /// which `{:#}` prints after it.)
+    #[error("{path}", path = .path.display())]
     Io {
         /// The file or directory.
         path: PathBuf,
@@ -16,13 +17,12 @@ pub enum Error {
         source: std::io::Error,
     },
 
-    /// The recording could not be opened or read.
-    #[error("{path}: {source}", path = .path.display())]
+    /// The recording could not be opened or read; the reader's error names the file and the
+    /// byte offset.
+    #[error(transparent)]
     Read {
-        /// The recording as given.
-        path: PathBuf,
-        /// The reader's error (it names the file and byte offset).
-        #[source]
+        /// The reader's error.
+        #[from]
         source: schemas::error::Error,
     },
 
@@ -137,7 +137,7 @@ pub enum Error {
     },
 
     /// Parquet failed on `path`.
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}: Parquet", path = .path.display())]
     Parquet {
         /// The table file.
         path: PathBuf,
@@ -147,7 +147,7 @@ pub enum Error {
     },
 
     /// Arrow failed building or reading a table.
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}: Arrow", path = .path.display())]
     Arrow {
         /// The table file.
         path: PathBuf,
@@ -157,7 +157,7 @@ pub enum Error {
     },
 
     /// The existing manifest.json does not parse.
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}: not a graspbag manifest", path = .path.display())]
     Manifest {
         /// The manifest.
         path: PathBuf,

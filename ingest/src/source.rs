@@ -83,10 +83,7 @@ pub fn identify(path: &Path) -> Result<Identity, Error> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     let (size, sha256) = if meta.is_dir() {
         let yaml = path.join("metadata.yaml");
-        let md = bag::metadata_yaml::BagMetadata::read(&yaml).map_err(|source| Error::Read {
-            path: path.to_owned(),
-            source,
-        })?;
+        let md = bag::metadata_yaml::BagMetadata::read(&yaml)?;
         let mut hasher = Sha256::new();
         let mut size = 0;
         for rel in &md.relative_file_paths {
@@ -369,10 +366,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
         (options.topic_controller.as_str(), Topic::Controller),
         (options.topic_trial.as_str(), Topic::Trial),
     ];
-    let read_err = |source| Error::Read {
-        path: path.to_owned(),
-        source,
-    };
+    let read_err = |source| Error::Read { source };
     let reader = BagReader::open(
         path,
         ReadOptions::default().with_topics(wanted.iter().map(|(t, _)| t.to_string())),
