@@ -2,15 +2,25 @@
 //!
 //! Trials 0 … N−1 of the seed's stream, run in parallel, written as rosbag2 directories
 //! `DIR/<policy>-s<S>-0000`, `-0001`, … of `--trials-per-session` trials each.
+//!
+//! `--policy` is `native`, `explore`, or a policy.json file, run by
+//! [`learn::policy::LearnedPolicy`] (one clone per trial) and named by the file's stem. Its
+//! fallbacks — states its Q-table lacks — are counted and reported (`fallbacks` in `--json`).
+//! When the file states controller settings (δ, ℓ, gains, curvature prior) other than the
+//! simulator's defaults, the simulator runs the policy's, records them in the metadata record,
+//! and says so on stderr: a policy is evaluated with the controllers it was learned with.
 
 use std::io::Write;
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
 use grasp::policies::{Explore, Native};
 use grasp::stats::TrialsSummary;
 use grasp::trial::{Policy, TrialRecord, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
+use learn::policy::{LearnedPolicy, PolicyFile};
+use serde::Serialize;
 use sim::{SimSettings, Simulator};
 
 use super::Outcome;
@@ -19,6 +29,16 @@ use super::Outcome;
 enum Behaviour {
     Native,
     Explore,
+    Learned(Box<Learned>),
+}
+
+/// A policy file: its stem names the sessions; the fallbacks of every trial add up in
+/// `fallbacks`.
+struct Learned {
+    stem: String,
+    file: PolicyFile,
+    policy: LearnedPolicy,
+    fallbacks: AtomicU64,
 }
 
 impl Behaviour {
@@ -26,31 +46,105 @@ impl Behaviour {
         match policy {
             "native" => Ok(Behaviour::Native),
             "explore" => Ok(Behaviour::Explore),
-            file => bail!(
-                "--policy {file}: learned policy files are not supported by `simulate` yet (use native or explore)"
-            ),
+            file => {
+                let path = Path::new(file);
+                let stem = path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .filter(|s| !s.is_empty())
+                    .with_context(|| format!("--policy {file}: not a file name"))?;
+                let file = PolicyFile::read(path).with_context(|| format!("--policy {file}"))?;
+                let policy = LearnedPolicy::new(&file);
+                Ok(Behaviour::Learned(Box::new(Learned {
+                    stem,
+                    file,
+                    policy,
+                    fallbacks: AtomicU64::new(0),
+                })))
+            }
         }
     }
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         match self {
             Behaviour::Native => "native",
             Behaviour::Explore => "explore",
+            Behaviour::Learned(l) => &l.stem,
         }
     }
 
-    fn make(&self) -> Box<dyn Policy> {
+    fn make(&self) -> Box<dyn Policy + '_> {
         match self {
             Behaviour::Native => Box::new(Native::new()),
             Behaviour::Explore => Box::new(Explore::new()),
+            Behaviour::Learned(l) => Box::new(Counting {
+                policy: l.policy.clone(),
+                fallbacks: &l.fallbacks,
+            }),
         }
+    }
+
+    /// The fallbacks counted so far (`None` for the built-in behaviours, which have none).
+    fn fallbacks(&self) -> Option<u64> {
+        match self {
+            Behaviour::Learned(l) => Some(l.fallbacks.load(Ordering::Relaxed)),
+            _ => None,
+        }
+    }
+
+    /// The simulator settings for seed `seed`: the defaults, with the policy file's controller
+    /// settings when it states them. The second value is true when those differ from the
+    /// defaults.
+    fn settings(&self, seed: u64) -> (SimSettings, bool) {
+        let mut settings = SimSettings::default().with_seed(seed);
+        let mut changed = false;
+        if let Behaviour::Learned(l) = self
+            && let Some(controller) = l.file.controller
+            && controller != settings.controller
+        {
+            settings.controller = controller;
+            changed = true;
+        }
+        (settings, changed)
     }
 }
 
-/// A `Box<dyn Policy>` as a `Policy` (the runner takes a concrete type).
-struct Boxed(Box<dyn Policy>);
+/// A learned policy that adds its fallbacks to a shared count at the end of every trial.
+struct Counting<'a> {
+    policy: LearnedPolicy,
+    fallbacks: &'a AtomicU64,
+}
 
-impl Policy for Boxed {
+impl Policy for Counting<'_> {
+    fn begin_trial(&mut self, context: &grasp::trial::TrialContext) -> grasp::contact::ContactSet {
+        self.policy.reset_counts();
+        self.policy.begin_trial(context)
+    }
+    fn act(&mut self, observation: &grasp::trial::Observation) -> grasp::trial::Action {
+        self.policy.act(observation)
+    }
+    fn end_trial(&mut self, outcome: &grasp::trial::Outcome) {
+        self.policy.end_trial(outcome);
+        self.fallbacks
+            .fetch_add(self.policy.fallbacks().total(), Ordering::Relaxed);
+        self.policy.reset_counts();
+    }
+}
+
+/// `simulate --json`: the trials' summary, and the fallbacks of a policy file.
+#[derive(Serialize)]
+struct Summary<'a> {
+    #[serde(flatten)]
+    trials: &'a TrialsSummary,
+    /// Total fallbacks over all trials; present for a policy file only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fallbacks: Option<u64>,
+}
+
+/// A `Box<dyn Policy>` as a `Policy` (the runner takes a concrete type).
+struct Boxed<'a>(Box<dyn Policy + 'a>);
+
+impl Policy for Boxed<'_> {
     fn begin_trial(&mut self, context: &grasp::trial::TrialContext) -> grasp::contact::ContactSet {
         self.0.begin_trial(context)
     }
@@ -92,9 +186,17 @@ pub fn run(
         bail!("--trials-per-session must be at least 1");
     }
     let behaviour = Behaviour::parse(policy)?;
+    let (settings, controller_changed) = behaviour.settings(seed);
+    if controller_changed {
+        eprintln!(
+            "note: --policy {policy} assumes controller settings other than the simulator's \
+             defaults; simulating with the policy's: {}",
+            serde_json::to_string(&settings.controller)?
+        );
+    }
     prepare_out(out)?;
-    let simulator =
-        Simulator::new(SimSettings::default().with_seed(seed)).context("building the simulator")?;
+    let simulator = Simulator::new(settings)
+        .with_context(|| format!("building the simulator (--policy {policy})"))?;
     let metadata = simulator.settings().to_metadata_record();
 
     let bar = ProgressBar::new(u64::from(trials));
@@ -125,8 +227,13 @@ pub fn run(
     bar.finish_and_clear();
 
     let summary = TrialsSummary::of(&records);
+    let fallbacks = behaviour.fallbacks();
     let mut stdout = std::io::stdout().lock();
     if json {
+        let summary = Summary {
+            trials: &summary,
+            fallbacks,
+        };
         serde_json::to_writer_pretty(&mut stdout, &summary)?;
         writeln!(stdout)?;
     } else {
@@ -154,6 +261,12 @@ pub fn run(
                 100.0 * s.frac_above_ci.0,
                 100.0 * s.frac_above_ci.1,
                 s.mean_score
+            )?;
+        }
+        if let Some(n) = fallbacks {
+            writeln!(
+                stdout,
+                "fallbacks (states the policy's Q-table lacks: kept at a q change, terminated at convergence): {n}"
             )?;
         }
     }
