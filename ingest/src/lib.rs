@@ -39,9 +39,10 @@
 //! ±20%): (a) the §2 topics only, 3.8 MB, 100 000 probes: ingest ≈ 0.28 s (≈ 13 MB/s,
 //! ≈ 350 000 probes/s) against 0.03 s for a plain mcap iteration — bounded by per-message work
 //! (decoding, the repeat check, assembly) and the Parquet encoding of the probe rows, not by
-//! reading; (b) 553 MB of 640×480 rgb8 images at 30 Hz with a probe per frame: ingest ≈ 1.2–1.6×
-//! the mcap iteration (≈ 0.44–0.6 s), bounded by the sha256 of the file (≈ 1.2 GB/s); the reader
-//! on the three topics alone takes ≈ 0.26 s.
+//! reading; (b) 553 MB of 640×480 rgb8 images at 30 Hz with a probe per frame: ingest 0.9×
+//! the mcap iteration when the second core is free (0.49 s against 0.55 s; up to 1.4× when it is
+//! busy), bounded by the sha256 of the file (≈ 1.2 GB/s, 0.44 s), which runs beside the reader
+//! (0.30 s on the three topics alone).
 
 #![deny(missing_docs)]
 
