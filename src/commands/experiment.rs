@@ -50,6 +50,7 @@ pub fn run(
     let summary = result.summary();
     let summary_json = serde_json::to_string_pretty(&summary)?;
     write_atomic(&out.join("summary.json"), &summary_json)?;
+    crate::figures::write_all(&result, out)?;
     let controller = SimSettings::default().controller;
     let policy = result.policy.clone().with_controller(controller);
     policy.write(&out.join("policy.json"))?;
