@@ -50,6 +50,47 @@ pub fn mcnemar_exact(b: u64, c: u64) -> Real {
     (2.0 * tail).min(1.0)
 }
 
+/// The name of the percentile bootstrap, for `ci_method` keys.
+pub const BOOTSTRAP_PERCENTILE: &str = "bootstrap_percentile";
+
+/// The percentile-bootstrap interval of `statistic` over `values` at confidence `level` (0.95
+/// for 95%): `resamples` resamples of `values` with replacement, each of the same size, drawn
+/// from a ChaCha8 generator seeded with `seed`; the interval runs from the ⌊B·(1 − level)/2⌋-th
+/// to the ⌈B·(1 + level)/2⌉-th smallest resampled statistic (1-based order statistics, B =
+/// `resamples`). (NaN, NaN) when `values` is empty or `resamples` is 0; NaN statistics (an
+/// undefined figure on some resample) sort last.
+pub fn bootstrap_percentile(
+    values: &[Real],
+    statistic: impl Fn(&[Real]) -> Real,
+    resamples: usize,
+    level: Real,
+    seed: u64,
+) -> (Real, Real) {
+    use rand::{Rng, SeedableRng};
+    if values.is_empty() || resamples == 0 {
+        return (Real::NAN, Real::NAN);
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut sample = vec![0.0; values.len()];
+    let mut stats: Vec<Real> = (0..resamples)
+        .map(|_| {
+            for s in sample.iter_mut() {
+                *s = values[rng.random_range(0..values.len())];
+            }
+            statistic(&sample)
+        })
+        .collect();
+    stats.sort_by(|a, b| match (a.is_nan(), b.is_nan()) {
+        (false, false) => a.total_cmp(b),
+        (x, y) => x.cmp(&y),
+    });
+    let b = resamples as Real;
+    let alpha = ((1.0 - level) / 2.0).clamp(0.0, 0.5);
+    let lo = ((b * alpha).floor() as usize).clamp(1, resamples);
+    let hi = ((b * (1.0 - alpha)).ceil() as usize).clamp(lo, resamples);
+    (stats[lo - 1], stats[hi - 1])
+}
+
 /// Fraction of `scores` above `threshold` (0 for none).
 pub fn frac_above(scores: &[Real], threshold: Real) -> Real {
     if scores.is_empty() {
@@ -176,6 +217,26 @@ mod tests {
         assert_eq!(v["frac_above_0.8_ci"].as_array().unwrap().len(), 2);
         assert_eq!(v["ci_method"], "wilson");
         assert!((v["mean_score"].as_f64().unwrap() - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bootstrap_percentile_brackets_the_mean_like_the_normal_theory() {
+        // 400 values 0..399 / 399: sd of the mean = sd / sqrt(n) ≈ 0.289 / 20; the 95%
+        // percentile interval of the mean is close to mean ± 1.96 · that.
+        let values: Vec<Real> = (0..400).map(|i| i as Real / 399.0).collect();
+        let (lo, hi) = bootstrap_percentile(&values, mean, 2000, 0.95, 7);
+        let half = Z95 * (1.0 / 12.0 as Real).sqrt() * (400.0 / 399.0 as Real).sqrt() / 20.0;
+        assert!((lo - (0.5 - half)).abs() < 0.006, "{lo}");
+        assert!((hi - (0.5 + half)).abs() < 0.006, "{hi}");
+        // Seeded: the same seed gives the same interval, another seed another one.
+        assert_eq!(bootstrap_percentile(&values, mean, 2000, 0.95, 7), (lo, hi));
+        assert_ne!(bootstrap_percentile(&values, mean, 2000, 0.95, 8), (lo, hi));
+        // Degenerate inputs.
+        assert_eq!(bootstrap_percentile(&[0.3], mean, 100, 0.95, 1), (0.3, 0.3));
+        assert!(bootstrap_percentile(&[], mean, 100, 0.95, 1).0.is_nan());
+        // A fraction of 3 successes in 4 at 99% reaches both ends of what resamples can give.
+        let (lo, hi) = bootstrap_percentile(&[1.0, 1.0, 1.0, 0.0], mean, 2000, 0.99, 3);
+        assert!(lo <= 0.25 && hi == 1.0, "{lo} {hi}");
     }
 
     #[test]
