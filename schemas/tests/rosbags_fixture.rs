@@ -52,7 +52,10 @@ fn every_message_equals_what_rosbags_wrote() {
         match m.topic() {
             "/tactile/probe" => {
                 let schema = TypedDecoder::<TactileProbe>::for_schema(m.schema_text()).unwrap();
-                assert!(schema.is_fast_path(), "rosbags' stripped schema is laid out as ours");
+                assert!(
+                    schema.is_fast_path(),
+                    "rosbags' stripped schema is laid out as ours"
+                );
                 assert_eq!(
                     schema.decode(&m.data).unwrap(),
                     probe.decode(&m.data).unwrap()
