@@ -1,0 +1,1032 @@
+//! Messages of any `ros2msg` schema as Arrow record batches: one row per message, one column per
+//! top-level field, built straight from CDR payloads by following a [`Plan`].
+//!
+//! [`arrow_schema`] gives the Arrow schema of a plan; a [`MessageBatchBuilder`] takes payloads
+//! with [`append`](MessageBatchBuilder::append) (or decoded [`Value`]s with
+//! [`append_value`](MessageBatchBuilder::append_value)) and hands back a [`RecordBatch`] on
+//! [`finish`](MessageBatchBuilder::finish). The caller finishes every N rows, so memory stays
+//! bounded by one batch.
+//!
+//! # The type mapping
+//!
+//! | ROS 2 (`.msg`)                               | Arrow                                   |
+//! |----------------------------------------------|-----------------------------------------|
+//! | `bool`                                       | `Boolean`                               |
+//! | `int8` `int16` `int32` `int64`               | `Int8` `Int16` `Int32` `Int64`          |
+//! | `uint8` `uint16` `uint32` `uint64`           | `UInt8` `UInt16` `UInt32` `UInt64`      |
+//! | `byte`, `char` (one value)                   | `UInt8`                                 |
+//! | `float32` `float64`                          | `Float32` `Float64`                     |
+//! | `string`, `wstring`, `string<=N`, `wstring<=N` | `Utf8`                                |
+//! | `uint8[]`, `byte[]`, `char[]`, also `[<=N]`  | `Binary`                                |
+//! | `uint8[N]`, `byte[N]`, `char[N]`             | `FixedSizeBinary(N)`                    |
+//! | a message type                               | `Struct` of its fields in wire order    |
+//! | `T[]`, `T[<=N]` (any other `T`)              | `List<T>`                               |
+//! | `T[N]` (any other `T`)                       | `FixedSizeList<T, N>`                   |
+//!
+//! Decisions the contract left open, made here:
+//! - **Octet arrays are binary**, not `List<UInt8>`: an image or a point cloud's `data` is one
+//!   contiguous buffer, as in `pyarrow`'s reading of such columns and rerun's `re_mcap`; they
+//!   are also what [`Value::Bytes`] holds. `byte`, `char` and `uint8` are all unsigned octets.
+//! - **Nothing is nullable**: a ROS message has no nulls, so every field, struct child and list
+//!   item is declared non-null (list and fixed-size-list children are named `item`, the arrow-rs
+//!   and pyarrow default). NaN and ±inf stay floats.
+//! - **Bounds are checked, not typed**: `string<=N` and `T[<=N]` decode with their bounds
+//!   enforced and become `Utf8` and `List`; the bound is not part of the Arrow type.
+//! - **Offsets are 32-bit** (`Utf8`, `Binary`, `List`, as pyarrow writes by default). A batch
+//!   whose string, byte or list data would pass 2³¹−1 in one column is refused with
+//!   [`ToArrowError::BatchFull`], the builder unchanged: finish the batch and append again
+//!   ([`MessageBatchBuilder::payload_bytes`] lets a caller finish by size as well as by rows).
+//! - **wstring** (UTF-16 on the wire) is transcoded to UTF-8, as [`Plan::decode`] does.
+//! - A type without fields (`std_msgs/Empty`) is a struct without children; a top-level one
+//!   gives a batch without columns that still counts its rows.
+//!
+//! A payload or value that does not fit leaves the builder exactly as it was: every column keeps
+//! the length it had, so a caller may report the message and go on with the next.
+//!
+//! # Example
+//!
+//! ```
+//! use arrow_array::cast::AsArray;
+//! use arrow_array::types::{Float64Type, UInt32Type};
+//! use schemas::arrow::MessageBatchBuilder;
+//! use schemas::msgs::{Contact, Header, Point, RosMessage, TactileProbe, Vector3};
+//!
+//! let mut builder = MessageBatchBuilder::new(TactileProbe::plan())?;
+//! for probe_index in 0..3 {
+//!     let probe = TactileProbe {
+//!         header: Header { frame_id: "hand".into(), ..Header::default() },
+//!         trial_id: 7,
+//!         probe_index,
+//!         contacts: vec![Contact {
+//!             finger: Contact::FINGER_T,
+//!             in_contact: true,
+//!             position: Point { x: 0.02, y: 0.0, z: 0.1 },
+//!             normal: Vector3 { x: -1.0, y: 0.0, z: 0.0 },
+//!             normal_force: 0.05 + 0.01 * f64::from(probe_index),
+//!         }],
+//!     };
+//!     builder.append(&probe.to_cdr())?;
+//! }
+//! let batch = builder.finish();
+//! assert_eq!(batch.num_rows(), 3);
+//! assert!(builder.is_empty()); // ready for the next batch
+//!
+//! let probe_index = batch["probe_index"].as_primitive::<UInt32Type>();
+//! assert_eq!(probe_index.values(), &[0, 1, 2]);
+//!
+//! // contacts: List<Struct<finger, in_contact, position, normal, normal_force>>
+//! let contacts = batch["contacts"].as_list::<i32>();
+//! let third = contacts.value(2);
+//! let force = third.as_struct()["normal_force"].as_primitive::<Float64Type>();
+//! assert!((force.value(0) - 0.07).abs() < 1e-12);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use std::mem;
+use std::sync::Arc;
+
+use arrow_array::types::{
+    Float32Type, Float64Type, Int8Type, Int16Type, Int32Type, Int64Type, UInt8Type, UInt16Type,
+    UInt32Type, UInt64Type,
+};
+use arrow_array::{
+    ArrayRef, BinaryArray, BooleanArray, FixedSizeBinaryArray, FixedSizeListArray, ListArray,
+    PrimitiveArray, RecordBatch, RecordBatchOptions, StringArray, StructArray,
+};
+use arrow_buffer::{BooleanBufferBuilder, Buffer, OffsetBuffer, ScalarBuffer};
+use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
+use thiserror::Error;
+
+use crate::cdr::{CdrReader, DecodeError};
+use crate::dynamic::Value;
+use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
+use crate::tables::LIST_ITEM;
+
+/// Why a schema, a payload or a value could not go into Arrow arrays.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[non_exhaustive]
+pub enum ToArrowError {
+    /// The payload does not decode with the plan (offset and field path inside).
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    /// A value is not of the field's type ([`MessageBatchBuilder::append_value`]).
+    #[error("field `{path}`: expected {expected}, got {got}")]
+    Mismatch {
+        /// Dotted path of the field, with indices (`contacts[2].finger`).
+        path: String,
+        /// The schema's type.
+        expected: String,
+        /// The value's kind (`"float64"`, `"message"`, …), or `"nothing"` for a missing field.
+        got: String,
+    },
+    /// A value with a fixed array of the wrong length, or over a string or sequence bound.
+    #[error("field `{path}`: {what} must be {expected}, is {got}")]
+    Length {
+        /// Dotted path of the field, with indices.
+        path: String,
+        /// `"fixed array length"`, `"sequence length"` or `"string length"`.
+        what: &'static str,
+        /// The required length or bound (`"3"`, `"at most 8"`).
+        expected: String,
+        /// The value's length.
+        got: usize,
+    },
+    /// The message would take a column's 32-bit offsets past 2³¹−1 (bytes of strings or binary,
+    /// or list items, in this batch). The builder is unchanged: finish the batch, append again.
+    #[error(
+        "column `{column}`: this message would take the batch past {limit} offsets; finish the batch and append it again"
+    )]
+    BatchFull {
+        /// Path of the column in the batch (`contacts.item`, `header.frame_id`).
+        column: String,
+        /// `i32::MAX`.
+        limit: usize,
+    },
+    /// A fixed array longer than Arrow's `FixedSizeList` and `FixedSizeBinary` sizes (i32) hold.
+    #[error("field `{path}`: fixed array length {len} exceeds Arrow's limit of {limit}")]
+    FixedArrayTooLong {
+        /// Path of the field.
+        path: String,
+        /// The schema's length.
+        len: usize,
+        /// `i32::MAX`.
+        limit: usize,
+    },
+}
+
+impl ToArrowError {
+    /// Prefixes the field path with `segment` (a field name or `[i]`), as decode errors do.
+    fn in_field(self, segment: &str) -> ToArrowError {
+        let join = |path: String| match (path.is_empty(), path.starts_with('[')) {
+            (true, _) => segment.to_string(),
+            (false, true) => format!("{segment}{path}"),
+            (false, false) => format!("{segment}.{path}"),
+        };
+        match self {
+            ToArrowError::Decode(e) => ToArrowError::Decode(e.in_field(segment)),
+            ToArrowError::Mismatch {
+                path,
+                expected,
+                got,
+            } => ToArrowError::Mismatch {
+                path: join(path),
+                expected,
+                got,
+            },
+            ToArrowError::Length {
+                path,
+                what,
+                expected,
+                got,
+            } => ToArrowError::Length {
+                path: join(path),
+                what,
+                expected,
+                got,
+            },
+            other => other,
+        }
+    }
+
+    fn at_index(self, i: usize) -> ToArrowError {
+        self.in_field(&format!("[{i}]"))
+    }
+}
+
+/// The Arrow schema of the batches that a [`MessageBatchBuilder`] for `plan` makes: one
+/// non-null field per top-level field of the message, typed as the module docs' table says.
+///
+/// Fails only for a fixed array longer than `i32::MAX` ([`ToArrowError::FixedArrayTooLong`]).
+pub fn arrow_schema(plan: &Plan) -> Result<Schema, ToArrowError> {
+    Ok(MessageBatchBuilder::new(plan)?.schema().as_ref().clone())
+}
+
+/// The Arrow type of a whole message of `plan`'s top-level type (a `Struct`), for embedding it
+/// as one column of another table.
+pub fn arrow_data_type(plan: &Plan) -> Result<DataType, ToArrowError> {
+    Ok(DataType::Struct(arrow_schema(plan)?.fields().clone()))
+}
+
+/// Builds record batches of one message type: [`append`](Self::append) a payload per row,
+/// [`finish`](Self::finish) every N rows.
+///
+/// Decoding goes straight from the CDR bytes into the column buffers, following the plan, with
+/// the same checks and errors as [`Plan::decode`]; no [`Value`] is built.
+#[derive(Debug)]
+pub struct MessageBatchBuilder {
+    schema: SchemaRef,
+    root: Col,
+    payload_bytes: usize,
+}
+
+impl MessageBatchBuilder {
+    /// A builder for messages of `plan`'s top-level type. Fails only for a fixed array longer
+    /// than `i32::MAX` ([`ToArrowError::FixedArrayTooLong`]).
+    pub fn new(plan: &Plan) -> Result<Self, ToArrowError> {
+        let root = Col::for_struct(plan, plan.root, "")?;
+        let Col::Struct { fields, .. } = &root else {
+            unreachable!("for_struct builds a struct column")
+        };
+        let schema = Arc::new(Schema::new(fields.clone()));
+        Ok(MessageBatchBuilder {
+            schema,
+            root,
+            payload_bytes: 0,
+        })
+    }
+
+    /// The schema of the batches it makes.
+    pub fn schema(&self) -> SchemaRef {
+        self.schema.clone()
+    }
+
+    /// Rows appended since the last [`finish`](Self::finish).
+    pub fn len(&self) -> usize {
+        self.root.len()
+    }
+
+    /// Whether no row was appended since the last [`finish`](Self::finish).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Bytes of the payloads appended since the last [`finish`](Self::finish) (0 for rows added
+    /// with [`append_value`](Self::append_value)): a caller with large messages (images, point
+    /// clouds) finishes by size as well as by rows.
+    pub fn payload_bytes(&self) -> usize {
+        self.payload_bytes
+    }
+
+    /// Decodes one CDR payload (encapsulation header included) into a new row. On error the
+    /// builder is unchanged; the error is [`Plan::decode`]'s for the same payload (byte offset,
+    /// field path), or [`ToArrowError::BatchFull`].
+    pub fn append(&mut self, payload: &[u8]) -> Result<(), ToArrowError> {
+        let rows = self.root.len();
+        let result = CdrReader::new(payload)
+            .map_err(ToArrowError::from)
+            .and_then(|mut r| {
+                self.root.read(&mut r)?;
+                r.finish()?;
+                Ok(())
+            });
+        match result {
+            Ok(()) => {
+                self.payload_bytes += payload.len();
+                Ok(())
+            }
+            Err(e) => {
+                self.root.truncate(rows);
+                Err(e)
+            }
+        }
+    }
+
+    /// Appends a decoded message (a [`Value::Struct`] of the plan's type, e.g. from
+    /// [`Plan::decode`]) as a new row. Fields are taken by name, extra fields ignored, as
+    /// [`Plan::encode`] does: integer and float widths must match, `uint8`/`byte`/`char` arrays
+    /// take [`Value::Bytes`] or an array of [`Value::U8`], bounds are enforced. On error the
+    /// builder is unchanged.
+    pub fn append_value(&mut self, value: &Value) -> Result<(), ToArrowError> {
+        let rows = self.root.len();
+        self.root.push_value(value).inspect_err(|_| {
+            self.root.truncate(rows);
+        })
+    }
+
+    /// The rows appended since the last call as a batch; the builder starts the next batch
+    /// empty (keeping its buffers' capacity).
+    pub fn finish(&mut self) -> RecordBatch {
+        self.payload_bytes = 0;
+        let rows = self.root.len();
+        let array = self.root.finish();
+        let columns = match array.as_any().downcast_ref::<StructArray>() {
+            Some(s) => s.columns().to_vec(),
+            None => unreachable!("the root column is a struct"),
+        };
+        RecordBatch::try_new_with_options(
+            self.schema.clone(),
+            columns,
+            &RecordBatchOptions::new().with_row_count(Some(rows)),
+        )
+        .expect("columns are built to the schema, one value per row")
+    }
+}
+
+/// One column being built, with what it needs to decode its values.
+#[derive(Debug)]
+enum Col {
+    Bool(BooleanBufferBuilder),
+    I8(Vec<i8>),
+    /// `uint8`, `byte` or `char` (which one, for error messages).
+    U8(Vec<u8>, Primitive),
+    I16(Vec<i16>),
+    U16(Vec<u16>),
+    I32(Vec<i32>),
+    U32(Vec<u32>),
+    I64(Vec<i64>),
+    U64(Vec<u64>),
+    F32(Vec<f32>),
+    F64(Vec<f64>),
+    Str {
+        wide: bool,
+        bound: Option<usize>,
+        offsets: Vec<i32>,
+        data: Vec<u8>,
+        path: Arc<str>,
+    },
+    /// An octet sequence.
+    Bytes {
+        prim: Primitive,
+        bound: Option<usize>,
+        offsets: Vec<i32>,
+        data: Vec<u8>,
+        path: Arc<str>,
+    },
+    /// An octet fixed array.
+    FixedBytes {
+        prim: Primitive,
+        n: usize,
+        len: usize,
+        data: Vec<u8>,
+    },
+    List {
+        bound: Option<usize>,
+        min_elem: usize,
+        item_field: FieldRef,
+        offsets: Vec<i32>,
+        item: Box<Col>,
+        path: Arc<str>,
+    },
+    FixedList {
+        n: usize,
+        min_elem: usize,
+        item_field: FieldRef,
+        len: usize,
+        item: Box<Col>,
+    },
+    Struct {
+        type_name: Arc<str>,
+        names: Vec<Arc<str>>,
+        fields: Fields,
+        children: Vec<Col>,
+        len: usize,
+    },
+}
+
+fn join_path(path: &str, name: &str) -> String {
+    if path.is_empty() {
+        name.to_string()
+    } else {
+        format!("{path}.{name}")
+    }
+}
+
+fn fixed_size(n: usize, path: &str) -> Result<i32, ToArrowError> {
+    i32::try_from(n).map_err(|_| ToArrowError::FixedArrayTooLong {
+        path: path.to_string(),
+        len: n,
+        limit: i32::MAX as usize,
+    })
+}
+
+fn push_offset(offsets: &mut Vec<i32>, end: usize, path: &str) -> Result<(), ToArrowError> {
+    let end = i32::try_from(end).map_err(|_| ToArrowError::BatchFull {
+        column: path.to_string(),
+        limit: i32::MAX as usize,
+    })?;
+    offsets.push(end);
+    Ok(())
+}
+
+fn min_elem_size(plan: &Plan, elem: ElemType) -> usize {
+    match elem {
+        ElemType::Primitive(p) => p.size(),
+        ElemType::String { .. } | ElemType::WString { .. } => 4,
+        ElemType::Struct(i) => plan.struct_at(i).min_size,
+    }
+}
+
+/// Takes a buffer out, leaving an empty one with the same capacity for the next batch.
+fn take<T>(v: &mut Vec<T>) -> Vec<T> {
+    let cap = v.len();
+    mem::replace(v, Vec::with_capacity(cap))
+}
+
+fn take_offsets(v: &mut Vec<i32>) -> OffsetBuffer<i32> {
+    let mut next = Vec::with_capacity(v.len());
+    next.push(0);
+    OffsetBuffer::new(ScalarBuffer::from(mem::replace(v, next)))
+}
+
+macro_rules! prim_array {
+    ($ty:ty, $v:expr) => {
+        Arc::new(PrimitiveArray::<$ty>::new(
+            ScalarBuffer::from(take($v)),
+            None,
+        )) as ArrayRef
+    };
+}
+
+/// Reads `n` primitives into `v` in one loop, naming the index of a failing one.
+macro_rules! read_prims {
+    ($v:expr, $r:expr, $n:expr, $read:ident) => {{
+        let v = $v;
+        v.reserve($n);
+        for i in 0..$n {
+            match $r.$read() {
+                Ok(x) => v.push(x),
+                Err(e) => return Err(ToArrowError::from(e).at_index(i)),
+            }
+        }
+    }};
+}
+
+impl Col {
+    fn for_struct(plan: &Plan, index: usize, path: &str) -> Result<Col, ToArrowError> {
+        let s = plan.struct_at(index);
+        let mut children = Vec::with_capacity(s.fields.len());
+        let mut fields = Vec::with_capacity(s.fields.len());
+        let mut names = Vec::with_capacity(s.fields.len());
+        for f in &s.fields {
+            let child = Col::for_field(plan, f, &join_path(path, &f.name))?;
+            fields.push(Field::new(&*f.name, child.data_type(), false));
+            names.push(f.name.clone());
+            children.push(child);
+        }
+        Ok(Col::Struct {
+            type_name: s.name.clone(),
+            names,
+            fields: Fields::from(fields),
+            children,
+            len: 0,
+        })
+    }
+
+    fn for_field(plan: &Plan, f: &PlanField, path: &str) -> Result<Col, ToArrowError> {
+        let octet = match f.elem {
+            ElemType::Primitive(p) if p.is_octet() => Some(p),
+            _ => None,
+        };
+        let item_path = || format!("{path}.{LIST_ITEM}");
+        Ok(match (f.arity, octet) {
+            (Arity::Single, _) => Col::for_elem(plan, f.elem, path)?,
+            (Arity::Sequence { bound }, Some(prim)) => Col::Bytes {
+                prim,
+                bound,
+                offsets: vec![0],
+                data: Vec::new(),
+                path: path.into(),
+            },
+            (Arity::Fixed(n), Some(prim)) => {
+                fixed_size(n, path)?;
+                Col::FixedBytes {
+                    prim,
+                    n,
+                    len: 0,
+                    data: Vec::new(),
+                }
+            }
+            (Arity::Sequence { bound }, None) => {
+                let item = Col::for_elem(plan, f.elem, &item_path())?;
+                Col::List {
+                    bound,
+                    min_elem: min_elem_size(plan, f.elem),
+                    item_field: Arc::new(Field::new(LIST_ITEM, item.data_type(), false)),
+                    offsets: vec![0],
+                    item: Box::new(item),
+                    path: item_path().into(),
+                }
+            }
+            (Arity::Fixed(n), None) => {
+                fixed_size(n, path)?;
+                let item = Col::for_elem(plan, f.elem, &item_path())?;
+                Col::FixedList {
+                    n,
+                    min_elem: min_elem_size(plan, f.elem),
+                    item_field: Arc::new(Field::new(LIST_ITEM, item.data_type(), false)),
+                    len: 0,
+                    item: Box::new(item),
+                }
+            }
+        })
+    }
+
+    fn for_elem(plan: &Plan, elem: ElemType, path: &str) -> Result<Col, ToArrowError> {
+        let string = |wide, bound| Col::Str {
+            wide,
+            bound,
+            offsets: vec![0],
+            data: Vec::new(),
+            path: path.into(),
+        };
+        Ok(match elem {
+            ElemType::Primitive(p) => match p {
+                Primitive::Bool => Col::Bool(BooleanBufferBuilder::new(0)),
+                Primitive::Byte | Primitive::Char | Primitive::U8 => Col::U8(Vec::new(), p),
+                Primitive::I8 => Col::I8(Vec::new()),
+                Primitive::I16 => Col::I16(Vec::new()),
+                Primitive::U16 => Col::U16(Vec::new()),
+                Primitive::I32 => Col::I32(Vec::new()),
+                Primitive::U32 => Col::U32(Vec::new()),
+                Primitive::I64 => Col::I64(Vec::new()),
+                Primitive::U64 => Col::U64(Vec::new()),
+                Primitive::F32 => Col::F32(Vec::new()),
+                Primitive::F64 => Col::F64(Vec::new()),
+            },
+            ElemType::String { bound } => string(false, bound),
+            ElemType::WString { bound } => string(true, bound),
+            ElemType::Struct(i) => Col::for_struct(plan, i, path)?,
+        })
+    }
+
+    fn data_type(&self) -> DataType {
+        match self {
+            Col::Bool(_) => DataType::Boolean,
+            Col::I8(_) => DataType::Int8,
+            Col::U8(..) => DataType::UInt8,
+            Col::I16(_) => DataType::Int16,
+            Col::U16(_) => DataType::UInt16,
+            Col::I32(_) => DataType::Int32,
+            Col::U32(_) => DataType::UInt32,
+            Col::I64(_) => DataType::Int64,
+            Col::U64(_) => DataType::UInt64,
+            Col::F32(_) => DataType::Float32,
+            Col::F64(_) => DataType::Float64,
+            Col::Str { .. } => DataType::Utf8,
+            Col::Bytes { .. } => DataType::Binary,
+            // Sizes were checked against i32 when the column was made.
+            Col::FixedBytes { n, .. } => DataType::FixedSizeBinary(*n as i32),
+            Col::List { item_field, .. } => DataType::List(item_field.clone()),
+            Col::FixedList { n, item_field, .. } => {
+                DataType::FixedSizeList(item_field.clone(), *n as i32)
+            }
+            Col::Struct { fields, .. } => DataType::Struct(fields.clone()),
+        }
+    }
+
+    /// The `.msg`-style type, for error messages.
+    fn describe(&self) -> String {
+        match self {
+            Col::Bool(_) => "bool".into(),
+            Col::I8(_) => "int8".into(),
+            Col::U8(_, p) => p.name().into(),
+            Col::I16(_) => "int16".into(),
+            Col::U16(_) => "uint16".into(),
+            Col::I32(_) => "int32".into(),
+            Col::U32(_) => "uint32".into(),
+            Col::I64(_) => "int64".into(),
+            Col::U64(_) => "uint64".into(),
+            Col::F32(_) => "float32".into(),
+            Col::F64(_) => "float64".into(),
+            Col::Str { wide, bound, .. } => {
+                let base = if *wide { "wstring" } else { "string" };
+                match bound {
+                    Some(n) => format!("{base}<={n}"),
+                    None => base.into(),
+                }
+            }
+            Col::Bytes { prim, bound, .. } => seq_name(prim.name(), *bound),
+            Col::FixedBytes { prim, n, .. } => format!("{}[{n}]", prim.name()),
+            Col::List { bound, item, .. } => seq_name(&item.describe(), *bound),
+            Col::FixedList { n, item, .. } => format!("{}[{n}]", item.describe()),
+            Col::Struct { type_name, .. } => type_name.to_string(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Col::Bool(b) => b.len(),
+            Col::I8(v) => v.len(),
+            Col::U8(v, _) => v.len(),
+            Col::I16(v) => v.len(),
+            Col::U16(v) => v.len(),
+            Col::I32(v) => v.len(),
+            Col::U32(v) => v.len(),
+            Col::I64(v) => v.len(),
+            Col::U64(v) => v.len(),
+            Col::F32(v) => v.len(),
+            Col::F64(v) => v.len(),
+            Col::Str { offsets, .. } | Col::Bytes { offsets, .. } | Col::List { offsets, .. } => {
+                offsets.len() - 1
+            }
+            Col::FixedBytes { len, .. } | Col::FixedList { len, .. } | Col::Struct { len, .. } => {
+                *len
+            }
+        }
+    }
+
+    /// Drops every value after the first `rows`, including the parts of a value that was being
+    /// appended when an error stopped it (children appended, offset not yet pushed).
+    fn truncate(&mut self, rows: usize) {
+        match self {
+            Col::Bool(b) => b.truncate(rows.min(b.len())),
+            Col::I8(v) => v.truncate(rows),
+            Col::U8(v, _) => v.truncate(rows),
+            Col::I16(v) => v.truncate(rows),
+            Col::U16(v) => v.truncate(rows),
+            Col::I32(v) => v.truncate(rows),
+            Col::U32(v) => v.truncate(rows),
+            Col::I64(v) => v.truncate(rows),
+            Col::U64(v) => v.truncate(rows),
+            Col::F32(v) => v.truncate(rows),
+            Col::F64(v) => v.truncate(rows),
+            Col::Str { offsets, data, .. } | Col::Bytes { offsets, data, .. } => {
+                offsets.truncate(rows + 1);
+                data.truncate(offsets[rows] as usize);
+            }
+            Col::FixedBytes { n, len, data, .. } => {
+                *len = rows;
+                data.truncate(rows * *n);
+            }
+            Col::List { offsets, item, .. } => {
+                offsets.truncate(rows + 1);
+                item.truncate(offsets[rows] as usize);
+            }
+            Col::FixedList { n, len, item, .. } => {
+                *len = rows;
+                item.truncate(rows * *n);
+            }
+            Col::Struct { children, len, .. } => {
+                *len = rows;
+                for c in children {
+                    c.truncate(rows);
+                }
+            }
+        }
+    }
+
+    /// Decodes one value from `r` into the column: [`Plan::decode`]'s reads, checks and errors.
+    fn read(&mut self, r: &mut CdrReader<'_>) -> Result<(), ToArrowError> {
+        match self {
+            Col::Bool(b) => b.append(r.read_bool()?),
+            Col::I8(v) => v.push(r.read_i8()?),
+            Col::U8(v, _) => v.push(r.read_u8()?),
+            Col::I16(v) => v.push(r.read_i16()?),
+            Col::U16(v) => v.push(r.read_u16()?),
+            Col::I32(v) => v.push(r.read_i32()?),
+            Col::U32(v) => v.push(r.read_u32()?),
+            Col::I64(v) => v.push(r.read_i64()?),
+            Col::U64(v) => v.push(r.read_u64()?),
+            Col::F32(v) => v.push(r.read_f32()?),
+            Col::F64(v) => v.push(r.read_f64()?),
+            Col::Str {
+                wide,
+                bound,
+                offsets,
+                data,
+                path,
+            } => {
+                if *wide {
+                    data.extend_from_slice(r.read_wstring(*bound)?.as_bytes());
+                } else {
+                    data.extend_from_slice(r.read_str(*bound)?.as_bytes());
+                }
+                push_offset(offsets, data.len(), path)?;
+            }
+            Col::Bytes {
+                bound,
+                offsets,
+                data,
+                path,
+                ..
+            } => {
+                let n = r.read_seq_len(1, *bound)?;
+                data.extend_from_slice(r.read_bytes(n)?);
+                push_offset(offsets, data.len(), path)?;
+            }
+            Col::FixedBytes { n, len, data, .. } => {
+                r.check_fits(r.position(), "fixed array length", *n as u64, 1)?;
+                data.extend_from_slice(r.read_bytes(*n)?);
+                *len += 1;
+            }
+            Col::List {
+                bound,
+                min_elem,
+                offsets,
+                item,
+                path,
+                ..
+            } => {
+                let n = r.read_seq_len(*min_elem, *bound)?;
+                item.read_n(r, n)?;
+                push_offset(offsets, item.len(), path)?;
+            }
+            Col::FixedList {
+                n,
+                min_elem,
+                len,
+                item,
+                ..
+            } => {
+                r.check_fits(r.position(), "fixed array length", *n as u64, *min_elem)?;
+                item.read_n(r, *n)?;
+                *len += 1;
+            }
+            Col::Struct {
+                names,
+                children,
+                len,
+                ..
+            } => {
+                if children.is_empty() {
+                    // ROS 2 gives an empty message one placeholder uint8.
+                    r.read_u8()?;
+                }
+                for (name, child) in names.iter().zip(children.iter_mut()) {
+                    child.read(r).map_err(|e| e.in_field(name))?;
+                }
+                *len += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Decodes `n` consecutive values (the elements of an array), in one tight loop for
+    /// primitives.
+    fn read_n(&mut self, r: &mut CdrReader<'_>, n: usize) -> Result<(), ToArrowError> {
+        match self {
+            Col::I8(v) => read_prims!(v, r, n, read_i8),
+            Col::I16(v) => read_prims!(v, r, n, read_i16),
+            Col::U16(v) => read_prims!(v, r, n, read_u16),
+            Col::I32(v) => read_prims!(v, r, n, read_i32),
+            Col::U32(v) => read_prims!(v, r, n, read_u32),
+            Col::I64(v) => read_prims!(v, r, n, read_i64),
+            Col::U64(v) => read_prims!(v, r, n, read_u64),
+            Col::F32(v) => read_prims!(v, r, n, read_f32),
+            Col::F64(v) => read_prims!(v, r, n, read_f64),
+            _ => {
+                for i in 0..n {
+                    self.read(r).map_err(|e| e.at_index(i))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Appends one value, checked against the column's type.
+    fn push_value(&mut self, value: &Value) -> Result<(), ToArrowError> {
+        let mismatch = |col: &Col| ToArrowError::Mismatch {
+            path: String::new(),
+            expected: col.describe(),
+            got: value.kind().to_string(),
+        };
+        match (&mut *self, value) {
+            (Col::Bool(b), Value::Bool(x)) => b.append(*x),
+            (Col::I8(v), Value::I8(x)) => v.push(*x),
+            (Col::U8(v, _), Value::U8(x)) => v.push(*x),
+            (Col::I16(v), Value::I16(x)) => v.push(*x),
+            (Col::U16(v), Value::U16(x)) => v.push(*x),
+            (Col::I32(v), Value::I32(x)) => v.push(*x),
+            (Col::U32(v), Value::U32(x)) => v.push(*x),
+            (Col::I64(v), Value::I64(x)) => v.push(*x),
+            (Col::U64(v), Value::U64(x)) => v.push(*x),
+            (Col::F32(v), Value::F32(x)) => v.push(*x),
+            (Col::F64(v), Value::F64(x)) => v.push(*x),
+            (
+                Col::Str {
+                    wide,
+                    bound,
+                    offsets,
+                    data,
+                    path,
+                },
+                Value::String(s),
+            ) => {
+                if let Some(b) = *bound {
+                    let len = if *wide {
+                        s.encode_utf16().count()
+                    } else {
+                        s.len()
+                    };
+                    check_len("string length", len, b)?;
+                }
+                data.extend_from_slice(s.as_bytes());
+                push_offset(offsets, data.len(), path)?;
+            }
+            (
+                Col::Bytes {
+                    bound,
+                    offsets,
+                    data,
+                    path,
+                    ..
+                },
+                Value::Bytes(_) | Value::Array(_),
+            ) => {
+                let start = data.len();
+                let len = push_octets(data, value)?;
+                if let Some(b) = *bound
+                    && let Err(e) = check_len("sequence length", len, b)
+                {
+                    data.truncate(start);
+                    return Err(e);
+                }
+                push_offset(offsets, data.len(), path)?;
+            }
+            (Col::FixedBytes { n, len, data, .. }, Value::Bytes(_) | Value::Array(_)) => {
+                let start = data.len();
+                let got = push_octets(data, value)?;
+                if got != *n {
+                    data.truncate(start);
+                    return Err(ToArrowError::Length {
+                        path: String::new(),
+                        what: "fixed array length",
+                        expected: n.to_string(),
+                        got,
+                    });
+                }
+                *len += 1;
+            }
+            (
+                Col::List {
+                    bound,
+                    offsets,
+                    item,
+                    path,
+                    ..
+                },
+                Value::Array(items),
+            ) => {
+                if let Some(b) = *bound {
+                    check_len("sequence length", items.len(), b)?;
+                }
+                for (i, v) in items.iter().enumerate() {
+                    item.push_value(v).map_err(|e| e.at_index(i))?;
+                }
+                push_offset(offsets, item.len(), path)?;
+            }
+            (Col::FixedList { n, len, item, .. }, Value::Array(items)) => {
+                if items.len() != *n {
+                    return Err(ToArrowError::Length {
+                        path: String::new(),
+                        what: "fixed array length",
+                        expected: n.to_string(),
+                        got: items.len(),
+                    });
+                }
+                for (i, v) in items.iter().enumerate() {
+                    item.push_value(v).map_err(|e| e.at_index(i))?;
+                }
+                *len += 1;
+            }
+            (
+                Col::Struct {
+                    names,
+                    children,
+                    len,
+                    ..
+                },
+                Value::Struct(sv),
+            ) => {
+                // Fields by name; the value's own order is tried first (it is the plan's when
+                // the value was decoded with it).
+                let mut in_order = sv.fields();
+                for (name, child) in names.iter().zip(children.iter_mut()) {
+                    let v = match in_order.next() {
+                        Some((n, v)) if n == &**name => v,
+                        _ => sv.get(name).ok_or_else(|| ToArrowError::Mismatch {
+                            path: name.to_string(),
+                            expected: child.describe(),
+                            got: "nothing".into(),
+                        })?,
+                    };
+                    child.push_value(v).map_err(|e| e.in_field(name))?;
+                }
+                *len += 1;
+            }
+            (col, _) => return Err(mismatch(col)),
+        }
+        Ok(())
+    }
+
+    /// The column's values as an array; the column starts over empty.
+    fn finish(&mut self) -> ArrayRef {
+        match self {
+            Col::Bool(b) => Arc::new(BooleanArray::new(b.finish(), None)),
+            Col::I8(v) => prim_array!(Int8Type, v),
+            Col::U8(v, _) => prim_array!(UInt8Type, v),
+            Col::I16(v) => prim_array!(Int16Type, v),
+            Col::U16(v) => prim_array!(UInt16Type, v),
+            Col::I32(v) => prim_array!(Int32Type, v),
+            Col::U32(v) => prim_array!(UInt32Type, v),
+            Col::I64(v) => prim_array!(Int64Type, v),
+            Col::U64(v) => prim_array!(UInt64Type, v),
+            Col::F32(v) => prim_array!(Float32Type, v),
+            Col::F64(v) => prim_array!(Float64Type, v),
+            Col::Str { offsets, data, .. } => Arc::new(StringArray::new(
+                take_offsets(offsets),
+                Buffer::from_vec(take(data)),
+                None,
+            )),
+            Col::Bytes { offsets, data, .. } => Arc::new(BinaryArray::new(
+                take_offsets(offsets),
+                Buffer::from_vec(take(data)),
+                None,
+            )),
+            Col::FixedBytes { n, len, data, .. } => Arc::new(
+                FixedSizeBinaryArray::try_new_with_len(
+                    *n as i32,
+                    Buffer::from_vec(take(data)),
+                    None,
+                    mem::take(len),
+                )
+                .expect("n bytes per row"),
+            ),
+            Col::List {
+                item_field,
+                offsets,
+                item,
+                ..
+            } => {
+                let offsets = take_offsets(offsets);
+                Arc::new(ListArray::new(
+                    item_field.clone(),
+                    offsets,
+                    item.finish(),
+                    None,
+                ))
+            }
+            Col::FixedList {
+                n,
+                item_field,
+                len,
+                item,
+                ..
+            } => Arc::new(
+                FixedSizeListArray::try_new_with_length(
+                    item_field.clone(),
+                    *n as i32,
+                    item.finish(),
+                    None,
+                    mem::take(len),
+                )
+                .expect("n items per row"),
+            ),
+            Col::Struct {
+                fields,
+                children,
+                len,
+                ..
+            } => {
+                let len = mem::take(len);
+                if children.is_empty() {
+                    Arc::new(StructArray::new_empty_fields(len, None))
+                } else {
+                    let arrays = children.iter_mut().map(Col::finish).collect();
+                    Arc::new(StructArray::new(fields.clone(), arrays, None))
+                }
+            }
+        }
+    }
+}
+
+fn seq_name(elem: &str, bound: Option<usize>) -> String {
+    match bound {
+        Some(n) => format!("{elem}[<={n}]"),
+        None => format!("{elem}[]"),
+    }
+}
+
+fn check_len(what: &'static str, len: usize, bound: usize) -> Result<(), ToArrowError> {
+    if len > bound {
+        return Err(ToArrowError::Length {
+            path: String::new(),
+            what,
+            expected: format!("at most {bound}"),
+            got: len,
+        });
+    }
+    Ok(())
+}
+
+/// Appends the octets of a [`Value::Bytes`] or an array of [`Value::U8`]; returns how many.
+/// On error nothing is appended.
+fn push_octets(data: &mut Vec<u8>, value: &Value) -> Result<usize, ToArrowError> {
+    match value {
+        Value::Bytes(b) => {
+            data.extend_from_slice(b);
+            Ok(b.len())
+        }
+        Value::Array(items) => {
+            let start = data.len();
+            for (i, item) in items.iter().enumerate() {
+                match item {
+                    Value::U8(x) => data.push(*x),
+                    other => {
+                        data.truncate(start);
+                        return Err(ToArrowError::Mismatch {
+                            path: format!("[{i}]"),
+                            expected: "uint8".into(),
+                            got: other.kind().to_string(),
+                        });
+                    }
+                }
+            }
+            Ok(items.len())
+        }
+        _ => unreachable!("called for bytes and arrays only"),
+    }
+}
+
+#[cfg(test)]
+mod tests;
