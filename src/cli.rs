@@ -113,6 +113,9 @@ pub enum Command {
         /// Output models.json.
         #[arg(long)]
         out: PathBuf,
+        /// Merge down to this many models instead of by the likelihood-ratio test.
+        #[arg(long)]
+        target_models: Option<usize>,
         /// Print a JSON summary.
         #[arg(long)]
         json: bool,

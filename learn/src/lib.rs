@@ -74,6 +74,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub mod model;
+pub mod offline;
 pub mod policy;
 pub mod qlearn;
 pub mod state;

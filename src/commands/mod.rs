@@ -7,6 +7,7 @@ use anyhow::bail;
 use crate::cli::Command;
 
 mod experiment;
+mod fit;
 mod ingest;
 mod inspect;
 mod quality;
@@ -52,7 +53,12 @@ pub fn run(command: Command) -> anyhow::Result<Outcome> {
             strict,
             topics,
         } => ingest::run(&recordings, &out, strict, topics.into()),
-        Command::Fit { .. } => not_built("fit"),
+        Command::Fit {
+            dataset,
+            out,
+            target_models,
+            json,
+        } => fit::run(&dataset, &out, target_models, json),
         Command::Learn { .. } => not_built("learn"),
         Command::Replay { .. } => not_built("replay"),
         Command::Quality { file } => quality::run(&file),

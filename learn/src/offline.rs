@@ -1,0 +1,1050 @@
+//! Offline learning from a dataset directory — the Parquet tables of DESIGN.md §4 that
+//! `graspbag ingest` writes.
+//!
+//! - [`read_segments`] / [`fit_dataset`] (`graspbag fit`): every **converged** segment of
+//!   segments.parquet becomes a [`SegmentObservations`] of its probes' (ε, ε̇) from
+//!   probes.parquet (pairs with a non-finite ε or ε̇ left out — ε̇ is NaN at a segment's first
+//!   probe), labelled with its trial's `object_label` from trials.parquet ("" and a missing or
+//!   null label are unknown); then [`ModelSet::build`].
+//! - [`for_each_logged_trial`] / [`learn_dataset`] (`graspbag learn`): every trial with an
+//!   ENDED event (a non-null `end_reason`, not "aborted") as its probes' (observation, action)
+//!   pairs, the log's choices read back by DESIGN.md §2a — after probe k the choice is
+//!   `Switch(X)` when a segment of X starts at k + 1, `Terminate` when the trial ended
+//!   "terminated" at k (its last probe) before the 50th probe, and `Keep` otherwise; no action
+//!   after the last probe. Their transitions ([`transitions_from_steps`], source `log`) are learned
+//!   in batch ([`learn_batch`]). Re-probing the actions the log lacks is not built yet: every
+//!   transition is a logged one.
+//!
+//! Reading is streamed by record batch, and only the columns used are read (the heavy
+//! `contacts` column never is). What is kept is what learning needs: the trials' labels, end
+//! reasons and scores, the converged segments' observations (for fitting), one trial's steps at a
+//! time (for learning). Columns are found by name and must have the types of §4; an error names
+//! the file and the column (and the row, for a bad value).
+//!
+//! Probes outside every segment (null `segment`: before the first ACTIVATED, or idle between a
+//! CONVERGED and the next ACTIVATED) are no observation of any controller and are skipped; the
+//! choice after the last probe before such a gap is read from the next segment's start as if the
+//! gap were not there.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use arrow_array::{
+    Array, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
+};
+use grasp::contact::ContactSet;
+use grasp::trial::{Action, Observation};
+use parquet::arrow::ProjectionMask;
+use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+use schemas::tables::{MANIFEST_FILE, PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
+use serde::Serialize;
+
+use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
+use crate::policy::{FirstController, PolicyFile, Provenance, dataset_sha256};
+use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
+use crate::qlearn::{Transition, transitions_from_steps};
+use crate::state::Estimator;
+
+/// Rows per record batch read.
+const BATCH_ROWS: usize = 8192;
+
+/// The last probe index of a trial (the 50th probe): no action is asked after it (§2a).
+pub const LAST_PROBE: u32 = 49;
+
+/// What can go wrong reading a dataset; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum OfflineError {
+    /// Opening or reading a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not readable Parquet.
+    #[error("{}: {source}", path.display())]
+    Parquet {
+        /// The file.
+        path: PathBuf,
+        /// The parquet error.
+        source: parquet::errors::ParquetError,
+    },
+    /// Decoding a record batch failed.
+    #[error("{}: {source}", path.display())]
+    Arrow {
+        /// The file.
+        path: PathBuf,
+        /// The arrow error.
+        source: arrow_schema::ArrowError,
+    },
+    /// A column is missing or has another type than DESIGN.md §4's.
+    #[error("{}: column {column}: {what}", path.display())]
+    Column {
+        /// The file.
+        path: PathBuf,
+        /// The column's name.
+        column: &'static str,
+        /// What is wrong.
+        what: String,
+    },
+    /// A value is unusable (a null in a non-null column, an unknown contact set, …).
+    #[error("{}: row {row}, column {column}: {what}", path.display())]
+    Value {
+        /// The file.
+        path: PathBuf,
+        /// The 0-based row in the file.
+        row: u64,
+        /// The column's name.
+        column: &'static str,
+        /// What is wrong.
+        what: String,
+    },
+    /// The manifest is not the JSON of DESIGN.md §4.
+    #[error("{}: {what}", path.display())]
+    Manifest {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+}
+
+/// One table opened for streaming, its columns found by name.
+struct Table {
+    path: PathBuf,
+    reader: ParquetRecordBatchReader,
+    /// Rows read before the current batch.
+    offset: u64,
+}
+
+impl Table {
+    /// Opens `dir/file` reading only `columns` (each must exist).
+    fn open(dir: &Path, file: &str, columns: &[&'static str]) -> Result<Table, OfflineError> {
+        let path = dir.join(file);
+        let f = File::open(&path).map_err(|source| OfflineError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let parquet = |source| OfflineError::Parquet {
+            path: path.clone(),
+            source,
+        };
+        let builder = ParquetRecordBatchReaderBuilder::try_new(f).map_err(parquet)?;
+        let mut roots = Vec::with_capacity(columns.len());
+        for &column in columns {
+            let i = builder
+                .schema()
+                .index_of(column)
+                .map_err(|_| OfflineError::Column {
+                    path: path.clone(),
+                    column,
+                    what: "missing".into(),
+                })?;
+            roots.push(i);
+        }
+        let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
+        let reader = builder
+            .with_projection(mask)
+            .with_batch_size(BATCH_ROWS)
+            .build()
+            .map_err(parquet)?;
+        Ok(Table {
+            path,
+            reader,
+            offset: 0,
+        })
+    }
+
+    /// The next batch, with typed access to its columns.
+    fn next_batch(&mut self) -> Option<Result<Batch<'_>, OfflineError>> {
+        let batch = self.reader.next()?;
+        let offset = self.offset;
+        Some(match batch {
+            Ok(batch) => {
+                self.offset += batch.num_rows() as u64;
+                Ok(Batch {
+                    path: &self.path,
+                    batch,
+                    offset,
+                })
+            }
+            Err(source) => Err(OfflineError::Arrow {
+                path: self.path.clone(),
+                source,
+            }),
+        })
+    }
+}
+
+/// A record batch of a [`Table`].
+struct Batch<'a> {
+    path: &'a Path,
+    batch: RecordBatch,
+    offset: u64,
+}
+
+impl<'a> Batch<'a> {
+    fn rows(&self) -> usize {
+        self.batch.num_rows()
+    }
+
+    fn column<T: Array + 'static>(
+        &self,
+        column: &'static str,
+        expected: &str,
+    ) -> Result<Col<'_, T>, OfflineError> {
+        let array = self
+            .batch
+            .column_by_name(column)
+            .ok_or_else(|| OfflineError::Column {
+                path: self.path.to_owned(),
+                column,
+                what: "missing".into(),
+            })?;
+        let typed = array
+            .as_any()
+            .downcast_ref::<T>()
+            .ok_or_else(|| OfflineError::Column {
+                path: self.path.to_owned(),
+                column,
+                what: format!("type {}, expected {expected}", array.data_type()),
+            })?;
+        Ok(Col {
+            array: typed,
+            column,
+            path: self.path,
+            offset: self.offset,
+        })
+    }
+}
+
+/// A typed column of a batch.
+struct Col<'a, T> {
+    array: &'a T,
+    column: &'static str,
+    path: &'a Path,
+    offset: u64,
+}
+
+impl<T: Array> Col<'_, T> {
+    fn error(&self, i: usize, what: impl Into<String>) -> OfflineError {
+        OfflineError::Value {
+            path: self.path.to_owned(),
+            row: self.offset + i as u64,
+            column: self.column,
+            what: what.into(),
+        }
+    }
+
+    fn present(&self, i: usize) -> Result<(), OfflineError> {
+        if self.array.is_null(i) {
+            Err(self.error(i, "null in a non-null column"))
+        } else {
+            Ok(())
+        }
+    }
+}
+
+impl Col<'_, StringArray> {
+    fn str(&self, i: usize) -> Result<&str, OfflineError> {
+        self.present(i)?;
+        Ok(self.array.value(i))
+    }
+    fn opt(&self, i: usize) -> Option<&str> {
+        (!self.array.is_null(i)).then(|| self.array.value(i))
+    }
+    fn contact_set(&self, i: usize) -> Result<ContactSet, OfflineError> {
+        let s = self.str(i)?;
+        s.parse()
+            .map_err(|_| self.error(i, format!("contact set {s:?} is none of T1, T2, 12, T12")))
+    }
+}
+
+impl Col<'_, UInt32Array> {
+    fn get(&self, i: usize) -> Result<u32, OfflineError> {
+        self.present(i)?;
+        Ok(self.array.value(i))
+    }
+}
+
+impl Col<'_, Int32Array> {
+    fn opt(&self, i: usize) -> Option<i32> {
+        (!self.array.is_null(i)).then(|| self.array.value(i))
+    }
+    fn get(&self, i: usize) -> Result<i32, OfflineError> {
+        self.present(i)?;
+        Ok(self.array.value(i))
+    }
+}
+
+impl Col<'_, Float64Array> {
+    fn get(&self, i: usize) -> Result<f64, OfflineError> {
+        self.present(i)?;
+        Ok(self.array.value(i))
+    }
+}
+
+impl Col<'_, BooleanArray> {
+    fn get(&self, i: usize) -> Result<bool, OfflineError> {
+        self.present(i)?;
+        Ok(self.array.value(i))
+    }
+}
+
+/// A trial's row of trials.parquet, as learning needs it.
+#[derive(Debug, Clone, PartialEq)]
+struct TrialRow {
+    label: Option<String>,
+    end_reason: Option<String>,
+    score: f64,
+}
+
+/// (session, trial id) → what is known of the trial.
+type Trials = HashMap<String, HashMap<u32, TrialRow>>;
+
+fn read_trials(dir: &Path) -> Result<Trials, OfflineError> {
+    let mut table = Table::open(
+        dir,
+        TRIALS_FILE,
+        &["session", "trial_id", "object_label", "end_reason", "score"],
+    )?;
+    let mut trials: Trials = HashMap::new();
+    while let Some(batch) = table.next_batch() {
+        let batch = batch?;
+        let session = batch.column::<StringArray>("session", "utf8")?;
+        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+        let label = batch.column::<StringArray>("object_label", "utf8")?;
+        let end = batch.column::<StringArray>("end_reason", "utf8")?;
+        let score = batch.column::<Float64Array>("score", "double")?;
+        for i in 0..batch.rows() {
+            let s = session.str(i)?;
+            let row = TrialRow {
+                label: label.opt(i).filter(|l| !l.is_empty()).map(str::to_owned),
+                end_reason: end.opt(i).map(str::to_owned),
+                score: score.get(i)?,
+            };
+            let id = trial.get(i)?;
+            match trials.get_mut(s) {
+                Some(m) => {
+                    m.insert(id, row);
+                }
+                None => {
+                    trials.insert(s.to_owned(), HashMap::from([(id, row)]));
+                }
+            }
+        }
+    }
+    Ok(trials)
+}
+
+/// Counts of what [`read_segments`] found.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SegmentCounts {
+    /// Rows of trials.parquet.
+    pub trials: usize,
+    /// Rows of segments.parquet.
+    pub segments: usize,
+    /// Of those, the converged ones (each given to the model builder).
+    pub converged: usize,
+    /// Of the converged ones, those whose trial has a known object label.
+    pub labelled: usize,
+}
+
+/// The converged segments of a dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetSegments {
+    /// One per converged segment, in (session, trial_id, segment) order.
+    pub segments: Vec<SegmentObservations>,
+    /// What was read.
+    pub counts: SegmentCounts,
+}
+
+/// Reads the converged segments of the dataset in `dir` with their (ε, ε̇) observations
+/// (module docs).
+pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
+    let trials = read_trials(dir)?;
+    let mut counts = SegmentCounts {
+        trials: trials.values().map(HashMap::len).sum(),
+        ..SegmentCounts::default()
+    };
+
+    // (session → (trial_id, segment) → index into `segments`) of the converged segments.
+    let mut index: HashMap<String, HashMap<(u32, i32), usize>> = HashMap::new();
+    let mut segments = Vec::new();
+    let mut table = Table::open(
+        dir,
+        SEGMENTS_FILE,
+        &["session", "trial_id", "segment", "contact_set", "converged"],
+    )?;
+    while let Some(batch) = table.next_batch() {
+        let batch = batch?;
+        let session = batch.column::<StringArray>("session", "utf8")?;
+        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+        let segment = batch.column::<Int32Array>("segment", "int32")?;
+        let set = batch.column::<StringArray>("contact_set", "utf8")?;
+        let converged = batch.column::<BooleanArray>("converged", "bool")?;
+        for i in 0..batch.rows() {
+            counts.segments += 1;
+            if !converged.get(i)? {
+                continue;
+            }
+            let s = session.str(i)?;
+            let id = trial.get(i)?;
+            let label = trials
+                .get(s)
+                .and_then(|m| m.get(&id))
+                .and_then(|t| t.label.clone());
+            counts.converged += 1;
+            counts.labelled += usize::from(label.is_some());
+            if !index.contains_key(s) {
+                index.insert(s.to_owned(), HashMap::new());
+            }
+            let by_trial = index.get_mut(s).expect("inserted");
+            by_trial.insert((id, segment.get(i)?), segments.len());
+            segments.push(SegmentObservations {
+                controller: set.contact_set(i)?,
+                label,
+                observations: Vec::new(),
+            });
+        }
+    }
+
+    let mut table = Table::open(
+        dir,
+        PROBES_FILE,
+        &[
+            "session",
+            "trial_id",
+            "segment",
+            "contact_set",
+            "epsilon",
+            "epsilon_dot",
+        ],
+    )?;
+    while let Some(batch) = table.next_batch() {
+        let batch = batch?;
+        let session = batch.column::<StringArray>("session", "utf8")?;
+        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+        let segment = batch.column::<Int32Array>("segment", "int32")?;
+        let set = batch.column::<StringArray>("contact_set", "utf8")?;
+        let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
+        let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
+        for i in 0..batch.rows() {
+            let Some(seg) = segment.opt(i) else { continue };
+            let key = (trial.get(i)?, seg);
+            let Some(&k) = index.get(session.str(i)?).and_then(|m| m.get(&key)) else {
+                continue;
+            };
+            let c = set.contact_set(i)?;
+            if c != segments[k].controller {
+                return Err(set.error(
+                    i,
+                    format!(
+                        "{c}, but segments.parquet gives segment {seg} of this trial to {}",
+                        segments[k].controller
+                    ),
+                ));
+            }
+            let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);
+            if e.is_finite() && d.is_finite() {
+                segments[k].observations.push((e, d));
+            }
+        }
+    }
+    Ok(DatasetSegments { segments, counts })
+}
+
+/// Models before and after merging, of one controller.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct ControllerModels {
+    /// Segments fitted (one model each before merging).
+    pub before: usize,
+    /// Models after merging.
+    pub after: usize,
+}
+
+/// What [`fit_dataset`] made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitReport {
+    /// The models (models.json).
+    pub models: ModelSet,
+    /// What the dataset held.
+    pub counts: SegmentCounts,
+    /// Models before and after merging per controller, T1, T2, 12, T12 (all four listed).
+    pub per_controller: BTreeMap<ContactSet, ControllerModels>,
+}
+
+/// Fits and merges the models of the dataset in `dir` (module docs).
+pub fn fit_dataset(
+    dir: &Path,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+) -> Result<FitReport, OfflineError> {
+    let data = read_segments(dir)?;
+    let models = ModelSet::build(&data.segments, fit, merge);
+    let per_controller = ContactSet::ALL
+        .into_iter()
+        .map(|c| {
+            let before = models.of(c).map(|m| m.support as usize).sum();
+            let after = models.of(c).count();
+            (c, ControllerModels { before, after })
+        })
+        .collect();
+    Ok(FitReport {
+        models,
+        counts: data.counts,
+        per_controller,
+    })
+}
+
+/// One logged trial as offline learning reads it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedSteps {
+    /// The session.
+    pub session: String,
+    /// The trial id.
+    pub trial_id: u32,
+    /// Its object label, when known.
+    pub label: Option<String>,
+    /// Its final score (NaN when not computed: it teaches nothing at its end).
+    pub score: f64,
+    /// Its in-segment probes' observations and the log's choices after them (`None` after the
+    /// last probe), in probe order.
+    pub steps: Vec<(Observation, Option<Action>)>,
+}
+
+/// Counts of what [`for_each_logged_trial`] read.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LogCounts {
+    /// Trials handed on.
+    pub trials: usize,
+    /// Trials left out: no ENDED (null end_reason), aborted, or no probe in a segment.
+    pub skipped: usize,
+    /// Probes handed on.
+    pub probes: usize,
+}
+
+/// An in-segment probe row, before its action is known.
+struct ProbeRow {
+    probe_index: u32,
+    segment: i32,
+    observation: Observation,
+}
+
+/// Turns one trial's in-segment probes into (observation, action) pairs by §2a.
+fn steps_of(rows: Vec<ProbeRow>, end_reason: &str) -> Vec<(Observation, Option<Action>)> {
+    let n = rows.len();
+    let mut steps = Vec::with_capacity(n);
+    for i in 0..n {
+        let row = &rows[i];
+        let action = match rows.get(i + 1) {
+            Some(next) if next.segment != row.segment => {
+                Some(Action::Switch(next.observation.contact_set))
+            }
+            Some(_) => Some(Action::Keep),
+            // The last probe: terminated before the 50th probe means the policy said so.
+            None if end_reason == "terminated" && row.probe_index < LAST_PROBE => {
+                Some(Action::Terminate)
+            }
+            None => None,
+        };
+        steps.push((row.observation, action));
+    }
+    steps
+}
+
+/// Streams the dataset's logged trials, one at a time, in (session, trial_id) order, to `f`
+/// (module docs); stops at the first error of `f` or of the reading.
+pub fn for_each_logged_trial<E: From<OfflineError>>(
+    dir: &Path,
+    mut f: impl FnMut(LoggedSteps) -> Result<(), E>,
+) -> Result<LogCounts, E> {
+    let trials = read_trials(dir)?;
+    let mut counts = LogCounts::default();
+    let mut table = Table::open(
+        dir,
+        PROBES_FILE,
+        &[
+            "session",
+            "trial_id",
+            "probe_index",
+            "segment",
+            "contact_set",
+            "epsilon",
+            "epsilon_dot",
+            "converged",
+        ],
+    )?;
+    let mut seen: HashSet<(String, u32)> = HashSet::new();
+    let mut current: Option<(String, u32)> = None;
+    let mut rows: Vec<ProbeRow> = Vec::new();
+    let mut flush = |key: Option<(String, u32)>,
+                     rows: Vec<ProbeRow>,
+                     counts: &mut LogCounts|
+     -> Result<(), E> {
+        let Some((session, trial_id)) = key else {
+            return Ok(());
+        };
+        let trial = trials.get(&session).and_then(|m| m.get(&trial_id));
+        let usable = trial.and_then(|t| {
+            t.end_reason
+                .as_deref()
+                .filter(|r| *r != "aborted")
+                .map(|r| (t, r))
+        });
+        match usable {
+            Some((t, reason)) if !rows.is_empty() => {
+                counts.trials += 1;
+                counts.probes += rows.len();
+                f(LoggedSteps {
+                    session,
+                    trial_id,
+                    label: t.label.clone(),
+                    score: t.score,
+                    steps: steps_of(rows, reason),
+                })
+            }
+            _ => {
+                counts.skipped += 1;
+                Ok(())
+            }
+        }
+    };
+    while let Some(batch) = table.next_batch() {
+        let batch = batch?;
+        let session = batch.column::<StringArray>("session", "utf8")?;
+        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+        let probe = batch.column::<UInt32Array>("probe_index", "uint32")?;
+        let segment = batch.column::<Int32Array>("segment", "int32")?;
+        let set = batch.column::<StringArray>("contact_set", "utf8")?;
+        let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
+        let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
+        let converged = batch.column::<BooleanArray>("converged", "bool")?;
+        for i in 0..batch.rows() {
+            let (s, id) = (session.str(i)?, trial.get(i)?);
+            if current
+                .as_ref()
+                .is_none_or(|(cs, cid)| cs.as_str() != s || *cid != id)
+            {
+                let key = (s.to_owned(), id);
+                if !seen.insert(key.clone()) {
+                    return Err(session
+                        .error(i, format!("trial {s}/{id} again: rows must be sorted by (session, trial_id, probe_index)"))
+                        .into());
+                }
+                flush(current.replace(key), std::mem::take(&mut rows), &mut counts)?;
+            }
+            let Some(seg) = segment.opt(i) else { continue };
+            let probe_index = probe.get(i)?;
+            if rows.last().is_some_and(|r| r.probe_index >= probe_index) {
+                return Err(probe
+                    .error(i, "probe_index not increasing within the trial")
+                    .into());
+            }
+            rows.push(ProbeRow {
+                probe_index,
+                segment: seg,
+                observation: Observation {
+                    probe_index,
+                    contact_set: set.contact_set(i)?,
+                    epsilon: epsilon.get(i)?,
+                    epsilon_dot: epsilon_dot.get(i)?,
+                    converged: converged.get(i)?,
+                },
+            });
+        }
+    }
+    flush(current.take(), rows, &mut counts)?;
+    Ok(counts)
+}
+
+/// The manifest's sources as (session, sha256) pairs, for [`dataset_sha256`].
+pub fn manifest_sources(dir: &Path) -> Result<Vec<(String, String)>, OfflineError> {
+    let path = dir.join(MANIFEST_FILE);
+    let text = crate::read_text(&path).map_err(|e| match e {
+        crate::Error::Io { path, source } => OfflineError::Io { path, source },
+        e => OfflineError::Manifest {
+            path: path.clone(),
+            what: e.to_string(),
+        },
+    })?;
+    let bad = |what: &str| OfflineError::Manifest {
+        path: path.clone(),
+        what: what.to_owned(),
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(&e.to_string()))?;
+    let sources = v["sources"]
+        .as_array()
+        .ok_or_else(|| bad("no sources array"))?;
+    sources
+        .iter()
+        .enumerate()
+        .map(
+            |(i, s)| match (s["session"].as_str(), s["sha256"].as_str()) {
+                (Some(a), Some(b)) => Ok((a.to_owned(), b.to_owned())),
+                _ => Err(bad(&format!("sources[{i}] lacks a session or a sha256"))),
+            },
+        )
+        .collect()
+}
+
+/// What [`learn_dataset`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OfflineRun {
+    /// The learned policy (first controller random, controller settings unstated: the caller
+    /// adds those it knows, from the dataset's metadata).
+    pub policy: PolicyFile,
+    /// The trials read.
+    pub log: LogCounts,
+    /// Transitions from the log.
+    pub transitions_log: usize,
+    /// Transitions from re-probing (0: re-probing is not built yet).
+    pub transitions_reprobe: usize,
+    /// Distinct states in the Q-table.
+    pub states: usize,
+    /// Batch learning's report.
+    pub batch: BatchReport,
+}
+
+/// Learns a policy from the logged transitions of the dataset in `dir` under `models`
+/// (module docs); `seed` is recorded in the provenance (batch learning itself draws nothing).
+pub fn learn_dataset(
+    dir: &Path,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    batch: &BatchSettings,
+    seed: u64,
+) -> Result<OfflineRun, OfflineError> {
+    let sources = manifest_sources(dir)?;
+    let estimator = Estimator::new(models, settings.estimator);
+    let mut transitions: Vec<Transition> = Vec::new();
+    let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
+        transitions.extend(transitions_from_steps(
+            trial.steps,
+            trial.score,
+            &estimator,
+            Source::Log,
+            0,
+        ));
+        Ok(())
+    })?;
+    let (table, report) = learn_batch(&transitions, &settings.q, batch);
+    let states = table.len();
+    let provenance = Provenance {
+        method: "offline".into(),
+        dataset_sha256: Some(dataset_sha256(
+            sources.iter().map(|(a, b)| (a.as_str(), b.as_str())),
+        )),
+        seeds: BTreeMap::from([("learn".to_owned(), seed)]),
+        counts: BTreeMap::from([
+            ("trials".to_owned(), log.trials as u64),
+            ("transitions_log".to_owned(), transitions.len() as u64),
+            ("transitions_reprobe".to_owned(), 0),
+            ("states".to_owned(), states as u64),
+            ("sources".to_owned(), sources.len() as u64),
+        ]),
+    };
+    let policy = PolicyFile::learned(
+        FirstController::Random,
+        models.clone(),
+        settings.estimator,
+        table,
+        settings.q,
+    )
+    .with_provenance(provenance);
+    Ok(OfflineRun {
+        policy,
+        log,
+        transitions_log: transitions.len(),
+        transitions_reprobe: 0,
+        states,
+        batch: report,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use arrow_array::ArrayRef;
+    use arrow_schema::{Field, Schema};
+    use parquet::arrow::ArrowWriter;
+
+    use super::*;
+
+    /// Writes a table of the given columns (a subset of §4's: the reader needs no more).
+    fn write(dir: &Path, file: &str, columns: Vec<(&str, ArrayRef)>) {
+        let schema = Schema::new(
+            columns
+                .iter()
+                .map(|(n, a)| Field::new(*n, a.data_type().clone(), true))
+                .collect::<Vec<_>>(),
+        );
+        let batch = RecordBatch::try_new(
+            Arc::new(schema),
+            columns.into_iter().map(|(_, a)| a).collect(),
+        )
+        .unwrap();
+        let f = File::create(dir.join(file)).unwrap();
+        let mut w = ArrowWriter::try_new(f, batch.schema(), None).unwrap();
+        w.write(&batch).unwrap();
+        w.close().unwrap();
+    }
+
+    fn strs(v: &[Option<&str>]) -> ArrayRef {
+        Arc::new(StringArray::from(v.to_vec()))
+    }
+    fn u32s(v: &[u32]) -> ArrayRef {
+        Arc::new(UInt32Array::from(v.to_vec()))
+    }
+    fn i32s(v: &[Option<i32>]) -> ArrayRef {
+        Arc::new(Int32Array::from(v.to_vec()))
+    }
+    fn f64s(v: &[f64]) -> ArrayRef {
+        Arc::new(Float64Array::from(v.to_vec()))
+    }
+    fn bools(v: &[bool]) -> ArrayRef {
+        Arc::new(BooleanArray::from(v.to_vec()))
+    }
+
+    /// Two trials of session "s": trial 0 runs T1 (probes 0–3, converged at 3) then T12
+    /// (probes 4–5, converged at 5, terminated); trial 1 runs 12 from probe 1 (probe 0 outside
+    /// every segment) and is aborted; trial 2 has no ENDED.
+    fn dataset() -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        write(
+            d,
+            TRIALS_FILE,
+            vec![
+                ("session", strs(&[Some("s"), Some("s"), Some("s")])),
+                ("trial_id", u32s(&[0, 1, 2])),
+                ("object_label", strs(&[Some("cube"), Some(""), None])),
+                (
+                    "end_reason",
+                    strs(&[Some("terminated"), Some("aborted"), None]),
+                ),
+                ("score", f64s(&[0.9, f64::NAN, f64::NAN])),
+            ],
+        );
+        write(
+            d,
+            SEGMENTS_FILE,
+            vec![
+                ("session", strs(&[Some("s"); 4])),
+                ("trial_id", u32s(&[0, 0, 1, 2])),
+                ("segment", i32s(&[Some(0), Some(1), Some(0), Some(0)])),
+                (
+                    "contact_set",
+                    strs(&[Some("T1"), Some("T12"), Some("12"), Some("T2")]),
+                ),
+                ("converged", bools(&[true, true, true, false])),
+            ],
+        );
+        let nan = f64::NAN;
+        write(
+            d,
+            PROBES_FILE,
+            vec![
+                ("session", strs(&[Some("s"); 10])),
+                ("trial_id", u32s(&[0, 0, 0, 0, 0, 0, 1, 1, 1, 2])),
+                ("probe_index", u32s(&[0, 1, 2, 3, 4, 5, 0, 1, 2, 0])),
+                (
+                    "segment",
+                    i32s(&[
+                        Some(0),
+                        Some(0),
+                        Some(0),
+                        Some(0),
+                        Some(1),
+                        Some(1),
+                        None,
+                        Some(0),
+                        Some(0),
+                        Some(0),
+                    ]),
+                ),
+                (
+                    "contact_set",
+                    strs(&[
+                        Some("T1"),
+                        Some("T1"),
+                        Some("T1"),
+                        Some("T1"),
+                        Some("T12"),
+                        Some("T12"),
+                        None,
+                        Some("12"),
+                        Some("12"),
+                        Some("T2"),
+                    ]),
+                ),
+                (
+                    "epsilon",
+                    f64s(&[1.0, 0.6, 0.4, 0.395, 0.3, 0.295, nan, 0.5, 0.49, 0.7]),
+                ),
+                (
+                    "epsilon_dot",
+                    f64s(&[nan, -0.4, -0.2, -0.005, nan, -0.005, nan, nan, -0.01, nan]),
+                ),
+                (
+                    "converged",
+                    bools(&[
+                        false, false, false, true, false, true, false, false, true, false,
+                    ]),
+                ),
+            ],
+        );
+        dir
+    }
+
+    #[test]
+    fn converged_segments_carry_their_finite_observations_and_labels() {
+        let dir = dataset();
+        let data = read_segments(dir.path()).unwrap();
+        assert_eq!(
+            data.counts,
+            SegmentCounts {
+                trials: 3,
+                segments: 4,
+                converged: 3,
+                labelled: 2
+            }
+        );
+        let s = &data.segments;
+        assert_eq!(s.len(), 3);
+        assert_eq!(s[0].controller, ContactSet::T1);
+        assert_eq!(s[0].label.as_deref(), Some("cube"));
+        assert_eq!(
+            s[0].observations,
+            vec![(0.6, -0.4), (0.4, -0.2), (0.395, -0.005)]
+        );
+        assert_eq!(s[1].observations, vec![(0.295, -0.005)]);
+        assert_eq!(s[2].controller, ContactSet::F12);
+        assert_eq!(s[2].label, None, "\"\" is unknown");
+        assert_eq!(s[2].observations, vec![(0.49, -0.01)]);
+
+        let report = fit_dataset(
+            dir.path(),
+            &FitSettings::default(),
+            &MergeSettings::default(),
+        )
+        .unwrap();
+        assert_eq!(report.models.counts.before, 1, "one segment has 3 pairs");
+        assert_eq!(report.per_controller[&ContactSet::T1].before, 1);
+        assert_eq!(report.per_controller[&ContactSet::T12].after, 0);
+    }
+
+    #[test]
+    fn the_logs_choices_are_read_back_by_2a() {
+        let dir = dataset();
+        let mut trials = Vec::new();
+        let counts = for_each_logged_trial::<OfflineError>(dir.path(), |t| {
+            trials.push(t);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(
+            counts,
+            LogCounts {
+                trials: 1,
+                skipped: 2,
+                probes: 6
+            }
+        );
+        let actions: Vec<Option<Action>> = trials[0].steps.iter().map(|s| s.1).collect();
+        assert_eq!(
+            actions,
+            [
+                Some(Action::Keep),
+                Some(Action::Keep),
+                Some(Action::Keep),
+                Some(Action::Switch(ContactSet::T12)),
+                Some(Action::Keep),
+                Some(Action::Terminate),
+            ]
+        );
+        assert!(trials[0].steps[3].0.converged);
+        assert_eq!(trials[0].label.as_deref(), Some("cube"));
+    }
+
+    #[test]
+    fn the_last_probe_asks_no_action() {
+        let row = |k, converged| ProbeRow {
+            probe_index: k,
+            segment: 0,
+            observation: Observation {
+                probe_index: k,
+                contact_set: ContactSet::T2,
+                epsilon: 0.1,
+                epsilon_dot: -0.001,
+                converged,
+            },
+        };
+        let steps = steps_of(vec![row(48, false), row(49, true)], "terminated");
+        assert_eq!(steps[0].1, Some(Action::Keep));
+        assert_eq!(steps[1].1, None);
+        let steps = steps_of(vec![row(7, false)], "probe_limit");
+        assert_eq!(steps[0].1, None);
+    }
+
+    #[test]
+    fn errors_name_the_file_and_the_column() {
+        let dir = dataset();
+        // A missing table.
+        std::fs::remove_file(dir.path().join(SEGMENTS_FILE)).unwrap();
+        let e = read_segments(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("segments.parquet"), "{e}");
+        // A retyped column.
+        write(
+            dir.path(),
+            SEGMENTS_FILE,
+            vec![
+                ("session", strs(&[Some("s")])),
+                ("trial_id", u32s(&[0])),
+                ("segment", u32s(&[0])),
+                ("contact_set", strs(&[Some("T1")])),
+                ("converged", bools(&[true])),
+            ],
+        );
+        let e = read_segments(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("segments.parquet") && e.contains("column segment") && e.contains("int32"),
+            "{e}"
+        );
+        // A missing column.
+        write(
+            dir.path(),
+            TRIALS_FILE,
+            vec![("session", strs(&[Some("s")])), ("trial_id", u32s(&[0]))],
+        );
+        let e = read_segments(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("trials.parquet") && e.contains("column object_label"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_bad_value_names_its_row() {
+        let dir = dataset();
+        write(
+            dir.path(),
+            SEGMENTS_FILE,
+            vec![
+                ("session", strs(&[Some("s"), Some("s")])),
+                ("trial_id", u32s(&[0, 0])),
+                ("segment", i32s(&[Some(0), Some(1)])),
+                ("contact_set", strs(&[Some("T1"), Some("T3")])),
+                ("converged", bools(&[true, true])),
+            ],
+        );
+        let e = read_segments(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("row 1") && e.contains("contact_set") && e.contains("T3"),
+            "{e}"
+        );
+    }
+}

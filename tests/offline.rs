@@ -1,0 +1,161 @@
+//! End-to-end tests of the offline workflow: `simulate` → `ingest` → `fit` (→ `learn`).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use grasp::policies::Explore;
+use grasp::trial::TrialSpec;
+use learn::model::{ModelSet, SegmentObservations};
+use sim::{SimSettings, Simulator};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_graspbag"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(out: &Output) -> &Output {
+    assert!(
+        out.status.success(),
+        "exit {:?}, stderr: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn json_of(out: &Output) -> serde_json::Value {
+    serde_json::from_slice(&ok(out).stdout).expect("JSON on stdout")
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 temp path")
+}
+
+/// Records `trials` explore trials of `seed` and ingests them into DIR/dataset.
+fn explore_dataset(dir: &Path, trials: u32, seed: u64) -> std::path::PathBuf {
+    let sessions = dir.join("sessions");
+    ok(&run(&[
+        "simulate",
+        "--policy",
+        "explore",
+        "--trials",
+        &trials.to_string(),
+        "--seed",
+        &seed.to_string(),
+        "--out",
+        path(&sessions),
+    ]));
+    let mut args = vec!["ingest".to_owned()];
+    for e in std::fs::read_dir(&sessions).unwrap() {
+        args.push(e.unwrap().path().to_string_lossy().into_owned());
+    }
+    let dataset = dir.join("dataset");
+    args.extend(["--out".to_owned(), path(&dataset).to_owned()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    ok(&run(&args));
+    dataset
+}
+
+/// Seed 0, 400 explore trials. The models before merging are one per converged segment with at
+/// least 3 finite (ε, ε̇) observations: counted here independently, from the same trials run
+/// through the library (the records the recorder wrote), not from the tables. After merging by
+/// the χ²(3) test at 0.999 the simulator's explore logs leave 77–88 models over seeds 0–4 (their
+/// ~650 fitted segments are twice the study's, so the test separates more of them); the test
+/// takes 40–100.
+#[test]
+fn fit_of_400_explore_trials_has_one_model_per_fitted_segment() {
+    let dir = tempfile::tempdir().unwrap();
+    let (trials, seed) = (400, 0);
+    let dataset = explore_dataset(dir.path(), trials, seed);
+    let models_path = dir.path().join("models.json");
+    let v = json_of(&run(&[
+        "fit",
+        path(&dataset),
+        "--out",
+        path(&models_path),
+        "--json",
+    ]));
+
+    let simulator = Simulator::new(SimSettings::default().with_seed(seed)).unwrap();
+    let specs: Vec<TrialSpec> = (0..trials)
+        .map(|index| TrialSpec {
+            index,
+            family: None,
+        })
+        .collect();
+    let records = sim::run_trials(&simulator, &specs, |_| Explore::new());
+    let segments: Vec<SegmentObservations> = records
+        .iter()
+        .flat_map(SegmentObservations::from_record)
+        .collect();
+    let fitted = segments
+        .iter()
+        .filter(|s| {
+            s.observations
+                .iter()
+                .filter(|(e, d)| e.is_finite() && d.is_finite())
+                .count()
+                >= 3
+        })
+        .count();
+
+    assert_eq!(v["dataset_counts"]["trials"], trials);
+    assert_eq!(v["dataset_counts"]["converged"], segments.len());
+    assert_eq!(v["models"]["segments"], segments.len());
+    assert_eq!(v["models"]["before"], fitted, "{v}");
+    let after = v["models"]["after"].as_u64().unwrap();
+    assert!((40..=100).contains(&after), "{after} models after merging");
+    let per: u64 = ["T1", "T2", "12", "T12"]
+        .iter()
+        .map(|c| v["per_controller"][c]["after"].as_u64().unwrap())
+        .sum();
+    assert_eq!(per, after);
+
+    let models = ModelSet::read(&models_path).unwrap();
+    assert_eq!(models.counts.before, fitted);
+    assert_eq!(models.models.len() as u64, after);
+    let support: u32 = models.models.iter().map(|m| m.support).sum();
+    assert_eq!(support as usize, fitted);
+    for m in &models.models {
+        let labelled: u32 = m
+            .labels
+            .iter()
+            .filter(|(l, _)| ["cylinder", "cube", "prism"].contains(&l.as_str()))
+            .map(|(_, n)| n)
+            .sum();
+        assert_eq!(labelled, m.support, "model {} labels {:?}", m.id, m.labels);
+    }
+
+    // The table for people names every controller; --target-models fixes the count.
+    let text = ok(&run(&[
+        "fit",
+        path(&dataset),
+        "--out",
+        path(&dir.path().join("m60.json")),
+        "--target-models",
+        "60",
+    ]))
+    .stdout
+    .clone();
+    let text = String::from_utf8(text).unwrap();
+    for needle in ["before merging", "T1", "T2", "12", "T12", "60 after"] {
+        assert!(text.contains(needle), "{needle} in {text}");
+    }
+}
+
+#[test]
+fn fit_of_a_missing_dataset_names_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(&[
+        "fit",
+        path(&dir.path().join("nothing")),
+        "--out",
+        path(&dir.path().join("m.json")),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("trials.parquet"), "{err}");
+    assert!(!dir.path().join("m.json").exists());
+}
