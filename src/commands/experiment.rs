@@ -123,7 +123,7 @@ fn write_headline(out: &mut impl Write, s: &StudySummary, dir: &Path) -> std::io
     )?;
     writeln!(
         out,
-        "wall time {:.1} s; wrote {}/summary.json and policy.json",
+        "wall time {:.1} s; wrote summary.json, policy.json, learning_curves.png, histograms.png and phase_portraits.png in {}",
         s.wall_s,
         dir.display()
     )
