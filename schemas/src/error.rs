@@ -12,7 +12,7 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum Error {
     /// An I/O operation on `path` failed.
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}", path = .path.display())]
     Io {
         /// The file or directory.
         path: PathBuf,
@@ -88,7 +88,7 @@ pub enum Error {
     },
 
     /// The MCAP library refused an operation on `path` at byte `offset`.
-    #[error("{path}: at byte {offset}: {source}", path = .path.display())]
+    #[error("{path}: at byte {offset}", path = .path.display())]
     Mcap {
         /// The file.
         path: PathBuf,
@@ -133,7 +133,7 @@ pub enum Error {
 
     /// A message payload did not decode (the message layer's error, with where the message is).
     #[error(
-        "{path}: topic {topic}: message at byte {offset}{in_chunk} (log time {log_time} ns): {source}",
+        "{path}: topic {topic}: message at byte {offset}{in_chunk} (log time {log_time} ns)",
         path = .path.display(),
         in_chunk = .offset_in_chunk.map(|o| format!(" (record {o} of its chunk)")).unwrap_or_default()
     )]
@@ -155,7 +155,7 @@ pub enum Error {
 
     /// A channel's schema text did not parse, or lacks a field that is needed.
     #[error(
-        "{path}: topic {topic}: schema of {type_name}: {source}",
+        "{path}: topic {topic}: schema of {type_name}",
         path = .path.display()
     )]
     Schema {
