@@ -50,6 +50,66 @@ pub fn mcnemar_exact(b: u64, c: u64) -> Real {
     (2.0 * tail).min(1.0)
 }
 
+/// The name of [`paired_difference_ci`]'s interval, for `ci_method` keys.
+pub const NEWCOMBE_PAIRED: &str = "newcombe_paired";
+
+/// The interval of the difference p₁ − p₂ of two success fractions measured **on the same
+/// objects** (two policies on the shared evaluation objects), at normal quantile `z`:
+/// Newcombe's hybrid score interval for paired proportions ("square and add", Newcombe 1998,
+/// Statistics in Medicine 17:2635, method 10).
+///
+/// The counts are the paired 2×2 table: `both` objects where both succeeded, `first_only` where
+/// only the first did, `second_only` where only the second did, `neither`. With n their sum,
+/// p₁ = (both + first_only)/n, p₂ = (both + second_only)/n, D = p₁ − p₂ and (lᵢ, uᵢ) the Wilson
+/// intervals of pᵢ, the interval is
+///
+/// ```text
+///     D − √((p₁ − l₁)² − 2φ(p₁ − l₁)(u₂ − p₂) + (u₂ − p₂)²),
+///     D + √((p₂ − l₂)² − 2φ(p₂ − l₂)(u₁ − p₁) + (u₁ − p₁)²)
+/// ```
+///
+/// where φ is the correlation of the pairs with Newcombe's continuity correction: with
+/// A = both·neither − first_only·second_only, φ = (A − n/2)/√(margins) when A > n/2, 0 when
+/// 0 ≤ A ≤ n/2, A/√(margins) when A < 0, and 0 when a margin is empty. Unlike the Wald interval
+/// it stays inside [−1, 1] and keeps its coverage near 0 and 1, where the fractions of a good
+/// policy live. n = 0 gives (−1, 1).
+pub fn paired_difference_ci(
+    both: u64,
+    first_only: u64,
+    second_only: u64,
+    neither: u64,
+    z: Real,
+) -> (Real, Real) {
+    let n = both + first_only + second_only + neither;
+    if n == 0 {
+        return (-1.0, 1.0);
+    }
+    let n_f = n as Real;
+    let (s1, s2) = (both + first_only, both + second_only);
+    let (p1, p2) = (s1 as Real / n_f, s2 as Real / n_f);
+    let d = p1 - p2;
+    let (l1, u1) = wilson(s1, n, z);
+    let (l2, u2) = wilson(s2, n, z);
+    let margins = [s1, n - s1, s2, n - s2];
+    let phi = if margins.contains(&0) {
+        0.0
+    } else {
+        let product: Real = margins.iter().map(|&m| m as Real).product();
+        let a = both as Real * neither as Real - first_only as Real * second_only as Real;
+        if a > n_f / 2.0 {
+            (a - n_f / 2.0) / product.sqrt()
+        } else if a >= 0.0 {
+            0.0
+        } else {
+            a / product.sqrt()
+        }
+    };
+    let half = |x: Real, y: Real| (x * x - 2.0 * phi * x * y + y * y).max(0.0).sqrt();
+    let lo = d - half(p1 - l1, u2 - p2);
+    let hi = d + half(p2 - l2, u1 - p1);
+    (lo.max(-1.0), hi.min(1.0))
+}
+
 /// The name of the percentile bootstrap, for `ci_method` keys.
 pub const BOOTSTRAP_PERCENTILE: &str = "bootstrap_percentile";
 
@@ -206,6 +266,56 @@ mod tests {
         // Large and lopsided: tiny but positive, no underflow to a wrong value.
         let p = mcnemar_exact(3, 200);
         assert!(p > 0.0 && p < 1e-50, "{p}");
+    }
+
+    #[test]
+    fn paired_difference_matches_a_worked_example() {
+        // Fagerland, Lydersen & Laake (2017), Statistical Analysis of Contingency Tables, ch. 8:
+        // complete response before and after consolidation therapy (Cavo et al., 2012),
+        // [[59, 6], [16, 80]]: −0.0621 (95% CI −0.1186 to −0.0046), as their R package's tests
+        // print it.
+        let (lo, hi) = paired_difference_ci(59, 6, 16, 80, Z95);
+        assert!(
+            (lo - -0.1186).abs() < 5e-5 && (hi - -0.0046).abs() < 5e-5,
+            "{lo} {hi}"
+        );
+        // Swapping the two policies negates the interval.
+        let (lo2, hi2) = paired_difference_ci(59, 16, 6, 80, Z95);
+        assert!((lo2 + hi).abs() < 1e-12 && (hi2 + lo).abs() < 1e-12);
+        assert_eq!(paired_difference_ci(0, 0, 0, 0, Z95), (-1.0, 1.0));
+        // All agree, all succeed: the difference is 0 and the interval straddles it.
+        let (lo, hi) = paired_difference_ci(50, 0, 0, 0, Z95);
+        assert!(lo < 0.0 && hi > 0.0 && lo >= -1.0 && hi <= 1.0, "{lo} {hi}");
+    }
+
+    #[test]
+    fn paired_difference_covers_about_95_percent() {
+        // Pairs drawn with P(both) = 0.55, P(first only) = 0.3, P(second only) = 0.05: the true
+        // difference is 0.25. 2000 replicates of 200 pairs; Newcombe's interval is known to be
+        // close to nominal (slightly conservative) here.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut covered, reps) = (0, 2000);
+        for _ in 0..reps {
+            let mut c = [0u64; 4];
+            for _ in 0..200 {
+                let u: Real = rng.random();
+                let cell = if u < 0.55 {
+                    0
+                } else if u < 0.85 {
+                    1
+                } else if u < 0.9 {
+                    2
+                } else {
+                    3
+                };
+                c[cell] += 1;
+            }
+            let (lo, hi) = paired_difference_ci(c[0], c[1], c[2], c[3], Z95);
+            covered += usize::from(lo <= 0.25 && 0.25 <= hi);
+        }
+        let coverage = covered as Real / reps as Real;
+        assert!((0.93..=0.975).contains(&coverage), "{coverage}");
     }
 
     #[test]
