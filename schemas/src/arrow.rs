@@ -24,9 +24,9 @@
 //! | `T[N]` (any other `T`)                       | `FixedSizeList<T, N>`                   |
 //!
 //! Decisions the contract left open, made here:
-//! - **Octet arrays are binary**, not `List<UInt8>`: an image or a point cloud's `data` is one
-//!   contiguous buffer, as in `pyarrow`'s reading of such columns and rerun's `re_mcap`; they
-//!   are also what [`Value::Bytes`] holds. `byte`, `char` and `uint8` are all unsigned octets.
+//! - **Octet arrays are binary**, not `List<UInt8>`: an image's or a point cloud's `data` stays
+//!   one contiguous buffer with one offset per message (not one `UInt8` item per byte), as
+//!   [`Value::Bytes`] holds it. `byte`, `char` and `uint8` are all unsigned octets.
 //! - **Nothing is nullable**: a ROS message has no nulls, so every field, struct child and list
 //!   item is declared non-null (list and fixed-size-list children are named `item`, the arrow-rs
 //!   and pyarrow default). NaN and ±inf stay floats.
