@@ -23,7 +23,9 @@ use std::time::Instant;
 
 use grasp::contact::ContactSet;
 use grasp::policies::{Always, Native};
-use grasp::stats::{GOOD_SCORE, ScoreSummary, mcnemar_exact};
+use grasp::stats::{
+    GOOD_SCORE, NEWCOMBE_PAIRED, ScoreSummary, Z95, mcnemar_exact, paired_difference_ci,
+};
 use grasp::trial::{Environment, ObjectFamily, Policy, TrialRecord, TrialSpec};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -92,6 +94,61 @@ impl Evaluation {
             .iter()
             .map(|r| r.outcome.score > GOOD_SCORE)
             .collect()
+    }
+
+    fn good_of(&self, family: ObjectFamily) -> Vec<bool> {
+        self.records
+            .iter()
+            .filter(|r| r.family == Some(family))
+            .map(|r| r.outcome.score > GOOD_SCORE)
+            .collect()
+    }
+}
+
+/// The paired difference of two policies' fractions above 0.8 on the same objects, with its 95%
+/// interval ([`paired_difference_ci`]: Newcombe's hybrid score interval for paired proportions).
+#[derive(Debug, Clone, Serialize)]
+pub struct PairedDifference {
+    /// First policy's fraction minus the second's.
+    pub difference: f64,
+    /// Its 95% interval.
+    pub ci: (f64, f64),
+    /// "newcombe_paired".
+    pub ci_method: String,
+}
+
+impl PairedDifference {
+    /// The difference of `first` and `second`, success flags on the same objects in one order.
+    pub fn of(first: &[bool], second: &[bool]) -> PairedDifference {
+        let mut cells = [0u64; 4];
+        for (a, b) in first.iter().zip(second) {
+            cells[usize::from(!*a) * 2 + usize::from(!*b)] += 1;
+        }
+        let [both, first_only, second_only, neither] = cells;
+        let n = (both + first_only + second_only + neither).max(1) as f64;
+        PairedDifference {
+            difference: (first_only as f64 - second_only as f64) / n,
+            ci: paired_difference_ci(both, first_only, second_only, neither, Z95),
+            ci_method: NEWCOMBE_PAIRED.to_owned(),
+        }
+    }
+}
+
+/// One family's line of summary.json: each policy's fraction above 0.8 and more, keyed
+/// `native`, `learned`, `best_single`, `oracle`, and the paired learned − native difference.
+#[derive(Debug, Clone, Serialize)]
+pub struct FamilySummary {
+    /// By policy.
+    #[serde(flatten)]
+    pub policies: BTreeMap<String, ScoreSummary>,
+    /// Learned − native on this family's objects, paired.
+    pub learned_minus_native: PairedDifference,
+}
+
+impl std::ops::Index<&str> for FamilySummary {
+    type Output = ScoreSummary;
+    fn index(&self, policy: &str) -> &ScoreSummary {
+        &self.policies[policy]
     }
 }
 
@@ -271,8 +328,8 @@ pub struct StudySummary {
     pub best_single: PolicySummary,
     /// The best controller per family, chosen knowing the family.
     pub oracle: PolicySummary,
-    /// Per family: each policy's fraction above 0.8 and more.
-    pub per_family: BTreeMap<String, BTreeMap<String, ScoreSummary>>,
+    /// Per family: each policy's fraction above 0.8 and more, and learned − native paired.
+    pub per_family: BTreeMap<String, FamilySummary>,
     /// The paired comparison of learned against native.
     pub learned_vs_native: Comparison,
     /// Models before and after merging.
@@ -385,7 +442,15 @@ impl StudyResult {
                 ),
                 ("oracle".to_owned(), ScoreSummary::of(&oracle_f)),
             ]);
-            per_family.insert(f.label().to_owned(), entry);
+            let learned_minus_native =
+                PairedDifference::of(&self.learned.good_of(f), &self.native.good_of(f));
+            per_family.insert(
+                f.label().to_owned(),
+                FamilySummary {
+                    policies: entry,
+                    learned_minus_native,
+                },
+            );
         }
         let (l, nat) = (self.learned.good(), self.native.good());
         let learned_only = l.iter().zip(&nat).filter(|(a, b)| **a && !**b).count() as u64;
