@@ -1,4 +1,232 @@
-//! # replay — validate a policy against recordings
+//! # replay — validate a policy against recordings before it goes on the hardware
 //!
-//! Follows each recorded trial while a policy agrees with the log and re-probes in the simulator
-//! from the first disagreement (DESIGN.md §6). Not built yet: `graspbag replay` says so and exits 2.
+//! Walks every recorded trial under a policy (DESIGN.md §6): while the policy's choice — the
+//! first controller, then the action after each probe, given the observation the log makes
+//! (ε, ε̇ from the recorded contacts, convergence from the CONVERGED events) — agrees with the
+//! log's, replay follows the log; at the first disagreement it re-probes: the scene is rebuilt
+//! from the recording (its object and the `graspbag` metadata record's world; the measured
+//! contacts projected onto the object; the segment's probes replayed into the controller's
+//! memory) and the policy runs on to the end in the simulator, through
+//! [`grasp::trial::Reprober`]. Where a recording cannot be re-probed (no metadata record, an
+//! unknown object) the trial is counted not evaluable from that point: replay never guesses.
+//!
+//! The result is one [`TrialResult`] per trial ([`table`] writes them as Parquet) and a
+//! [`Summary`]: the policy's predicted fraction above 0.8 and mean score (over evaluable
+//! trials) beside the log's, with percentile-bootstrap intervals, per object family too; the
+//! decisions by how they were made (agreed with the log, re-probed, not evaluable); the
+//! fallbacks. [`require`] checks `--require` expressions against it.
+//!
+//! ```no_run
+//! use learn::policy::{LearnedPolicy, PolicyFile};
+//! let file = PolicyFile::read("policy.json".as_ref())?;
+//! let options = replay::ReplayOptions::default()
+//!     .with_controller(file.controller.unwrap_or_default());
+//! let run = replay::replay(&LearnedPolicy::new(&file), &["sessions/explore-s1-0000".into()],
+//!                          &options, &|_| {})?;
+//! let summary = run.summary(&options);
+//! println!("{}", summary.to_table());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Decisions the contract left open are written where the code makes them: [`input`] (what a
+//! dataset stands for, gaps, event order), [`walk`] (the first controller, illegal Terminates,
+//! the log running out, seeds), [`summary`] (what the figures cover, the bootstrap), [`require`]
+//! (the grammar). Also made here:
+//!
+//! - **Controllers.** The observations use the policy's ℓ and re-probing runs the policy's
+//!   controllers (δ, ℓ, gains, curvature prior; the defaults when the file states none), in the
+//!   world — hand, objects, noise, seed — of the recording's metadata record. When the
+//!   recording's controllers differ on δ or ℓ, the summary's `notes` say so (the logged
+//!   CONVERGED events stay the truth for the log's probes).
+//! - **Seeds.** `seed` seeds the bootstrap only. The policy's trial seeds come from the
+//!   recording's simulator seed and the trial id (what `simulate` handed the policy), so a
+//!   policy replayed against recordings it made agrees at every decision; re-probed
+//!   continuations draw their noise from a stream of (recording seed, trial, probe, action).
+//! - **Work.** Recordings are read one after the other (one recording's events in memory at a
+//!   time); the trials of a recording are walked in parallel (rayon); the output does not depend
+//!   on the number of threads.
+
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod input;
+pub mod require;
+pub mod summary;
+pub mod table;
+pub mod walk;
+
+use std::path::PathBuf;
+
+use grasp::controller::ControllerSettings;
+use rayon::prelude::*;
+use schemas::topics::Topics;
+
+pub use crate::error::{Error, RequireError};
+pub use crate::require::Requirement;
+pub use crate::summary::Summary;
+pub use crate::walk::{ReplayPolicy, Source, TrialResult};
+
+use crate::summary::{ControllerNote, RESAMPLES};
+use crate::walk::RecordingContext;
+
+/// How to replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayOptions {
+    /// The topics of the recording protocol.
+    pub topics: Topics,
+    /// The controller settings the policy assumes (observations' ℓ, re-probing's controllers).
+    pub controller: ControllerSettings,
+    /// Seeds the bootstrap (and the policy's trial seeds in recordings without a world).
+    pub seed: u64,
+    /// Bootstrap resamples ([`summary::RESAMPLES`]).
+    pub resamples: usize,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        ReplayOptions {
+            topics: Topics::default(),
+            controller: ControllerSettings::default(),
+            seed: 0,
+            resamples: RESAMPLES,
+        }
+    }
+}
+
+impl ReplayOptions {
+    /// Reads the recordings on these topics.
+    pub fn with_topics(mut self, topics: Topics) -> Self {
+        self.topics = topics;
+        self
+    }
+    /// The policy's controller settings.
+    pub fn with_controller(mut self, controller: ControllerSettings) -> Self {
+        self.controller = controller;
+        self
+    }
+    /// The seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+    /// The bootstrap resamples.
+    pub fn with_resamples(mut self, resamples: usize) -> Self {
+        self.resamples = resamples;
+        self
+    }
+}
+
+/// A finished replay: the per-trial results in input order, and what was noted on the way.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    /// One per trial.
+    pub results: Vec<TrialResult>,
+    /// Recordings read.
+    pub recordings: u64,
+    /// Notes (controller settings that differ, recordings without a world, reader warnings).
+    pub notes: Vec<String>,
+}
+
+impl Replay {
+    /// The summary, with the intervals of `options`.
+    pub fn summary(&self, options: &ReplayOptions) -> Summary {
+        Summary::of(
+            &self.results,
+            options.seed,
+            options.resamples,
+            self.recordings,
+            ControllerNote {
+                delta: options.controller.delta,
+                ell: options.controller.ell,
+            },
+            self.notes.clone(),
+        )
+    }
+}
+
+/// The note on a recording whose controllers differ from the policy's on δ or ℓ.
+fn controller_note(
+    path: &std::path::Path,
+    recorded: &ControllerSettings,
+    policy: &ControllerSettings,
+) -> Option<String> {
+    (recorded.delta != policy.delta || recorded.ell != policy.ell).then(|| {
+        format!(
+            "{}: the recording's controllers ran with δ = {}, ℓ = {}; the policy assumes δ = {}, \
+             ℓ = {}: observations use the policy's ℓ, re-probing the policy's controllers, the \
+             logged convergences stand",
+            path.display(),
+            recorded.delta,
+            recorded.ell,
+            policy.delta,
+            policy.ell
+        )
+    })
+}
+
+/// Replays `policy` against `inputs` (recordings, or dataset directories standing for their
+/// recordings). `progress` is called with the number of trials done so far.
+pub fn replay<P: ReplayPolicy>(
+    policy: &P,
+    inputs: &[PathBuf],
+    options: &ReplayOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Replay, Error> {
+    let paths = input::expand_inputs(inputs)?;
+    let mut results = Vec::new();
+    let mut notes = Vec::new();
+    let done = std::sync::atomic::AtomicU64::new(0);
+    for path in &paths {
+        let recording = input::read_recording(path, &options.topics)?;
+        notes.extend(
+            recording
+                .warnings
+                .iter()
+                .map(|w| format!("{}: {w}", path.display())),
+        );
+        let simulator = match &recording.world {
+            Ok(world) => {
+                if let Some(note) = controller_note(path, &world.controller, &options.controller) {
+                    notes.push(note);
+                }
+                let mut settings = world.clone();
+                settings.controller = options.controller;
+                sim::Simulator::new(settings).map_err(|e| {
+                    format!("the world of its metadata record with the policy's controllers: {e}")
+                })
+            }
+            Err(why) => Err(why.clone()),
+        };
+        if let Err(why) = &simulator {
+            notes.push(format!(
+                "{}: cannot be re-probed ({why}); its trials are not evaluable from their first \
+                 disagreement",
+                path.display()
+            ));
+        }
+        let cx = RecordingContext {
+            session: recording.session.clone(),
+            simulator,
+            ell: options.controller.ell,
+            seed: options.seed,
+        };
+        let batch: Vec<TrialResult> = recording
+            .trials
+            .par_iter()
+            .map(|trial| {
+                let r = walk::walk(policy, trial, &cx);
+                progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+                r
+            })
+            .collect();
+        results.extend(batch);
+    }
+    Ok(Replay {
+        results,
+        recordings: paths.len() as u64,
+        notes,
+    })
+}
+
+static_assertions::assert_impl_all!(TrialResult: Send, Sync);
+static_assertions::assert_impl_all!(learn::policy::LearnedPolicy: ReplayPolicy);

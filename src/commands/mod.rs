@@ -2,19 +2,18 @@
 
 use std::io;
 
-use anyhow::bail;
-
 use crate::cli::Command;
 
 mod experiment;
 mod fit;
 mod ingest;
 mod inspect;
+mod learn;
 mod quality;
+mod replay;
 mod simulate;
 
 /// What a verb that did not fail reports.
-#[allow(dead_code)] // CheckFailed arrives with `replay --require`
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
     /// Everything ran and every check held.
@@ -59,14 +58,33 @@ pub fn run(command: Command) -> anyhow::Result<Outcome> {
             target_models,
             json,
         } => fit::run(&dataset, &out, target_models, json),
-        Command::Learn { .. } => not_built("learn"),
-        Command::Replay { .. } => not_built("replay"),
+        Command::Learn {
+            dataset,
+            models,
+            out,
+            no_reprobe,
+            seed,
+            json,
+        } => learn::run(&dataset, &models, &out, no_reprobe, seed, json),
+        Command::Replay {
+            policy,
+            inputs,
+            out,
+            require,
+            seed,
+            json,
+            topics,
+        } => replay::run(
+            &policy,
+            &inputs,
+            out.as_deref(),
+            &require,
+            seed,
+            json,
+            topics.into(),
+        ),
         Command::Quality { file } => quality::run(&file),
     }
-}
-
-fn not_built(verb: &str) -> anyhow::Result<Outcome> {
-    bail!("`graspbag {verb}` is not built yet")
 }
 
 /// True when the error is a write to a closed pipe (`graspbag inspect … | head`): success.

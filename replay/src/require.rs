@@ -1,0 +1,369 @@
+//! `--require EXPR` (DESIGN.md §6): `PATH OP NUMBER`, OP one of `>= > <= < ==`.
+//!
+//! PATH is a dotted path into the summary's JSON. Keys may contain dots (`frac_above_0.8`), so
+//! each step takes the longest run of the remaining dot-separated parts that is a key of the
+//! object at hand; in a list (an interval) a part is an index, `…_ci.0` the lower bound. A PATH
+//! whose first step names no top-level key is a bare metric and means `policy.<PATH>`
+//! (`frac_above_0.8>=0.85` is `policy.frac_above_0.8>=0.85`). Spaces around OP are allowed.
+//!
+//! A PATH that names nothing, or names an object or a list, is bad input ([`RequireError`],
+//! exit 2); a figure that is `null` (no evaluable trials) fails the requirement. `==` holds
+//! within 1e-9 · max(1, |NUMBER|), so `decisions.agreed==1` holds when every decision agreed.
+
+use std::fmt;
+
+use grasp::math::Real;
+use serde_json::Value;
+
+use crate::error::RequireError;
+
+/// A comparison operator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Op {
+    /// `>=`
+    Ge,
+    /// `>`
+    Gt,
+    /// `<=`
+    Le,
+    /// `<`
+    Lt,
+    /// `==`
+    Eq,
+}
+
+impl Op {
+    fn as_str(self) -> &'static str {
+        match self {
+            Op::Ge => ">=",
+            Op::Gt => ">",
+            Op::Le => "<=",
+            Op::Lt => "<",
+            Op::Eq => "==",
+        }
+    }
+
+    fn holds(self, value: Real, number: Real) -> bool {
+        match self {
+            Op::Ge => value >= number,
+            Op::Gt => value > number,
+            Op::Le => value <= number,
+            Op::Lt => value < number,
+            Op::Eq => (value - number).abs() <= 1e-9 * number.abs().max(1.0),
+        }
+    }
+}
+
+/// One requirement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Requirement {
+    /// The expression as given.
+    pub expr: String,
+    /// PATH as given.
+    pub path: String,
+    /// OP.
+    pub op: Op,
+    /// NUMBER.
+    pub number: Real,
+}
+
+/// A requirement checked against a summary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checked {
+    /// The requirement.
+    pub requirement: Requirement,
+    /// The path it resolved to (`policy.` prefixed for a bare metric).
+    pub resolved: String,
+    /// The figure (`None` when `null`).
+    pub value: Option<Real>,
+    /// Its interval and method, when the summary has one beside it.
+    pub interval: Option<((Real, Real), String)>,
+    /// Whether it holds.
+    pub holds: bool,
+}
+
+impl fmt::Display for Checked {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let r = &self.requirement;
+        let verdict = if self.holds { "holds" } else { "FAILED" };
+        write!(
+            f,
+            "requirement {} {} {}: {verdict}: {} = ",
+            r.path,
+            r.op.as_str(),
+            r.number,
+            self.resolved
+        )?;
+        match self.value {
+            Some(v) => write!(f, "{v}")?,
+            None => write!(f, "undefined (no trials to compute it from)")?,
+        }
+        if let Some(((lo, hi), method)) = &self.interval {
+            write!(f, " (95% interval {lo}–{hi}, {method})")?;
+        }
+        Ok(())
+    }
+}
+
+fn syntax(expr: &str, reason: impl Into<String>) -> RequireError {
+    RequireError::Syntax {
+        expr: expr.to_owned(),
+        reason: reason.into(),
+    }
+}
+
+impl Requirement {
+    /// Parses `PATH OP NUMBER`.
+    pub fn parse(expr: &str) -> Result<Requirement, RequireError> {
+        let at = expr
+            .find(['<', '>', '='])
+            .ok_or_else(|| syntax(expr, "no operator"))?;
+        let rest = &expr[at..];
+        let (op, len) = if rest.starts_with(">=") {
+            (Op::Ge, 2)
+        } else if rest.starts_with("<=") {
+            (Op::Le, 2)
+        } else if rest.starts_with("==") {
+            (Op::Eq, 2)
+        } else if rest.starts_with('>') {
+            (Op::Gt, 1)
+        } else if rest.starts_with('<') {
+            (Op::Lt, 1)
+        } else {
+            return Err(syntax(expr, "'=' alone is not an operator (use ==)"));
+        };
+        let path = expr[..at].trim();
+        let number_text = rest[len..].trim();
+        if path.is_empty() {
+            return Err(syntax(expr, "no PATH before the operator"));
+        }
+        if path.split('.').any(str::is_empty) || path.contains(char::is_whitespace) {
+            return Err(syntax(expr, format!("{path:?} is not a dotted path")));
+        }
+        let number: Real = number_text
+            .parse()
+            .ok()
+            .filter(|n: &Real| n.is_finite())
+            .ok_or_else(|| syntax(expr, format!("{number_text:?} is not a finite number")))?;
+        Ok(Requirement {
+            expr: expr.to_owned(),
+            path: path.to_owned(),
+            op,
+            number,
+        })
+    }
+
+    /// Checks the requirement against `summary` (the summary's JSON).
+    pub fn check(&self, summary: &Value) -> Result<Checked, RequireError> {
+        let parts: Vec<&str> = self.path.split('.').collect();
+        let (resolved, last, value, parent) = match resolve(summary, &parts, "") {
+            Ok(found) => found,
+            Err(first_step_failed) if first_step_failed.0 == 0 => {
+                let policy = summary.get("policy").unwrap_or(&Value::Null);
+                resolve(policy, &parts, "policy").map_err(|(_, known)| self.unknown(known))?
+            }
+            Err((_, known)) => return Err(self.unknown(known)),
+        };
+        let figure = match value {
+            Value::Number(n) => n.as_f64(),
+            Value::Null => None,
+            other => {
+                return Err(RequireError::NotAFigure {
+                    expr: self.expr.clone(),
+                    path: resolved,
+                    what: match other {
+                        Value::Object(_) => "an object".to_owned(),
+                        Value::Array(_) => "a list".to_owned(),
+                        v => format!("{v}"),
+                    },
+                });
+            }
+        };
+        let interval = parent.and_then(|p| {
+            let ci = p.get(format!("{last}_ci"))?.as_array()?;
+            let method = p.get("ci_method")?.as_str()?.to_owned();
+            Some(((ci.first()?.as_f64()?, ci.get(1)?.as_f64()?), method))
+        });
+        Ok(Checked {
+            requirement: self.clone(),
+            holds: figure.is_some_and(|v| self.op.holds(v, self.number)),
+            resolved,
+            value: figure,
+            interval,
+        })
+    }
+
+    fn unknown(&self, known: String) -> RequireError {
+        RequireError::UnknownPath {
+            expr: self.expr.clone(),
+            path: self.path.clone(),
+            known,
+        }
+    }
+}
+
+/// Resolves `parts` in `value`: (the path, its last key, the value, the object holding it), or
+/// (the step that failed, the keys known there).
+fn resolve<'a>(
+    value: &'a Value,
+    parts: &[&str],
+    prefix: &str,
+) -> Result<(String, String, &'a Value, Option<&'a Value>), (usize, String)> {
+    let mut at = value;
+    let mut parent = None;
+    let mut path = prefix.to_owned();
+    let mut last = String::new();
+    let mut i = 0;
+    let mut step = 0;
+    while i < parts.len() {
+        let next = match at {
+            Value::Object(map) => (i + 1..=parts.len()).rev().find_map(|j| {
+                let key = parts[i..j].join(".");
+                map.get(&key).map(|v| (key, v, j))
+            }),
+            Value::Array(list) => parts[i]
+                .parse::<usize>()
+                .ok()
+                .and_then(|n| list.get(n).map(|v| (parts[i].to_owned(), v, i + 1))),
+            _ => None,
+        };
+        let Some((key, v, j)) = next else {
+            let known = match at {
+                Value::Object(map) => {
+                    let keys: Vec<String> = map
+                        .keys()
+                        .map(|k| {
+                            if path.is_empty() {
+                                k.clone()
+                            } else {
+                                format!("{path}.{k}")
+                            }
+                        })
+                        .collect();
+                    keys.join(", ")
+                }
+                Value::Array(list) => format!("{path}.0 … {path}.{}", list.len().saturating_sub(1)),
+                _ => format!("{path} is a figure, it has no parts"),
+            };
+            return Err((step, known));
+        };
+        if !matches!(at, Value::Array(_)) {
+            parent = Some(at);
+        }
+        path = if path.is_empty() {
+            key.clone()
+        } else {
+            format!("{path}.{key}")
+        };
+        last = key;
+        at = v;
+        i = j;
+        step += 1;
+    }
+    Ok((path, last, at, parent))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary() -> Value {
+        serde_json::json!({
+            "policy": {"frac_above_0.8": 0.9, "frac_above_0.8_ci": [0.85, 0.95],
+                       "ci_method": "bootstrap_percentile", "mean_score": 0.88,
+                       "mean_score_ci": [0.8, 0.9], "trials": 60},
+            "logged": {"frac_above_0.8": 0.5, "frac_above_0.8_ci": [0.4, 0.6],
+                       "ci_method": "bootstrap_percentile", "mean_score": null,
+                       "mean_score_ci": [null, null], "trials": 60},
+            "decisions": {"agreed": 1.0, "reprobed": 0.0, "not_evaluable": 0.0},
+            "trials": {"total": 60, "evaluable": 60},
+            "fallbacks": 3,
+            "per_family": {"cube": {"policy": {"frac_above_0.8": 0.7}}}
+        })
+    }
+
+    fn check(expr: &str) -> Result<Checked, RequireError> {
+        Requirement::parse(expr)?.check(&summary())
+    }
+
+    #[test]
+    fn paths_resolve_greedily_and_bare_metrics_mean_policy() {
+        let c = check("frac_above_0.8>=0.85").unwrap();
+        assert!(c.holds);
+        assert_eq!(c.resolved, "policy.frac_above_0.8");
+        assert_eq!(
+            c.interval,
+            Some(((0.85, 0.95), "bootstrap_percentile".to_owned()))
+        );
+        assert!(!check("policy.frac_above_0.8 > 0.9").unwrap().holds);
+        assert!(check("logged.frac_above_0.8 < 0.6").unwrap().holds);
+        assert!(check("decisions.agreed==1").unwrap().holds);
+        assert!(check("decisions.not_evaluable <= 0.05").unwrap().holds);
+        assert!(
+            check("per_family.cube.policy.frac_above_0.8>=0.7")
+                .unwrap()
+                .holds
+        );
+        assert!(check("fallbacks<=3").unwrap().holds);
+        assert!(check("frac_above_0.8_ci.0>=0.8").unwrap().holds);
+        assert!(check("trials.evaluable>=60").unwrap().holds);
+    }
+
+    #[test]
+    fn an_undefined_figure_fails_and_says_so() {
+        let c = check("logged.mean_score>=0").unwrap();
+        assert!(!c.holds && c.value.is_none());
+        assert!(c.to_string().contains("undefined"), "{c}");
+    }
+
+    #[test]
+    fn the_failure_line_names_the_requirement_and_the_figures() {
+        let c = check("frac_above_0.8>=0.95").unwrap();
+        let line = c.to_string();
+        assert!(!c.holds);
+        for needle in [
+            "frac_above_0.8 >= 0.95",
+            "FAILED",
+            "policy.frac_above_0.8 = 0.9",
+            "0.85–0.95",
+            "bootstrap_percentile",
+        ] {
+            assert!(line.contains(needle), "{line} lacks {needle}");
+        }
+    }
+
+    #[test]
+    fn bad_expressions_and_unknown_paths_are_bad_input() {
+        for expr in [
+            "frac_above_0.8",
+            "frac_above_0.8 >= x",
+            ">= 0.8",
+            "a..b>=1",
+            "frac=0.8",
+            "f>=inf",
+        ] {
+            assert!(
+                matches!(Requirement::parse(expr), Err(RequireError::Syntax { .. })),
+                "{expr}"
+            );
+        }
+        assert!(matches!(
+            check("frac_above_0.9>=0.8"),
+            Err(RequireError::UnknownPath { .. })
+        ));
+        assert!(matches!(
+            check("decisions.shared>=0.8"),
+            Err(RequireError::UnknownPath { .. })
+        ));
+        assert!(matches!(
+            check("per_family.cube>=0.8"),
+            Err(RequireError::NotAFigure { .. })
+        ));
+        assert!(matches!(
+            check("policy.ci_method>=0.8"),
+            Err(RequireError::NotAFigure { .. })
+        ));
+        let e = check("decisions.shared>=0.8").unwrap_err().to_string();
+        assert!(e.contains("decisions.agreed"), "{e}");
+    }
+}

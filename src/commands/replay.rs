@@ -1,0 +1,89 @@
+//! `graspbag replay`: predict how a policy does on recorded trials, and gate on it (DESIGN.md §6).
+//!
+//! The requirements are parsed before anything is read (a bad EXPR is bad input, exit 2), the
+//! replay runs ([`replay::replay`]), the per-trial rows go to `--out`, the summary to stdout (a
+//! table, or `--json`), notes and the requirements' verdicts to stderr. An unknown PATH is bad
+//! input too (exit 2, nothing printed); a requirement that does not hold makes the exit code 1.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use learn::policy::{LearnedPolicy, PolicyFile};
+use replay::{ReplayOptions, Requirement};
+use schemas::topics::Topics;
+
+use super::Outcome;
+
+/// Runs the verb.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    policy: &Path,
+    inputs: &[PathBuf],
+    out: Option<&Path>,
+    require: &[String],
+    seed: u64,
+    json: bool,
+    topics: Topics,
+) -> anyhow::Result<Outcome> {
+    let requirements = require
+        .iter()
+        .map(|e| Requirement::parse(e))
+        .collect::<Result<Vec<_>, _>>()?;
+    let file =
+        PolicyFile::read(policy).with_context(|| format!("--policy {}", policy.display()))?;
+    let options = ReplayOptions::default()
+        .with_topics(topics)
+        .with_controller(file.controller.unwrap_or_default())
+        .with_seed(seed);
+
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {pos} trials replayed {elapsed}")
+            .expect("a valid template"),
+    );
+    let run = replay::replay(&LearnedPolicy::new(&file), inputs, &options, &|n| {
+        bar.set_position(n)
+    })?;
+    bar.finish_and_clear();
+
+    let summary = run.summary(&options);
+    let value = summary.to_json();
+    let checked = requirements
+        .iter()
+        .map(|r| r.check(&value))
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(out) = out {
+        replay::table::write(out, &run.results)?;
+    }
+
+    let mut stderr = std::io::stderr().lock();
+    for note in &summary.notes {
+        writeln!(stderr, "note: {note}")?;
+    }
+    let mut stdout = std::io::stdout().lock();
+    if json {
+        serde_json::to_writer_pretty(&mut stdout, &value)?;
+        writeln!(stdout)?;
+    } else {
+        writeln!(
+            stdout,
+            "policy {} replayed against {} recordings",
+            policy.display(),
+            summary.recordings
+        )?;
+        write!(stdout, "{}", summary.to_table())?;
+    }
+    stdout.flush()?;
+    let mut failed = false;
+    for c in &checked {
+        writeln!(stderr, "{c}")?;
+        failed |= !c.holds;
+    }
+    Ok(if failed {
+        Outcome::CheckFailed
+    } else {
+        Outcome::Success
+    })
+}
