@@ -159,3 +159,109 @@ fn fit_of_a_missing_dataset_names_the_file() {
     assert!(err.contains("trials.parquet"), "{err}");
     assert!(!dir.path().join("m.json").exists());
 }
+
+/// The offline acceptance check of issue 5: `simulate --policy explore --trials 400` (seed 0) →
+/// ingest → fit → learn gives a policy that, on 1000 shared fresh objects (trials 0–999 of seed
+/// 1), scores at least the online-learned policy's fraction minus 5 points (the study of seed 0,
+/// evaluated with `--eval-trials 1000` on exactly those objects), with a nonzero share of logged
+/// transitions. Re-probing is not built yet: every transition is logged, and `learn` says so.
+#[test]
+fn learn_from_400_explore_trials_nearly_matches_online_learning() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = explore_dataset(dir.path(), 400, 0);
+    let models = dir.path().join("models.json");
+    ok(&run(&["fit", path(&dataset), "--out", path(&models)]));
+    let policy = dir.path().join("offline.json");
+    let out = run(&[
+        "learn",
+        path(&dataset),
+        "--models",
+        path(&models),
+        "--out",
+        path(&policy),
+        "--json",
+    ]);
+    let v = json_of(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("re-probing is not built yet"), "{stderr}");
+    let logged = v["transitions"]["log"].as_u64().unwrap();
+    assert!(logged > 1000, "{v}");
+    assert_eq!(v["transitions"]["reprobe"], 0);
+    assert_eq!(v["log"]["trials"], 400);
+
+    // --no-reprobe: nothing to say.
+    let quiet = run(&[
+        "learn",
+        path(&dataset),
+        "--models",
+        path(&models),
+        "--out",
+        path(&dir.path().join("again.json")),
+        "--no-reprobe",
+    ]);
+    assert!(!String::from_utf8_lossy(&ok(&quiet).stderr).contains("re-probing"));
+    let text = String::from_utf8_lossy(&quiet.stdout);
+    assert!(
+        text.contains(&format!("{logged} logged, 0 re-probed")),
+        "{text}"
+    );
+
+    let file = learn::policy::PolicyFile::read(&policy).unwrap();
+    assert_eq!(file.provenance.method, "offline");
+    assert_eq!(file.provenance.counts["transitions_log"], logged);
+    assert!(file.provenance.dataset_sha256.is_some());
+    assert_eq!(
+        file.controller,
+        Some(SimSettings::default().controller),
+        "the dataset's controller settings"
+    );
+
+    let offline = json_of(&run(&[
+        "simulate",
+        "--policy",
+        path(&policy),
+        "--seed",
+        "1",
+        "--trials",
+        "1000",
+        "--out",
+        path(&dir.path().join("eval")),
+        "--json",
+    ]));
+    let online = json_of(&run(&[
+        "experiment",
+        "--seed",
+        "0",
+        "--eval-trials",
+        "1000",
+        "--out",
+        path(&dir.path().join("study")),
+        "--json",
+    ]));
+    let (off, on) = (
+        offline["frac_above_0.8"].as_f64().unwrap(),
+        online["learned"]["frac_above_0.8"].as_f64().unwrap(),
+    );
+    let native = online["native"]["frac_above_0.8"].as_f64().unwrap();
+    eprintln!("1000 objects of seed 1: offline {off:.3}, online {on:.3}, native {native:.3}");
+    assert!(off >= on - 0.05, "offline {off}, online {on}");
+    assert!(off - native >= 0.2, "offline {off}, native {native}");
+}
+
+#[test]
+fn learn_names_a_bad_models_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = dir.path().join("models.json");
+    std::fs::write(&models, "{}").unwrap();
+    let out = run(&[
+        "learn",
+        path(dir.path()),
+        "--models",
+        path(&models),
+        "--out",
+        path(&dir.path().join("p.json")),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("models.json"));
+    assert!(!dir.path().join("p.json").exists());
+}

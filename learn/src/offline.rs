@@ -690,6 +690,47 @@ pub fn manifest_sources(dir: &Path) -> Result<Vec<(String, String)>, OfflineErro
         .collect()
 }
 
+/// The controller settings the dataset's sources were recorded with (their `graspbag` metadata
+/// records' `controller`), when every source that has a record states the same ones; `None`
+/// when no source has one, or they disagree.
+pub fn manifest_controller(
+    dir: &Path,
+) -> Result<Option<grasp::controller::ControllerSettings>, OfflineError> {
+    let path = dir.join(MANIFEST_FILE);
+    let text = crate::read_text(&path).map_err(|e| match e {
+        crate::Error::Io { path, source } => OfflineError::Io { path, source },
+        e => OfflineError::Manifest {
+            path: path.clone(),
+            what: e.to_string(),
+        },
+    })?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| OfflineError::Manifest {
+        path: path.clone(),
+        what: e.to_string(),
+    })?;
+    let mut found = None;
+    for source in v["sources"].as_array().into_iter().flatten() {
+        let c = &source["metadata"]["controller"];
+        if c.is_null() {
+            continue;
+        }
+        // The record's values as JSON objects, or as the JSON text the MCAP record holds.
+        let parsed = match c.as_str() {
+            Some(text) => serde_json::from_str(text),
+            None => serde_json::from_value(c.clone()),
+        };
+        let Ok(c) = parsed else {
+            return Ok(None);
+        };
+        match found {
+            None => found = Some(c),
+            Some(f) if f == c => {}
+            Some(_) => return Ok(None),
+        }
+    }
+    Ok(found)
+}
+
 /// What [`learn_dataset`] did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OfflineRun {

@@ -2,14 +2,13 @@
 
 use std::io;
 
-use anyhow::bail;
-
 use crate::cli::Command;
 
 mod experiment;
 mod fit;
 mod ingest;
 mod inspect;
+mod learn;
 mod quality;
 mod replay;
 mod simulate;
@@ -59,7 +58,14 @@ pub fn run(command: Command) -> anyhow::Result<Outcome> {
             target_models,
             json,
         } => fit::run(&dataset, &out, target_models, json),
-        Command::Learn { .. } => not_built("learn"),
+        Command::Learn {
+            dataset,
+            models,
+            out,
+            no_reprobe,
+            seed,
+            json,
+        } => learn::run(&dataset, &models, &out, no_reprobe, seed, json),
         Command::Replay {
             policy,
             inputs,
@@ -79,10 +85,6 @@ pub fn run(command: Command) -> anyhow::Result<Outcome> {
         ),
         Command::Quality { file } => quality::run(&file),
     }
-}
-
-fn not_built(verb: &str) -> anyhow::Result<Outcome> {
-    bail!("`graspbag {verb}` is not built yet")
 }
 
 /// True when the error is a write to a closed pipe (`graspbag inspect … | head`): success.
