@@ -196,13 +196,6 @@ fn quality_names_a_bad_contact() {
 }
 
 #[test]
-fn verbs_not_built_yet_exit_2() {
-    let out = run(&["replay", "--policy", "p.json", "recording"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not built yet"));
-}
-
-#[test]
 fn usage_errors_exit_2() {
     assert_eq!(run(&["simulate"]).status.code(), Some(2));
     assert_eq!(run(&["no-such-verb"]).status.code(), Some(2));
