@@ -23,12 +23,13 @@
 //!    Terminate; where the Q-table knows nothing it keeps at a q change and terminates at
 //!    convergence, and counts it. policy.json ([`policy::PolicyFile`]) carries everything it
 //!    needs.
-//!
-//! Offline learning has its parts here — [`model::SegmentObservations`] for a table's segments,
-//! [`qlearn::transitions_from_steps`] for a logged trial's (observation, action) pairs,
-//! [`qlearn::transitions_from_reprobe`] for a [`grasp::trial::Reprober`]'s continuations,
-//! [`qlearn::learn_batch`] — but not yet the reading of a dataset's Parquet tables or the choice of
-//! which actions to re-probe. The study (`graspbag experiment`) is not here yet either.
+//! 5. **Offline** ([`offline`]): a dataset's Parquet tables give the converged segments for
+//!    `graspbag fit` and the logged trials with their choices read back by DESIGN.md §2a for
+//!    `graspbag learn`, which learns in batch from the logged transitions
+//!    ([`qlearn::transitions_from_steps`], [`qlearn::learn_batch`]). Re-probed transitions for the
+//!    actions the log lacks ([`qlearn::transitions_from_reprobe`]) are not wired in yet.
+//! 6. **The study** ([`study`], `graspbag experiment`): models, online learning, and native,
+//!    learned, best-single and oracle policies on the same evaluation objects.
 //!
 //! ```
 //! use grasp::contact::ContactSet;
