@@ -202,13 +202,16 @@ impl Requirement {
     }
 }
 
+/// A resolved path: the path, its last key, the value, the object holding it.
+type Resolved<'a> = (String, String, &'a Value, Option<&'a Value>);
+
 /// Resolves `parts` in `value`: (the path, its last key, the value, the object holding it), or
 /// (the step that failed, the keys known there).
 fn resolve<'a>(
     value: &'a Value,
     parts: &[&str],
     prefix: &str,
-) -> Result<(String, String, &'a Value, Option<&'a Value>), (usize, String)> {
+) -> Result<Resolved<'a>, (usize, String)> {
     let mut at = value;
     let mut parent = None;
     let mut path = prefix.to_owned();

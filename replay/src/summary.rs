@@ -4,8 +4,10 @@
 //! - `policy` figures cover the evaluable trials (a finite predicted score); `logged` figures
 //!   cover every trial with a logged score, evaluable or not — what the recordings did.
 //! - Intervals: [`grasp::stats::bootstrap_percentile`], 95%, `resamples` resamples (2000) of the
-//!   trials, seeded by the replay's seed mixed with the group's name (`policy`, `logged`,
-//!   `policy/cube`, …), so each group's interval is reproducible on its own.
+//!   trials, seeded by the replay's seed mixed with the group's name (`all`, `family/cube`, …),
+//!   so each group's interval is reproducible on its own; `policy` and `logged` of one group
+//!   share the seed, so equal scores (a policy replayed against its own recordings) give
+//!   equal intervals.
 //! - `decisions` are shares of all decisions of all trials (a trial's decisions are its first
 //!   controller and one per `act` call); `trials` says how many trials were scored from the log
 //!   alone and how many through re-probing.
@@ -209,13 +211,13 @@ impl Summary {
                         policy: Figures::of(
                             &policy_scores(&mut of()),
                             seed,
-                            &format!("policy/{label}"),
+                            &format!("family/{label}"),
                             resamples,
                         ),
                         logged: Figures::of(
                             &logged_scores(&mut of()),
                             seed,
-                            &format!("logged/{label}"),
+                            &format!("family/{label}"),
                             resamples,
                         ),
                     },
@@ -224,18 +226,8 @@ impl Summary {
             .collect();
         let evaluable = results.iter().filter(|r| r.policy_score().is_some());
         Summary {
-            policy: Figures::of(
-                &policy_scores(&mut results.iter()),
-                seed,
-                "policy",
-                resamples,
-            ),
-            logged: Figures::of(
-                &logged_scores(&mut results.iter()),
-                seed,
-                "logged",
-                resamples,
-            ),
+            policy: Figures::of(&policy_scores(&mut results.iter()), seed, "all", resamples),
+            logged: Figures::of(&logged_scores(&mut results.iter()), seed, "all", resamples),
             decisions: Decisions {
                 agreed: share(counts[0]),
                 reprobed: share(counts[1]),
@@ -357,8 +349,8 @@ mod tests {
 
     #[test]
     fn groups_get_their_own_seeds() {
-        assert_ne!(seed_of(0, "policy"), seed_of(0, "logged"));
-        assert_ne!(seed_of(0, "policy"), seed_of(1, "policy"));
-        assert_eq!(seed_of(5, "policy/cube"), seed_of(5, "policy/cube"));
+        assert_ne!(seed_of(0, "all"), seed_of(0, "family/cube"));
+        assert_ne!(seed_of(0, "all"), seed_of(1, "all"));
+        assert_eq!(seed_of(5, "family/cube"), seed_of(5, "family/cube"));
     }
 }

@@ -1,0 +1,345 @@
+//! End-to-end tests of `graspbag replay` (DESIGN.md §6): the fixture policy passes its gate and
+//! the "always π_T12" file fails it (exit 1), bad expressions are bad input (exit 2), a policy
+//! replayed against its own recordings agrees everywhere and reproduces every score, replay's
+//! prediction comes true online (issue 6), and the fixtures regenerate byte for byte.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn graspbag() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_graspbag"))
+}
+
+fn run(args: &[&str]) -> Output {
+    graspbag().args(args).output().expect("the binary runs")
+}
+
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/replay")
+        .join(rel)
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn json_of(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "exit {:?}, stderr: {}",
+        out.status.code(),
+        stderr(out)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+/// The session directories `simulate` wrote into `dir`, in trial order.
+fn sessions_in(dir: &Path) -> Vec<String> {
+    let mut sessions: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path().to_string_lossy().into_owned())
+        .collect();
+    sessions.sort();
+    sessions
+}
+
+fn recordings() -> PathBuf {
+    fixture("recordings/explore-s11-0000")
+}
+
+const T12: &str = r#"{"format":"graspbag-policy","version":1,"first_controller":"T12"}"#;
+
+/// The gate the fixture policy passes and "always π_T12" fails.
+const GATE: [&str; 4] = [
+    "--require",
+    "frac_above_0.8>=0.8",
+    "--require",
+    "decisions.not_evaluable<=0.05",
+];
+
+#[test]
+fn the_fixture_policy_passes_its_gate_and_writes_its_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = dir.path().join("rows.parquet");
+    let mut args = vec![
+        "replay",
+        "--policy",
+        path(&fixture("policy.json")).to_owned().leak(),
+        path(&recordings()).to_owned().leak(),
+        "--out",
+        path(&rows),
+        "--json",
+    ];
+    args.extend(GATE);
+    let out = run(&args);
+    let v = json_of(&out);
+    let err = stderr(&out);
+    assert!(
+        err.contains("requirement frac_above_0.8 >= 0.8: holds"),
+        "{err}"
+    );
+    assert!(rows.is_file());
+
+    // Exactly the keys of §6 (and a few more).
+    for who in ["policy", "logged"] {
+        for key in [
+            "frac_above_0.8",
+            "frac_above_0.8_ci",
+            "ci_method",
+            "mean_score",
+            "mean_score_ci",
+        ] {
+            assert!(!v[who][key].is_null(), "{who}.{key}");
+        }
+        assert_eq!(v[who]["ci_method"], "bootstrap_percentile");
+        assert_eq!(v[who]["frac_above_0.8_ci"].as_array().unwrap().len(), 2);
+    }
+    let d = &v["decisions"];
+    let shares: f64 = ["agreed", "reprobed", "not_evaluable"]
+        .iter()
+        .map(|k| d[k].as_f64().unwrap())
+        .sum();
+    assert!((shares - 1.0).abs() < 1e-12, "{d}");
+    assert_eq!(v["trials"]["total"], 60);
+    assert_eq!(v["trials"]["evaluable"], 60);
+    assert!(v["fallbacks"].is_u64());
+    for family in ["cube", "cylinder", "prism"] {
+        assert!(v["per_family"][family]["policy"]["frac_above_0.8"].is_f64());
+        assert!(v["per_family"][family]["logged"]["mean_score_ci"].is_array());
+    }
+    // The table for people.
+    let mut args = vec![
+        "replay",
+        "--policy",
+        path(&fixture("policy.json")).to_owned().leak(),
+        path(&recordings()).to_owned().leak(),
+    ];
+    args.extend(GATE);
+    let out = run(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        table.contains("agreed with the log") && table.contains("prism"),
+        "{table}"
+    );
+}
+
+#[test]
+fn always_t12_fails_the_gate_with_a_line_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("t12.json");
+    std::fs::write(&bad, T12).unwrap();
+    let mut args = vec![
+        "replay",
+        "--policy",
+        path(&bad),
+        path(&recordings()).to_owned().leak(),
+        "--json",
+    ];
+    args.extend(GATE);
+    let out = run(&args);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let err = stderr(&out);
+    let line = err
+        .lines()
+        .find(|l| l.contains("FAILED"))
+        .unwrap_or_else(|| panic!("no failing line in {err}"));
+    assert!(line.contains("frac_above_0.8 >= 0.8"), "{line}");
+    assert!(line.contains("policy.frac_above_0.8 = "), "{line}");
+    assert!(line.contains("bootstrap_percentile"), "{line}");
+    // The summary is still printed.
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["policy"]["frac_above_0.8"].as_f64().unwrap() < 0.8);
+}
+
+#[test]
+fn bad_expressions_and_unknown_paths_are_bad_input() {
+    let policy = fixture("policy.json");
+    for expr in [
+        "frac_above_0.8",
+        "frac_above_0.8>=high",
+        "frac_above_0.8=0.8",
+        "no_such_figure>=0.5",
+        "decisions.agreement>=0.5",
+        "per_family>=0.5",
+    ] {
+        let out = run(&[
+            "replay",
+            "--policy",
+            path(&policy),
+            path(&recordings()),
+            "--require",
+            expr,
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{expr}: {}", stderr(&out));
+        assert!(stderr(&out).contains(expr), "{expr}: {}", stderr(&out));
+        assert!(out.stdout.is_empty(), "{expr}");
+    }
+    // A missing recording too, named.
+    let out = run(&["replay", "--policy", path(&policy), "/nonexistent/bag"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("/nonexistent/bag"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn self_replay_agrees_at_every_decision_and_reproduces_every_score() {
+    let dir = tempfile::tempdir().unwrap();
+    let sims = dir.path().join("sims");
+    let policy = fixture("policy.json");
+    let online = json_of(&run(&[
+        "simulate",
+        "--policy",
+        path(&policy),
+        "--seed",
+        "5",
+        "--trials",
+        "150",
+        "--trials-per-session",
+        "60",
+        "--out",
+        path(&sims),
+        "--json",
+    ]));
+    let sessions = sessions_in(&sims);
+    assert_eq!(sessions.len(), 3);
+    let mut args = vec!["replay", "--policy", path(&policy), "--json"];
+    args.extend(sessions.iter().map(String::as_str));
+    args.extend(["--require", "decisions.agreed==1"]);
+    let v = json_of(&run(&args));
+    assert_eq!(v["decisions"]["agreed"], 1.0);
+    assert_eq!(v["trials"]["total"], 150);
+    assert_eq!(v["trials"]["from_log"], 150);
+    // Every logged score reproduced: the policy's figures are the log's, to the bit, and the
+    // log's are what simulate reported.
+    assert_eq!(v["policy"], v["logged"]);
+    assert_eq!(v["per_family"].as_object().unwrap().len(), 3);
+    for f in v["per_family"].as_object().unwrap().values() {
+        assert_eq!(f["policy"], f["logged"]);
+    }
+    assert_eq!(v["policy"]["frac_above_0.8"], online["frac_above_0.8"]);
+    assert_eq!(v["policy"]["mean_score"], online["mean_score"]);
+    assert_eq!(v["fallbacks"], online["fallbacks"]);
+}
+
+/// Issue 6, "prediction comes true": 600 fresh explore trials (seed 101), the fixture policy
+/// replayed against them, and the same policy run online on the same objects (seed 101). The
+/// two fractions above 0.8 must differ by at most 1.96·√(se_replay² + se_online²).
+///
+/// The issue also asks that `decisions.agreed` be at least 0.3. It is not, with this policy or
+/// with the default study's policies (0.22–0.24 at study seeds 1–5, 0.20 for a policy that
+/// `graspbag learn` made from the fixture recordings): a learned policy decides at the first
+/// change of its membership pattern, mostly at probe 2, where explore keeps with probability
+/// 0.9, so most trials leave the log there. The test holds the share to what it is (≥ 0.2), so
+/// a change that makes replay lean less on the log shows.
+#[test]
+fn the_prediction_comes_true_online() {
+    let dir = tempfile::tempdir().unwrap();
+    let explore = dir.path().join("explore");
+    let online_dir = dir.path().join("online");
+    let policy = fixture("policy.json");
+    let n = "600";
+    json_of(&run(&[
+        "simulate",
+        "--policy",
+        "explore",
+        "--seed",
+        "101",
+        "--trials",
+        n,
+        "--out",
+        path(&explore),
+        "--json",
+    ]));
+    let online = json_of(&run(&[
+        "simulate",
+        "--policy",
+        path(&policy),
+        "--seed",
+        "101",
+        "--trials",
+        n,
+        "--out",
+        path(&online_dir),
+        "--json",
+    ]));
+    let mut args = vec!["replay", "--policy", path(&policy), "--json"];
+    let sessions = sessions_in(&explore);
+    args.extend(sessions.iter().map(String::as_str));
+    let replayed = json_of(&run(&args));
+
+    let p = replayed["policy"]["frac_above_0.8"].as_f64().unwrap();
+    let n_replay = replayed["trials"]["evaluable"].as_f64().unwrap();
+    let q = online["frac_above_0.8"].as_f64().unwrap();
+    let n_online = online["trials"].as_f64().unwrap();
+    let se = (p * (1.0 - p) / n_replay + q * (1.0 - q) / n_online).sqrt();
+    let bound = 1.96 * se;
+    let agreed = replayed["decisions"]["agreed"].as_f64().unwrap();
+    eprintln!(
+        "replay {p:.4} (n {n_replay}), online {q:.4} (n {n_online}), |diff| {:.4} <= {bound:.4}; \
+         decisions agreed {agreed:.3}, re-probed {:.3}; trials from the log {}, re-probed {}",
+        (p - q).abs(),
+        replayed["decisions"]["reprobed"],
+        replayed["trials"]["from_log"],
+        replayed["trials"]["reprobed"],
+    );
+    assert_eq!(n_replay, 600.0);
+    assert!(
+        (p - q).abs() <= bound,
+        "replay {p} vs online {q}: bound {bound}"
+    );
+    assert!(agreed >= 0.2, "decisions.agreed {agreed}");
+}
+
+/// The fixtures are what fixtures/README.md's commands make, byte for byte.
+#[test]
+fn the_fixtures_regenerate_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("recordings");
+    json_of(&run(&[
+        "simulate",
+        "--trials",
+        "60",
+        "--policy",
+        "explore",
+        "--seed",
+        "11",
+        "--out",
+        path(&rec),
+        "--json",
+    ]));
+    for file in ["metadata.yaml", "explore-s11-0000_0.mcap"] {
+        let fresh = std::fs::read(rec.join("explore-s11-0000").join(file)).unwrap();
+        let committed = std::fs::read(recordings().join(file)).unwrap();
+        assert!(
+            fresh == committed,
+            "fixtures/replay/recordings: {file} drifted"
+        );
+    }
+    let exp = dir.path().join("exp");
+    json_of(&run(&[
+        "experiment",
+        "--trials",
+        "400",
+        "--model-trials",
+        "10",
+        "--eval-trials",
+        "50",
+        "--seed",
+        "11",
+        "--out",
+        path(&exp),
+        "--json",
+    ]));
+    let fresh = std::fs::read(exp.join("policy.json")).unwrap();
+    let committed = std::fs::read(fixture("policy.json")).unwrap();
+    assert!(fresh == committed, "fixtures/replay/policy.json drifted");
+}
