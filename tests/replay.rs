@@ -348,3 +348,32 @@ fn the_fixtures_regenerate_byte_for_byte() {
     let committed = std::fs::read(fixture("policy.json")).unwrap();
     assert!(fresh == committed, "fixtures/replay/policy.json drifted");
 }
+
+/// A recording without a metadata record (the rosbags fixture: a robot-like log with an unknown
+/// object, an aborted trial and a μ0 the log does not carry) cannot be re-probed: its trials
+/// are not evaluable from their first disagreement, replay says so, and the gate on
+/// `decisions.not_evaluable` catches it.
+#[test]
+fn a_recording_without_a_world_is_not_evaluable_from_its_first_disagreement() {
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/rosbags/rosbags_session");
+    let out = run(&[
+        "replay",
+        "--policy",
+        path(&fixture("policy.json")),
+        path(&bag),
+        "--json",
+        "--require",
+        "decisions.not_evaluable<=0.05",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains("cannot be re-probed") && err.contains("no graspbag metadata record"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["trials"]["total"], 5);
+    assert!(v["trials"]["evaluable"].as_u64().unwrap() < 5);
+    assert!(v["decisions"]["not_evaluable"].as_f64().unwrap() > 0.05);
+    assert_eq!(v["decisions"]["reprobed"], 0.0);
+}

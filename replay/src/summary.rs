@@ -277,6 +277,13 @@ impl Summary {
                 "–".to_owned()
             }
         };
+        let interval = |(lo, hi): (Real, Real), f: &dyn Fn(Real) -> String| {
+            if lo.is_finite() && hi.is_finite() {
+                format!("{}–{}", f(lo), f(hi))
+            } else {
+                "–".to_owned()
+            }
+        };
         let mut s = String::new();
         let _ = writeln!(
             s,
@@ -289,9 +296,9 @@ impl Summary {
                 "{family:<10} {who:<7} {:>7} {:>10} {:>15} {:>7} {:>15}",
                 f.trials,
                 pct(f.frac_above),
-                format!("{}–{}", pct(f.frac_above_ci.0), pct(f.frac_above_ci.1)),
+                interval(f.frac_above_ci, &pct),
                 num(f.mean_score),
-                format!("{}–{}", num(f.mean_score_ci.0), num(f.mean_score_ci.1)),
+                interval(f.mean_score_ci, &num),
             );
         };
         for (label, f) in &self.per_family {
