@@ -158,9 +158,15 @@ impl Requirement {
         let parts: Vec<&str> = self.path.split('.').collect();
         let (resolved, last, value, parent) = match resolve(summary, &parts, "") {
             Ok(found) => found,
-            Err(first_step_failed) if first_step_failed.0 == 0 => {
+            Err((0, root)) => {
                 let policy = summary.get("policy").unwrap_or(&Value::Null);
-                resolve(policy, &parts, "policy").map_err(|(_, known)| self.unknown(known))?
+                resolve(policy, &parts, "policy").map_err(|(step, known)| {
+                    if step == 0 {
+                        self.unknown(format!("{root}; or, bare, a metric of {known}"))
+                    } else {
+                        self.unknown(known)
+                    }
+                })?
             }
             Err((_, known)) => return Err(self.unknown(known)),
         };

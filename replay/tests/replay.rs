@@ -169,7 +169,7 @@ fn self_replay_reproduces_every_decision_and_score() {
     let (sim, records) = simulate(33, 120, settings, || policy.clone());
     let bag = record(dir.path(), "policy-s33-0000", &sim, &records);
     let options = options.with_controller(controller);
-    let got = run(&policy, &[bag], &options);
+    let got = run(&policy, std::slice::from_ref(&bag), &options);
     assert_self_replay(&got.results, &records);
     let fallbacks: u64 = got.results.iter().map(|r| r.fallbacks).sum();
     let mut live = policy.clone();
@@ -192,6 +192,17 @@ fn self_replay_reproduces_every_decision_and_score() {
         .sum();
     assert_eq!(fallbacks, live_fallbacks);
     assert!(got.notes.is_empty(), "{:?}", got.notes);
+
+    // Replayed with other controller settings (the defaults, δ = 0.01), the report says so.
+    let other = run(&policy, &[bag], &ReplayOptions::default());
+    assert!(
+        other
+            .notes
+            .iter()
+            .any(|n| n.contains("δ = 0.02") && n.contains("the policy assumes δ = 0.01")),
+        "{:?}",
+        other.notes
+    );
 }
 
 #[test]
