@@ -154,7 +154,7 @@ pub enum Command {
         /// `PATH OP NUMBER`, e.g. `frac_above_0.8>=0.85`; repeatable.
         #[arg(long)]
         require: Vec<String>,
-        /// Seed of the bootstrap and of re-probing.
+        /// Seed of the bootstrap resampling (re-probing is seeded by the recording).
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Print JSON instead of a table.
