@@ -33,34 +33,34 @@ fn other_set(rng: &mut ChaCha8Rng, current: ContactSet) -> ContactSet {
     others[rng.random_range(0..others.len())]
 }
 
+/// Run the controller to convergence, then terminate.
+fn to_convergence(observation: &Observation) -> Action {
+    if observation.converged {
+        Action::Terminate
+    } else {
+        Action::Keep
+    }
+}
+
 /// The native baseline: one controller drawn uniformly at random, run to convergence, then
 /// terminate.
-#[derive(Debug, Clone, Default)]
-pub struct Native {
-    rng: Option<ChaCha8Rng>,
-}
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Native;
 
 impl Native {
     /// A native policy (seeded at each trial's start).
     pub fn new() -> Self {
-        Native::default()
+        Native
     }
 }
 
 impl Policy for Native {
     fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
-        let mut rng = ChaCha8Rng::seed_from_u64(context.seed);
-        let set = random_set(&mut rng);
-        self.rng = Some(rng);
-        set
+        random_set(&mut ChaCha8Rng::seed_from_u64(context.seed))
     }
 
     fn act(&mut self, observation: &Observation) -> Action {
-        if observation.converged {
-            Action::Terminate
-        } else {
-            Action::Keep
-        }
+        to_convergence(observation)
     }
 
     fn end_trial(&mut self, _outcome: &Outcome) {}
@@ -77,11 +77,7 @@ impl Policy for Always {
     }
 
     fn act(&mut self, observation: &Observation) -> Action {
-        if observation.converged {
-            Action::Terminate
-        } else {
-            Action::Keep
-        }
+        to_convergence(observation)
     }
 
     fn end_trial(&mut self, _outcome: &Outcome) {}
