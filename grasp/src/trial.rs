@@ -190,6 +190,19 @@ pub trait Policy {
     fn end_trial(&mut self, outcome: &Outcome);
 }
 
+/// A boxed policy is a policy (so runners generic over `P: Policy` take `Box<dyn Policy>`).
+impl<P: Policy + ?Sized> Policy for Box<P> {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        (**self).begin_trial(context)
+    }
+    fn act(&mut self, observation: &Observation) -> Action {
+        (**self).act(observation)
+    }
+    fn end_trial(&mut self, outcome: &Outcome) {
+        (**self).end_trial(outcome)
+    }
+}
+
 /// A world that runs trials: the simulator, or a robot driver.
 pub trait Environment: Sync {
     /// Runs trial `spec.index` of the seeded stream under `policy`.

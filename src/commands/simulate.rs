@@ -141,21 +141,6 @@ struct Summary<'a> {
     fallbacks: Option<u64>,
 }
 
-/// A `Box<dyn Policy>` as a `Policy` (the runner takes a concrete type).
-struct Boxed<'a>(Box<dyn Policy + 'a>);
-
-impl Policy for Boxed<'_> {
-    fn begin_trial(&mut self, context: &grasp::trial::TrialContext) -> grasp::contact::ContactSet {
-        self.0.begin_trial(context)
-    }
-    fn act(&mut self, observation: &grasp::trial::Observation) -> grasp::trial::Action {
-        self.0.act(observation)
-    }
-    fn end_trial(&mut self, outcome: &grasp::trial::Outcome) {
-        self.0.end_trial(outcome)
-    }
-}
-
 /// `DIR` must be absent or an empty directory; it exists afterwards.
 fn prepare_out(out: &Path) -> anyhow::Result<()> {
     if out.exists() {
@@ -215,7 +200,7 @@ pub fn run(
                 family: None,
             })
             .collect();
-        let batch = sim::run_trials(&simulator, &specs, |_| Boxed(behaviour.make()));
+        let batch = sim::run_trials(&simulator, &specs, |_| behaviour.make());
         let dir = out.join(session_name(behaviour.name(), seed, session));
         sim::record::record_session(&dir, &batch, metadata.clone())
             .with_context(|| format!("recording {}", dir.display()))?;
