@@ -164,7 +164,10 @@ fn fit_of_a_missing_dataset_names_the_file() {
 /// ingest → fit → learn gives a policy that, on 1000 shared fresh objects (trials 0–999 of seed
 /// 1), scores at least the online-learned policy's fraction minus 5 points (the study of seed 0,
 /// evaluated with `--eval-trials 1000` on exactly those objects), with a nonzero share of logged
-/// transitions. Re-probing is not built yet: every transition is logged, and `learn` says so.
+/// transitions. With re-probing (the default) the re-probed transitions are counted (> 0) beside
+/// the logged ones, in the summary and in the policy's provenance, and the policy on those 1000
+/// objects is at least as good as the `--no-reprobe` one minus 3 points (measured: 0.935 with
+/// re-probing, 0.918 logged only).
 #[test]
 fn learn_from_400_explore_trials_nearly_matches_online_learning() {
     let dir = tempfile::tempdir().unwrap();
@@ -182,25 +185,28 @@ fn learn_from_400_explore_trials_nearly_matches_online_learning() {
         "--json",
     ]);
     let v = json_of(&out);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("re-probing is not built yet"), "{stderr}");
     let logged = v["transitions"]["log"].as_u64().unwrap();
+    let reprobed = v["transitions"]["reprobe"].as_u64().unwrap();
     assert!(logged > 1000, "{v}");
-    assert_eq!(v["transitions"]["reprobe"], 0);
+    assert!(reprobed > 0, "{v}");
     assert_eq!(v["log"]["trials"], 400);
+    assert_eq!(
+        v["reprobe"]["trials"], 400,
+        "every trial is re-probable: {v}"
+    );
 
-    // --no-reprobe: nothing to say.
+    // --no-reprobe: the logged transitions only.
+    let logged_only = dir.path().join("logged.json");
     let quiet = run(&[
         "learn",
         path(&dataset),
         "--models",
         path(&models),
         "--out",
-        path(&dir.path().join("again.json")),
+        path(&logged_only),
         "--no-reprobe",
     ]);
-    assert!(!String::from_utf8_lossy(&ok(&quiet).stderr).contains("re-probing"));
-    let text = String::from_utf8_lossy(&quiet.stdout);
+    let text = String::from_utf8_lossy(&ok(&quiet).stdout);
     assert!(
         text.contains(&format!("{logged} logged, 0 re-probed")),
         "{text}"
@@ -209,25 +215,34 @@ fn learn_from_400_explore_trials_nearly_matches_online_learning() {
     let file = learn::policy::PolicyFile::read(&policy).unwrap();
     assert_eq!(file.provenance.method, "offline");
     assert_eq!(file.provenance.counts["transitions_log"], logged);
+    assert_eq!(file.provenance.counts["transitions_reprobe"], reprobed);
     assert!(file.provenance.dataset_sha256.is_some());
     assert_eq!(
         file.controller,
         Some(SimSettings::default().controller),
         "the dataset's controller settings"
     );
+    let file = learn::policy::PolicyFile::read(&logged_only).unwrap();
+    assert_eq!(file.provenance.counts["transitions_reprobe"], 0);
 
-    let offline = json_of(&run(&[
-        "simulate",
-        "--policy",
-        path(&policy),
-        "--seed",
-        "1",
-        "--trials",
-        "1000",
-        "--out",
-        path(&dir.path().join("eval")),
-        "--json",
-    ]));
+    let evaluate = |policy: &Path, name: &str| {
+        json_of(&run(&[
+            "simulate",
+            "--policy",
+            path(policy),
+            "--seed",
+            "1",
+            "--trials",
+            "1000",
+            "--out",
+            path(&dir.path().join(name)),
+            "--json",
+        ]))["frac_above_0.8"]
+            .as_f64()
+            .unwrap()
+    };
+    let off = evaluate(&policy, "eval");
+    let log_only = evaluate(&logged_only, "eval-logged");
     let online = json_of(&run(&[
         "experiment",
         "--seed",
@@ -238,14 +253,17 @@ fn learn_from_400_explore_trials_nearly_matches_online_learning() {
         path(&dir.path().join("study")),
         "--json",
     ]));
-    let (off, on) = (
-        offline["frac_above_0.8"].as_f64().unwrap(),
-        online["learned"]["frac_above_0.8"].as_f64().unwrap(),
-    );
+    let on = online["learned"]["frac_above_0.8"].as_f64().unwrap();
     let native = online["native"]["frac_above_0.8"].as_f64().unwrap();
-    eprintln!("1000 objects of seed 1: offline {off:.3}, online {on:.3}, native {native:.3}");
+    eprintln!(
+        "1000 objects of seed 1: offline {off:.3} (logged only {log_only:.3}), online {on:.3}, native {native:.3}"
+    );
     assert!(off >= on - 0.05, "offline {off}, online {on}");
     assert!(off - native >= 0.2, "offline {off}, native {native}");
+    assert!(
+        off >= log_only - 0.03,
+        "re-probed {off}, logged only {log_only}"
+    );
 }
 
 #[test]

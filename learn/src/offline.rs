@@ -12,8 +12,21 @@
 //!   `Switch(X)` when a segment of X starts at k + 1, `Terminate` when the trial ended
 //!   "terminated" at k (its last probe) before the 50th probe, and `Keep` otherwise; no action
 //!   after the last probe. Their transitions ([`transitions_from_steps`], source `log`) are learned
-//!   in batch ([`learn_batch`]). Re-probing the actions the log lacks is not built yet: every
-//!   transition is a logged one.
+//!   in batch ([`learn_batch`]).
+//! - Re-probing ([`Reprobers`], DESIGN.md §5): for a logged trial whose recording can be
+//!   re-probed (the caller — the binary, which knows the simulator — hands in a
+//!   [`Reprober`] and the [`LoggedTrial`] of each such trial: its session has a `graspbag`
+//!   metadata record and the trial's object is known), at each decision point of the logged
+//!   trial ([`DecisionTracker`]) before its last probe, every legal action the log did not take
+//!   there (Switch to each other controller; Terminate at a converged probe; Keep at a q change)
+//!   is re-probed once, and the continuation's transitions from that decision on
+//!   ([`transitions_from_reprobe`], source `reprobe`) join the logged ones. The continuation
+//!   policy is the behaviour policy [`Explore`] (seeded per trial by the re-prober): offline
+//!   Q-learning is off-policy, so the continuation only has to visit states the way the log's
+//!   own behaviour does, and it needs no Q-table while the table is still being learned. The
+//!   work is capped at [`MAX_REPROBES_PER_TRIAL`] re-probes per trial (the earliest decision
+//!   points first) so learning stays fast; a re-probe that fails (the re-prober's
+//!   [`grasp::trial::ReprobeError`]) is counted and skipped.
 //!
 //! Reading is streamed by record batch, and only the columns used are read (the heavy
 //! `contacts` column never is). What is kept is what learning needs: the trials' labels, end
@@ -34,7 +47,8 @@ use arrow_array::{
     Array, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
 };
 use grasp::contact::ContactSet;
-use grasp::trial::{Action, Observation};
+use grasp::policies::Explore;
+use grasp::trial::{Action, LoggedTrial, Observation, Reprober};
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 use schemas::tables::{MANIFEST_FILE, PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
@@ -43,8 +57,8 @@ use serde::Serialize;
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
 use crate::policy::{FirstController, PolicyFile, Provenance, dataset_sha256};
 use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
-use crate::qlearn::{Transition, transitions_from_steps};
-use crate::state::Estimator;
+use crate::qlearn::{Transition, transitions_from_reprobe, transitions_from_steps};
+use crate::state::{DecisionTracker, Estimator};
 
 /// Rows per record batch read.
 const BATCH_ROWS: usize = 8192;
@@ -741,27 +755,119 @@ pub struct OfflineRun {
     pub log: LogCounts,
     /// Transitions from the log.
     pub transitions_log: usize,
-    /// Transitions from re-probing (0: re-probing is not built yet).
+    /// Transitions from re-probing.
     pub transitions_reprobe: usize,
+    /// Re-probing's counts.
+    pub reprobe: ReprobeCounts,
     /// Distinct states in the Q-table.
     pub states: usize,
     /// Batch learning's report.
     pub batch: BatchReport,
 }
 
-/// Learns a policy from the logged transitions of the dataset in `dir` under `models`
-/// (module docs); `seed` is recorded in the provenance (batch learning itself draws nothing).
+/// At most this many re-probes per logged trial (module docs).
+pub const MAX_REPROBES_PER_TRIAL: usize = 12;
+
+/// One session's re-prober and the logged trials it can continue, by trial id.
+pub struct SessionReprober {
+    /// The re-prober (the session's world).
+    pub reprober: Box<dyn Reprober>,
+    /// The session's trials whose object is known, as logged.
+    pub trials: HashMap<u32, LoggedTrial>,
+}
+
+/// The sessions that can be re-probed, by session name.
+pub type Reprobers = HashMap<String, SessionReprober>;
+
+/// What re-probing did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct ReprobeCounts {
+    /// Logged trials that could be re-probed.
+    pub trials: usize,
+    /// Re-probes run.
+    pub reprobes: usize,
+    /// Re-probes the re-prober refused.
+    pub failed: usize,
+    /// Re-probes left out by the per-trial cap.
+    pub capped: usize,
+}
+
+/// The re-probed transitions of one logged trial (module docs).
+fn reprobe_trial(
+    steps: &[(Observation, Option<Action>)],
+    logged: &LoggedTrial,
+    reprober: &dyn Reprober,
+    estimator: &Estimator,
+    counts: &mut ReprobeCounts,
+    out: &mut Vec<Transition>,
+) {
+    counts.trials += 1;
+    let mut tracker = DecisionTracker::new();
+    let mut done = 0;
+    for (obs, action) in steps {
+        let decision = tracker.observe(estimator, obs);
+        if let Some(Action::Switch(_)) = action {
+            tracker.switched();
+        }
+        let (Some(decision), Some(taken)) = (decision, action) else {
+            continue;
+        };
+        for alternative in decision.legal_actions() {
+            if alternative == *taken {
+                continue;
+            }
+            if done == MAX_REPROBES_PER_TRIAL {
+                counts.capped += 1;
+                continue;
+            }
+            done += 1;
+            let mut policy = Explore::new();
+            match reprober.reprobe(logged, obs.probe_index, alternative, &mut policy) {
+                Ok(record) => {
+                    counts.reprobes += 1;
+                    out.extend(transitions_from_reprobe(
+                        &record,
+                        obs.probe_index,
+                        estimator,
+                    ));
+                }
+                Err(_) => counts.failed += 1,
+            }
+        }
+    }
+}
+
+/// Learns a policy from the logged transitions of the dataset in `dir` under `models`, plus
+/// the re-probed ones of the trials `reprobers` can continue (module docs; `None`: logged
+/// transitions only); `seed` is recorded in the provenance (batch learning itself draws
+/// nothing).
 pub fn learn_dataset(
     dir: &Path,
     models: &ModelSet,
     settings: &LearnSettings,
     batch: &BatchSettings,
     seed: u64,
+    reprobers: Option<&Reprobers>,
 ) -> Result<OfflineRun, OfflineError> {
     let sources = manifest_sources(dir)?;
     let estimator = Estimator::new(models, settings.estimator);
     let mut transitions: Vec<Transition> = Vec::new();
+    let mut reprobed: Vec<Transition> = Vec::new();
+    let mut reprobe = ReprobeCounts::default();
     let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
+        if let Some(session) = reprobers.and_then(|r| r.get(&trial.session))
+            && let Some(logged) = session.trials.get(&trial.trial_id)
+            && logged.object.is_some()
+        {
+            reprobe_trial(
+                &trial.steps,
+                logged,
+                session.reprober.as_ref(),
+                &estimator,
+                &mut reprobe,
+                &mut reprobed,
+            );
+        }
         transitions.extend(transitions_from_steps(
             trial.steps,
             trial.score,
@@ -771,6 +877,9 @@ pub fn learn_dataset(
         ));
         Ok(())
     })?;
+    let n_log = transitions.len();
+    let n_reprobe = reprobed.len();
+    transitions.extend(reprobed);
     let (table, report) = learn_batch(&transitions, &settings.q, batch);
     let states = table.len();
     let provenance = Provenance {
@@ -781,8 +890,8 @@ pub fn learn_dataset(
         seeds: BTreeMap::from([("learn".to_owned(), seed)]),
         counts: BTreeMap::from([
             ("trials".to_owned(), log.trials as u64),
-            ("transitions_log".to_owned(), transitions.len() as u64),
-            ("transitions_reprobe".to_owned(), 0),
+            ("transitions_log".to_owned(), n_log as u64),
+            ("transitions_reprobe".to_owned(), n_reprobe as u64),
             ("states".to_owned(), states as u64),
             ("sources".to_owned(), sources.len() as u64),
         ]),
@@ -798,8 +907,9 @@ pub fn learn_dataset(
     Ok(OfflineRun {
         policy,
         log,
-        transitions_log: transitions.len(),
-        transitions_reprobe: 0,
+        transitions_log: n_log,
+        transitions_reprobe: n_reprobe,
+        reprobe,
         states,
         batch: report,
     })

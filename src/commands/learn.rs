@@ -2,9 +2,13 @@
 //! offline from a dataset's logged transitions (DESIGN.md §5).
 //!
 //! The log's choices are read back by DESIGN.md §2a and learned in batch
-//! ([`learn::offline::learn_dataset`]). Re-probing the actions the log lacks is not built yet:
-//! every transition is a logged one, and the command says so on stderr unless `--no-reprobe`
-//! asks for logged transitions only. The policy's first controller is "random"; it states the
+//! ([`learn::offline::learn_dataset`]), with the re-probed transitions of the actions the log
+//! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only).
+//! Re-probing reads the dataset's recordings (the manifest's sources, as `graspbag replay`
+//! does, [`replay::input`]): a recording whose `graspbag` metadata record describes a world
+//! gets a [`sim::Simulator`] of it as its re-prober, and its trials with a known object are
+//! handed to learning as [`grasp::trial::LoggedTrial`]s. When the recordings cannot be read
+//! (moved, changed), the command says so on stderr and learns from the logged transitions. The policy's first controller is "random"; it states the
 //! controller settings the dataset was recorded with when its sources agree on them.
 
 use std::io::Write;
@@ -12,7 +16,9 @@ use std::path::Path;
 
 use anyhow::Context;
 use learn::model::ModelSet;
-use learn::offline::{LogCounts, learn_dataset, manifest_controller};
+use learn::offline::{
+    LogCounts, ReprobeCounts, Reprobers, SessionReprober, learn_dataset, manifest_controller,
+};
 use learn::qlearn::{BatchSettings, LearnSettings};
 use serde::Serialize;
 
@@ -32,8 +38,10 @@ struct LearnSummary<'a> {
     states: usize,
     /// Batch sweeps made.
     sweeps: usize,
-    /// Whether re-probing was asked for (it is not built yet).
+    /// Whether re-probing was asked for.
     reprobe_requested: bool,
+    /// What re-probing did.
+    reprobe: ReprobeCounts,
     seed: u64,
 }
 
@@ -54,20 +62,28 @@ pub fn run(
 ) -> anyhow::Result<Outcome> {
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
+    let reprobers = if no_reprobe {
+        None
+    } else {
+        match reprobers_of(dataset) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!(
+                    "graspbag: warning: cannot re-probe ({e:#}); learning from the logged transitions only"
+                );
+                None
+            }
+        }
+    };
     let run = learn_dataset(
         dataset,
         &model_set,
         &settings,
         &BatchSettings::default(),
         seed,
+        reprobers.as_ref(),
     )
     .with_context(|| format!("learning from {}", dataset.display()))?;
-    if !no_reprobe {
-        eprintln!(
-            "graspbag: note: re-probing is not built yet; learning from the {} logged transitions only",
-            run.transitions_log
-        );
-    }
     let mut policy = run.policy.clone();
     if let Some(controller) = manifest_controller(dataset)? {
         policy = policy.with_controller(controller);
@@ -88,6 +104,7 @@ pub fn run(
             states: run.states,
             sweeps: run.batch.sweeps,
             reprobe_requested: !no_reprobe,
+            reprobe: run.reprobe,
             seed,
         };
         serde_json::to_writer_pretty(&mut stdout, &summary)?;
@@ -107,6 +124,42 @@ pub fn run(
         "transitions: {} logged, {} re-probed; {} states, {} sweeps",
         run.transitions_log, run.transitions_reprobe, run.states, run.batch.sweeps
     )?;
+    if !no_reprobe {
+        writeln!(
+            stdout,
+            "re-probing: {} trials re-probable, {} re-probes ({} refused, {} over the cap of {} a trial)",
+            run.reprobe.trials,
+            run.reprobe.reprobes,
+            run.reprobe.failed,
+            run.reprobe.capped,
+            learn::offline::MAX_REPROBES_PER_TRIAL
+        )?;
+    }
     writeln!(stdout, "wrote {}", out.display())?;
     Ok(Outcome::Success)
+}
+
+/// The re-probers of the dataset's recordings (module docs).
+fn reprobers_of(dataset: &Path) -> anyhow::Result<Reprobers> {
+    let mut reprobers = Reprobers::new();
+    let topics = schemas::topics::Topics::default();
+    for path in replay::input::expand_inputs(&[dataset.to_owned()])? {
+        let recording = replay::input::read_recording(&path, &topics)?;
+        let Ok(world) = recording.world else { continue };
+        let simulator = sim::Simulator::new(world)?;
+        let trials = recording
+            .trials
+            .into_iter()
+            .filter(|t| t.log.object.is_some())
+            .map(|t| (t.trial_id, t.log))
+            .collect();
+        reprobers.insert(
+            recording.session,
+            SessionReprober {
+                reprober: Box::new(simulator),
+                trials,
+            },
+        );
+    }
+    Ok(reprobers)
 }
