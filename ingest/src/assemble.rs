@@ -237,7 +237,8 @@ struct Segment {
     converged: bool,
 }
 
-fn to_contact(c: &ContactMsg) -> Option<Contact> {
+/// A message's contact as the mechanics see it; `None` for a finger id the hand does not have.
+pub fn to_contact(c: &ContactMsg) -> Option<Contact> {
     Some(Contact {
         finger: Finger::from_id(c.finger)?,
         in_contact: c.in_contact,

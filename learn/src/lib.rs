@@ -184,8 +184,10 @@ pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
     std::fs::read_to_string(path).map_err(io)
 }
 
-/// Writes `bytes` into a temporary file beside `path`, then renames it into place.
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+/// Writes `bytes` into a temporary file beside `path`, synced, then renames it into place; on
+/// failure the temporary file is removed and `path` is left as it was (policy.json, models.json,
+/// the study's summary.json).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let io = |source| Error::Io {
         path: path.to_owned(),
         source,

@@ -652,16 +652,7 @@ fn merge_candidates(
         if merge.target_models.is_none() && best.lambda > merge.lr_threshold {
             break;
         }
-        let (_, stats, theta) = merge_statistic(&models[i], &models[j], fit);
-        let absorbed = std::mem::take(&mut models[j].labels);
-        let absorbed_support = models[j].support;
-        let target = &mut models[i];
-        target.stats = stats;
-        target.theta = theta;
-        target.support += absorbed_support;
-        for (label, k) in absorbed {
-            *target.labels.entry(label).or_default() += k;
-        }
+        absorb(&mut models, i, j, fit);
         alive[j] = false;
         version[i] += 1;
         count -= 1;
@@ -676,6 +667,20 @@ fn merge_candidates(
         .zip(alive)
         .filter_map(|(m, a)| a.then_some(m))
         .collect()
+}
+
+/// Merges model `j` into model `i`: the pooled fit, the summed support and labels.
+fn absorb(models: &mut [Candidate], i: usize, j: usize, fit: &FitSettings) {
+    let (_, stats, theta) = merge_statistic(&models[i], &models[j], fit);
+    let absorbed = std::mem::take(&mut models[j].labels);
+    let absorbed_support = models[j].support;
+    let target = &mut models[i];
+    target.stats = stats;
+    target.theta = theta;
+    target.support += absorbed_support;
+    for (label, k) in absorbed {
+        *target.labels.entry(label).or_default() += k;
+    }
 }
 
 #[cfg(test)]
@@ -719,16 +724,7 @@ mod tests {
             if merge.target_models.is_none() && l > merge.lr_threshold {
                 break;
             }
-            let (_, stats, theta) = merge_statistic(&models[i], &models[j], fit);
-            let absorbed = std::mem::take(&mut models[j].labels);
-            let absorbed_support = models[j].support;
-            let target = &mut models[i];
-            target.stats = stats;
-            target.theta = theta;
-            target.support += absorbed_support;
-            for (label, k) in absorbed {
-                *target.labels.entry(label).or_default() += k;
-            }
+            absorb(&mut models, i, j, fit);
             alive[j] = false;
             count -= 1;
             for k in (0..n).filter(|&k| alive[k] && k != i) {

@@ -412,11 +412,10 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
                 .and_then(|t| t.label.clone());
             counts.converged += 1;
             counts.labelled += usize::from(label.is_some());
-            if !index.contains_key(s) {
-                index.insert(s.to_owned(), HashMap::new());
-            }
-            let by_trial = index.get_mut(s).expect("inserted");
-            by_trial.insert((id, segment.get(i)?), segments.len());
+            index
+                .entry(s.to_owned())
+                .or_default()
+                .insert((id, segment.get(i)?), segments.len());
             segments.push(SegmentObservations {
                 controller: set.contact_set(i)?,
                 label,

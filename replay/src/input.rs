@@ -24,12 +24,12 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use grasp::contact::{Contact, ContactSet, Finger};
-use grasp::math::{Point, Pose, Real, Vector};
+use grasp::contact::{Contact, ContactSet};
+use grasp::math::{Pose, Real};
 use grasp::trial::{LoggedTrial, ObjectInfo};
 use ingest::IngestOptions;
 use ingest::assemble::{self, Conflict};
-use ingest::events::{ContactMsg, ControllerKind, EventBody, ObjectMsg, TrialKind};
+use ingest::events::{ControllerKind, EventBody, ObjectMsg, TrialKind};
 use schemas::topics::Topics;
 use sim::SimSettings;
 
@@ -127,16 +127,6 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
     Ok(out)
 }
 
-fn contact(c: &ContactMsg) -> Option<Contact> {
-    Some(Contact {
-        finger: Finger::from_id(c.finger)?,
-        in_contact: c.in_contact,
-        position: Point::new(c.position[0], c.position[1], c.position[2]),
-        normal: Vector::new(c.normal[0], c.normal[1], c.normal[2]),
-        normal_force: c.normal_force,
-    })
-}
-
 /// The object a STARTED describes; `None` when the label is "" (unknown).
 fn object(o: &ObjectMsg) -> Option<ObjectInfo> {
     if o.label.is_empty() {
@@ -206,9 +196,9 @@ pub fn read_recording(path: &Path, topics: &Topics) -> Result<Recording, Error> 
         match &event.body {
             EventBody::Probe(p) => {
                 // A probe logged twice with other contents is a conflict that assembly reports.
-                t.probes
-                    .entry(p.probe_index)
-                    .or_insert_with(|| p.contacts.iter().filter_map(contact).collect());
+                t.probes.entry(p.probe_index).or_insert_with(|| {
+                    p.contacts.iter().filter_map(assemble::to_contact).collect()
+                });
             }
             EventBody::Controller(c) => {
                 if let Ok(kind) = c.kind {

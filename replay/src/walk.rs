@@ -321,15 +321,8 @@ pub fn walk<P: ReplayPolicy>(
         fallbacks: 0,
         reason: None,
     };
-    let not_evaluable = |mut result: TrialResult, agreed: u64, reason: String| {
-        result.decisions = DecisionCounts {
-            agreed,
-            reprobed: 0,
-            not_evaluable: log_decisions - agreed,
-        };
-        result.reason = Some(reason);
-        result
-    };
+    let not_evaluable =
+        |result, agreed, reason| not_evaluable_from(result, agreed, log_decisions, reason);
 
     let mut policy = template.clone();
     let context = cx.trial_context(trial.trial_id);
@@ -438,6 +431,23 @@ pub fn walk<P: ReplayPolicy>(
     result
 }
 
+/// `result` counted not evaluable after its first `agreed` decisions, of the log's
+/// `log_decisions`, for `reason`.
+fn not_evaluable_from(
+    mut result: TrialResult,
+    agreed: u64,
+    log_decisions: u64,
+    reason: String,
+) -> TrialResult {
+    result.decisions = DecisionCounts {
+        agreed,
+        reprobed: 0,
+        not_evaluable: log_decisions - agreed,
+    };
+    result.reason = Some(reason);
+    result
+}
+
 /// Continues `log` from `at_probe` with `action` in the recording's simulator.
 #[allow(clippy::too_many_arguments)]
 fn reprobe<P: ReplayPolicy>(
@@ -451,15 +461,7 @@ fn reprobe<P: ReplayPolicy>(
     log_decisions: u64,
     continuation_from: usize,
 ) -> TrialResult {
-    let fail = |mut result: TrialResult, reason: String| {
-        result.decisions = DecisionCounts {
-            agreed,
-            reprobed: 0,
-            not_evaluable: log_decisions - agreed,
-        };
-        result.reason = Some(reason);
-        result
-    };
+    let fail = |result, reason| not_evaluable_from(result, agreed, log_decisions, reason);
     let sim = match &cx.simulator {
         Ok(sim) => sim,
         Err(why) => return fail(result, format!("cannot be re-probed: {why}")),

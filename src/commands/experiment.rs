@@ -21,13 +21,6 @@ fn simulator(seed: u64) -> Box<dyn Environment> {
     )
 }
 
-/// Writes `text` to `path` through a temporary file in the same directory.
-fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming into {}", path.display()))
-}
-
 /// Runs the verb.
 pub fn run(
     trials: u32,
@@ -49,7 +42,7 @@ pub fn run(
     let result = run_study(&simulator, &settings);
     let summary = result.summary();
     let summary_json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&out.join("summary.json"), &summary_json)?;
+    learn::write_atomic(&out.join("summary.json"), summary_json.as_bytes())?;
     crate::figures::write_all(&result, out)?;
     let controller = SimSettings::default().controller;
     let policy = result.policy.clone().with_controller(controller);
