@@ -133,6 +133,9 @@ pub enum Command {
         /// Use the logged transitions only.
         #[arg(long)]
         no_reprobe: bool,
+        /// At most this many re-probes per logged trial, the earliest decision points first.
+        #[arg(long, default_value_t = learn::offline::DEFAULT_MAX_REPROBES_PER_TRIAL)]
+        max_reprobes: usize,
         /// Seed of exploration and re-probing.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -204,6 +207,21 @@ mod tests {
             }
             other => panic!("parsed as {other:?}"),
         }
+    }
+
+    #[test]
+    fn learn_caps_reprobes_at_twelve_unless_told() {
+        let parse = |extra: &[&str]| {
+            let mut args = vec!["graspbag", "learn", "d", "--models", "m", "--out", "p"];
+            args.extend(extra);
+            match Cli::try_parse_from(args).unwrap().command {
+                Command::Learn { max_reprobes, .. } => max_reprobes,
+                other => panic!("parsed as {other:?}"),
+            }
+        };
+        assert_eq!(parse(&[]), 12);
+        assert_eq!(parse(&["--max-reprobes", "3"]), 3);
+        assert!(Cli::try_parse_from(["graspbag", "learn", "d", "--max-reprobes", "-1"]).is_err());
     }
 
     #[test]

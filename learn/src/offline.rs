@@ -24,7 +24,8 @@
 //!   policy is the behaviour policy [`Explore`] (seeded per trial by the re-prober): offline
 //!   Q-learning is off-policy, so the continuation only has to visit states the way the log's
 //!   own behaviour does, and it needs no Q-table while the table is still being learned. The
-//!   work is capped at [`MAX_REPROBES_PER_TRIAL`] re-probes per trial (the earliest decision
+//!   work is capped at [`Reprobing::max_per_trial`] re-probes per trial (default
+//!   [`DEFAULT_MAX_REPROBES_PER_TRIAL`], `graspbag learn --max-reprobes`) (the earliest decision
 //!   points first) so learning stays fast; a re-probe that fails (the re-prober's
 //!   [`grasp::trial::ReprobeError`]) is counted and skipped.
 //!
@@ -764,8 +765,18 @@ pub struct OfflineRun {
     pub batch: BatchReport,
 }
 
-/// At most this many re-probes per logged trial (module docs).
-pub const MAX_REPROBES_PER_TRIAL: usize = 12;
+/// The default cap on re-probes per logged trial (module docs): at seed 0, 400 explore trials,
+/// it gives about ten re-probed transitions for every logged one.
+pub const DEFAULT_MAX_REPROBES_PER_TRIAL: usize = 12;
+
+/// Where and how much to re-probe (module docs).
+#[derive(Clone, Copy)]
+pub struct Reprobing<'a> {
+    /// The sessions that can be re-probed.
+    pub sessions: &'a Reprobers,
+    /// At most this many re-probes per logged trial, the earliest decision points first.
+    pub max_per_trial: usize,
+}
 
 /// One session's re-prober and the logged trials it can continue, by trial id.
 pub struct SessionReprober {
@@ -797,6 +808,7 @@ fn reprobe_trial(
     logged: &LoggedTrial,
     reprober: &dyn Reprober,
     estimator: &Estimator,
+    max_reprobes: usize,
     counts: &mut ReprobeCounts,
     out: &mut Vec<Transition>,
 ) {
@@ -815,7 +827,7 @@ fn reprobe_trial(
             if alternative == *taken {
                 continue;
             }
-            if done == MAX_REPROBES_PER_TRIAL {
+            if done == max_reprobes {
                 counts.capped += 1;
                 continue;
             }
@@ -837,7 +849,7 @@ fn reprobe_trial(
 }
 
 /// Learns a policy from the logged transitions of the dataset in `dir` under `models`, plus
-/// the re-probed ones of the trials `reprobers` can continue (module docs; `None`: logged
+/// the re-probed ones of the trials `reprobing` can continue (module docs; `None`: logged
 /// transitions only); `seed` is recorded in the provenance (batch learning itself draws
 /// nothing).
 pub fn learn_dataset(
@@ -846,7 +858,7 @@ pub fn learn_dataset(
     settings: &LearnSettings,
     batch: &BatchSettings,
     seed: u64,
-    reprobers: Option<&Reprobers>,
+    reprobing: Option<Reprobing<'_>>,
 ) -> Result<OfflineRun, OfflineError> {
     let sources = manifest_sources(dir)?;
     let estimator = Estimator::new(models, settings.estimator);
@@ -854,7 +866,8 @@ pub fn learn_dataset(
     let mut reprobed: Vec<Transition> = Vec::new();
     let mut reprobe = ReprobeCounts::default();
     let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
-        if let Some(session) = reprobers.and_then(|r| r.get(&trial.session))
+        if let Some(reprobing) = reprobing
+            && let Some(session) = reprobing.sessions.get(&trial.session)
             && let Some(logged) = session.trials.get(&trial.trial_id)
             && logged.object.is_some()
         {
@@ -863,6 +876,7 @@ pub fn learn_dataset(
                 logged,
                 session.reprober.as_ref(),
                 &estimator,
+                reprobing.max_per_trial,
                 &mut reprobe,
                 &mut reprobed,
             );

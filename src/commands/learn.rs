@@ -3,7 +3,8 @@
 //!
 //! The log's choices are read back by DESIGN.md §2a and learned in batch
 //! ([`learn::offline::learn_dataset`]), with the re-probed transitions of the actions the log
-//! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only).
+//! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only;
+//! `--max-reprobes N`: at most N re-probes a trial).
 //! Re-probing reads the dataset's recordings (the manifest's sources, as `graspbag replay`
 //! does, [`replay::input`]): a recording whose `graspbag` metadata record describes a world
 //! gets a [`sim::Simulator`] of it as its re-prober, and its trials with a known object are
@@ -17,7 +18,8 @@ use std::path::Path;
 use anyhow::Context;
 use learn::model::ModelSet;
 use learn::offline::{
-    LogCounts, ReprobeCounts, Reprobers, SessionReprober, learn_dataset, manifest_controller,
+    LogCounts, ReprobeCounts, Reprobers, Reprobing, SessionReprober, learn_dataset,
+    manifest_controller,
 };
 use learn::qlearn::{BatchSettings, LearnSettings};
 use serde::Serialize;
@@ -42,6 +44,8 @@ struct LearnSummary<'a> {
     reprobe_requested: bool,
     /// What re-probing did.
     reprobe: ReprobeCounts,
+    /// The cap on re-probes per logged trial.
+    max_reprobes_per_trial: usize,
     seed: u64,
 }
 
@@ -57,6 +61,7 @@ pub fn run(
     models: &Path,
     out: &Path,
     no_reprobe: bool,
+    max_reprobes: usize,
     seed: u64,
     json: bool,
 ) -> anyhow::Result<Outcome> {
@@ -81,7 +86,10 @@ pub fn run(
         &settings,
         &BatchSettings::default(),
         seed,
-        reprobers.as_ref(),
+        reprobers.as_ref().map(|sessions| Reprobing {
+            sessions,
+            max_per_trial: max_reprobes,
+        }),
     )
     .with_context(|| format!("learning from {}", dataset.display()))?;
     let mut policy = run.policy.clone();
@@ -105,6 +113,7 @@ pub fn run(
             sweeps: run.batch.sweeps,
             reprobe_requested: !no_reprobe,
             reprobe: run.reprobe,
+            max_reprobes_per_trial: max_reprobes,
             seed,
         };
         serde_json::to_writer_pretty(&mut stdout, &summary)?;
@@ -132,7 +141,7 @@ pub fn run(
             run.reprobe.reprobes,
             run.reprobe.failed,
             run.reprobe.capped,
-            learn::offline::MAX_REPROBES_PER_TRIAL
+            max_reprobes
         )?;
     }
     writeln!(stdout, "wrote {}", out.display())?;
