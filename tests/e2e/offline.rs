@@ -1,60 +1,32 @@
 //! End-to-end tests of the offline workflow: `simulate` → `ingest` → `fit` (→ `learn`).
 
-use std::path::Path;
-use std::process::{Command, Output};
+use std::path::{Path, PathBuf};
 
 use grasp::policies::Explore;
 use grasp::trial::TrialSpec;
 use learn::model::{ModelSet, SegmentObservations};
 use sim::{SimSettings, Simulator};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspbag"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(out: &Output) -> &Output {
-    assert!(
-        out.status.success(),
-        "exit {:?}, stderr: {}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn json_of(out: &Output) -> serde_json::Value {
-    serde_json::from_slice(&ok(out).stdout).expect("JSON on stdout")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 temp path")
-}
+use crate::support::{
+    fit, ingest, json_of, learn, ok, path, run, sessions_in, simulate, stderr, stdout,
+};
 
 /// Records `trials` explore trials of `seed` and ingests them into DIR/dataset.
-fn explore_dataset(dir: &Path, trials: u32, seed: u64) -> std::path::PathBuf {
+fn explore_dataset(dir: &Path, trials: u32, seed: u64) -> PathBuf {
     let sessions = dir.join("sessions");
-    ok(&run(&[
-        "simulate",
-        "--policy",
-        "explore",
-        "--trials",
-        &trials.to_string(),
-        "--seed",
-        &seed.to_string(),
-        "--out",
-        path(&sessions),
-    ]));
-    let mut args = vec!["ingest".to_owned()];
-    for e in std::fs::read_dir(&sessions).unwrap() {
-        args.push(e.unwrap().path().to_string_lossy().into_owned());
-    }
+    simulate(
+        &sessions,
+        &[
+            "--policy",
+            "explore",
+            "--trials",
+            &trials.to_string(),
+            "--seed",
+            &seed.to_string(),
+        ],
+    );
     let dataset = dir.join("dataset");
-    args.extend(["--out".to_owned(), path(&dataset).to_owned()]);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    ok(&run(&args));
+    ok(&ingest(&sessions_in(&sessions), &dataset));
     dataset
 }
 
@@ -70,13 +42,7 @@ fn fit_of_400_explore_trials_has_one_model_per_fitted_segment() {
     let (trials, seed) = (400, 0);
     let dataset = explore_dataset(dir.path(), trials, seed);
     let models_path = dir.path().join("models.json");
-    let v = json_of(&run(&[
-        "fit",
-        path(&dataset),
-        "--out",
-        path(&models_path),
-        "--json",
-    ]));
+    let v = json_of(&fit(&dataset, &models_path, &["--json"]));
 
     let simulator = Simulator::new(SimSettings::default().with_seed(seed)).unwrap();
     let specs: Vec<TrialSpec> = (0..trials)
@@ -129,17 +95,8 @@ fn fit_of_400_explore_trials_has_one_model_per_fitted_segment() {
     }
 
     // The table for people names every controller; --target-models fixes the count.
-    let text = ok(&run(&[
-        "fit",
-        path(&dataset),
-        "--out",
-        path(&dir.path().join("m60.json")),
-        "--target-models",
-        "60",
-    ]))
-    .stdout
-    .clone();
-    let text = String::from_utf8(text).unwrap();
+    let m60 = dir.path().join("m60.json");
+    let text = stdout(ok(&fit(&dataset, &m60, &["--target-models", "60"])));
     for needle in ["before merging", "T1", "T2", "12", "T12", "60 after"] {
         assert!(text.contains(needle), "{needle} in {text}");
     }
@@ -148,16 +105,12 @@ fn fit_of_400_explore_trials_has_one_model_per_fitted_segment() {
 #[test]
 fn fit_of_a_missing_dataset_names_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let out = run(&[
-        "fit",
-        path(&dir.path().join("nothing")),
-        "--out",
-        path(&dir.path().join("m.json")),
-    ]);
+    let models = dir.path().join("m.json");
+    let out = fit(&dir.path().join("nothing"), &models, &[]);
     assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert!(err.contains("trials.parquet"), "{err}");
-    assert!(!dir.path().join("m.json").exists());
+    assert!(!models.exists());
 }
 
 /// The offline acceptance check of issue 5: `simulate --policy explore --trials 400` (seed 0) →
@@ -173,18 +126,9 @@ fn learn_from_400_explore_trials_nearly_matches_online_learning() {
     let dir = tempfile::tempdir().unwrap();
     let dataset = explore_dataset(dir.path(), 400, 0);
     let models = dir.path().join("models.json");
-    ok(&run(&["fit", path(&dataset), "--out", path(&models)]));
+    ok(&fit(&dataset, &models, &[]));
     let policy = dir.path().join("offline.json");
-    let out = run(&[
-        "learn",
-        path(&dataset),
-        "--models",
-        path(&models),
-        "--out",
-        path(&policy),
-        "--json",
-    ]);
-    let v = json_of(&out);
+    let v = json_of(&learn(&dataset, &models, &policy, &["--json"]));
     let logged = v["transitions"]["log"].as_u64().unwrap();
     let reprobed = v["transitions"]["reprobe"].as_u64().unwrap();
     assert!(logged > 1000, "{v}");
@@ -197,16 +141,12 @@ fn learn_from_400_explore_trials_nearly_matches_online_learning() {
 
     // --no-reprobe: the logged transitions only.
     let logged_only = dir.path().join("logged.json");
-    let quiet = run(&[
-        "learn",
-        path(&dataset),
-        "--models",
-        path(&models),
-        "--out",
-        path(&logged_only),
-        "--no-reprobe",
-    ]);
-    let text = String::from_utf8_lossy(&ok(&quiet).stdout);
+    let text = stdout(ok(&learn(
+        &dataset,
+        &models,
+        &logged_only,
+        &["--no-reprobe"],
+    )));
     assert!(
         text.contains(&format!("{logged} logged, 0 re-probed")),
         "{text}"
@@ -226,24 +166,16 @@ fn learn_from_400_explore_trials_nearly_matches_online_learning() {
     assert_eq!(file.provenance.counts["transitions_reprobe"], 0);
 
     let evaluate = |policy: &Path, name: &str| {
-        json_of(&run(&[
-            "simulate",
-            "--policy",
-            path(policy),
-            "--seed",
-            "1",
-            "--trials",
-            "1000",
-            "--out",
-            path(&dir.path().join(name)),
-            "--json",
-        ]))["frac_above_0.8"]
+        simulate(
+            &dir.path().join(name),
+            &["--policy", path(policy), "--seed", "1", "--trials", "1000"],
+        )["frac_above_0.8"]
             .as_f64()
             .unwrap()
     };
     let off = evaluate(&policy, "eval");
     let log_only = evaluate(&logged_only, "eval-logged");
-    let online = json_of(&run(&[
+    let online = json_of(&run([
         "experiment",
         "--seed",
         "0",
@@ -271,15 +203,9 @@ fn learn_names_a_bad_models_file() {
     let dir = tempfile::tempdir().unwrap();
     let models = dir.path().join("models.json");
     std::fs::write(&models, "{}").unwrap();
-    let out = run(&[
-        "learn",
-        path(dir.path()),
-        "--models",
-        path(&models),
-        "--out",
-        path(&dir.path().join("p.json")),
-    ]);
+    let policy = dir.path().join("p.json");
+    let out = learn(dir.path(), &models, &policy, &[]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("models.json"));
-    assert!(!dir.path().join("p.json").exists());
+    assert!(stderr(&out).contains("models.json"));
+    assert!(!policy.exists());
 }

@@ -4,55 +4,21 @@
 //! prediction comes true online (issue 6), and the fixtures regenerate byte for byte.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn graspbag() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_graspbag"))
-}
+use crate::support::{
+    first_controller_policy, fit, fixture, ingest, json_of, learn, ok, path, run, sessions_in,
+    simulate, stderr, stdout,
+};
 
-fn run(args: &[&str]) -> Output {
-    graspbag().args(args).output().expect("the binary runs")
-}
-
-fn fixture(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/replay")
-        .join(rel)
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 path")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn json_of(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "exit {:?}, stderr: {}",
-        out.status.code(),
-        stderr(out)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
-}
-
-/// The session directories `simulate` wrote into `dir`, in trial order.
-fn sessions_in(dir: &Path) -> Vec<String> {
-    let mut sessions: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path().to_string_lossy().into_owned())
-        .collect();
-    sessions.sort();
-    sessions
+/// The fixture policy, learned from [`recordings`].
+fn fixture_policy() -> PathBuf {
+    fixture("replay/policy.json")
 }
 
 fn recordings() -> PathBuf {
-    fixture("recordings/explore-s11-0000")
+    fixture("replay/recordings/explore-s11-0000")
 }
-
-const T12: &str = r#"{"format":"graspbag-policy","version":1,"first_controller":"T12"}"#;
 
 /// The gate the fixture policy passes and "always π_T12" fails.
 const GATE: [&str; 4] = [
@@ -62,21 +28,22 @@ const GATE: [&str; 4] = [
     "decisions.not_evaluable<=0.05",
 ];
 
+/// `graspbag replay --policy POLICY INPUTS… ARGS…`, whatever its exit.
+fn replay<S: AsRef<str>>(policy: &Path, inputs: &[S], args: &[&str]) -> Output {
+    let mut all = vec!["replay", "--policy", path(policy)];
+    all.extend(inputs.iter().map(AsRef::as_ref));
+    all.extend(args);
+    run(all)
+}
+
 #[test]
 fn the_fixture_policy_passes_its_gate_and_writes_its_rows() {
     let dir = tempfile::tempdir().unwrap();
     let rows = dir.path().join("rows.parquet");
-    let mut args = vec![
-        "replay",
-        "--policy",
-        path(&fixture("policy.json")).to_owned().leak(),
-        path(&recordings()).to_owned().leak(),
-        "--out",
-        path(&rows),
-        "--json",
-    ];
+    let recordings = [path(&recordings()).to_owned()];
+    let mut args = vec!["--out", path(&rows), "--json"];
     args.extend(GATE);
-    let out = run(&args);
+    let out = replay(&fixture_policy(), &recordings, &args);
     let v = json_of(&out);
     let err = stderr(&out);
     assert!(
@@ -113,16 +80,7 @@ fn the_fixture_policy_passes_its_gate_and_writes_its_rows() {
         assert!(v["per_family"][family]["logged"]["mean_score_ci"].is_array());
     }
     // The table for people.
-    let mut args = vec![
-        "replay",
-        "--policy",
-        path(&fixture("policy.json")).to_owned().leak(),
-        path(&recordings()).to_owned().leak(),
-    ];
-    args.extend(GATE);
-    let out = run(&args);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let table = String::from_utf8(out.stdout).unwrap();
+    let table = stdout(ok(&replay(&fixture_policy(), &recordings, &GATE)));
     assert!(
         table.contains("agreed with the log") && table.contains("prism"),
         "{table}"
@@ -132,17 +90,10 @@ fn the_fixture_policy_passes_its_gate_and_writes_its_rows() {
 #[test]
 fn always_t12_fails_the_gate_with_a_line_naming_it() {
     let dir = tempfile::tempdir().unwrap();
-    let bad = dir.path().join("t12.json");
-    std::fs::write(&bad, T12).unwrap();
-    let mut args = vec![
-        "replay",
-        "--policy",
-        path(&bad),
-        path(&recordings()).to_owned().leak(),
-        "--json",
-    ];
+    let bad = first_controller_policy(dir.path(), "t12.json", "T12");
+    let mut args = vec!["--json"];
     args.extend(GATE);
-    let out = run(&args);
+    let out = replay(&bad, &[path(&recordings())], &args);
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     let err = stderr(&out);
     let line = err
@@ -157,9 +108,11 @@ fn always_t12_fails_the_gate_with_a_line_naming_it() {
     assert!(v["policy"]["frac_above_0.8"].as_f64().unwrap() < 0.8);
 }
 
+/// Each bad `--require` is refused with a message naming it; the messages are snapshotted.
 #[test]
 fn bad_expressions_and_unknown_paths_are_bad_input() {
-    let policy = fixture("policy.json");
+    let recordings = [path(&recordings()).to_owned()];
+    let mut messages = String::new();
     for expr in [
         "frac_above_0.8",
         "frac_above_0.8>=high",
@@ -168,20 +121,16 @@ fn bad_expressions_and_unknown_paths_are_bad_input() {
         "decisions.agreement>=0.5",
         "per_family>=0.5",
     ] {
-        let out = run(&[
-            "replay",
-            "--policy",
-            path(&policy),
-            path(&recordings()),
-            "--require",
-            expr,
-        ]);
-        assert_eq!(out.status.code(), Some(2), "{expr}: {}", stderr(&out));
-        assert!(stderr(&out).contains(expr), "{expr}: {}", stderr(&out));
+        let out = replay(&fixture_policy(), &recordings, &["--require", expr]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{expr}: {err}");
+        assert!(err.contains(expr), "{expr}: {err}");
         assert!(out.stdout.is_empty(), "{expr}");
+        messages += &format!("--require {expr}\n{err}\n");
     }
+    insta::assert_snapshot!("replay_bad_requirements", messages);
     // A missing recording too, named.
-    let out = run(&["replay", "--policy", path(&policy), "/nonexistent/bag"]);
+    let out = replay(&fixture_policy(), &["/nonexistent/bag"], &[]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
         stderr(&out).contains("/nonexistent/bag"),
@@ -194,27 +143,26 @@ fn bad_expressions_and_unknown_paths_are_bad_input() {
 fn self_replay_agrees_at_every_decision_and_reproduces_every_score() {
     let dir = tempfile::tempdir().unwrap();
     let sims = dir.path().join("sims");
-    let policy = fixture("policy.json");
-    let online = json_of(&run(&[
-        "simulate",
-        "--policy",
-        path(&policy),
-        "--seed",
-        "5",
-        "--trials",
-        "150",
-        "--trials-per-session",
-        "60",
-        "--out",
-        path(&sims),
-        "--json",
-    ]));
+    let online = simulate(
+        &sims,
+        &[
+            "--policy",
+            path(&fixture_policy()),
+            "--seed",
+            "5",
+            "--trials",
+            "150",
+            "--trials-per-session",
+            "60",
+        ],
+    );
     let sessions = sessions_in(&sims);
     assert_eq!(sessions.len(), 3);
-    let mut args = vec!["replay", "--policy", path(&policy), "--json"];
-    args.extend(sessions.iter().map(String::as_str));
-    args.extend(["--require", "decisions.agreed==1"]);
-    let v = json_of(&run(&args));
+    let v = json_of(&replay(
+        &fixture_policy(),
+        &sessions,
+        &["--json", "--require", "decisions.agreed==1"],
+    ));
     assert_eq!(v["decisions"]["agreed"], 1.0);
     assert_eq!(v["trials"]["total"], 150);
     assert_eq!(v["trials"]["from_log"], 150);
@@ -243,37 +191,14 @@ fn self_replay_agrees_at_every_decision_and_reproduces_every_score() {
 fn the_prediction_comes_true_online() {
     let dir = tempfile::tempdir().unwrap();
     let explore = dir.path().join("explore");
-    let online_dir = dir.path().join("online");
-    let policy = fixture("policy.json");
-    let n = "600";
-    json_of(&run(&[
-        "simulate",
-        "--policy",
-        "explore",
-        "--seed",
-        "101",
-        "--trials",
-        n,
-        "--out",
-        path(&explore),
-        "--json",
-    ]));
-    let online = json_of(&run(&[
-        "simulate",
-        "--policy",
-        path(&policy),
-        "--seed",
-        "101",
-        "--trials",
-        n,
-        "--out",
-        path(&online_dir),
-        "--json",
-    ]));
-    let mut args = vec!["replay", "--policy", path(&policy), "--json"];
-    let sessions = sessions_in(&explore);
-    args.extend(sessions.iter().map(String::as_str));
-    let replayed = json_of(&run(&args));
+    let policy = fixture_policy();
+    let trials = ["--seed", "101", "--trials", "600"];
+    simulate(&explore, &[&["--policy", "explore"][..], &trials].concat());
+    let online = simulate(
+        &dir.path().join("online"),
+        &[&["--policy", path(&policy)][..], &trials].concat(),
+    );
+    let replayed = json_of(&replay(&policy, &sessions_in(&explore), &["--json"]));
 
     let p = replayed["policy"]["frac_above_0.8"].as_f64().unwrap();
     let n_replay = replayed["trials"]["evaluable"].as_f64().unwrap();
@@ -303,18 +228,10 @@ fn the_prediction_comes_true_online() {
 fn the_fixtures_regenerate_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("recordings");
-    json_of(&run(&[
-        "simulate",
-        "--trials",
-        "60",
-        "--policy",
-        "explore",
-        "--seed",
-        "11",
-        "--out",
-        path(&rec),
-        "--json",
-    ]));
+    simulate(
+        &rec,
+        &["--trials", "60", "--policy", "explore", "--seed", "11"],
+    );
     for file in ["metadata.yaml", "explore-s11-0000_0.mcap"] {
         let fresh = std::fs::read(rec.join("explore-s11-0000").join(file)).unwrap();
         let committed = std::fs::read(recordings().join(file)).unwrap();
@@ -326,26 +243,11 @@ fn the_fixtures_regenerate_byte_for_byte() {
     let dataset = dir.path().join("dataset");
     let models = dir.path().join("models.json");
     let policy = dir.path().join("policy.json");
-    let bag = rec.join("explore-s11-0000");
-    for args in [
-        vec!["ingest", path(&bag), "--out", path(&dataset)],
-        vec!["fit", path(&dataset), "--out", path(&models)],
-        vec![
-            "learn",
-            path(&dataset),
-            "--models",
-            path(&models),
-            "--out",
-            path(&policy),
-            "--seed",
-            "11",
-        ],
-    ] {
-        let out = run(&args);
-        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
-    }
+    ok(&ingest(&[rec.join("explore-s11-0000")], &dataset));
+    ok(&fit(&dataset, &models, &[]));
+    ok(&learn(&dataset, &models, &policy, &["--seed", "11"]));
     let fresh = std::fs::read(&policy).unwrap();
-    let committed = std::fs::read(fixture("policy.json")).unwrap();
+    let committed = std::fs::read(fixture_policy()).unwrap();
     assert!(fresh == committed, "fixtures/replay/policy.json drifted");
 }
 
@@ -355,16 +257,12 @@ fn the_fixtures_regenerate_byte_for_byte() {
 /// `decisions.not_evaluable` catches it.
 #[test]
 fn a_recording_without_a_world_is_not_evaluable_from_its_first_disagreement() {
-    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/rosbags/rosbags_session");
-    let out = run(&[
-        "replay",
-        "--policy",
-        path(&fixture("policy.json")),
-        path(&bag),
-        "--json",
-        "--require",
-        "decisions.not_evaluable<=0.05",
-    ]);
+    let bag = fixture("rosbags/rosbags_session");
+    let out = replay(
+        &fixture_policy(),
+        &[path(&bag)],
+        &["--json", "--require", "decisions.not_evaluable<=0.05"],
+    );
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     let err = stderr(&out);
     assert!(

@@ -6,7 +6,7 @@
 //! trials per family per controller, 600 shared evaluation objects). The short-learning check
 //! uses **seeds 1–5** with 100 learning trials each. Every trial of the study is seeded by its
 //! index, so these figures are exact for a given simulator and learner; the report of each run
-//! is printed (`cargo test --release --test study -- --nocapture`).
+//! is printed (`cargo test --release --test e2e -- study:: --nocapture`).
 //!
 //! The thresholds are not met by doing nothing: each test also checks that native and the
 //! best single controller fail the learned policy's bar, and one test runs the learned policy's

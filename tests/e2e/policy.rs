@@ -3,35 +3,33 @@
 //! the minimal "always π_T12" file runs; a policy's own controller settings are used and named.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn graspbag() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_graspbag"))
-}
-
-fn run(args: &[&str]) -> Output {
-    graspbag().args(args).output().expect("the binary runs")
-}
-
-fn json_of(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "exit {:?}, stderr: {}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 temp path")
-}
+use crate::support::{
+    first_controller_policy, ingest, json_of, names_in, ok, path, read_json, run, simulate, stderr,
+    stdout,
+};
 
 /// The number of trials above 0.8 behind a `{frac_above_0.8, trials}` object.
 fn good(v: &serde_json::Value) -> u64 {
     let frac = v["frac_above_0.8"].as_f64().unwrap();
     let n = v["trials"].as_u64().unwrap();
     (frac * n as f64).round() as u64
+}
+
+/// `graspbag simulate --policy FILE --trials N --out OUT ARGS…`, whatever its exit.
+fn simulate_file(file: &Path, trials: &str, out: &Path, args: &[&str]) -> Output {
+    let mut all = vec![
+        "simulate",
+        "--policy",
+        path(file),
+        "--trials",
+        trials,
+        "--out",
+        path(out),
+    ];
+    all.extend(args);
+    run(all)
 }
 
 /// Seed S = 3 (learning on seed 3, models on 5); the policy then runs on seed S + 1 = 4, the
@@ -42,47 +40,38 @@ fn good(v: &serde_json::Value) -> u64 {
 fn the_studys_policy_reproduces_its_evaluation_in_simulate() {
     let dir = tempfile::tempdir().unwrap();
     let exp = dir.path().join("exp");
-    let n = 150;
-    let study = json_of(&run(&[
+    let n = "150";
+    let study = json_of(&run([
         "experiment",
         "--seed",
         "3",
         "--trials",
         "800",
         "--eval-trials",
-        &n.to_string(),
+        n,
         "--out",
         path(&exp),
         "--json",
     ]));
     let policy = exp.join("policy.json");
     assert!(policy.is_file());
-    let on_disk: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(exp.join("summary.json")).unwrap()).unwrap();
+    let on_disk = read_json(&exp.join("summary.json"));
     assert_eq!(on_disk["learned"], study["learned"]);
 
     let sims = dir.path().join("sims");
-    let out = run(&[
-        "simulate",
-        "--policy",
-        path(&policy),
-        "--seed",
-        "4",
-        "--trials",
-        &n.to_string(),
-        "--trials-per-session",
-        "60",
-        "--out",
-        path(&sims),
-        "--json",
-    ]);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let sim = json_of(&out);
-    assert!(
-        !stderr.contains("controller settings"),
-        "the study's policy assumes the defaults: {stderr}"
+    let out = simulate_file(
+        &policy,
+        n,
+        &sims,
+        &["--seed", "4", "--trials-per-session", "60", "--json"],
     );
-    assert_eq!(sim["trials"], n);
+    let sim = json_of(&out);
+    let err = stderr(&out);
+    assert!(
+        !err.contains("controller settings"),
+        "the study's policy assumes the defaults: {err}"
+    );
+    assert_eq!(sim["trials"], 150);
     assert_eq!(good(&sim), good(&study["learned"]), "{sim} vs {study}");
     let (a, b) = (
         sim["mean_score"].as_f64().unwrap(),
@@ -98,13 +87,8 @@ fn the_studys_policy_reproduces_its_evaluation_in_simulate() {
         );
     }
     // Sessions are named by the file's stem and the seed.
-    let mut names: Vec<String> = std::fs::read_dir(&sims)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
     assert_eq!(
-        names,
+        names_in(&sims),
         ["policy-s4-0000", "policy-s4-0001", "policy-s4-0002"]
     );
 }
@@ -115,41 +99,17 @@ fn the_studys_policy_reproduces_its_evaluation_in_simulate() {
 #[test]
 fn the_t12_only_file_runs() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("always-t12.json");
-    std::fs::write(
-        &file,
-        r#"{"format":"graspbag-policy","version":1,"first_controller":"T12"}"#,
-    )
-    .unwrap();
+    let file = first_controller_policy(dir.path(), "always-t12.json", "T12");
     let out = dir.path().join("out");
-    let v = json_of(&run(&[
-        "simulate",
-        "--policy",
-        path(&file),
-        "--trials",
-        "40",
-        "--out",
-        path(&out),
-        "--json",
-    ]));
+    let v = simulate(&out, &["--policy", path(&file), "--trials", "40"]);
     assert_eq!(v["trials"], 40);
     let fallbacks = v["fallbacks"].as_u64().unwrap();
     assert!(fallbacks > 0 && fallbacks <= 40, "{fallbacks}");
     assert!(out.join("always-t12-s0-0000").is_dir());
 
     // The table names the fallbacks too.
-    let out2 = dir.path().join("out2");
-    let text = run(&[
-        "simulate",
-        "--policy",
-        path(&file),
-        "--trials",
-        "5",
-        "--out",
-        path(&out2),
-    ]);
-    assert!(text.status.success());
-    assert!(String::from_utf8_lossy(&text.stdout).contains("fallbacks"));
+    let text = simulate_file(&file, "5", &dir.path().join("out2"), &[]);
+    assert!(stdout(ok(&text)).contains("fallbacks"));
 }
 
 /// A policy that assumes another δ is simulated with its δ, says so on stderr, and records it
@@ -162,57 +122,35 @@ fn a_policys_controller_settings_replace_the_defaults() {
         "delta": 0.01, "ell": 0.05, "gain": 0.6, "damping": 100.0, "max_step": 0.008,
         "curvature_prior": 0.04, "curvature_prior_weight": 0.001, "max_curvature": 200.0
     });
-    let policy = |controller: &serde_json::Value| {
-        serde_json::json!({
+    // Writes the T1 policy with `controller` and simulates 30 trials of it into DIR/OUT.
+    let simulate_with = |controller: &serde_json::Value, out: &str| {
+        let policy = serde_json::json!({
             "format": "graspbag-policy", "version": 1, "first_controller": "T1",
             "controller": controller
-        })
-        .to_string()
+        });
+        std::fs::write(&file, policy.to_string()).unwrap();
+        simulate_file(&file, "30", &dir.path().join(out), &["--json"])
     };
     // The defaults, stated: nothing to say.
-    std::fs::write(&file, policy(&controller)).unwrap();
-    let out = run(&[
-        "simulate",
-        "--policy",
-        path(&file),
-        "--trials",
-        "30",
-        "--out",
-        path(&dir.path().join("a")),
-        "--json",
-    ]);
+    let out = simulate_with(&controller, "a");
     let same = json_of(&out);
-    assert!(!String::from_utf8_lossy(&out.stderr).contains("controller settings"));
+    assert!(!stderr(&out).contains("controller settings"));
 
     controller["delta"] = serde_json::json!(0.05);
-    std::fs::write(&file, policy(&controller)).unwrap();
-    let out = run(&[
-        "simulate",
-        "--policy",
-        path(&file),
-        "--trials",
-        "30",
-        "--out",
-        path(&dir.path().join("b")),
-        "--json",
-    ]);
+    let out = simulate_with(&controller, "b");
     let coarse = json_of(&out);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert!(
-        stderr.contains("controller settings") && stderr.contains("0.05"),
-        "{stderr}"
+        err.contains("controller settings") && err.contains("0.05"),
+        "{err}"
     );
     assert_ne!(same["mean_score"], coarse["mean_score"]);
     let dataset = dir.path().join("ds");
-    let ingest = run(&[
-        "ingest",
-        path(&dir.path().join("b").join("coarse-s0-0000")),
-        "--out",
-        path(&dataset),
-    ]);
-    assert!(ingest.status.success());
-    let manifest: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dataset.join("manifest.json")).unwrap()).unwrap();
+    ok(&ingest(
+        &[dir.path().join("b").join("coarse-s0-0000")],
+        &dataset,
+    ));
+    let manifest = read_json(&dataset.join("manifest.json"));
     let recorded = &manifest["sources"][0]["metadata"]["controller"]["delta"];
     assert_eq!(recorded.as_f64(), Some(0.05), "{manifest}");
 }
@@ -220,35 +158,14 @@ fn a_policys_controller_settings_replace_the_defaults() {
 #[test]
 fn a_bad_policy_file_is_bad_input_naming_it() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("bad.json");
-    std::fs::write(
-        &file,
-        r#"{"format":"graspbag-policy","version":1,"first_controller":"T4"}"#,
-    )
-    .unwrap();
+    let file = first_controller_policy(dir.path(), "bad.json", "T4");
     let out_dir = dir.path().join("out");
-    let out = run(&[
-        "simulate",
-        "--policy",
-        path(&file),
-        "--trials",
-        "3",
-        "--out",
-        path(&out_dir),
-    ]);
+    let out = simulate_file(&file, "3", &out_dir, &[]);
     assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert!(err.contains("bad.json") && err.contains("T4"), "{err}");
     assert!(!out_dir.exists(), "no output for bad input");
-    let missing = run(&[
-        "simulate",
-        "--policy",
-        "/nonexistent/p.json",
-        "--trials",
-        "3",
-        "--out",
-        path(&out_dir),
-    ]);
+    let missing = simulate_file(Path::new("/nonexistent/p.json"), "3", &out_dir, &[]);
     assert_eq!(missing.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/p.json"));
+    assert!(stderr(&missing).contains("/nonexistent/p.json"));
 }

@@ -2,7 +2,8 @@
 //! with content, and no temporary files left behind.
 
 use std::path::Path;
-use std::process::Command;
+
+use crate::support::{names_in, ok, path, run};
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
 
@@ -49,25 +50,17 @@ fn check_png(path: &Path) {
 fn experiment_draws_three_figures() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
-    let run = Command::new(env!("CARGO_BIN_EXE_graspbag"))
-        .args([
-            "experiment",
-            "--trials",
-            "100",
-            "--model-trials",
-            "5",
-            "--eval-trials",
-            "60",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .expect("the binary runs");
-    assert!(
-        run.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    ok(&run([
+        "experiment",
+        "--trials",
+        "100",
+        "--model-trials",
+        "5",
+        "--eval-trials",
+        "60",
+        "--out",
+        path(&out),
+    ]));
     for name in [
         "learning_curves.png",
         "histograms.png",
@@ -75,9 +68,8 @@ fn experiment_draws_three_figures() {
     ] {
         check_png(&out.join(name));
     }
-    let leftovers: Vec<String> = std::fs::read_dir(&out)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+    let leftovers: Vec<String> = names_in(&out)
+        .into_iter()
         .filter(|n| n.contains("tmp"))
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");

@@ -1,0 +1,257 @@
+//! End-to-end tests of the `graspbag` binary: exit codes, outputs, files and pipes, and
+//! snapshots of what a person reads (`--help`, the `inspect` table, error messages).
+
+use std::process::Stdio;
+
+use crate::support::{
+    fixture, graspbag, ingest, json_of, names_in, ok, path, read_json, redact, run, run_with_stdin,
+    simulate, stderr, stdout,
+};
+
+#[test]
+fn inspect_counts_the_rosbags_fixture() {
+    let bag = fixture("rosbags/rosbags_session");
+    let v = json_of(&run(["inspect", path(&bag), "--json"]));
+    assert_eq!(v["trials"]["count"], 5);
+    assert_eq!(v["trials"]["labels"]["cylinder"], 1);
+    assert_eq!(v["trials"]["labels"][""], 1);
+    let count = |name: &str| {
+        v["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["name"] == name)
+            .map(|t| t["count"].as_u64().unwrap())
+    };
+    assert_eq!(count("/tactile/probe"), Some(77));
+    assert_eq!(count("/grasp/trial"), Some(10));
+    assert_eq!(count("/grasp/controller"), Some(13));
+    assert_eq!(count("/joint_states"), Some(205));
+    assert_eq!(v["problems"].as_array().unwrap().len(), 0);
+    assert!(v["duration_ns"].as_u64().unwrap() > 0);
+}
+
+/// The table `inspect` prints for the two committed recordings: graspbag's own (the replay
+/// fixture) and the one Python rosbags wrote (other topics, an unlabelled trial).
+#[test]
+fn inspect_tables_of_the_fixtures() {
+    for (name, rel) in [
+        (
+            "inspect_replay_recording",
+            "replay/recordings/explore-s11-0000",
+        ),
+        ("inspect_rosbags_session", "rosbags/rosbags_session"),
+    ] {
+        let out = run(["inspect", path(&fixture(rel))]);
+        assert!(stderr(ok(&out)).is_empty(), "{name}: {}", stderr(&out));
+        insta::assert_snapshot!(name, redact(&stdout(&out), None));
+    }
+}
+
+#[test]
+fn inspect_of_a_missing_file_is_bad_input() {
+    let out = run(["inspect", "/nonexistent/recording.mcap"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr(&out);
+    assert!(err.contains("/nonexistent/recording.mcap"), "{err}");
+    insta::assert_snapshot!("inspect_missing_file", err);
+}
+
+#[test]
+fn inspect_of_a_non_mcap_file_names_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file at all").unwrap();
+    let out = run(["inspect", path(&junk)]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr(&out);
+    assert!(err.contains("junk.mcap") && err.contains("magic"), "{err}");
+    insta::assert_snapshot!("inspect_non_mcap_file", redact(&err, Some(dir.path())));
+}
+
+/// A recording cut short in its first chunk: `inspect` still describes it (exit 0), with the
+/// damage among its problems, named by file and byte offset.
+#[test]
+fn inspect_of_a_truncated_file_names_the_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = std::fs::read(fixture(
+        "replay/recordings/explore-s11-0000/explore-s11-0000_0.mcap",
+    ))
+    .unwrap();
+    let cut = dir.path().join("truncated.mcap");
+    std::fs::write(&cut, &whole[..5000]).unwrap();
+    let out = run(["inspect", path(&cut)]);
+    let table = stdout(ok(&out));
+    assert!(table.contains("truncated.mcap: at byte"), "{table}");
+    insta::assert_snapshot!("inspect_truncated_file", redact(&table, Some(dir.path())));
+}
+
+#[test]
+fn simulate_writes_sessions_that_inspect_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let explore_s4 = |out| {
+        simulate(
+            out,
+            &[
+                "--trials",
+                "25",
+                "--policy",
+                "explore",
+                "--seed",
+                "4",
+                "--trials-per-session",
+                "10",
+            ],
+        )
+    };
+    let out = dir.path().join("sim");
+    let v = explore_s4(&out);
+    assert_eq!(v["trials"], 25);
+    assert_eq!(v["ci_method"], "wilson");
+    assert!(v["frac_above_0.8"].as_f64().unwrap() <= 1.0);
+    let sessions = names_in(&out);
+    assert_eq!(
+        sessions,
+        ["explore-s4-0000", "explore-s4-0001", "explore-s4-0002"]
+    );
+    let last = out.join("explore-s4-0002");
+    let v = json_of(&run(["inspect", path(&last), "--json"]));
+    assert_eq!(v["trials"]["count"], 5);
+    assert_eq!(v["problems"].as_array().unwrap().len(), 0);
+
+    // The same seed gives the same trials: a second run writes identical bags.
+    let again = dir.path().join("again");
+    explore_s4(&again);
+    for s in &sessions {
+        let mcap = format!("{s}_0.mcap");
+        let a = std::fs::read(out.join(s).join(&mcap)).unwrap();
+        let b = std::fs::read(again.join(s).join(&mcap)).unwrap();
+        assert!(a == b, "{s} differs between two runs of one seed");
+    }
+}
+
+#[test]
+fn simulate_refuses_a_non_empty_out() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("keep.txt"), "mine").unwrap();
+    let out = run(["simulate", "--trials", "2", "--out", path(dir.path())]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("keep.txt")).unwrap(),
+        "mine"
+    );
+}
+
+fn quality(input: &str) -> std::process::Output {
+    run_with_stdin(&["quality", "-"], input)
+}
+
+#[test]
+fn quality_of_an_offset_pair_is_tan_a() {
+    // Parallel faces x = ±0.03, contacts offset 0.02 in y: the line between them makes
+    // atan(0.02 / 0.06) with the normals.
+    let v = json_of(&quality(
+        r#"{"contacts":[{"position":[-0.03,-0.01,0],"normal":[-1,0,0]},{"position":[0.03,0.01,0],"normal":[1,0,0]}]}"#,
+    ));
+    let mu0 = v["mu0"].as_f64().unwrap();
+    assert!((mu0 - 0.02 / 0.06).abs() < 1e-6, "{v}");
+    assert!((v["score"].as_f64().unwrap() - (1.0 - mu0)).abs() < 1e-9);
+    assert!((v["epsilon"].as_f64().unwrap() - (0.02f64 / 0.05).powi(2)).abs() < 1e-9);
+}
+
+#[test]
+fn quality_of_one_face_is_infinite() {
+    let v = json_of(&quality(
+        r#"{"contacts":[{"position":[0,-0.01,0],"normal":[1,0,0]},{"position":[0,0.01,0],"normal":[1,0,0]}]}"#,
+    ));
+    assert!(v["mu0"].is_null(), "{v}");
+    assert_eq!(v["score"], 0.0);
+}
+
+#[test]
+fn quality_names_a_bad_contact() {
+    // A zero normal, and no normal at all.
+    for (name, input) in [
+        (
+            "quality_zero_normal",
+            r#"{"contacts":[{"position":[0,0,0],"normal":[1,0,0]},{"position":[1,0,0],"normal":[0,0,0]}]}"#,
+        ),
+        (
+            "quality_missing_normal",
+            r#"{"contacts":[{"position":[0,0,0],"normal":[1,0,0]},{"position":[1,0,0]}]}"#,
+        ),
+    ] {
+        let out = quality(input);
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        let err = stderr(&out);
+        assert!(err.contains("contacts[1]"), "{err}");
+        assert!(out.stdout.is_empty(), "{name}");
+        insta::assert_snapshot!(name, err);
+    }
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let missing = run(["simulate"]);
+    assert_eq!(missing.status.code(), Some(2));
+    insta::assert_snapshot!("usage_simulate_without_arguments", stderr(&missing));
+    assert_eq!(run(["no-such-verb"]).status.code(), Some(2));
+}
+
+/// `graspbag --help` and the help of the verbs people use most.
+#[test]
+fn help_texts() {
+    for (name, args) in [
+        ("help", &["--help"][..]),
+        ("help_simulate", &["simulate", "--help"]),
+        ("help_replay", &["replay", "--help"]),
+    ] {
+        let out = run(args);
+        assert!(stderr(ok(&out)).is_empty(), "{name}: {}", stderr(&out));
+        insta::assert_snapshot!(name, stdout(&out));
+    }
+}
+
+#[test]
+fn a_closed_pipe_is_success() {
+    let bag = fixture("rosbags/rosbags_session");
+    let mut child = graspbag()
+        .args(["inspect", path(&bag), "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away before the first byte
+    ok(&child.wait_with_output().unwrap());
+}
+
+#[test]
+fn simulate_then_ingest_and_reingest() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let ds = dir.path().join("ds");
+    simulate(
+        &sim,
+        &[
+            "--trials",
+            "12",
+            "--trials-per-session",
+            "6",
+            "--policy",
+            "explore",
+        ],
+    );
+    let sessions = [sim.join("explore-s0-0000"), sim.join("explore-s0-0001")];
+    ok(&ingest(&sessions, &ds));
+    let manifest = read_json(&ds.join("manifest.json"));
+    assert_eq!(manifest["row_counts"]["trials"], 12);
+    assert_eq!(manifest["sources"].as_array().unwrap().len(), 2);
+    let tables = ["probes", "segments", "trials"];
+    let read = || tables.map(|t| std::fs::read(ds.join(format!("{t}.parquet"))).unwrap());
+    let before = read();
+    let again = ingest(&sessions, &ds);
+    assert!(stdout(ok(&again)).contains("skipped"));
+    for ((t, b), a) in tables.iter().zip(before).zip(read()) {
+        assert!(a == b, "{t} changed on re-ingest");
+    }
+}

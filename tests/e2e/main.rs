@@ -1,0 +1,15 @@
+//! The one end-to-end test binary of the `graspbag` CLI (STYLE.md "Tests": fewer test binaries
+//! link faster). Each module tests one part of the command line through
+//! `env!("CARGO_BIN_EXE_graspbag")`, or, for the study, through the library as the binary runs it;
+//! `support` holds what they share. Snapshots of what a person reads are in `snapshots/`
+//! (insta; a missing or changed snapshot fails, and under `CI` none is written).
+//!
+//! Run a part with `cargo test --release --test e2e -- replay::`.
+
+mod cli;
+mod figures;
+mod offline;
+mod policy;
+mod replay;
+mod study;
+mod support;
