@@ -6,6 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
+use grasp::trial::Action;
+
 use crate::support::{
     first_controller_policy, fit, fixture, ingest, json_of, learn, ok, path, run, sessions_in,
     simulate, stderr, stdout,
@@ -182,11 +184,15 @@ fn self_replay_agrees_at_every_decision_and_reproduces_every_score() {
 /// replayed against them, and the same policy run online on the same objects (seed 101). The
 /// two fractions above 0.8 must differ by at most 1.96·√(se_replay² + se_online²).
 ///
-/// The issue also asks that `decisions.agreed` be at least 0.3. It is not, with this policy
-/// (0.199) or with the default study's policies (0.22–0.24 at study seeds 1–5): a learned
-/// policy decides at the first change of its membership pattern, mostly at probe 2, where
-/// explore keeps with probability 0.9, so most trials leave the log there. The test holds the
-/// share near what it is (≥ 0.18), so a change that makes replay lean less on the log shows.
+/// The issue also asks that `decisions.agreed` be at least 0.3. No log but the policy's own
+/// can give that: a learned policy switches at the first change of its membership pattern
+/// (mostly after probe 2), and a log agrees with it at most up to its first switch or
+/// termination unless the log takes that very action there. The test measures that ceiling on
+/// the policy's online run over the same objects — the share of its decisions made before its
+/// first non-Keep action: 0.275 for the fixture policy, 0.260 for the study's seed-0 policy —
+/// and requires replay to reach most of it (≥ 0.7 of the ceiling; it reaches 0.81: 0.2225).
+/// Replay leaning less on the log than it can (leaving the log early, counting re-probed
+/// decisions as agreed) fails.
 #[test]
 fn the_prediction_comes_true_online() {
     let dir = tempfile::tempdir().unwrap();
@@ -221,6 +227,25 @@ fn the_prediction_comes_true_online() {
         "replay {p} vs online {q}: bound {bound}"
     );
     assert!(agreed >= 0.18, "decisions.agreed {agreed}");
+
+    // The ceiling: the online run's decisions (the first controller, then one per `act`) made
+    // before its first switch or termination.
+    let dataset = dir.path().join("online-dataset");
+    ok(&ingest(&sessions_in(&dir.path().join("online")), &dataset));
+    let (mut before, mut total) = (0usize, 0usize);
+    learn::offline::for_each_logged_trial::<learn::offline::OfflineError>(&dataset, |trial| {
+        let actions: Vec<Action> = trial.steps.iter().filter_map(|(_, a)| *a).collect();
+        total += 1 + actions.len();
+        before += 1 + actions.iter().take_while(|a| **a == Action::Keep).count();
+        Ok(())
+    })
+    .unwrap();
+    let ceiling = before as f64 / total as f64;
+    eprintln!("ceiling of agreement with a log other than the policy's own: {ceiling:.4}");
+    assert!(
+        agreed <= ceiling + 0.02 && agreed >= 0.7 * ceiling,
+        "decisions.agreed {agreed} against a ceiling of {ceiling}"
+    );
 }
 
 /// The fixtures are what fixtures/README.md's commands make, byte for byte.
