@@ -7,186 +7,55 @@
 //! (hashing, reading the three topics, decoding, assembling, writing Parquet). Best of
 //! `GRASPBAG_BENCH_RUNS` (default 3) runs. Prints MB/s of recording and probes/s.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use schemas::bag::{ChannelId, RecordOptions, Recorder};
-use schemas::msgs::{
-    Contact, ControllerEvent, Header, ObjectDescription, Point, RosMessage, TactileProbe, Time,
-    TrialEvent, Vector3,
-};
+use schemas::msgs::{ControllerEvent, RosMessage};
 
-const IMAGE_SCHEMA: &str = "std_msgs/Header header
+// The tests' recording writer; the benchmark uses less of it.
+#[allow(dead_code)]
+#[path = "../tests/support/mod.rs"]
+mod support;
+
+use support::Rec;
+
+/// `sensor_msgs/msg/Image`'s own fields.
+const IMAGE_MSG: &str = "std_msgs/Header header
 uint32 height
 uint32 width
 string encoding
 uint8 is_bigendian
 uint32 step
 uint8[] data
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
 ";
 
-struct Writer {
-    rec: Recorder,
-    probe: ChannelId,
-    ctl: ChannelId,
-    trial: ChannelId,
-    probes: u64,
-}
-
-fn header(t: u64) -> Header {
-    Header {
-        stamp: Time::from_nanos(t as i64),
-        frame_id: "hand".into(),
-    }
-}
-
-impl Writer {
-    fn new(path: &Path) -> Writer {
-        let mut rec = Recorder::create(path, RecordOptions::default()).unwrap();
-        let probe = rec
-            .add_channel(
-                "/tactile/probe",
-                TactileProbe::TYPE_NAME,
-                &TactileProbe::schema_text(),
-            )
-            .unwrap();
-        let ctl = rec
-            .add_channel(
-                "/grasp/controller",
-                ControllerEvent::TYPE_NAME,
-                &ControllerEvent::schema_text(),
-            )
-            .unwrap();
-        let trial = rec
-            .add_channel(
-                "/grasp/trial",
-                TrialEvent::TYPE_NAME,
-                &TrialEvent::schema_text(),
-            )
-            .unwrap();
-        let mut md = BTreeMap::new();
-        md.insert("hand".to_string(), "{}".to_string());
-        rec.set_metadata("graspbag", md).unwrap();
-        Writer {
-            rec,
-            probe,
-            ctl,
-            trial,
-            probes: 0,
-        }
-    }
-
-    fn trial_event(&mut self, t: u64, trial_id: u32, event: u8) {
-        let m = TrialEvent {
-            header: header(t),
-            trial_id,
-            event,
-            object: ObjectDescription {
-                label: "cylinder".into(),
-                dimensions: vec![0.03, 0.1],
-                ..ObjectDescription::default()
-            },
-            mu0: if event == TrialEvent::ENDED {
-                0.2
-            } else {
-                f64::NAN
-            },
-            score: 0.8,
-            end_reason: if event == TrialEvent::ENDED {
-                "terminated".into()
-            } else {
-                String::new()
-            },
-        };
-        self.rec.write(self.trial, t, t, &m.to_cdr()).unwrap();
-    }
-
-    fn controller(&mut self, t: u64, trial_id: u32, k: u32, event: u8) {
-        let m = ControllerEvent {
-            header: header(t),
-            trial_id,
-            probe_index: k,
-            event,
-            contact_set: "T12".into(),
-        };
-        self.rec.write(self.ctl, t, t, &m.to_cdr()).unwrap();
-    }
-
-    fn probe(&mut self, t: u64, trial_id: u32, k: u32) {
-        let contact = |finger: u8, a: f64| Contact {
-            finger,
-            in_contact: true,
-            position: Point {
-                x: 0.03 * a.cos(),
-                y: 0.03 * a.sin(),
-                z: 0.0,
-            },
-            normal: Vector3 {
-                x: a.cos(),
-                y: a.sin(),
-                z: 0.0,
-            },
-            normal_force: 0.07,
-        };
-        let m = TactileProbe {
-            header: header(t),
-            trial_id,
-            probe_index: k,
-            contacts: vec![
-                contact(0, 3.0 + 0.01 * k as f64),
-                contact(1, 0.3),
-                contact(2, -0.5),
-            ],
-        };
-        self.rec.write(self.probe, t, t, &m.to_cdr()).unwrap();
-        self.probes += 1;
-    }
-}
-
-/// (a): `trials` trials of 50 probes, the §2 topics only.
+/// (a): `trials` protocol trials of 50 probes, the §2 topics only. Returns the probes written.
 fn tactile_only(path: &Path, trials: u32) -> u64 {
-    let mut w = Writer::new(path);
-    let mut t = 1_000_000_000u64;
+    let mut w = Rec::new(path);
     for id in 0..trials {
-        w.trial_event(t, id, TrialEvent::STARTED);
-        w.controller(t + 1, id, 0, ControllerEvent::ACTIVATED);
-        for k in 0..50 {
-            t += 33_333_333;
-            w.probe(t, id, k);
-        }
-        w.controller(t + 1, id, 49, ControllerEvent::CONVERGED);
-        w.trial_event(t + 2, id, TrialEvent::ENDED);
-        t += 1_000_000;
+        w.trial(id, 50, Some(49), 0.2);
     }
-    let n = w.probes;
-    w.rec.finish().unwrap();
-    n
+    w.finish();
+    u64::from(trials) * 50
 }
 
-/// (b): `seconds` of 640×480 rgb8 images at 30 Hz, with a probe after every frame.
+/// (b): `seconds` of 640×480 rgb8 images at 30 Hz, with a probe after every frame, trials of 50
+/// probes. Returns the probes written.
 fn image_heavy(path: &Path, seconds: u32) -> u64 {
-    let mut w = Writer::new(path);
+    let mut w = Rec::new(path);
+    let schema = schemas::msgs::schema_text_of("sensor_msgs/msg/Image", IMAGE_MSG).unwrap();
     let image = w
         .rec
-        .add_channel("/camera/image_raw", "sensor_msgs/msg/Image", IMAGE_SCHEMA)
+        .add_channel("/camera/image_raw", "sensor_msgs/msg/Image", &schema)
         .unwrap();
     let (width, height) = (640u32, 480u32);
-    let mut t = 1_000_000_000u64;
     let frames = seconds * 30;
     let mut id = 0;
     let mut k = 0;
     for frame in 0..frames {
+        w.t += 33_333_333;
         let mut cdr = schemas::cdr::CdrWriter::new(schemas::cdr::Endianness::Little);
-        header(t).write_fields(&mut cdr);
+        w.header().write_fields(&mut cdr);
         cdr.write_u32(height);
         cdr.write_u32(width);
         cdr.write_string("rgb8");
@@ -206,23 +75,21 @@ fn image_heavy(path: &Path, seconds: u32) -> u64 {
             .collect();
         cdr.write_seq_len(data.len());
         cdr.write_bytes(&data);
-        w.rec.write(image, t, t, &cdr.finish()).unwrap();
+        w.put(image, id, &cdr.finish());
         if k == 0 {
-            w.trial_event(t + 1, id, TrialEvent::STARTED);
-            w.controller(t + 2, id, 0, ControllerEvent::ACTIVATED);
+            w.started(id);
+            w.controller(id, 0, ControllerEvent::ACTIVATED, "T1");
         }
-        w.probe(t + 3, id, k);
+        w.probe(id, k);
         k += 1;
         if k == 50 {
-            w.trial_event(t + 4, id, TrialEvent::ENDED);
+            w.ended(id, 0.2, "probe_limit");
             id += 1;
             k = 0;
         }
-        t += 33_333_333;
     }
-    let n = w.probes;
-    w.rec.finish().unwrap();
-    n
+    w.finish();
+    u64::from(frames)
 }
 
 fn best(runs: usize, mut f: impl FnMut() -> Duration) -> Duration {

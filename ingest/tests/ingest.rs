@@ -5,199 +5,26 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, Int32Type, UInt32Type};
+use arrow_array::types::{ArrowPrimitiveType, Float64Type, Int32Type, Int64Type, UInt32Type};
 use arrow_array::{Array, RecordBatch};
-use ingest::{Error, IngestOptions, Manifest};
+use ingest::{Error, IngestOptions, IngestReport, Manifest};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use schemas::bag::{ChannelId, RecordOptions, Recorder};
 use schemas::cdr::{CdrWriter, Endianness};
-use schemas::msgs::{
-    Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
-    TactileProbe, Time, TrialEvent, Vector3,
-};
+use schemas::msgs::{ControllerEvent, Header, RosMessage, TactileProbe, Vector3};
 
-const PROBE: &str = "/tactile/probe";
-const CONTROLLER: &str = "/grasp/controller";
-const TRIAL: &str = "/grasp/trial";
+mod support;
 
-/// A recording being written, with a clock for log times.
-struct Rec {
-    rec: Recorder,
-    probe: ChannelId,
-    ctl: ChannelId,
-    trial: ChannelId,
-    /// Next log time (ns).
-    t: u64,
-    /// Log times of (first, last) message per trial, as written.
-    spans: BTreeMap<u32, (u64, u64)>,
-}
+use support::{Rec, contacts, probe_msg};
 
-impl Rec {
-    fn create(path: &Path, options: RecordOptions) -> Rec {
-        let mut rec = Recorder::create(path, options).unwrap();
-        let probe = rec
-            .add_channel(PROBE, TactileProbe::TYPE_NAME, &TactileProbe::schema_text())
-            .unwrap();
-        let ctl = rec
-            .add_channel(
-                CONTROLLER,
-                ControllerEvent::TYPE_NAME,
-                &ControllerEvent::schema_text(),
-            )
-            .unwrap();
-        let trial = rec
-            .add_channel(TRIAL, TrialEvent::TYPE_NAME, &TrialEvent::schema_text())
-            .unwrap();
-        let mut metadata = BTreeMap::new();
-        metadata.insert("hand".to_string(), r#"{"fingers":3}"#.to_string());
-        metadata.insert("controller".to_string(), r#"{"delta":0.01}"#.to_string());
-        rec.set_metadata("graspbag", metadata).unwrap();
-        Rec {
-            rec,
-            probe,
-            ctl,
-            trial,
-            t: 1_000_000_000,
-            spans: BTreeMap::new(),
-        }
-    }
+const PROBE: &str = schemas::topics::PROBE;
+const CONTROLLER: &str = schemas::topics::CONTROLLER;
+const TRIAL: &str = schemas::topics::TRIAL;
 
-    fn new(path: &Path) -> Rec {
-        Rec::create(path, RecordOptions::default())
-    }
-
-    fn put(&mut self, channel: ChannelId, trial_id: u32, payload: &[u8]) {
-        self.t += 1_000;
-        let t = self.t;
-        self.rec.write(channel, t, t, payload).unwrap();
-        let span = self.spans.entry(trial_id).or_insert((t, t));
-        span.1 = t;
-    }
-
-    fn header(&self) -> Header {
-        Header {
-            stamp: Time::from_nanos(self.t as i64 + 1_000),
-            frame_id: "hand".into(),
-        }
-    }
-
-    fn started(&mut self, trial_id: u32) {
-        let m = TrialEvent {
-            header: self.header(),
-            trial_id,
-            event: TrialEvent::STARTED,
-            object: object(),
-            mu0: f64::NAN,
-            score: f64::NAN,
-            end_reason: String::new(),
-        };
-        self.put(self.trial, trial_id, &m.to_cdr());
-    }
-
-    fn ended(&mut self, trial_id: u32, mu0: f64, reason: &str) {
-        let m = TrialEvent {
-            header: self.header(),
-            trial_id,
-            event: TrialEvent::ENDED,
-            object: ObjectDescription::default(),
-            mu0,
-            score: if mu0.is_nan() {
-                f64::NAN
-            } else {
-                (1.0 - mu0).max(0.0)
-            },
-            end_reason: reason.into(),
-        };
-        self.put(self.trial, trial_id, &m.to_cdr());
-    }
-
-    fn controller(&mut self, trial_id: u32, k: u32, event: u8, set: &str) {
-        let m = ControllerEvent {
-            header: self.header(),
-            trial_id,
-            probe_index: k,
-            event,
-            contact_set: set.into(),
-        };
-        self.put(self.ctl, trial_id, &m.to_cdr());
-    }
-
-    fn probe_msg(&self, trial_id: u32, k: u32) -> TactileProbe {
-        TactileProbe {
-            header: self.header(),
-            trial_id,
-            probe_index: k,
-            contacts: contacts(k),
-        }
-    }
-
-    fn probe(&mut self, trial_id: u32, k: u32) {
-        let m = self.probe_msg(trial_id, k);
-        self.put(self.probe, trial_id, &m.to_cdr());
-    }
-
-    /// A protocol trial (§2a): STARTED, ACTIVATED T1 at 0, probes 0..n, CONVERGED at
-    /// `converge`, ENDED.
-    fn trial(&mut self, trial_id: u32, n: u32, converge: Option<u32>, mu0: f64) {
-        self.started(trial_id);
-        self.controller(trial_id, 0, ControllerEvent::ACTIVATED, "T1");
-        for k in 0..n {
-            self.probe(trial_id, k);
-            if converge == Some(k) {
-                self.controller(trial_id, k, ControllerEvent::CONVERGED, "T1");
-            }
-        }
-        let reason = if converge.is_some() {
-            "terminated"
-        } else {
-            "probe_limit"
-        };
-        self.ended(trial_id, mu0, reason);
-    }
-
-    fn finish(self) -> BTreeMap<u32, (u64, u64)> {
-        self.rec.finish().unwrap();
-        self.spans
-    }
-}
-
-fn object() -> ObjectDescription {
-    ObjectDescription {
-        label: "cylinder".into(),
-        dimensions: vec![0.03, 0.1],
-        pose: Pose {
-            position: Point {
-                x: 0.0,
-                y: 0.0,
-                z: 0.12,
-            },
-            orientation: Quaternion::default(),
-        },
-        mesh_uri: String::new(),
-    }
-}
-
-/// Three fingers on a cylinder of radius 0.03, the thumb drifting with `k`.
-fn contacts(k: u32) -> Vec<Contact> {
-    let at = |finger: u8, angle: f64| {
-        let (s, c) = angle.sin_cos();
-        Contact {
-            finger,
-            in_contact: true,
-            position: Point {
-                x: 0.03 * c,
-                y: 0.03 * s,
-                z: 0.0,
-            },
-            normal: Vector3 { x: c, y: s, z: 0.0 },
-            normal_force: 0.07,
-        }
-    };
-    vec![
-        at(0, std::f64::consts::PI + 0.3 / (1.0 + k as f64)),
-        at(1, 0.2),
-        at(2, -0.4),
-    ]
+/// Adds a channel of `M` with our schema text.
+fn channel<M: RosMessage>(rec: &mut Recorder, topic: &str) -> ChannelId {
+    rec.add_channel(topic, M::TYPE_NAME, &M::schema_text())
+        .unwrap()
 }
 
 fn read_table(path: &Path) -> (arrow_schema::SchemaRef, Vec<RecordBatch>) {
@@ -219,28 +46,45 @@ fn strings(batches: &[RecordBatch], col: &str) -> Vec<Option<String>> {
         .collect()
 }
 
-fn u32s(batches: &[RecordBatch], col: &str) -> Vec<u32> {
+/// The values of a non-null primitive column over all batches.
+fn values<T: ArrowPrimitiveType>(batches: &[RecordBatch], col: &str) -> Vec<T::Native> {
     batches
         .iter()
         .flat_map(|b| {
             b.column_by_name(col)
                 .unwrap()
-                .as_primitive::<UInt32Type>()
+                .as_primitive::<T>()
                 .values()
                 .to_vec()
         })
         .collect()
 }
 
+fn u32s(batches: &[RecordBatch], col: &str) -> Vec<u32> {
+    values::<UInt32Type>(batches, col)
+}
+
 fn f64s(batches: &[RecordBatch], col: &str) -> Vec<f64> {
-    batches
-        .iter()
-        .flat_map(|b| {
-            b.column_by_name(col)
-                .unwrap()
-                .as_primitive::<Float64Type>()
-                .values()
-                .to_vec()
+    values::<Float64Type>(batches, col)
+}
+
+/// Ingests the one recording `path` into `out` with default options.
+#[allow(clippy::result_large_err)] // what `ingest::ingest` returns
+fn ingest_one(path: &Path, out: &Path) -> Result<IngestReport, Error> {
+    ingest::ingest(&[path.to_path_buf()], out, &opts())
+}
+
+/// The files in `dir` by name, with their bytes; dot files (temporaries) only if `hidden`.
+fn files(dir: &Path, hidden: bool) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .filter(|e| hidden || !e.file_name().to_string_lossy().starts_with('.'))
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
         })
         .collect()
 }
@@ -276,7 +120,7 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     let bag = tmp.path().join("native-s1-0000");
     simple_bag(&bag, 0..3);
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&bag), &out, &opts()).unwrap();
+    let report = ingest_one(&bag, &out).unwrap();
     assert_eq!(report.rows_added.probes, 18);
     assert_eq!(report.rows_added.segments, 3);
     assert_eq!(report.rows_added.trials, 3);
@@ -301,7 +145,7 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     let stamp = probes[0]
         .column_by_name("stamp_ns")
         .unwrap()
-        .as_primitive::<arrow_array::types::Int64Type>()
+        .as_primitive::<Int64Type>()
         .value(0);
     assert!(stamp > 1_000_000_000);
 
@@ -359,9 +203,9 @@ fn reingest_is_a_noop_and_new_sources_merge_sorted() {
     simple_bag(&b, 0..2);
     simple_bag(&a, 0..3);
     let out = tmp.path().join("ds");
-    ingest::ingest(std::slice::from_ref(&b), &out, &opts()).unwrap();
+    ingest_one(&b, &out).unwrap();
     let before = std::fs::read(out.join("probes.parquet")).unwrap();
-    let again = ingest::ingest(std::slice::from_ref(&b), &out, &opts()).unwrap();
+    let again = ingest_one(&b, &out).unwrap();
     assert_eq!(again.skipped, std::slice::from_ref(&b));
     assert_eq!(again.rows_added.probes, 0);
     assert_eq!(std::fs::read(out.join("probes.parquet")).unwrap(), before);
@@ -417,8 +261,8 @@ fn two_recordings_with_one_session_name_are_an_error_naming_both() {
         "{msg}"
     );
     // and against the manifest
-    ingest::ingest(std::slice::from_ref(&first), &out, &opts()).unwrap();
-    let err = ingest::ingest(std::slice::from_ref(&second), &out, &opts()).unwrap_err();
+    ingest_one(&first, &out).unwrap();
+    let err = ingest_one(&second, &out).unwrap_err();
     assert!(matches!(err, Error::SessionConflict { .. }), "{err}");
 }
 
@@ -430,20 +274,8 @@ fn an_interrupted_ingest_leaves_the_previous_dataset_intact() {
     simple_bag(&a, 0..2);
     simple_bag(&b, 0..3);
     let out = tmp.path().join("ds");
-    ingest::ingest(std::slice::from_ref(&a), &out, &opts()).unwrap();
-    let snapshot = |dir: &Path| -> BTreeMap<String, Vec<u8>> {
-        std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| {
-                let e = e.unwrap();
-                (
-                    e.file_name().to_string_lossy().into_owned(),
-                    std::fs::read(e.path()).unwrap(),
-                )
-            })
-            .collect()
-    };
-    let before = snapshot(&out);
+    ingest_one(&a, &out).unwrap();
+    let before = files(&out, true);
     let err = ingest::ingest(
         std::slice::from_ref(&b),
         &out,
@@ -451,16 +283,16 @@ fn an_interrupted_ingest_leaves_the_previous_dataset_intact() {
     )
     .unwrap_err();
     assert!(matches!(err, Error::AbortedForTest { .. }), "{err}");
-    let after = snapshot(&out);
+    let after = files(&out, true);
     // The tables and the manifest are untouched; only the temporary file is new.
     for (name, bytes) in &before {
         assert_eq!(after.get(name), Some(bytes), "{name}");
     }
     assert_eq!(after.len(), before.len() + 1);
     // The next ingest cleans up and adds b.
-    let report = ingest::ingest(std::slice::from_ref(&b), &out, &opts()).unwrap();
+    let report = ingest_one(&b, &out).unwrap();
     assert_eq!(report.rows_added.trials, 3);
-    assert_eq!(snapshot(&out).len(), 4);
+    assert_eq!(files(&out, true).len(), 4);
     assert_eq!(manifest(&out).row_counts.trials, 5);
 }
 
@@ -480,7 +312,7 @@ fn a_truncated_recording_keeps_its_complete_trials() {
     std::fs::write(&path, &bytes[..cut as usize]).unwrap();
 
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let report = ingest_one(&path, &out).unwrap();
     let (_, trials) = read_table(&out.join("trials.parquet"));
     let ids = u32s(&trials, "trial_id");
     assert!(!ids.is_empty() && ids.len() < 8, "{ids:?}");
@@ -527,7 +359,7 @@ fn a_damaged_chunk_drops_every_trial_it_overlaps() {
     std::fs::write(&path, &bytes).unwrap();
 
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let report = ingest_one(&path, &out).unwrap();
     let (_, trials) = read_table(&out.join("trials.parquet"));
     let kept = u32s(&trials, "trial_id");
     let overlaps =
@@ -557,8 +389,7 @@ fn no_graspbag_topics_is_an_error_naming_them() {
         .unwrap();
     rec.write(ch, 1, 1, &[0, 1, 0, 0, 0, 0, 0, 0]).unwrap();
     rec.finish().unwrap();
-    let err =
-        ingest::ingest(std::slice::from_ref(&path), &tmp.path().join("ds"), &opts()).unwrap_err();
+    let err = ingest_one(&path, &tmp.path().join("ds")).unwrap_err();
     let msg = err.to_string();
     assert!(matches!(err, Error::NoTopics { .. }), "{msg}");
     for needle in [PROBE, CONTROLLER, TRIAL, "camera.mcap", "/camera/image"] {
@@ -571,18 +402,11 @@ fn topics_are_configurable() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("renamed.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
-    let ch = rec
-        .add_channel(
-            "/hand/probe",
-            TactileProbe::TYPE_NAME,
-            &TactileProbe::schema_text(),
-        )
-        .unwrap();
-    let r = Rec::new(&tmp.path().join("unused.mcap"));
-    rec.write(ch, 5, 5, &r.probe_msg(3, 0).to_cdr()).unwrap();
+    let ch = channel::<TactileProbe>(&mut rec, "/hand/probe");
+    rec.write(ch, 5, 5, &probe_msg(3, 0).to_cdr()).unwrap();
     rec.finish().unwrap();
     let out = tmp.path().join("ds");
-    let err = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap_err();
+    let err = ingest_one(&path, &out).unwrap_err();
     assert!(matches!(err, Error::NoTopics { .. }));
     let report = ingest::ingest(
         std::slice::from_ref(&path),
@@ -594,35 +418,11 @@ fn topics_are_configurable() {
     assert_eq!(report.rows_added.trials, 1);
 }
 
-const PROBE_WITHOUT_INDEX: &str = "std_msgs/Header header
-uint32 trial_id
-graspbag_msgs/Contact[] contacts
-================================================================================
-MSG: graspbag_msgs/Contact
-uint8 finger
-bool in_contact
-geometry_msgs/Point position
-geometry_msgs/Vector3 normal
-float64 normal_force
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-";
+/// TactileProbe as an older robot recorded it: no `probe_index`.
+fn probe_without_index() -> String {
+    let own = "std_msgs/Header header\nuint32 trial_id\ngraspbag_msgs/Contact[] contacts\n";
+    schemas::msgs::schema_text_of(TactileProbe::TYPE_NAME, own).unwrap()
+}
 
 #[test]
 fn a_schema_lacking_a_needed_field_is_an_error_naming_topic_type_and_field() {
@@ -630,12 +430,11 @@ fn a_schema_lacking_a_needed_field_is_an_error_naming_topic_type_and_field() {
     let path = tmp.path().join("old.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
     let ch = rec
-        .add_channel(PROBE, TactileProbe::TYPE_NAME, PROBE_WITHOUT_INDEX)
+        .add_channel(PROBE, TactileProbe::TYPE_NAME, &probe_without_index())
         .unwrap();
     rec.write(ch, 5, 5, &[0, 1, 0, 0, 0, 0, 0, 0]).unwrap();
     rec.finish().unwrap();
-    let err =
-        ingest::ingest(std::slice::from_ref(&path), &tmp.path().join("ds"), &opts()).unwrap_err();
+    let err = ingest_one(&path, &tmp.path().join("ds")).unwrap_err();
     let msg = err.to_string();
     assert!(matches!(err, Error::Schema { .. }), "{msg}");
     for needle in [
@@ -662,16 +461,15 @@ fn a_schema_with_extra_fields_decodes_with_one_warning_per_topic() {
     let ch = rec
         .add_channel(PROBE, TactileProbe::TYPE_NAME, &text)
         .unwrap();
-    let r = Rec::new(&tmp.path().join("unused.mcap"));
     for k in 0..3 {
         let mut w = CdrWriter::new(Endianness::Little);
-        r.probe_msg(1, k).write_fields(&mut w);
+        probe_msg(1, k).write_fields(&mut w);
         w.write_u8(9);
         rec.write(ch, 10 + k as u64, 10, &w.finish()).unwrap();
     }
     rec.finish().unwrap();
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let report = ingest_one(&path, &out).unwrap();
     assert_eq!(report.rows_added.probes, 3);
     let warnings: Vec<String> = report.warnings().collect();
     assert_eq!(warnings.len(), 1, "{warnings:?}");
@@ -699,8 +497,7 @@ fn unrelated_topics_are_never_decoded() {
     }
     r.trial(0, 4, Some(2), 0.1);
     r.finish();
-    let report =
-        ingest::ingest(std::slice::from_ref(&path), &tmp.path().join("ds"), &opts()).unwrap();
+    let report = ingest_one(&path, &tmp.path().join("ds")).unwrap();
     assert_eq!(report.rows_added.probes, 4);
     assert_eq!(report.warnings().count(), 0);
 }
@@ -711,17 +508,8 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     // Every message logged twice, and log times running backwards.
     let path = tmp.path().join("messy.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
-    let probe = rec
-        .add_channel(PROBE, TactileProbe::TYPE_NAME, &TactileProbe::schema_text())
-        .unwrap();
-    let ctl = rec
-        .add_channel(
-            CONTROLLER,
-            ControllerEvent::TYPE_NAME,
-            &ControllerEvent::schema_text(),
-        )
-        .unwrap();
-    let r = Rec::new(&tmp.path().join("unused.mcap"));
+    let probe = channel::<TactileProbe>(&mut rec, PROBE);
+    let ctl = channel::<ControllerEvent>(&mut rec, CONTROLLER);
     let act = ControllerEvent {
         header: Header::default(),
         trial_id: 2,
@@ -732,7 +520,7 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     let mut t = 1_000_000;
     for k in (0..5).rev() {
         for _ in 0..2 {
-            rec.write(probe, t, t, &r.probe_msg(2, k).to_cdr()).unwrap();
+            rec.write(probe, t, t, &probe_msg(2, k).to_cdr()).unwrap();
             t -= 10;
         }
     }
@@ -740,7 +528,7 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     rec.write(ctl, t + 3, t + 3, &act.to_cdr()).unwrap();
     rec.finish().unwrap();
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    let report = ingest_one(&path, &out).unwrap();
     assert_eq!(report.rows_added.probes, 5);
     assert_eq!(report.rows_added.segments, 1);
     let (_, probes) = read_table(&out.join("probes.parquet"));
@@ -751,20 +539,13 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     // The same probe index with other contents: an error naming the trial.
     let path = tmp.path().join("reused.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
-    let probe = rec
-        .add_channel(PROBE, TactileProbe::TYPE_NAME, &TactileProbe::schema_text())
-        .unwrap();
-    let mut m = r.probe_msg(7, 1);
+    let probe = channel::<TactileProbe>(&mut rec, PROBE);
+    let mut m = probe_msg(7, 1);
     rec.write(probe, 1, 1, &m.to_cdr()).unwrap();
     m.contacts[0].normal_force = 0.09;
     rec.write(probe, 2, 2, &m.to_cdr()).unwrap();
     rec.finish().unwrap();
-    let err = ingest::ingest(
-        std::slice::from_ref(&path),
-        &tmp.path().join("ds2"),
-        &opts(),
-    )
-    .unwrap_err();
+    let err = ingest_one(&path, &tmp.path().join("ds2")).unwrap_err();
     assert!(
         matches!(err, Error::ProbeTwice { trial_id: 7, .. }),
         "{err}"
@@ -807,7 +588,7 @@ fn measured_mu0_when_the_log_has_none() {
     r.ended(1, f64::NAN, "aborted");
     r.finish();
     let out = tmp.path().join("ds");
-    ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    ingest_one(&path, &out).unwrap();
     let (_, trials) = read_table(&out.join("trials.parquet"));
     assert_eq!(
         strings(&trials, "mu0_source"),
@@ -854,11 +635,11 @@ fn bad_normals_keep_the_probe_with_nan_epsilon() {
             y: n[1],
             z: n[2],
         };
-        r.put(r.probe, 0, &m.to_cdr());
+        r.put(r.ch.probe, 0, &m.to_cdr());
     }
     r.finish();
     let out = tmp.path().join("ds");
-    ingest::ingest(std::slice::from_ref(&path), &out, &opts()).unwrap();
+    ingest_one(&path, &out).unwrap();
     let (_, probes) = read_table(&out.join("probes.parquet"));
     let eps = f64s(&probes, "epsilon");
     assert_eq!(eps.len(), 4);
@@ -880,7 +661,7 @@ fn the_rosbags_written_fixture_ingests() {
     let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/rosbags/rosbags_session");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&bag), &out, &opts()).unwrap();
+    let report = ingest_one(&bag, &out).unwrap();
     assert_eq!(report.warnings().count(), 0);
     assert_eq!(report.row_counts.trials, 5);
     let (_, trials) = read_table(&out.join("trials.parquet"));
@@ -925,21 +706,8 @@ fn kill_9_mid_write_leaves_the_previous_dataset() {
     }
     r.finish();
     let out = tmp.path().join("ds");
-    ingest::ingest(std::slice::from_ref(&small), &out, &opts()).unwrap();
-    let tables = |dir: &Path| -> BTreeMap<String, Vec<u8>> {
-        std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap())
-            .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
-            .map(|e| {
-                (
-                    e.file_name().to_string_lossy().into_owned(),
-                    std::fs::read(e.path()).unwrap(),
-                )
-            })
-            .collect()
-    };
-    let before = tables(&out);
+    ingest_one(&small, &out).unwrap();
+    let before = files(&out, false);
 
     let mut child = std::process::Command::new(std::env::current_exe().unwrap())
         .args(["--exact", "kill_9_child", "--nocapture", "--test-threads=1"])
@@ -974,14 +742,14 @@ fn kill_9_mid_write_leaves_the_previous_dataset() {
     let m = manifest(&out);
     if killed && m.sources.len() == 1 {
         // Killed before the commit: the previous dataset, byte for byte.
-        assert_eq!(tables(&out), before);
+        assert_eq!(files(&out, false), before);
     } else {
         // The child won the race and committed: the whole new dataset.
         assert_eq!(m.sources.len(), 2);
         assert_eq!(m.row_counts.trials, 3002);
     }
     // The next ingest cleans up whatever the kill left and completes.
-    ingest::ingest(std::slice::from_ref(&big), &out, &opts()).unwrap();
+    ingest_one(&big, &out).unwrap();
     let m = manifest(&out);
     assert_eq!(m.row_counts.trials, 3002);
     assert_eq!(m.row_counts.probes, 12 + 150_000);
@@ -1053,7 +821,7 @@ fn a_trial_spanning_two_files_of_a_split_bag_is_whole() {
 ";
     std::fs::write(dir.join("metadata.yaml"), yaml).unwrap();
     let out = tmp.path().join("ds");
-    let report = ingest::ingest(std::slice::from_ref(&dir), &out, &opts()).unwrap();
+    let report = ingest_one(&dir, &out).unwrap();
     assert_eq!(report.rows_added.trials, 3);
     let (_, trials) = read_table(&out.join("trials.parquet"));
     assert_eq!(u32s(&trials, "n_probes"), [4, 6, 2]);

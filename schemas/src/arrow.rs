@@ -98,7 +98,7 @@ use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
 use thiserror::Error;
 
 use crate::cdr::{CdrReader, DecodeError};
-use crate::dynamic::Value;
+use crate::dynamic::{Value, ValueError};
 use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
 use crate::tables::LIST_ITEM;
 
@@ -109,28 +109,10 @@ pub enum ToArrowError {
     /// The payload does not decode with the plan (offset and field path inside).
     #[error(transparent)]
     Decode(#[from] DecodeError),
-    /// A value is not of the field's type ([`MessageBatchBuilder::append_value`]).
-    #[error("field `{path}`: expected {expected}, got {got}")]
-    Mismatch {
-        /// Dotted path of the field, with indices (`contacts[2].finger`).
-        path: String,
-        /// The schema's type.
-        expected: String,
-        /// The value's kind (`"float64"`, `"message"`, …), or `"nothing"` for a missing field.
-        got: String,
-    },
-    /// A value with a fixed array of the wrong length, or over a string or sequence bound.
-    #[error("field `{path}`: {what} must be {expected}, is {got}")]
-    Length {
-        /// Dotted path of the field, with indices.
-        path: String,
-        /// `"fixed array length"`, `"sequence length"` or `"string length"`.
-        what: &'static str,
-        /// The required length or bound (`"3"`, `"at most 8"`).
-        expected: String,
-        /// The value's length.
-        got: usize,
-    },
+    /// A value that does not fit the schema ([`MessageBatchBuilder::append_value`]): of another
+    /// type, a fixed array of the wrong length, or over a string or sequence bound.
+    #[error(transparent)]
+    Value(#[from] ValueError),
     /// The message would take a column's 32-bit offsets past 2³¹−1 (bytes of strings or binary,
     /// or list items, in this batch). The builder is unchanged: finish the batch, append again.
     #[error(
@@ -157,33 +139,9 @@ pub enum ToArrowError {
 impl ToArrowError {
     /// Prefixes the field path with `segment` (a field name or `[i]`), as decode errors do.
     fn in_field(self, segment: &str) -> ToArrowError {
-        let join = |path: String| match (path.is_empty(), path.starts_with('[')) {
-            (true, _) => segment.to_string(),
-            (false, true) => format!("{segment}{path}"),
-            (false, false) => format!("{segment}.{path}"),
-        };
         match self {
             ToArrowError::Decode(e) => ToArrowError::Decode(e.in_field(segment)),
-            ToArrowError::Mismatch {
-                path,
-                expected,
-                got,
-            } => ToArrowError::Mismatch {
-                path: join(path),
-                expected,
-                got,
-            },
-            ToArrowError::Length {
-                path,
-                what,
-                expected,
-                got,
-            } => ToArrowError::Length {
-                path: join(path),
-                what,
-                expected,
-                got,
-            },
+            ToArrowError::Value(e) => ToArrowError::Value(e.in_field(segment)),
             other => other,
         }
     }
@@ -330,17 +288,13 @@ enum Col {
     Str {
         wide: bool,
         bound: Option<usize>,
-        offsets: Vec<i32>,
-        data: Vec<u8>,
-        path: Arc<str>,
+        var: VarBytes,
     },
     /// An octet sequence.
     Bytes {
         prim: Primitive,
         bound: Option<usize>,
-        offsets: Vec<i32>,
-        data: Vec<u8>,
-        path: Arc<str>,
+        var: VarBytes,
     },
     /// An octet fixed array.
     FixedBytes {
@@ -396,6 +350,48 @@ fn push_offset(offsets: &mut Vec<i32>, end: usize, path: &str) -> Result<(), ToA
     })?;
     offsets.push(end);
     Ok(())
+}
+
+/// The bytes and row offsets of a string or binary column.
+#[derive(Debug)]
+struct VarBytes {
+    offsets: Vec<i32>,
+    data: Vec<u8>,
+    /// Path of the column, for [`ToArrowError::BatchFull`].
+    path: Arc<str>,
+}
+
+impl VarBytes {
+    fn new(path: &str) -> VarBytes {
+        VarBytes {
+            offsets: vec![0],
+            data: Vec::new(),
+            path: path.into(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// Ends the row being appended at the data's current end.
+    fn end_row(&mut self) -> Result<(), ToArrowError> {
+        push_offset(&mut self.offsets, self.data.len(), &self.path)
+    }
+
+    /// Keeps the first `rows` rows, dropping the bytes of a row not ended.
+    fn truncate(&mut self, rows: usize) {
+        self.offsets.truncate(rows + 1);
+        self.data.truncate(self.offsets[rows] as usize);
+    }
+
+    /// The offsets and bytes for an array; starts over empty.
+    fn take(&mut self) -> (OffsetBuffer<i32>, Buffer) {
+        (
+            take_offsets(&mut self.offsets),
+            Buffer::from_vec(take(&mut self.data)),
+        )
+    }
 }
 
 fn min_elem_size(plan: &Plan, elem: ElemType) -> usize {
@@ -473,9 +469,7 @@ impl Col {
             (Arity::Sequence { bound }, Some(prim)) => Col::Bytes {
                 prim,
                 bound,
-                offsets: vec![0],
-                data: Vec::new(),
-                path: path.into(),
+                var: VarBytes::new(path),
             },
             (Arity::Fixed(n), Some(prim)) => {
                 fixed_size(n, path)?;
@@ -515,9 +509,7 @@ impl Col {
         let string = |wide, bound| Col::Str {
             wide,
             bound,
-            offsets: vec![0],
-            data: Vec::new(),
-            path: path.into(),
+            var: VarBytes::new(path),
         };
         Ok(match elem {
             ElemType::Primitive(p) => match p {
@@ -606,9 +598,8 @@ impl Col {
             Col::U64(v) => v.len(),
             Col::F32(v) => v.len(),
             Col::F64(v) => v.len(),
-            Col::Str { offsets, .. } | Col::Bytes { offsets, .. } | Col::List { offsets, .. } => {
-                offsets.len() - 1
-            }
+            Col::Str { var, .. } | Col::Bytes { var, .. } => var.len(),
+            Col::List { offsets, .. } => offsets.len() - 1,
             Col::FixedBytes { len, .. } | Col::FixedList { len, .. } | Col::Struct { len, .. } => {
                 *len
             }
@@ -630,10 +621,7 @@ impl Col {
             Col::U64(v) => v.truncate(rows),
             Col::F32(v) => v.truncate(rows),
             Col::F64(v) => v.truncate(rows),
-            Col::Str { offsets, data, .. } | Col::Bytes { offsets, data, .. } => {
-                offsets.truncate(rows + 1);
-                data.truncate(offsets[rows] as usize);
-            }
+            Col::Str { var, .. } | Col::Bytes { var, .. } => var.truncate(rows),
             Col::FixedBytes { n, len, data, .. } => {
                 *len = rows;
                 data.truncate(rows * *n);
@@ -669,30 +657,19 @@ impl Col {
             Col::U64(v) => v.push(r.read_u64()?),
             Col::F32(v) => v.push(r.read_f32()?),
             Col::F64(v) => v.push(r.read_f64()?),
-            Col::Str {
-                wide,
-                bound,
-                offsets,
-                data,
-                path,
-            } => {
+            Col::Str { wide, bound, var } => {
                 if *wide {
-                    data.extend_from_slice(r.read_wstring(*bound)?.as_bytes());
+                    var.data
+                        .extend_from_slice(r.read_wstring(*bound)?.as_bytes());
                 } else {
-                    data.extend_from_slice(r.read_str(*bound)?.as_bytes());
+                    var.data.extend_from_slice(r.read_str(*bound)?.as_bytes());
                 }
-                push_offset(offsets, data.len(), path)?;
+                var.end_row()?;
             }
-            Col::Bytes {
-                bound,
-                offsets,
-                data,
-                path,
-                ..
-            } => {
+            Col::Bytes { bound, var, .. } => {
                 let n = r.read_seq_len(1, *bound)?;
-                data.extend_from_slice(r.read_bytes(n)?);
-                push_offset(offsets, data.len(), path)?;
+                var.data.extend_from_slice(r.read_bytes(n)?);
+                var.end_row()?;
             }
             Col::FixedBytes { n, len, data, .. } => {
                 r.check_fits(r.position(), "fixed array length", *n as u64, 1)?;
@@ -765,7 +742,7 @@ impl Col {
 
     /// Appends one value, checked against the column's type.
     fn push_value(&mut self, value: &Value) -> Result<(), ToArrowError> {
-        let mismatch = |col: &Col| ToArrowError::Mismatch {
+        let mismatch = |col: &Col| ValueError::Mismatch {
             path: String::new(),
             expected: col.describe(),
             got: value.kind().to_string(),
@@ -782,58 +759,33 @@ impl Col {
             (Col::U64(v), Value::U64(x)) => v.push(*x),
             (Col::F32(v), Value::F32(x)) => v.push(*x),
             (Col::F64(v), Value::F64(x)) => v.push(*x),
-            (
-                Col::Str {
-                    wide,
-                    bound,
-                    offsets,
-                    data,
-                    path,
-                },
-                Value::String(s),
-            ) => {
-                if let Some(b) = *bound {
+            (Col::Str { wide, bound, var }, Value::String(s)) => {
+                if bound.is_some() {
                     let len = if *wide {
                         s.encode_utf16().count()
                     } else {
                         s.len()
                     };
-                    check_len("string length", len, b)?;
+                    ValueError::check_bound("", "string length", len, *bound)?;
                 }
-                data.extend_from_slice(s.as_bytes());
-                push_offset(offsets, data.len(), path)?;
+                var.data.extend_from_slice(s.as_bytes());
+                var.end_row()?;
             }
-            (
-                Col::Bytes {
-                    bound,
-                    offsets,
-                    data,
-                    path,
-                    ..
-                },
-                Value::Bytes(_) | Value::Array(_),
-            ) => {
-                let start = data.len();
-                let len = push_octets(data, value)?;
-                if let Some(b) = *bound
-                    && let Err(e) = check_len("sequence length", len, b)
-                {
-                    data.truncate(start);
-                    return Err(e);
+            (Col::Bytes { bound, var, .. }, Value::Bytes(_) | Value::Array(_)) => {
+                let start = var.data.len();
+                let len = push_octets(&mut var.data, value)?;
+                if let Err(e) = ValueError::check_bound("", "sequence length", len, *bound) {
+                    var.data.truncate(start);
+                    return Err(e.into());
                 }
-                push_offset(offsets, data.len(), path)?;
+                var.end_row()?;
             }
             (Col::FixedBytes { n, len, data, .. }, Value::Bytes(_) | Value::Array(_)) => {
                 let start = data.len();
                 let got = push_octets(data, value)?;
-                if got != *n {
+                if let Err(e) = ValueError::check_fixed("", *n, got) {
                     data.truncate(start);
-                    return Err(ToArrowError::Length {
-                        path: String::new(),
-                        what: "fixed array length",
-                        expected: n.to_string(),
-                        got,
-                    });
+                    return Err(e.into());
                 }
                 *len += 1;
             }
@@ -847,23 +799,14 @@ impl Col {
                 },
                 Value::Array(items),
             ) => {
-                if let Some(b) = *bound {
-                    check_len("sequence length", items.len(), b)?;
-                }
+                ValueError::check_bound("", "sequence length", items.len(), *bound)?;
                 for (i, v) in items.iter().enumerate() {
                     item.push_value(v).map_err(|e| e.at_index(i))?;
                 }
                 push_offset(offsets, item.len(), path)?;
             }
             (Col::FixedList { n, len, item, .. }, Value::Array(items)) => {
-                if items.len() != *n {
-                    return Err(ToArrowError::Length {
-                        path: String::new(),
-                        what: "fixed array length",
-                        expected: n.to_string(),
-                        got: items.len(),
-                    });
-                }
+                ValueError::check_fixed("", *n, items.len())?;
                 for (i, v) in items.iter().enumerate() {
                     item.push_value(v).map_err(|e| e.at_index(i))?;
                 }
@@ -884,7 +827,7 @@ impl Col {
                 for (name, child) in names.iter().zip(children.iter_mut()) {
                     let v = match in_order.next() {
                         Some((n, v)) if n == &**name => v,
-                        _ => sv.get(name).ok_or_else(|| ToArrowError::Mismatch {
+                        _ => sv.get(name).ok_or_else(|| ValueError::Mismatch {
                             path: name.to_string(),
                             expected: child.describe(),
                             got: "nothing".into(),
@@ -894,7 +837,7 @@ impl Col {
                 }
                 *len += 1;
             }
-            (col, _) => return Err(mismatch(col)),
+            (col, _) => return Err(mismatch(col).into()),
         }
         Ok(())
     }
@@ -913,16 +856,14 @@ impl Col {
             Col::U64(v) => prim_array!(UInt64Type, v),
             Col::F32(v) => prim_array!(Float32Type, v),
             Col::F64(v) => prim_array!(Float64Type, v),
-            Col::Str { offsets, data, .. } => Arc::new(StringArray::new(
-                take_offsets(offsets),
-                Buffer::from_vec(take(data)),
-                None,
-            )),
-            Col::Bytes { offsets, data, .. } => Arc::new(BinaryArray::new(
-                take_offsets(offsets),
-                Buffer::from_vec(take(data)),
-                None,
-            )),
+            Col::Str { var, .. } => {
+                let (offsets, data) = var.take();
+                Arc::new(StringArray::new(offsets, data, None))
+            }
+            Col::Bytes { var, .. } => {
+                let (offsets, data) = var.take();
+                Arc::new(BinaryArray::new(offsets, data, None))
+            }
             Col::FixedBytes { n, len, data, .. } => Arc::new(
                 FixedSizeBinaryArray::try_new_with_len(
                     *n as i32,
@@ -987,21 +928,9 @@ fn seq_name(elem: &str, bound: Option<usize>) -> String {
     }
 }
 
-fn check_len(what: &'static str, len: usize, bound: usize) -> Result<(), ToArrowError> {
-    if len > bound {
-        return Err(ToArrowError::Length {
-            path: String::new(),
-            what,
-            expected: format!("at most {bound}"),
-            got: len,
-        });
-    }
-    Ok(())
-}
-
 /// Appends the octets of a [`Value::Bytes`] or an array of [`Value::U8`]; returns how many.
 /// On error nothing is appended.
-fn push_octets(data: &mut Vec<u8>, value: &Value) -> Result<usize, ToArrowError> {
+fn push_octets(data: &mut Vec<u8>, value: &Value) -> Result<usize, ValueError> {
     match value {
         Value::Bytes(b) => {
             data.extend_from_slice(b);
@@ -1014,7 +943,7 @@ fn push_octets(data: &mut Vec<u8>, value: &Value) -> Result<usize, ToArrowError>
                     Value::U8(x) => data.push(*x),
                     other => {
                         data.truncate(start);
-                        return Err(ToArrowError::Mismatch {
+                        return Err(ValueError::Mismatch {
                             path: format!("[{i}]"),
                             expected: "uint8".into(),
                             got: other.kind().to_string(),

@@ -327,14 +327,16 @@ impl Plan {
     }
 }
 
-/// Why a [`Value`] could not be encoded with a [`Plan`].
+/// Why a [`Value`] does not fit a [`Plan`]'s type: what [`Plan::encode`] refuses, and
+/// [`MessageBatchBuilder::append_value`](crate::arrow::MessageBatchBuilder::append_value) too
+/// (as [`ToArrowError::Value`](crate::arrow::ToArrowError::Value)).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
-pub enum EncodeError {
+pub enum ValueError {
     /// The value is not of the field's type.
     #[error("field `{path}`: expected {expected}, got {got}")]
     Mismatch {
-        /// Dotted path of the field, with indices.
+        /// Dotted path of the field, with indices (`contacts[2].finger`).
         path: String,
         /// The schema's type.
         expected: String,
@@ -355,6 +357,72 @@ pub enum EncodeError {
     },
 }
 
+impl ValueError {
+    /// `Err(Length)` when `len` is over `bound` (`what`: `"sequence length"` or
+    /// `"string length"`).
+    pub(crate) fn check_bound(
+        path: &str,
+        what: &'static str,
+        len: usize,
+        bound: Option<usize>,
+    ) -> Result<(), ValueError> {
+        match bound {
+            Some(b) if len > b => Err(ValueError::Length {
+                path: path.to_string(),
+                what,
+                expected: format!("at most {b}"),
+                got: len,
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    /// `Err(Length)` when a fixed array of `n` elements is given `len`.
+    pub(crate) fn check_fixed(path: &str, n: usize, len: usize) -> Result<(), ValueError> {
+        if n == len {
+            return Ok(());
+        }
+        Err(ValueError::Length {
+            path: path.to_string(),
+            what: "fixed array length",
+            expected: n.to_string(),
+            got: len,
+        })
+    }
+
+    /// Prefixes the field path with `segment` (a field name or `[i]`), for errors found below
+    /// the field and passed up.
+    pub(crate) fn in_field(self, segment: &str) -> ValueError {
+        let join = |path: String| match (path.is_empty(), path.starts_with('[')) {
+            (true, _) => segment.to_string(),
+            (false, true) => format!("{segment}{path}"),
+            (false, false) => format!("{segment}.{path}"),
+        };
+        match self {
+            ValueError::Mismatch {
+                path,
+                expected,
+                got,
+            } => ValueError::Mismatch {
+                path: join(path),
+                expected,
+                got,
+            },
+            ValueError::Length {
+                path,
+                what,
+                expected,
+                got,
+            } => ValueError::Length {
+                path: join(path),
+                what,
+                expected,
+                got,
+            },
+        }
+    }
+}
+
 fn join(path: &str, segment: &str) -> String {
     match (path.is_empty(), segment.starts_with('[')) {
         (true, _) | (false, true) => format!("{path}{segment}"),
@@ -368,7 +436,7 @@ impl Plan {
     /// order; extra fields of the value are ignored. Integer and float widths must match the
     /// schema exactly; `uint8`/`byte`/`char` arrays take [`Value::Bytes`] (or an array of
     /// [`Value::U8`]).
-    pub fn encode(&self, value: &Value, endianness: Endianness) -> Result<Vec<u8>, EncodeError> {
+    pub fn encode(&self, value: &Value, endianness: Endianness) -> Result<Vec<u8>, ValueError> {
         let mut w = CdrWriter::new(endianness);
         self.encode_struct(self.root, value, "", &mut w)?;
         Ok(w.finish())
@@ -380,10 +448,10 @@ impl Plan {
         value: &Value,
         path: &str,
         w: &mut CdrWriter,
-    ) -> Result<(), EncodeError> {
+    ) -> Result<(), ValueError> {
         let s = &self.structs[index];
         let Value::Struct(sv) = value else {
-            return Err(EncodeError::Mismatch {
+            return Err(ValueError::Mismatch {
                 path: path.to_string(),
                 expected: s.name.to_string(),
                 got: value.kind().to_string(),
@@ -394,7 +462,7 @@ impl Plan {
         }
         for field in &s.fields {
             let fpath = join(path, &field.name);
-            let v = sv.get(&field.name).ok_or_else(|| EncodeError::Mismatch {
+            let v = sv.get(&field.name).ok_or_else(|| ValueError::Mismatch {
                 path: fpath.clone(),
                 expected: self.describe(field),
                 got: "nothing".into(),
@@ -410,11 +478,11 @@ impl Plan {
         v: &Value,
         path: &str,
         w: &mut CdrWriter,
-    ) -> Result<(), EncodeError> {
+    ) -> Result<(), ValueError> {
         if field.arity == Arity::Single {
             return self.encode_elem(field.elem, v, path, w);
         }
-        let mismatch = || EncodeError::Mismatch {
+        let mismatch = || ValueError::Mismatch {
             path: path.to_string(),
             expected: self.describe(field),
             got: v.kind().to_string(),
@@ -426,24 +494,12 @@ impl Plan {
             _ => return Err(mismatch()),
         };
         match field.arity {
-            Arity::Fixed(n) if n != len => {
-                return Err(EncodeError::Length {
-                    path: path.to_string(),
-                    what: "fixed array length",
-                    expected: n.to_string(),
-                    got: len,
-                });
+            Arity::Fixed(n) => ValueError::check_fixed(path, n, len)?,
+            Arity::Sequence { bound } => {
+                ValueError::check_bound(path, "sequence length", len, bound)?;
+                w.write_seq_len(len);
             }
-            Arity::Sequence { bound: Some(b) } if len > b => {
-                return Err(EncodeError::Length {
-                    path: path.to_string(),
-                    what: "sequence length",
-                    expected: format!("at most {b}"),
-                    got: len,
-                });
-            }
-            Arity::Sequence { .. } => w.write_seq_len(len),
-            _ => {}
+            Arity::Single => unreachable!("returned above"),
         }
         match v {
             Value::Bytes(b) => w.write_bytes(b),
@@ -463,21 +519,13 @@ impl Plan {
         v: &Value,
         path: &str,
         w: &mut CdrWriter,
-    ) -> Result<(), EncodeError> {
-        let mismatch = |expected: String| EncodeError::Mismatch {
+    ) -> Result<(), ValueError> {
+        let mismatch = |expected: String| ValueError::Mismatch {
             path: path.to_string(),
             expected,
             got: v.kind().to_string(),
         };
-        let check_bound = |bound: Option<usize>, len: usize| match bound {
-            Some(b) if len > b => Err(EncodeError::Length {
-                path: path.to_string(),
-                what: "string length",
-                expected: format!("at most {b}"),
-                got: len,
-            }),
-            _ => Ok(()),
-        };
+        let check_bound = |bound, len| ValueError::check_bound(path, "string length", len, bound);
         match (elem, v) {
             (ElemType::Primitive(p), _) => match (p, v) {
                 (Primitive::Bool, Value::Bool(x)) => w.write_bool(*x),
@@ -621,159 +669,11 @@ mod tests {
 
     mod random_schemas {
         use super::*;
+        use crate::test_support::{random_schema, struct_value};
         use proptest::prelude::*;
 
-        #[derive(Debug, Clone)]
-        enum GenElem {
-            Prim(&'static str),
-            Str(Option<usize>),
-            WStr,
-            Nested(Vec<GenField>),
-        }
-
-        #[derive(Debug, Clone)]
-        struct GenField {
-            elem: GenElem,
-            arity: Arity,
-        }
-
-        const PRIMS: &[&str] = &[
-            "bool", "byte", "char", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
-            "uint64", "float32", "float64",
-        ];
-
-        fn gen_arity() -> impl Strategy<Value = Arity> {
-            prop_oneof![
-                3 => Just(Arity::Single),
-                1 => (1usize..4).prop_map(Arity::Fixed),
-                1 => Just(Arity::Sequence { bound: None }),
-                1 => (0usize..4).prop_map(|b| Arity::Sequence { bound: Some(b) }),
-            ]
-        }
-
-        fn gen_field() -> impl Strategy<Value = GenField> {
-            let leaf = prop_oneof![
-                4 => prop::sample::select(PRIMS).prop_map(GenElem::Prim),
-                1 => prop::option::of(1usize..6).prop_map(GenElem::Str),
-                1 => Just(GenElem::WStr),
-            ];
-            let elem = leaf.prop_recursive(3, 12, 4, |inner| {
-                prop::collection::vec((inner, gen_arity()), 0..4).prop_map(|fs| {
-                    GenElem::Nested(
-                        fs.into_iter()
-                            .map(|(elem, arity)| GenField { elem, arity })
-                            .collect(),
-                    )
-                })
-            });
-            (elem, gen_arity()).prop_map(|(elem, arity)| GenField { elem, arity })
-        }
-
-        /// Renders fields as .msg lines; nested types become sections `p/T<n>`.
-        fn render(fields: &[GenField], sections: &mut Vec<String>) -> String {
-            let mut out = String::new();
-            for (i, f) in fields.iter().enumerate() {
-                let base = match &f.elem {
-                    GenElem::Prim(p) => (*p).to_string(),
-                    GenElem::Str(None) => "string".into(),
-                    GenElem::Str(Some(n)) => format!("string<={n}"),
-                    GenElem::WStr => "wstring".into(),
-                    GenElem::Nested(inner) => {
-                        let slot = sections.len();
-                        sections.push(String::new());
-                        let body = render(inner, sections);
-                        sections[slot] = format!("MSG: p/T{slot}\n{body}");
-                        format!("T{slot}")
-                    }
-                };
-                let suffix = match f.arity {
-                    Arity::Single => String::new(),
-                    Arity::Fixed(n) => format!("[{n}]"),
-                    Arity::Sequence { bound: None } => "[]".into(),
-                    Arity::Sequence { bound: Some(n) } => format!("[<={n}]"),
-                };
-                out.push_str(&format!("{base}{suffix} f{i}\n"));
-            }
-            out
-        }
-
-        fn schema_text(fields: &[GenField]) -> String {
-            let mut sections = Vec::new();
-            let mut text = render(fields, &mut sections);
-            for s in sections {
-                text.push_str("================================================================================\n");
-                text.push_str(&s);
-            }
-            text
-        }
-
-        fn elem_value(plan: &Plan, elem: ElemType) -> BoxedStrategy<Value> {
-            match elem {
-                ElemType::Primitive(p) => match p {
-                    Primitive::Bool => any::<bool>().prop_map(Value::Bool).boxed(),
-                    Primitive::Byte | Primitive::Char | Primitive::U8 => {
-                        any::<u8>().prop_map(Value::U8).boxed()
-                    }
-                    Primitive::I8 => any::<i8>().prop_map(Value::I8).boxed(),
-                    Primitive::I16 => any::<i16>().prop_map(Value::I16).boxed(),
-                    Primitive::U16 => any::<u16>().prop_map(Value::U16).boxed(),
-                    Primitive::I32 => any::<i32>().prop_map(Value::I32).boxed(),
-                    Primitive::U32 => any::<u32>().prop_map(Value::U32).boxed(),
-                    Primitive::I64 => any::<i64>().prop_map(Value::I64).boxed(),
-                    Primitive::U64 => any::<u64>().prop_map(Value::U64).boxed(),
-                    Primitive::F32 => proptest::num::f32::ANY.prop_map(Value::F32).boxed(),
-                    Primitive::F64 => proptest::num::f64::ANY.prop_map(Value::F64).boxed(),
-                },
-                ElemType::String { bound: Some(n) } => {
-                    proptest::string::string_regex(&format!("[a-z]{{0,{n}}}"))
-                        .unwrap()
-                        .prop_map(Value::String)
-                        .boxed()
-                }
-                ElemType::String { bound: None } | ElemType::WString { .. } => {
-                    "\\PC{0,12}".prop_map(Value::String).boxed()
-                }
-                ElemType::Struct(i) => struct_value(plan, i),
-            }
-        }
-
-        fn field_value(plan: &Plan, f: &PlanField) -> BoxedStrategy<Value> {
-            let octets = matches!(f.elem, ElemType::Primitive(p) if p.is_octet());
-            let range = match f.arity {
-                Arity::Single => return elem_value(plan, f.elem),
-                Arity::Fixed(n) => n..n + 1,
-                Arity::Sequence { bound } => 0..bound.unwrap_or(6) + 1,
-            };
-            if octets {
-                prop::collection::vec(any::<u8>(), range)
-                    .prop_map(Value::Bytes)
-                    .boxed()
-            } else {
-                prop::collection::vec(elem_value(plan, f.elem), range)
-                    .prop_map(Value::Array)
-                    .boxed()
-            }
-        }
-
-        fn struct_value(plan: &Plan, index: usize) -> BoxedStrategy<Value> {
-            let s = plan.struct_at(index);
-            let meta = s.meta.clone();
-            let fields: Vec<BoxedStrategy<Value>> =
-                s.fields.iter().map(|f| field_value(plan, f)).collect();
-            fields
-                .prop_map(move |values| {
-                    Value::Struct(StructValue {
-                        meta: meta.clone(),
-                        values,
-                    })
-                })
-                .boxed()
-        }
-
         fn plan_and_value() -> impl Strategy<Value = (String, Plan, Value, Endianness)> {
-            prop::collection::vec(gen_field(), 0..6).prop_flat_map(|fields| {
-                let text = schema_text(&fields);
-                let plan = Plan::from_schema("p/msg/Root", &text).unwrap();
+            random_schema().prop_flat_map(|(text, plan)| {
                 let value = struct_value(&plan, plan.root);
                 let endianness = prop_oneof![Just(Endianness::Little), Just(Endianness::Big)];
                 (Just(text), Just(plan), value, endianness)

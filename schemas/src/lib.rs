@@ -14,3 +14,6 @@ pub mod msgs;
 pub mod ros2msg;
 pub mod tables;
 pub mod topics;
+
+#[cfg(test)]
+mod test_support;

@@ -108,7 +108,8 @@ fn definition(short: &str) -> Option<&'static str> {
         .map(|(_, t)| *t)
 }
 
-const RULE: &str =
+/// The line rosbag2 puts between the sections of a schema text (80 `=`).
+pub(crate) const RULE: &str =
     "================================================================================";
 
 /// The field types a `.msg` text refers to, as rosbag2 finds them: the first word of each line
@@ -159,11 +160,31 @@ fn msg_dependencies(text: &str, package: &str) -> BTreeSet<String> {
 /// assert!(text.contains("\nMSG: std_msgs/Header\n"));
 /// ```
 pub fn schema_text(type_name: &str) -> Option<String> {
+    schema_text_of(type_name, definition(&short_name(type_name)?)?)
+}
+
+/// The schema text rosbag2 writes for a type `type_name` whose `.msg` text is `msg_text`, when
+/// its dependencies are ours or the standard types ours use: `msg_text` verbatim, then each
+/// dependency as [`schema_text`] writes it. For a topic of another type beside ours (a camera's
+/// `sensor_msgs/msg/Image` needs only `std_msgs/Header`), or a version of one of ours with
+/// fields added or taken away.
+///
+/// `None` for a malformed `type_name` or a dependency we do not know.
+///
+/// ```
+/// let image = "std_msgs/Header header\nuint32 height\nuint32 width\nuint8[] data\n";
+/// let text = schemas::msgs::schema_text_of("sensor_msgs/msg/Image", image).unwrap();
+/// assert!(text.starts_with(image));
+/// assert!(text.contains("\nMSG: std_msgs/Header\n"));
+/// assert!(text.contains("\nMSG: builtin_interfaces/Time\n"));
+/// let plan = schemas::ros2msg::Plan::from_schema("sensor_msgs/msg/Image", &text).unwrap();
+/// assert_eq!(plan.root().fields.len(), 4);
+/// ```
+pub fn schema_text_of(type_name: &str, msg_text: &str) -> Option<String> {
     let root = short_name(type_name)?;
-    let text = definition(&root)?;
     let mut seen = BTreeSet::new();
     let mut out = String::new();
-    append_recursive(&root, text, &mut seen, &mut out)?;
+    append_recursive(&root, msg_text, &mut seen, &mut out)?;
     Some(out)
 }
 

@@ -1,7 +1,9 @@
 //! The default topic names of the recording protocol (DESIGN.md §2). Every command that reads
 //! recordings can be told other names. Each is its message type's `DEFAULT_TOPIC`.
 
-use crate::msgs::{ControllerEvent, TactileProbe, TrialEvent};
+use crate::bag::{ChannelId, Recorder};
+use crate::error::Error;
+use crate::msgs::{ControllerEvent, RosMessage, TactileProbe, TrialEvent};
 
 /// graspbag_msgs/msg/TactileProbe.
 pub const PROBE: &str = TactileProbe::DEFAULT_TOPIC;
@@ -29,4 +31,43 @@ impl Default for Topics {
             trial: TRIAL.to_owned(),
         }
     }
+}
+
+impl Topics {
+    /// Adds the three topics to `rec`, each with its message type and our schema text, in the
+    /// order trial, controller, probe (the order of the simulator's recordings).
+    ///
+    /// ```
+    /// use schemas::bag::{RecordOptions, Recorder};
+    /// use schemas::msgs::{RosMessage, TrialEvent};
+    /// use schemas::topics::Topics;
+    ///
+    /// let dir = tempfile::tempdir().unwrap();
+    /// let mut rec = Recorder::create(dir.path().join("s.mcap"), RecordOptions::default()).unwrap();
+    /// let channels = Topics::default().add_channels(&mut rec).unwrap();
+    /// rec.write(channels.trial, 1, 1, &TrialEvent::default().to_cdr()).unwrap();
+    /// rec.finish().unwrap();
+    /// ```
+    pub fn add_channels(&self, rec: &mut Recorder) -> Result<Channels, Error> {
+        Ok(Channels {
+            trial: add::<TrialEvent>(rec, &self.trial)?,
+            controller: add::<ControllerEvent>(rec, &self.controller)?,
+            probe: add::<TactileProbe>(rec, &self.probe)?,
+        })
+    }
+}
+
+fn add<M: RosMessage>(rec: &mut Recorder, topic: &str) -> Result<ChannelId, Error> {
+    rec.add_channel(topic, M::TYPE_NAME, &M::schema_text())
+}
+
+/// The channels of the three topics in one recording, from [`Topics::add_channels`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Channels {
+    /// TrialEvent messages.
+    pub trial: ChannelId,
+    /// ControllerEvent messages.
+    pub controller: ChannelId,
+    /// TactileProbe messages.
+    pub probe: ChannelId,
 }

@@ -382,6 +382,11 @@ impl FileState {
         }
     }
 
+    /// A [`ProblemKind::BadRecord`] at `offset`: a record of `opcode` that could not be used.
+    fn bad_record(&self, offset: u64, opcode: u8, detail: String) -> Problem {
+        self.problem(offset, None, ProblemKind::BadRecord { opcode, detail })
+    }
+
     fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), Error> {
         self.file
             .seek(SeekFrom::Start(offset))
@@ -1199,14 +1204,7 @@ fn plan_from_summary(
         match mcap::parse_record(op::METADATA, &buf[PREFIX as usize..]) {
             Ok(Record::Metadata(m)) => metadata.push((m.name, m.metadata)),
             Ok(_) => {}
-            Err(e) => problems.push(fs.problem(
-                mi.offset,
-                None,
-                ProblemKind::BadRecord {
-                    opcode: op::METADATA,
-                    detail: e.to_string(),
-                },
-            )),
+            Err(e) => problems.push(fs.bad_record(mi.offset, op::METADATA, e.to_string())),
         }
     }
     let counts = stats
@@ -1372,14 +1370,8 @@ fn scan_file(fs: &mut FileState, max_chunk: u64, stats: &mut ReadStats) -> Resul
             }
             op::SCHEMA | op::CHANNEL | op::METADATA => {
                 if len > MAX_RECORD_BYTES {
-                    fp.problems.push(fs.problem(
-                        pos,
-                        None,
-                        ProblemKind::BadRecord {
-                            opcode,
-                            detail: format!("{len} bytes: larger than {MAX_RECORD_BYTES}"),
-                        },
-                    ));
+                    let detail = format!("{len} bytes: larger than {MAX_RECORD_BYTES}");
+                    fp.problems.push(fs.bad_record(pos, opcode, detail));
                 } else {
                     let body = fs.read_vec(pos + PREFIX, len)?;
                     match mcap::parse_record(opcode, &body) {
@@ -1389,27 +1381,14 @@ fn scan_file(fs: &mut FileState, max_chunk: u64, stats: &mut ReadStats) -> Resul
                         Ok(Record::Channel(c)) => fs.add_channel(c),
                         Ok(Record::Metadata(m)) => fp.metadata.push((m.name, m.metadata)),
                         Ok(_) => {}
-                        Err(e) => fp.problems.push(fs.problem(
-                            pos,
-                            None,
-                            ProblemKind::BadRecord {
-                                opcode,
-                                detail: e.to_string(),
-                            },
-                        )),
+                        Err(e) => fp.problems.push(fs.bad_record(pos, opcode, e.to_string())),
                     }
                 }
             }
             op::MESSAGE if len > max_chunk => {
                 flush(&mut fp, &mut loose);
-                fp.problems.push(fs.problem(
-                    pos,
-                    None,
-                    ProblemKind::BadRecord {
-                        opcode,
-                        detail: format!("message of {len} bytes: larger than {max_chunk}"),
-                    },
-                ));
+                let detail = format!("message of {len} bytes: larger than {max_chunk}");
+                fp.problems.push(fs.bad_record(pos, opcode, detail));
             }
             op::MESSAGE => {
                 let n = usize::try_from(len.min(MESSAGE_HEADER as u64)).unwrap_or(0);

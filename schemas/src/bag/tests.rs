@@ -25,18 +25,38 @@ fn n_of(data: &[u8]) -> u32 {
     u32::from_le_bytes(data[4..8].try_into().unwrap())
 }
 
-/// Writes `msgs` (topic, log time, n) into a recording at `path`.
-fn record(path: &Path, options: RecordOptions, msgs: &[(&str, u64, u32)]) -> RecordingSummary {
+/// Writes `msgs` (topic, log time, n) into a recording at `path`: first a `graspbag` metadata
+/// record of `metadata` unless it is empty, then the messages as payloads of about `size` bytes,
+/// one `test_msgs/msg/Blob` channel per topic, published 1 ns after their log time.
+fn record_with(
+    path: &Path,
+    options: RecordOptions,
+    metadata: &[(&str, &str)],
+    msgs: &[(&str, u64, u32)],
+    size: usize,
+) -> RecordingSummary {
     let mut rec = Recorder::create(path, options).unwrap();
+    if !metadata.is_empty() {
+        let record = metadata
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        rec.set_metadata(GRASPBAG_METADATA, record).unwrap();
+    }
     let mut chans = BTreeMap::new();
     for (topic, t, n) in msgs {
         let ch = *chans.entry(*topic).or_insert_with(|| {
             rec.add_channel(topic, "test_msgs/msg/Blob", SCHEMA)
                 .unwrap()
         });
-        rec.write(ch, *t, *t + 1, &payload(*n, 300)).unwrap();
+        rec.write(ch, *t, *t + 1, &payload(*n, size)).unwrap();
     }
     rec.finish().unwrap()
+}
+
+/// Writes `msgs` (topic, log time, n) into a recording at `path`, payloads of 300 bytes.
+fn record(path: &Path, options: RecordOptions, msgs: &[(&str, u64, u32)]) -> RecordingSummary {
+    record_with(path, options, &[], msgs, 300)
 }
 
 /// Every event of a read, split into messages and problems.
@@ -372,25 +392,11 @@ fn a_file_without_summary_is_read_by_linear_scan() {
     msgs.extend(many("/camera", 1_002, 400));
     // Out of log-time order in the file: the scan still yields in log-time order.
     msgs.reverse();
-    let mut rec = Recorder::create(&path, small_chunks()).unwrap();
-    rec.set_metadata(
-        GRASPBAG_METADATA,
-        BTreeMap::from([("hand".to_string(), "{\"fingers\":3}".to_string())]),
-    )
-    .unwrap();
-    let mut chans = BTreeMap::new();
-    for (topic, t, n) in &msgs {
-        let ch = *chans.entry(*topic).or_insert_with(|| {
-            rec.add_channel(topic, "test_msgs/msg/Blob", SCHEMA)
-                .unwrap()
-        });
-        rec.write(ch, *t, *t, &payload(*n, 300)).unwrap();
-    }
-    rec.finish().unwrap();
+    let hand = [("hand", "{\"fingers\":3}")];
+    record_with(&path, small_chunks(), &hand, &msgs, 300);
     let bytes = std::fs::read(&path).unwrap();
-    let footer = mcap::read::footer(&bytes).unwrap();
-    // Cut before the DataEnd record (13 bytes before the summary): what a crashed recorder leaves.
-    let cut = footer.summary_start as usize - 13;
+    // Cut before the DataEnd record: what a crashed recorder leaves.
+    let cut = data_end(&bytes);
     assert_eq!(bytes[cut], op::DATA_END);
     let cut_path = dir.path().join("crashed.mcap");
     std::fs::write(&cut_path, &bytes[..cut]).unwrap();
@@ -427,31 +433,60 @@ fn a_file_without_summary_is_read_by_linear_scan() {
     assert!(reader.info().problems.is_empty());
 }
 
-/// Flips one byte at `at` in a copy of `path`.
-fn flipped(path: &Path, at: u64, dest: &Path) {
-    let mut bytes = std::fs::read(path).unwrap();
+/// A recording of 300 probes written with `options` into `dir`, damaged: the byte in the middle
+/// of chunk `k`'s (compressed) records flipped.
+struct DamagedChunk {
+    /// The damaged copy.
+    path: PathBuf,
+    /// The chunk indexes of the recording, in file order.
+    chunks: Vec<mcap::records::ChunkIndex>,
+    /// Messages per chunk, in file order.
+    per_chunk: Vec<usize>,
+    /// Reading the damaged copy.
+    msgs: Vec<BagMessage>,
+    problems: Vec<Problem>,
+}
+
+fn damage_chunk(dir: &Path, options: RecordOptions, k: usize) -> DamagedChunk {
+    let path = dir.join("whole.mcap");
+    record(&path, options, &many("/tactile/probe", 1_000, 300));
+    let chunks = chunk_indexes(&path);
+    let per_chunk = messages_per_chunk(&path);
+    let at = chunks[k].compressed_data_offset().unwrap() + chunks[k].compressed_size / 2;
+    let mut bytes = std::fs::read(&path).unwrap();
     bytes[at as usize] ^= 0x55;
-    std::fs::write(dest, bytes).unwrap();
+    let bad = dir.join("damaged.mcap");
+    std::fs::write(&bad, bytes).unwrap();
+    let (msgs, problems, _) = read_all(&bad, ReadOptions::default());
+    DamagedChunk {
+        path: bad,
+        chunks,
+        per_chunk,
+        msgs,
+        problems,
+    }
+}
+
+/// Where the DataEnd record of a recording starts (13 bytes before the summary): what a crashed
+/// recorder leaves is the file up to there.
+fn data_end(bytes: &[u8]) -> usize {
+    let footer = mcap::read::footer(bytes).unwrap();
+    footer.summary_start as usize - 13
 }
 
 #[test]
 fn a_chunk_with_a_crc_mismatch_is_reported_and_later_chunks_still_read() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("plain.mcap");
-    record(
-        &path,
-        small_chunks().with_compression(None),
-        &many("/tactile/probe", 1_000, 300),
-    );
-    let chunks = chunk_indexes(&path);
-    let per_chunk = messages_per_chunk(&path);
     let k = 2;
-    // A byte in the middle of the chunk's records: a payload byte, so only the CRC can tell.
-    let at = chunks[k].compressed_data_offset().unwrap() + chunks[k].compressed_size / 2;
-    let bad = dir.path().join("bad.mcap");
-    flipped(&path, at, &bad);
-
-    let (msgs, problems, _) = read_all(&bad, ReadOptions::default());
+    // Uncompressed, a byte in the middle of the chunk's records is a payload byte: only the CRC
+    // can tell.
+    let DamagedChunk {
+        path: bad,
+        chunks,
+        per_chunk,
+        msgs,
+        problems,
+    } = damage_chunk(dir.path(), small_chunks().with_compression(None), k);
     assert_eq!(problems.len(), 1, "{problems:?}");
     let p = &problems[0];
     assert_eq!(p.file, bad);
@@ -467,9 +502,8 @@ fn a_chunk_with_a_crc_mismatch_is_reported_and_later_chunks_still_read() {
 
     // The same damage in a file without summary: found by the planning scan.
     let bytes = std::fs::read(&bad).unwrap();
-    let footer = mcap::read::footer(&bytes).unwrap();
     let cut = dir.path().join("bad_cut.mcap");
-    std::fs::write(&cut, &bytes[..footer.summary_start as usize - 13]).unwrap();
+    std::fs::write(&cut, &bytes[..data_end(&bytes)]).unwrap();
     let (msgs, problems, _) = read_all(&cut, ReadOptions::default());
     assert_eq!(msgs.len(), 300 - per_chunk[k]);
     assert!(
@@ -483,18 +517,16 @@ fn a_chunk_with_a_crc_mismatch_is_reported_and_later_chunks_still_read() {
 #[test]
 fn a_damaged_zstd_chunk_is_reported_and_skipped() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("z.mcap");
-    record(&path, small_chunks(), &many("/tactile/probe", 1_000, 300));
-    let chunks = chunk_indexes(&path);
-    let per_chunk = messages_per_chunk(&path);
     let k = 1;
-    let at = chunks[k].compressed_data_offset().unwrap() + chunks[k].compressed_size / 2;
-    let bad = dir.path().join("zbad.mcap");
-    flipped(&path, at, &bad);
-    let (msgs, problems, _) = read_all(&bad, ReadOptions::default());
-    assert_eq!(problems.len(), 1, "{problems:?}");
-    assert_eq!(problems[0].offset, chunks[k].chunk_start_offset);
-    assert_eq!(msgs.len(), 300 - per_chunk[k]);
+    let d = damage_chunk(dir.path(), small_chunks(), k);
+    assert_eq!(d.problems.len(), 1, "{:?}", d.problems);
+    assert_eq!(d.problems[0].offset, d.chunks[k].chunk_start_offset);
+    assert_eq!(d.msgs.len(), 300 - d.per_chunk[k]);
+}
+
+/// The error opening `path` gives.
+fn open_err(path: &Path) -> Error {
+    BagReader::open(path, ReadOptions::default()).err().unwrap()
 }
 
 #[test]
@@ -502,24 +534,18 @@ fn bad_input_is_an_error_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"not an mcap file at all").unwrap();
-    let err = BagReader::open(&junk, ReadOptions::default())
-        .err()
-        .unwrap();
+    let err = open_err(&junk);
     assert!(matches!(&err, Error::BadMagic { path, offset: 0, .. } if path == &junk));
     assert!(err.to_string().contains("junk.mcap"), "{err}");
     assert!(err.to_string().contains("bad magic"), "{err}");
 
     let empty = dir.path().join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
-    let err = BagReader::open(&empty, ReadOptions::default())
-        .err()
-        .unwrap();
+    let err = open_err(&empty);
     assert!(matches!(err, Error::BadMagic { .. }), "{err}");
 
     let missing = dir.path().join("missing.mcap");
-    let err = BagReader::open(&missing, ReadOptions::default())
-        .err()
-        .unwrap();
+    let err = open_err(&missing);
     assert!(
         matches!(&err, Error::NotFound { path } if path == &missing),
         "{err}"
@@ -527,9 +553,7 @@ fn bad_input_is_an_error_naming_the_file() {
 
     let not_bag = dir.path().join("notbag");
     std::fs::create_dir(&not_bag).unwrap();
-    let err = BagReader::open(&not_bag, ReadOptions::default())
-        .err()
-        .unwrap();
+    let err = open_err(&not_bag);
     assert!(matches!(err, Error::NotABag { .. }), "{err}");
 
     let bag = dir.path().join("bag");
@@ -539,7 +563,7 @@ fn bad_input_is_an_error_naming_the_file() {
         "rosbag2_bagfile_information: [\n",
     )
     .unwrap();
-    let err = BagReader::open(&bag, ReadOptions::default()).err().unwrap();
+    let err = open_err(&bag);
     assert!(matches!(&err, Error::Metadata { path, .. } if path == &bag.join("metadata.yaml")));
     assert!(err.to_string().contains("metadata.yaml"), "{err}");
 
@@ -547,9 +571,7 @@ fn bad_input_is_an_error_naming_the_file() {
     let mut md = BagMetadata::read(&bag2.join("metadata.yaml")).unwrap();
     md.relative_file_paths.push("b2_1.mcap".into());
     std::fs::write(bag2.join("metadata.yaml"), md.to_yaml()).unwrap();
-    let err = BagReader::open(&bag2, ReadOptions::default())
-        .err()
-        .unwrap();
+    let err = open_err(&bag2);
     match &err {
         Error::MissingBagFiles { missing, .. } => assert_eq!(missing, &[bag2.join("b2_1.mcap")]),
         other => panic!("{other}"),
@@ -559,9 +581,7 @@ fn bad_input_is_an_error_naming_the_file() {
     md.relative_file_paths.pop();
     md.storage_identifier = "sqlite3".into();
     std::fs::write(bag2.join("metadata.yaml"), md.to_yaml()).unwrap();
-    let err = BagReader::open(&bag2, ReadOptions::default())
-        .err()
-        .unwrap();
+    let err = open_err(&bag2);
     assert!(err.to_string().contains("sqlite3"), "{err}");
 }
 
@@ -833,21 +853,8 @@ fn hostile_mutations_never_panic() {
     let path = dir.path().join("small.mcap");
     let mut msgs = many("/a", 1_000, 40);
     msgs.extend(many("/b", 1_005, 40));
-    let mut rec = Recorder::create(&path, RecordOptions::default().with_chunk_size(1024)).unwrap();
-    rec.set_metadata(
-        GRASPBAG_METADATA,
-        BTreeMap::from([("k".into(), "{}".into())]),
-    )
-    .unwrap();
-    let mut chans = BTreeMap::new();
-    for (topic, t, n) in &msgs {
-        let ch = *chans.entry(*topic).or_insert_with(|| {
-            rec.add_channel(topic, "test_msgs/msg/Blob", SCHEMA)
-                .unwrap()
-        });
-        rec.write(ch, *t, *t, &payload(*n, 40)).unwrap();
-    }
-    rec.finish().unwrap();
+    let options = RecordOptions::default().with_chunk_size(1024);
+    record_with(&path, options, &[("k", "{}")], &msgs, 40);
     let bytes = std::fs::read(&path).unwrap();
     let target = dir.path().join("mutant.mcap");
     let check = |data: &[u8], what: &str| {

@@ -65,74 +65,105 @@ fn section(name: &str, text: &str) -> String {
     format!("\n{RULE}\nMSG: {name}\n{text}")
 }
 
+/// A schema text: `msg`, then a section for each of `deps` (`pkg/Type`, `.msg` text).
+fn with_sections(msg: &str, deps: &[(&str, &str)]) -> String {
+    let mut text = msg.to_string();
+    for (name, dep) in deps {
+        text.push_str(&section(name, dep));
+    }
+    text
+}
+
+/// Asserts that `schema_text(type_name)` is `msg` with `deps`'s sections; returns it.
+fn assert_schema_text(type_name: &str, msg: &str, deps: &[(&str, &str)]) -> String {
+    let expected = with_sections(msg, deps);
+    assert_eq!(schema_text(type_name).unwrap(), expected, "{type_name}");
+    expected
+}
+
 #[test]
 fn schema_text_is_what_rosbag2_writes() {
     assert_eq!(RULE.len(), 80);
+    // Each type's `.msg` text, then its dependencies depth-first, direct ones sorted.
     // TactileProbe's direct dependencies, sorted: graspbag_msgs/Contact, std_msgs/Header.
-    let expected = [
-        TACTILE_PROBE_MSG.to_string(),
-        section("graspbag_msgs/Contact", CONTACT_MSG),
-        section("geometry_msgs/Point", POINT_MSG),
-        section("geometry_msgs/Vector3", VECTOR3_MSG),
-        section("std_msgs/Header", HEADER_MSG),
-        section("builtin_interfaces/Time", TIME_MSG),
-    ]
-    .concat();
-    assert_eq!(
-        schema_text("graspbag_msgs/msg/TactileProbe").unwrap(),
-        expected
+    let probe = assert_schema_text(
+        "graspbag_msgs/msg/TactileProbe",
+        TACTILE_PROBE_MSG,
+        &[
+            ("graspbag_msgs/Contact", CONTACT_MSG),
+            ("geometry_msgs/Point", POINT_MSG),
+            ("geometry_msgs/Vector3", VECTOR3_MSG),
+            ("std_msgs/Header", HEADER_MSG),
+            ("builtin_interfaces/Time", TIME_MSG),
+        ],
     );
-    assert_eq!(schema_text("graspbag_msgs/TactileProbe").unwrap(), expected);
-    assert_eq!(TactileProbe::schema_text(), expected);
-
-    let expected = [
-        TRIAL_EVENT_MSG.to_string(),
-        section("graspbag_msgs/ObjectDescription", OBJECT_DESCRIPTION_MSG),
-        section("geometry_msgs/Pose", POSE_MSG),
-        section("geometry_msgs/Point", POINT_MSG),
-        section("geometry_msgs/Quaternion", QUATERNION_MSG),
-        section("std_msgs/Header", HEADER_MSG),
-        section("builtin_interfaces/Time", TIME_MSG),
-    ]
-    .concat();
-    assert_eq!(
-        schema_text("graspbag_msgs/msg/TrialEvent").unwrap(),
-        expected
+    assert_eq!(schema_text("graspbag_msgs/TactileProbe").unwrap(), probe);
+    assert_eq!(TactileProbe::schema_text(), probe);
+    assert_schema_text(
+        "graspbag_msgs/msg/TrialEvent",
+        TRIAL_EVENT_MSG,
+        &[
+            ("graspbag_msgs/ObjectDescription", OBJECT_DESCRIPTION_MSG),
+            ("geometry_msgs/Pose", POSE_MSG),
+            ("geometry_msgs/Point", POINT_MSG),
+            ("geometry_msgs/Quaternion", QUATERNION_MSG),
+            ("std_msgs/Header", HEADER_MSG),
+            ("builtin_interfaces/Time", TIME_MSG),
+        ],
     );
-
-    let expected = [
-        CONTROLLER_EVENT_MSG.to_string(),
-        section("std_msgs/Header", HEADER_MSG),
-        section("builtin_interfaces/Time", TIME_MSG),
-    ]
-    .concat();
-    assert_eq!(
-        schema_text("graspbag_msgs/msg/ControllerEvent").unwrap(),
-        expected
+    assert_schema_text(
+        "graspbag_msgs/msg/ControllerEvent",
+        CONTROLLER_EVENT_MSG,
+        &[
+            ("std_msgs/Header", HEADER_MSG),
+            ("builtin_interfaces/Time", TIME_MSG),
+        ],
     );
-
-    let expected = [
-        CONTACT_MSG.to_string(),
-        section("geometry_msgs/Point", POINT_MSG),
-        section("geometry_msgs/Vector3", VECTOR3_MSG),
-    ]
-    .concat();
-    assert_eq!(schema_text("graspbag_msgs/msg/Contact").unwrap(), expected);
-
-    let expected = [
-        OBJECT_DESCRIPTION_MSG.to_string(),
-        section("geometry_msgs/Pose", POSE_MSG),
-        section("geometry_msgs/Point", POINT_MSG),
-        section("geometry_msgs/Quaternion", QUATERNION_MSG),
-    ]
-    .concat();
-    assert_eq!(
-        schema_text("graspbag_msgs/msg/ObjectDescription").unwrap(),
-        expected
+    assert_schema_text(
+        "graspbag_msgs/msg/Contact",
+        CONTACT_MSG,
+        &[
+            ("geometry_msgs/Point", POINT_MSG),
+            ("geometry_msgs/Vector3", VECTOR3_MSG),
+        ],
+    );
+    assert_schema_text(
+        "graspbag_msgs/msg/ObjectDescription",
+        OBJECT_DESCRIPTION_MSG,
+        &[
+            ("geometry_msgs/Pose", POSE_MSG),
+            ("geometry_msgs/Point", POINT_MSG),
+            ("geometry_msgs/Quaternion", QUATERNION_MSG),
+        ],
     );
 
     assert_eq!(schema_text("sensor_msgs/msg/JointState"), None);
     assert_eq!(schema_text("nonsense"), None);
+}
+
+#[test]
+fn schema_text_of_another_type_takes_our_dependencies() {
+    assert_eq!(
+        schema_text_of(TactileProbe::TYPE_NAME, TACTILE_PROBE_MSG).unwrap(),
+        TactileProbe::schema_text()
+    );
+    let own = "std_msgs/Header header\nContact[] contacts\nuint8[] data\n";
+    let text = schema_text_of("graspbag_msgs/msg/Bulk", own).unwrap();
+    let expected = with_sections(
+        own,
+        &[
+            // A bare type name is taken to be in the type's own package.
+            ("graspbag_msgs/Contact", CONTACT_MSG),
+            ("geometry_msgs/Point", POINT_MSG),
+            ("geometry_msgs/Vector3", VECTOR3_MSG),
+            ("std_msgs/Header", HEADER_MSG),
+            ("builtin_interfaces/Time", TIME_MSG),
+        ],
+    );
+    assert_eq!(text, expected);
+    assert!(Plan::from_schema("graspbag_msgs/msg/Bulk", &text).is_ok());
+    assert_eq!(schema_text_of("p/msg/X", "sensor_msgs/Image image\n"), None);
+    assert_eq!(schema_text_of("nonsense", "int32 x\n"), None);
 }
 
 #[test]
