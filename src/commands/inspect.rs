@@ -59,7 +59,11 @@ fn write_table(out: &mut impl Write, r: &InspectReport) -> std::io::Result<()> {
         .map(|(label, n)| {
             format!(
                 "{}: {n}",
-                if label.is_empty() { "unlabelled" } else { label }
+                if label.is_empty() {
+                    "unlabelled"
+                } else {
+                    label
+                }
             )
         })
         .collect();
