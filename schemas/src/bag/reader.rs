@@ -990,7 +990,8 @@ fn plan_file(fs: &mut FileState, max_chunk: u64, stats: &mut ReadStats) -> Resul
     }
 
     let mut problems = Vec::new();
-    if let Some(summary_start) = read_footer(fs)?
+    let footer = read_footer(fs)?;
+    if let Some(summary_start) = footer
         && summary_start != 0
     {
         if summary_start < 8 || summary_start > fs.size - FOOTER_AND_MAGIC {
@@ -1019,7 +1020,7 @@ fn plan_file(fs: &mut FileState, max_chunk: u64, stats: &mut ReadStats) -> Resul
             }
         }
     }
-    let mut fp = scan_file(fs, max_chunk, stats)?;
+    let mut fp = scan_file(fs, max_chunk, footer.is_some(), stats)?;
     problems.append(&mut fp.problems);
     fp.problems = problems;
     Ok(fp)
@@ -1224,8 +1225,14 @@ fn plan_from_summary(
 
 /// Plans a file without a usable summary by walking its records once. Chunks are decompressed
 /// (channel definitions live inside them) and checked; damaged ones are reported here and left
-/// out of the plan.
-fn scan_file(fs: &mut FileState, max_chunk: u64, stats: &mut ReadStats) -> Result<FilePlan, Error> {
+/// out of the plan. A file without a footer (`has_footer` false) whose data section ends whole
+/// was cut, or left unfinished, in its summary: that is reported too, though no message is lost.
+fn scan_file(
+    fs: &mut FileState,
+    max_chunk: u64,
+    has_footer: bool,
+    stats: &mut ReadStats,
+) -> Result<FilePlan, Error> {
     let mut fp = FilePlan {
         plans: Vec::new(),
         problems: Vec::new(),
@@ -1424,7 +1431,22 @@ fn scan_file(fs: &mut FileState, max_chunk: u64, stats: &mut ReadStats) -> Resul
                 }
             }
             // The data section ends here; whatever follows is a summary we could not use.
-            op::DATA_END | op::FOOTER => break,
+            op::DATA_END | op::FOOTER => {
+                if !has_footer {
+                    fp.problems.push(
+                        fs.problem(
+                            pos,
+                            None,
+                            ProblemKind::BadSummary {
+                                detail: "no footer: the file was cut, or left unfinished, after its data \
+                                     section, and every message is whole"
+                                .to_owned(),
+                            },
+                        ),
+                    );
+                }
+                break;
+            }
             _ => {}
         }
         pos = next;
