@@ -11,6 +11,7 @@ pub mod error;
 pub mod inspect;
 pub mod interop;
 pub mod msgs;
+pub mod rihs01;
 pub mod ros2msg;
 pub mod tables;
 pub mod topics;

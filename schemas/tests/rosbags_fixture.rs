@@ -98,3 +98,36 @@ fn every_message_equals_what_rosbags_wrote() {
         }
     }
 }
+
+/// Our RIHS01 hash of every topic's type, computed from the schema text in the file, is the
+/// one rosbags wrote into metadata.yaml: our three types, sensor_msgs/JointState (sequences of
+/// strings and doubles, a nested Header) and std_msgs/String.
+#[test]
+fn type_hashes_are_the_ones_rosbags_wrote() {
+    let reader = BagReader::open(
+        fixture_dir().join("rosbags_session"),
+        ReadOptions::default(),
+    )
+    .unwrap();
+    let expected: BTreeMap<String, String> = reader
+        .info()
+        .bag_metadata
+        .as_ref()
+        .unwrap()
+        .topics
+        .iter()
+        .map(|t| (t.name.clone(), t.type_description_hash.clone()))
+        .collect();
+    assert_eq!(expected.len(), 5);
+    let mut got: BTreeMap<String, String> = BTreeMap::new();
+    for event in reader {
+        let Event::Message(m) = event.unwrap() else {
+            continue;
+        };
+        if !got.contains_key(m.topic()) {
+            let plan = Plan::from_schema(m.type_name(), m.schema_text()).unwrap();
+            got.insert(m.topic().to_owned(), plan.rihs01().unwrap());
+        }
+    }
+    assert_eq!(got, expected);
+}

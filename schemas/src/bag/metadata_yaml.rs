@@ -3,7 +3,8 @@
 //!
 //! We write **version 8** (the format of rosbag2 in Iron, and what Python `rosbags` writes):
 //! `offered_qos_profiles` is a YAML *string* holding the serialized profile list, the same string
-//! as the MCAP channel metadata; `type_description_hash` is left empty; `ros_distro` and
+//! as the MCAP channel metadata; `type_description_hash` is the type's RIHS01 hash
+//! ([`crate::rihs01`]) or empty; `ros_distro` and
 //! `custom_data` are present. Reading accepts versions 4 to 9 (in version 9, Jazzy, the QoS
 //! profiles are a YAML list instead of a string; the reader does not need them).
 

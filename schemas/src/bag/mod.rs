@@ -14,8 +14,10 @@
 //!   the text rosbag2 (Humble/Iron) records for a reliable, volatile publisher — rosbag2 reads the
 //!   offered profile from the ROS graph, which reports history as UNKNOWN (3) and depth 0
 //!   whatever the publisher's keep-last depth; durations are "infinite".
-//! - metadata.yaml version 8 ([`metadata_yaml`]) with the same QoS string, and an empty
-//!   `type_description_hash` (rosbags refuses a wrong hash; an empty one it accepts).
+//! - metadata.yaml version 8 ([`metadata_yaml`]) with the same QoS string, and each topic's
+//!   `type_description_hash`: its type's true RIHS01 hash ([`crate::rihs01`]), or empty for a
+//!   type that has none we can vouch for (rosbags refuses a wrong hash; an empty one it
+//!   accepts).
 //! - The `graspbag` MCAP Metadata record, through [`Recorder::set_metadata`].
 //!
 //! # Reading

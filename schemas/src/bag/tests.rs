@@ -130,7 +130,11 @@ fn bag_directory_round_trip_with_rosbag2_metadata() {
         .unwrap();
     assert_eq!(probe.message_count, 50);
     assert_eq!(probe.serialization_format, "cdr");
-    assert_eq!(probe.type_description_hash, "");
+    // test_msgs/msg/Blob's RIHS01 hash, as rosbags 0.11.9 computes it.
+    assert_eq!(
+        probe.type_description_hash,
+        "RIHS01_5c1a05ac236575213ec1060167950a8b321bd9ddc9acd5f16e5b9cb7f21b5e69"
+    );
     assert_eq!(probe.offered_qos_profiles, DEFAULT_QOS_PROFILES);
 
     let file = &summary.files[0];
@@ -431,6 +435,37 @@ fn a_file_without_summary_is_read_by_linear_scan() {
         "{\"fingers\":3}"
     );
     assert!(reader.info().problems.is_empty());
+}
+
+/// Regression: a file cut inside its summary (or in its footer) was read as if whole, with no
+/// problem reported. Every message is still whole, so it is a warning (BadSummary), not damage.
+#[test]
+fn a_file_cut_after_its_data_section_says_so_and_loses_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("full.mcap");
+    let msgs = many("/tactile/probe", 1_000, 300);
+    record_with(&path, small_chunks(), &[], &msgs, 300);
+    let bytes = std::fs::read(&path).unwrap();
+    let data_end = data_end(&bytes);
+    let after_data_end = data_end + 13;
+    for cut in [
+        after_data_end,
+        after_data_end + 1,
+        (after_data_end + bytes.len()) / 2,
+        bytes.len() - 1,
+    ] {
+        let cut_path = dir.path().join(format!("cut-{cut}.mcap"));
+        std::fs::write(&cut_path, &bytes[..cut]).unwrap();
+        let (got, problems, _) = read_all(&cut_path, ReadOptions::default());
+        assert_eq!(got.len(), 300, "cut at {cut}");
+        assert_eq!(problems.len(), 1, "cut at {cut}: {problems:?}");
+        assert!(
+            matches!(&problems[0].kind, ProblemKind::BadSummary { detail } if detail.starts_with("no footer")),
+            "cut at {cut}: {}",
+            problems[0]
+        );
+        assert_eq!(problems[0].offset, data_end as u64);
+    }
 }
 
 /// A recording of 300 probes written with `options` into `dir`, damaged: the byte in the middle

@@ -14,6 +14,7 @@ use super::metadata_yaml::{
 };
 use super::{DEFAULT_QOS_PROFILES, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use crate::error::Error;
+use crate::ros2msg::Plan;
 
 /// The MCAP header's library string.
 pub const LIBRARY: &str = concat!("graspbag/", env!("CARGO_PKG_VERSION"), " (mcap-rust)");
@@ -82,6 +83,8 @@ struct TopicEntry {
     topic: String,
     type_name: String,
     schema_text: String,
+    /// RIHS01 of the type, or "" when it has none (crate::rihs01).
+    type_hash: String,
     count: u64,
 }
 
@@ -321,6 +324,10 @@ impl Recorder {
                 topic: topic.to_string(),
                 type_name: type_name.to_string(),
                 schema_text: schema_text.to_string(),
+                type_hash: Plan::from_schema(type_name, schema_text)
+                    .ok()
+                    .and_then(|plan| plan.rihs01())
+                    .unwrap_or_default(),
                 count: 0,
             },
         );
@@ -424,7 +431,7 @@ impl Recorder {
                             type_name: t.type_name.clone(),
                             serialization_format: MESSAGE_ENCODING.to_string(),
                             offered_qos_profiles: self.options.offered_qos_profiles.clone(),
-                            type_description_hash: String::new(),
+                            type_description_hash: t.type_hash.clone(),
                             message_count: t.count,
                         })
                         .collect(),
