@@ -7,7 +7,8 @@
 //! message (same topic, same payload bytes) are dropped before decoding.
 //!
 //! Damage the reader reports becomes a stretch of log time ([`Damage`]): a damaged chunk's
-//! message times; for a truncated or unfinished tail, from the last whole message on; when the
+//! message times; for a tail cut inside a chunk, from that chunk's first log time (its header
+//! says it) on; for another truncated or unfinished tail, from the last whole message on; when the
 //! reader does not know the times, the whole recording. A message of a wanted topic that does not
 //! decode is damage at its log time. A summary the reader could not use (it scanned the file
 //! instead) is only a warning.

@@ -340,6 +340,49 @@ fn a_truncated_recording_keeps_its_complete_trials() {
     assert!(!strict_out.join("manifest.json").exists());
 }
 
+/// A cut inside any chunk drops exactly the trials still open when that chunk began: every
+/// message before it is whole. Regression: the lost stretch began at the last whole message,
+/// so a trial whose ENDED was that message was dropped too.
+#[test]
+fn a_truncation_drops_exactly_the_trials_open_at_the_cut_chunk() {
+    let tmp = tempfile::tempdir().unwrap();
+    let full = tmp.path().join("full.mcap");
+    // The first chunk size (the writer is deterministic) at which some chunk ends with a
+    // trial's ENDED: the regression's case.
+    let (bytes, spans, chunks) = (512..4096)
+        .step_by(16)
+        .find_map(|chunk_size| {
+            let mut r = Rec::create(&full, RecordOptions::default().with_chunk_size(chunk_size));
+            for id in 0..12 {
+                r.trial(id, 3 + id % 5, Some(2), 0.2);
+            }
+            let spans = r.finish();
+            let bytes = std::fs::read(&full).unwrap();
+            std::fs::remove_file(&full).unwrap();
+            let chunks = mcap::Summary::read(&bytes).unwrap().unwrap().chunk_indexes;
+            let ends_a_trial = |c: &mcap::records::ChunkIndex| {
+                spans.values().any(|&(_, end)| end == c.message_end_time)
+            };
+            let n = chunks.len();
+            (n >= 4 && chunks[..n - 1].iter().any(ends_a_trial)).then_some((bytes, spans, chunks))
+        })
+        .expect("some chunk size puts a chunk boundary right after an ENDED");
+    for (k, chunk) in chunks.iter().enumerate().skip(1) {
+        let path = tmp.path().join(format!("cut-{k}.mcap"));
+        let cut = chunk.chunk_start_offset + chunk.chunk_length / 2;
+        std::fs::write(&path, &bytes[..cut as usize]).unwrap();
+        let out = tmp.path().join(format!("ds-{k}"));
+        ingest_one(&path, &out).unwrap();
+        let (_, trials) = read_table(&out.join("trials.parquet"));
+        let expected: Vec<u32> = spans
+            .iter()
+            .filter(|(_, (_, end))| *end < chunk.message_start_time)
+            .map(|(&id, _)| id)
+            .collect();
+        assert_eq!(u32s(&trials, "trial_id"), expected, "cut inside chunk {k}");
+    }
+}
+
 #[test]
 fn a_damaged_chunk_drops_every_trial_it_overlaps() {
     let tmp = tempfile::tempdir().unwrap();

@@ -1286,8 +1286,10 @@ fn scan_file(
             if opcode == op::CHUNK && available >= 16 {
                 let mut head = [0u8; 16];
                 fs.read_at(pos + PREFIX, &mut head)?;
+                // Every message lost is in this chunk, and its header gives their earliest log
+                // time: what came before it is whole (a trial that ended there is not cut).
                 if let Some((a, _)) = chunk_time_range(&head) {
-                    range = Some((last_time.map_or(a, |t| t.min(a)), u64::MAX));
+                    range = Some((a, u64::MAX));
                 }
             }
             fp.problems.push(fs.problem(
