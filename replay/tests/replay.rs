@@ -11,8 +11,7 @@ use learn::policy::{LearnedPolicy, PolicyFile};
 use replay::walk::{ReplayPolicy, observations};
 use replay::{ReplayOptions, Source, TrialResult};
 use schemas::bag::{RecordOptions, Recorder};
-use schemas::msgs::{ControllerEvent, RosMessage, TactileProbe, TrialEvent};
-use sim::record::{Message, record_session, trial_messages};
+use sim::record::record_session;
 use sim::{SimSettings, Simulator};
 
 fn fixture_policy() -> PolicyFile {
@@ -47,38 +46,10 @@ fn record(dir: &Path, name: &str, sim: &Simulator, records: &[TrialRecord]) -> P
 fn record_without_world(dir: &Path, name: &str, records: &[TrialRecord]) -> PathBuf {
     let bag = dir.join(name);
     let mut rec = Recorder::create_bag(&bag, RecordOptions::default()).unwrap();
-    let trial = rec
-        .add_channel(
-            schemas::topics::TRIAL,
-            TrialEvent::TYPE_NAME,
-            &TrialEvent::schema_text(),
-        )
+    let channels = schemas::topics::Topics::default()
+        .add_channels(&mut rec)
         .unwrap();
-    let controller = rec
-        .add_channel(
-            schemas::topics::CONTROLLER,
-            ControllerEvent::TYPE_NAME,
-            &ControllerEvent::schema_text(),
-        )
-        .unwrap();
-    let probe = rec
-        .add_channel(
-            schemas::topics::PROBE,
-            TactileProbe::TYPE_NAME,
-            &TactileProbe::schema_text(),
-        )
-        .unwrap();
-    for r in records {
-        for m in trial_messages(r) {
-            let channel = match m.message {
-                Message::Trial(_) => trial,
-                Message::Controller(_) => controller,
-                Message::Probe(_) => probe,
-            };
-            let t = m.stamp_ns as u64;
-            rec.write(channel, t, t, &m.message.to_cdr()).unwrap();
-        }
-    }
+    sim::record::write_trials(&mut rec, channels, records).unwrap();
     rec.finish().unwrap();
     bag
 }

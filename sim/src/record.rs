@@ -17,7 +17,7 @@ use schemas::msgs::{
     Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
     TactileProbe, Time, TrialEvent, Vector3,
 };
-use schemas::topics;
+use schemas::topics::{self, Channels, Topics};
 
 /// Stamp of trial 0's STARTED: 2026-01-01T00:00:00Z.
 pub const STAMP_ORIGIN_NS: i64 = 1_767_225_600_000_000_000;
@@ -228,34 +228,31 @@ pub fn record_session(
     metadata: BTreeMap<String, String>,
 ) -> Result<RecordingSummary, BagError> {
     let mut recorder = Recorder::create_bag(dir, RecordOptions::default())?;
-    let trial = recorder.add_channel(
-        topics::TRIAL,
-        TrialEvent::TYPE_NAME,
-        &TrialEvent::schema_text(),
-    )?;
-    let controller = recorder.add_channel(
-        topics::CONTROLLER,
-        ControllerEvent::TYPE_NAME,
-        &ControllerEvent::schema_text(),
-    )?;
-    let probe = recorder.add_channel(
-        topics::PROBE,
-        TactileProbe::TYPE_NAME,
-        &TactileProbe::schema_text(),
-    )?;
+    let channels = Topics::default().add_channels(&mut recorder)?;
     recorder.set_metadata("graspbag", metadata)?;
+    write_trials(&mut recorder, channels, trials)?;
+    recorder.finish()
+}
+
+/// Writes `trials` on the three protocol topics' `channels` of `recorder`, in the order given,
+/// log time = header stamp.
+pub fn write_trials(
+    recorder: &mut Recorder,
+    channels: Channels,
+    trials: &[TrialRecord],
+) -> Result<(), BagError> {
     for record in trials {
         for m in trial_messages(record) {
             let channel = match m.message {
-                Message::Trial(_) => trial,
-                Message::Controller(_) => controller,
-                Message::Probe(_) => probe,
+                Message::Trial(_) => channels.trial,
+                Message::Controller(_) => channels.controller,
+                Message::Probe(_) => channels.probe,
             };
             let t = u64::try_from(m.stamp_ns).unwrap_or(0);
             recorder.write(channel, t, t, &m.message.to_cdr())?;
         }
     }
-    recorder.finish()
+    Ok(())
 }
 
 #[cfg(test)]
