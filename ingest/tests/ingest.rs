@@ -1,5 +1,7 @@
 //! End-to-end tests of `ingest::ingest` on recordings written with the schemas Recorder.
 
+#![allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
+
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};

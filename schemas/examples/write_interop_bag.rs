@@ -225,6 +225,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     recorder.finish()?;
     let json = serde_json::json!({ "generator": "schemas/examples/write_interop_bag.rs", "topics": expected });
+    // The check's expected values, beside a recording that is itself written atomically.
+    #[allow(clippy::disallowed_methods)]
     std::fs::write(dir.join("bag.json"), serde_json::to_string_pretty(&json)?)?;
     println!("wrote {} messages to {}", written.len(), bag.display());
     Ok(())

@@ -6,6 +6,8 @@
 //!
 //! Run a part with `cargo test --release --test e2e -- replay::`.
 
+#![allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
+
 mod cli;
 mod figures;
 mod offline;

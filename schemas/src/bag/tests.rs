@@ -1,5 +1,7 @@
 //! Tests of the recorder and the reader on recordings built in a temporary directory.
 
+#![allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
