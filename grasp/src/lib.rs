@@ -9,6 +9,8 @@
 //! assert_eq!(ContactSet::ALL.map(|c| c.as_str()), ["T1", "T2", "12", "T12"]);
 //! ```
 
+#![deny(missing_docs)]
+
 pub mod contact;
 pub mod controller;
 pub mod epsilon;

@@ -78,6 +78,8 @@
 //! assert!(record.steps.len() <= 50 && record.outcome.score >= 0.0);
 //! ```
 
+#![deny(missing_docs)]
+
 pub mod error;
 pub mod hardness;
 pub mod object;
