@@ -1,7 +1,7 @@
 //! Messages of any `ros2msg` schema as Arrow record batches: one row per message, one column per
 //! top-level field, built straight from CDR payloads by following a [`Plan`].
 //!
-//! [`arrow_schema`] gives the Arrow schema of a plan; a [`MessageBatchBuilder`] takes payloads
+//! [`arrow_schema()`] gives the Arrow schema of a plan; a [`MessageBatchBuilder`] takes payloads
 //! with [`append`](MessageBatchBuilder::append) (or decoded [`Value`]s with
 //! [`append_value`](MessageBatchBuilder::append_value)) and hands back a [`RecordBatch`] on
 //! [`finish`](MessageBatchBuilder::finish). The caller finishes every N rows, so memory stays
