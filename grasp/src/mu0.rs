@@ -568,11 +568,7 @@ impl Problem {
             a.push(row + 2, 3 * i + 2, -1.0);
             b.extend([0.0, 0.0, 0.0]);
         }
-        let mut cones = vec![
-            SupportedConeT::ZeroConeT(r),
-            SupportedConeT::NonnegativeConeT(2 * k),
-        ];
-        cones.extend((0..k).map(|_| SupportedConeT::SecondOrderConeT(3)));
+        let cones = cones(r, k);
         let mut q = vec![0.0; n];
         q[z] = 1.0;
         match self.solve(n, &q, a, &b, &cones, theta)? {
@@ -602,11 +598,7 @@ impl Problem {
             a.push(row + 2, 3 * i + 2, -1.0);
             b.extend([0.0, 0.0, 0.0]);
         }
-        let mut cones = vec![
-            SupportedConeT::ZeroConeT(r),
-            SupportedConeT::NonnegativeConeT(2 * k),
-        ];
-        cones.extend((0..k).map(|_| SupportedConeT::SecondOrderConeT(3)));
+        let cones = cones(r, k);
         let mut q = vec![1.0; n];
         for i in 0..k {
             q[3 * i + 1] = 0.0;
@@ -789,6 +781,17 @@ impl Triplets {
         self.cols.push(col);
         self.vals.push(val);
     }
+}
+
+/// The cones of both programs: `r` equilibrium rows (zero cone), the `2k` bounds on the λᵢ
+/// (non-negative cone), then one second-order cone of 3 rows per contact.
+fn cones(r: usize, k: usize) -> Vec<SupportedConeT<Real>> {
+    let mut cones = vec![
+        SupportedConeT::ZeroConeT(r),
+        SupportedConeT::NonnegativeConeT(2 * k),
+    ];
+    cones.extend((0..k).map(|_| SupportedConeT::SecondOrderConeT(3)));
+    cones
 }
 
 #[cfg(test)]
