@@ -1,0 +1,93 @@
+//! Replay's cost (not a test): replaying a learned policy against recorded `explore` trials,
+//! against running the same policy online on the same objects in the simulator, in the same
+//! process, alternating, on one thread and on every core. Replay reads and decodes the recording,
+//! follows the log, and re-probes from each trial's first disagreement; online runs every probe.
+//!
+//! `cargo bench -p replay --bench replay`
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use grasp::policies::Explore;
+use grasp::trial::TrialSpec;
+use learn::policy::{LearnedPolicy, PolicyFile};
+use replay::ReplayOptions;
+use sim::record::record_session;
+use sim::{SimSettings, Simulator, run_trials};
+
+const TRIALS: u32 = 600;
+const ROUNDS: usize = 3;
+
+fn main() {
+    let sim = Simulator::new(SimSettings::default().with_seed(101)).expect("settings");
+    let specs: Vec<TrialSpec> = (0..TRIALS)
+        .map(|index| TrialSpec {
+            index,
+            family: None,
+        })
+        .collect();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let session = dir.path().join("explore-s101-0000");
+    let logged = run_trials(&sim, &specs, |_| Explore::new());
+    let summary =
+        record_session(&session, &logged, sim.settings().to_metadata_record()).expect("recording");
+    let bytes: u64 = summary
+        .files
+        .iter()
+        .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
+        .sum();
+    println!(
+        "{TRIALS} explore trials recorded: {} messages, {:.1} MB",
+        summary.message_count,
+        bytes as f64 / 1e6
+    );
+
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/replay/policy.json");
+    let policy = LearnedPolicy::new(&PolicyFile::read(&file).expect("fixture policy"));
+    let options = ReplayOptions::default();
+    let inputs: Vec<PathBuf> = vec![session];
+
+    let start = Instant::now();
+    let recording = replay::input::read_recording(&inputs[0], &options.topics).expect("reading");
+    println!(
+        "reading the recording alone (decode, assemble {} trials): {:.3} s",
+        recording.trials.len(),
+        start.elapsed().as_secs_f64()
+    );
+
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for threads in [1, cores] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        let (mut online, mut replayed, mut summarised) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..ROUNDS {
+            let start = Instant::now();
+            let records = pool.install(|| run_trials(&sim, &specs, |_| policy.clone()));
+            online.push(start.elapsed().as_secs_f64());
+            assert_eq!(records.len(), specs.len());
+
+            let start = Instant::now();
+            let run = pool
+                .install(|| replay::replay(&policy, &inputs, &options, &|_| {}))
+                .expect("replay");
+            replayed.push(start.elapsed().as_secs_f64());
+            assert_eq!(run.results.len(), specs.len());
+
+            let start = Instant::now();
+            let s = pool.install(|| run.summary(&options));
+            summarised.push(start.elapsed().as_secs_f64());
+            std::hint::black_box(s);
+        }
+        let best = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+        let (o, r, s) = (best(&online), best(&replayed), best(&summarised));
+        println!(
+            "{threads} thread(s), best of {ROUNDS}: online {:.0} trials/s ({o:.3} s), replay {:.0} \
+             trials/s ({r:.3} s; ×{:.2} the online time), summary with bootstrap {s:.3} s",
+            f64::from(TRIALS) / o,
+            f64::from(TRIALS) / r,
+            r / o,
+        );
+    }
+}
