@@ -8,7 +8,8 @@
 //!
 //! Damage the reader reports becomes a stretch of log time ([`Damage`]): a damaged chunk's
 //! message times; for a tail cut inside a chunk, from that chunk's first log time (its header
-//! says it) on; for another truncated or unfinished tail, from the last whole message on; when the
+//! says it) on; for another truncated or unfinished tail, from just after the last whole message
+//! (a trial that ended there is whole; a cut summary loses nothing and is a warning); when the
 //! reader does not know the times, the whole recording. A message of a wanted topic that does not
 //! decode is damage at its log time. A summary the reader could not use (it scanned the file
 //! instead) is only a warning.
@@ -460,7 +461,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
             bag::Event::Problem(p) => {
                 let what = p.to_string();
                 let range = match p.kind {
-                    ProblemKind::BadSummary { .. } => {
+                    ProblemKind::BadSummary { .. } | ProblemKind::SummaryCut => {
                         rec.warnings.push(what);
                         continue;
                     }

@@ -342,9 +342,9 @@ fn a_truncated_recording_keeps_its_complete_trials() {
     assert!(!strict_out.join("manifest.json").exists());
 }
 
-/// A cut inside any chunk drops exactly the trials still open when that chunk began: every
-/// message before it is whole. Regression: the lost stretch began at the last whole message,
-/// so a trial whose ENDED was that message was dropped too.
+/// A cut before or inside any chunk drops exactly the trials still open when that chunk began:
+/// every message before it is whole. Regression: the lost stretch began at the last whole
+/// message, so a trial whose ENDED was that message was dropped too.
 #[test]
 fn a_truncation_drops_exactly_the_trials_open_at_the_cut_chunk() {
     let tmp = tempfile::tempdir().unwrap();
@@ -370,18 +370,26 @@ fn a_truncation_drops_exactly_the_trials_open_at_the_cut_chunk() {
         })
         .expect("some chunk size puts a chunk boundary right after an ENDED");
     for (k, chunk) in chunks.iter().enumerate().skip(1) {
-        let path = tmp.path().join(format!("cut-{k}.mcap"));
-        let cut = chunk.chunk_start_offset + chunk.chunk_length / 2;
-        std::fs::write(&path, &bytes[..cut as usize]).unwrap();
-        let out = tmp.path().join(format!("ds-{k}"));
-        ingest_one(&path, &out).unwrap();
-        let (_, trials) = read_table(&out.join("trials.parquet"));
         let expected: Vec<u32> = spans
             .iter()
             .filter(|(_, (_, end))| *end < chunk.message_start_time)
             .map(|(&id, _)| id)
             .collect();
-        assert_eq!(u32s(&trials, "trial_id"), expected, "cut inside chunk {k}");
+        // Before the chunk (a crash between whole chunks), inside its record prefix, inside it.
+        let start = chunk.chunk_start_offset;
+        for cut in [start, start + 5, start + chunk.chunk_length / 2] {
+            let path = tmp.path().join(format!("cut-{cut}.mcap"));
+            std::fs::write(&path, &bytes[..cut as usize]).unwrap();
+            let out = tmp.path().join(format!("ds-{cut}"));
+            let report = ingest_one(&path, &out).unwrap();
+            let (_, trials) = read_table(&out.join("trials.parquet"));
+            assert_eq!(
+                u32s(&trials, "trial_id"),
+                expected,
+                "cut at {cut}, chunk {k}"
+            );
+            assert!(report.added[0].partial, "cut at {cut}");
+        }
     }
 }
 

@@ -166,6 +166,10 @@ pub enum ProblemKind {
     /// The file ends at the offset, after whole records, without a footer: the recording was
     /// not finished.
     NoFooter,
+    /// The file's data section (up to and including its DataEnd record, at the offset) is
+    /// whole, but what follows — the summary, the footer — is cut or missing: every message is
+    /// there (a warning, not damage).
+    SummaryCut,
     /// A chunk's CRC does not match its records.
     ChunkCrc {
         /// The CRC stored in the chunk.
@@ -232,6 +236,11 @@ impl fmt::Display for Problem {
                 "truncated: record needs {needed} bytes, only {available} left in the file"
             ),
             ProblemKind::NoFooter => write!(f, "file ends without a footer (unfinished recording)"),
+            ProblemKind::SummaryCut => write!(
+                f,
+                "the summary and footer after the data section are cut or missing (every message \
+                 is whole; scanned the file)"
+            ),
             ProblemKind::ChunkCrc { expected, got } => {
                 write!(
                     f,
@@ -1256,20 +1265,29 @@ fn scan_file(
             fp.plans.push(p);
         }
     }
+    // What a cut tail may have lost was logged after the last whole message (rosbag2 and our
+    // recorder write in log-time order, and a trial's ENDED is its last message): the stretch
+    // starts just after it, so a trial that ended there is whole.
+    let after_last = |last: Option<u64>| last.map(|t| (t.saturating_add(1), u64::MAX));
     loop {
         let left = size - pos;
         if left == 0 {
-            fp.problems.push(fs.problem(
-                pos,
-                last_time.map(|t| (t, u64::MAX)),
-                ProblemKind::NoFooter,
-            ));
+            fp.problems
+                .push(fs.problem(pos, after_last(last_time), ProblemKind::NoFooter));
             break;
         }
         if left < PREFIX {
+            let mut opcode = [0u8; 1];
+            fs.read_at(pos, &mut opcode)?;
+            if opcode[0] == op::DATA_END {
+                // Cut inside the DataEnd record: the data section is whole.
+                fp.problems
+                    .push(fs.problem(pos, None, ProblemKind::SummaryCut));
+                break;
+            }
             fp.problems.push(fs.problem(
                 pos,
-                last_time.map(|t| (t, u64::MAX)),
+                after_last(last_time),
                 ProblemKind::Truncated {
                     needed: PREFIX,
                     available: left,
@@ -1281,8 +1299,14 @@ fn scan_file(
         fs.read_at(pos, &mut prefix)?;
         let (opcode, len) = split_prefix(&prefix);
         let available = left - PREFIX;
+        if len > available && opcode == op::DATA_END {
+            // Cut inside the DataEnd record: the data section is whole.
+            fp.problems
+                .push(fs.problem(pos, None, ProblemKind::SummaryCut));
+            break;
+        }
         if len > available {
-            let mut range = last_time.map(|t| (t, u64::MAX));
+            let mut range = after_last(last_time);
             if opcode == op::CHUNK && available >= 16 {
                 let mut head = [0u8; 16];
                 fs.read_at(pos + PREFIX, &mut head)?;
@@ -1435,17 +1459,8 @@ fn scan_file(
             // The data section ends here; whatever follows is a summary we could not use.
             op::DATA_END | op::FOOTER => {
                 if !has_footer {
-                    fp.problems.push(
-                        fs.problem(
-                            pos,
-                            None,
-                            ProblemKind::BadSummary {
-                                detail: "no footer: the file was cut, or left unfinished, after its data \
-                                     section, and every message is whole"
-                                .to_owned(),
-                            },
-                        ),
-                    );
+                    fp.problems
+                        .push(fs.problem(pos, None, ProblemKind::SummaryCut));
                 }
                 break;
             }

@@ -440,7 +440,8 @@ fn a_file_without_summary_is_read_by_linear_scan() {
 }
 
 /// Regression: a file cut inside its summary (or in its footer) was read as if whole, with no
-/// problem reported. Every message is still whole, so it is a warning (BadSummary), not damage.
+/// problem reported, and one cut inside its DataEnd record was damage. Every message is still
+/// whole, so it is a warning (SummaryCut), not damage.
 #[test]
 fn a_file_cut_after_its_data_section_says_so_and_loses_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -450,10 +451,14 @@ fn a_file_cut_after_its_data_section_says_so_and_loses_nothing() {
     let bytes = std::fs::read(&path).unwrap();
     let data_end = data_end(&bytes);
     let after_data_end = data_end + 13;
+    let middle = (after_data_end + bytes.len()) / 2;
     for cut in [
+        data_end + 1,
+        data_end + 9,
+        data_end + 12,
         after_data_end,
         after_data_end + 1,
-        (after_data_end + bytes.len()) / 2,
+        middle,
         bytes.len() - 1,
     ] {
         let cut_path = dir.path().join(format!("cut-{cut}.mcap"));
@@ -461,12 +466,9 @@ fn a_file_cut_after_its_data_section_says_so_and_loses_nothing() {
         let (got, problems, _) = read_all(&cut_path, ReadOptions::default());
         assert_eq!(got.len(), 300, "cut at {cut}");
         assert_eq!(problems.len(), 1, "cut at {cut}: {problems:?}");
-        assert!(
-            matches!(&problems[0].kind, ProblemKind::BadSummary { detail } if detail.starts_with("no footer")),
-            "cut at {cut}: {}",
-            problems[0]
-        );
+        assert_eq!(problems[0].kind, ProblemKind::SummaryCut, "cut at {cut}");
         assert_eq!(problems[0].offset, data_end as u64);
+        assert_eq!(problems[0].time_range, None);
     }
 }
 
