@@ -134,7 +134,7 @@ pub enum Command {
         #[arg(long)]
         no_reprobe: bool,
         /// At most this many re-probes per logged trial, the earliest decision points first.
-        #[arg(long, default_value_t = learn::offline::DEFAULT_MAX_REPROBES_PER_TRIAL)]
+        #[arg(long, default_value_t = learn::offline::DEFAULT_MAX_REPROBES_PER_TRIAL, conflicts_with = "no_reprobe")]
         max_reprobes: usize,
         /// Seed of exploration and re-probing.
         #[arg(long, default_value_t = 0)]
@@ -221,7 +221,23 @@ mod tests {
         };
         assert_eq!(parse(&[]), 12);
         assert_eq!(parse(&["--max-reprobes", "3"]), 3);
-        assert!(Cli::try_parse_from(["graspbag", "learn", "d", "--max-reprobes", "-1"]).is_err());
+        let refused = |extra: &[&str]| {
+            let mut args = vec!["graspbag", "learn", "d", "--models", "m", "--out", "p"];
+            args.extend(extra);
+            Cli::try_parse_from(args).unwrap_err().kind()
+        };
+        assert_eq!(
+            refused(&["--max-reprobes", "-1"]),
+            clap::error::ErrorKind::UnknownArgument
+        );
+        assert_eq!(
+            refused(&["--max-reprobes", "x"]),
+            clap::error::ErrorKind::ValueValidation
+        );
+        assert_eq!(
+            refused(&["--no-reprobe", "--max-reprobes", "3"]),
+            clap::error::ErrorKind::ArgumentConflict
+        );
     }
 
     #[test]

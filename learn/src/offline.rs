@@ -895,19 +895,23 @@ pub fn learn_dataset(
     transitions.extend(reprobed);
     let (table, report) = learn_batch(&transitions, &settings.q, batch);
     let states = table.len();
+    let mut counts = BTreeMap::from([
+        ("trials".to_owned(), log.trials as u64),
+        ("transitions_log".to_owned(), n_log as u64),
+        ("transitions_reprobe".to_owned(), n_reprobe as u64),
+        ("states".to_owned(), states as u64),
+        ("sources".to_owned(), sources.len() as u64),
+    ]);
+    if let Some(r) = reprobing {
+        counts.insert("max_reprobes_per_trial".to_owned(), r.max_per_trial as u64);
+    }
     let provenance = Provenance {
         method: "offline".into(),
         dataset_sha256: Some(dataset_sha256(
             sources.iter().map(|(a, b)| (a.as_str(), b.as_str())),
         )),
         seeds: BTreeMap::from([("learn".to_owned(), seed)]),
-        counts: BTreeMap::from([
-            ("trials".to_owned(), log.trials as u64),
-            ("transitions_log".to_owned(), n_log as u64),
-            ("transitions_reprobe".to_owned(), n_reprobe as u64),
-            ("states".to_owned(), states as u64),
-            ("sources".to_owned(), sources.len() as u64),
-        ]),
+        counts,
     };
     let policy = PolicyFile::learned(
         FirstController::Random,

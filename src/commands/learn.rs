@@ -44,8 +44,8 @@ struct LearnSummary<'a> {
     reprobe_requested: bool,
     /// What re-probing did.
     reprobe: ReprobeCounts,
-    /// The cap on re-probes per logged trial.
-    max_reprobes_per_trial: usize,
+    /// The cap on re-probes per logged trial (`None` with `--no-reprobe`).
+    max_reprobes_per_trial: Option<usize>,
     seed: u64,
 }
 
@@ -60,14 +60,13 @@ pub fn run(
     dataset: &Path,
     models: &Path,
     out: &Path,
-    no_reprobe: bool,
-    max_reprobes: usize,
+    max_reprobes: Option<usize>,
     seed: u64,
     json: bool,
 ) -> anyhow::Result<Outcome> {
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
-    let reprobers = if no_reprobe {
+    let reprobers = if max_reprobes.is_none() {
         None
     } else {
         match reprobers_of(dataset) {
@@ -86,10 +85,13 @@ pub fn run(
         &settings,
         &BatchSettings::default(),
         seed,
-        reprobers.as_ref().map(|sessions| Reprobing {
-            sessions,
-            max_per_trial: max_reprobes,
-        }),
+        reprobers
+            .as_ref()
+            .zip(max_reprobes)
+            .map(|(sessions, max_per_trial)| Reprobing {
+                sessions,
+                max_per_trial,
+            }),
     )
     .with_context(|| format!("learning from {}", dataset.display()))?;
     let mut policy = run.policy.clone();
@@ -111,7 +113,7 @@ pub fn run(
             },
             states: run.states,
             sweeps: run.batch.sweeps,
-            reprobe_requested: !no_reprobe,
+            reprobe_requested: max_reprobes.is_some(),
             reprobe: run.reprobe,
             max_reprobes_per_trial: max_reprobes,
             seed,
@@ -133,7 +135,7 @@ pub fn run(
         "transitions: {} logged, {} re-probed; {} states, {} sweeps",
         run.transitions_log, run.transitions_reprobe, run.states, run.batch.sweeps
     )?;
-    if !no_reprobe {
+    if let Some(max_reprobes) = max_reprobes {
         writeln!(
             stdout,
             "re-probing: {} trials re-probable, {} re-probes ({} refused, {} over the cap of {} a trial)",

@@ -209,3 +209,50 @@ fn learn_names_a_bad_models_file() {
     assert!(stderr(&out).contains("models.json"));
     assert!(!policy.exists());
 }
+
+/// `learn --max-reprobes N` caps the re-probes of each logged trial at N, says so in its JSON
+/// and in the policy's provenance; `--no-reprobe` re-probes nothing and records no cap.
+#[test]
+fn learn_caps_reprobes_per_trial() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = dir.path().join("dataset");
+    let models = dir.path().join("models.json");
+    ok(&ingest(
+        &[crate::support::fixture(
+            "replay/recordings/explore-s11-0000",
+        )],
+        &dataset,
+    ));
+    ok(&fit(&dataset, &models, &[]));
+    let learn_json = |name: &str, args: &[&str]| {
+        let policy = dir.path().join(name);
+        let mut all = vec!["--json"];
+        all.extend(args);
+        let summary = json_of(&learn(&dataset, &models, &policy, &all));
+        let provenance = crate::support::read_json(&policy)["provenance"].clone();
+        (summary, provenance)
+    };
+    let (one, one_provenance) = learn_json("one.json", &["--max-reprobes", "1"]);
+    let (three, _) = learn_json("three.json", &["--max-reprobes", "3"]);
+    let (none, none_provenance) = learn_json("none.json", &["--no-reprobe"]);
+    let trials = one["reprobe"]["trials"].as_u64().unwrap();
+    let run_one =
+        one["reprobe"]["reprobes"].as_u64().unwrap() + one["reprobe"]["failed"].as_u64().unwrap();
+    assert_eq!(trials, 60);
+    // Each of the 60 trials has more than 3 re-probable alternatives: the cap binds exactly.
+    assert_eq!(run_one, trials);
+    assert_eq!(three["reprobe"]["reprobes"].as_u64().unwrap(), 3 * trials);
+    assert_eq!(one["max_reprobes_per_trial"], 1);
+    assert_eq!(one_provenance["counts"]["max_reprobes_per_trial"], 1);
+    assert_eq!(none["reprobe"]["reprobes"], 0);
+    assert!(none["max_reprobes_per_trial"].is_null());
+    assert!(
+        none_provenance["counts"]
+            .get("max_reprobes_per_trial")
+            .is_none()
+    );
+    assert!(
+        one["transitions"]["reprobe"].as_u64().unwrap()
+            < three["transitions"]["reprobe"].as_u64().unwrap()
+    );
+}
