@@ -10,6 +10,8 @@
 //! A type with a `char` field gets no hash ([`Plan::rihs01`] returns `None`): ROS 2 maps `.msg`
 //! `char` to `uint8` before hashing, while rosbags hashes it as `char`, so no one hash is true
 //! for both readers, and a wrong hash makes rosbags refuse the bag (an empty one it accepts).
+//! Nor does a type outside the `msg` namespace (`pkg/srv/…`, `pkg/action/…`): a plan names
+//! every type `pkg/msg/Type`, and the hash covers the names.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -115,8 +117,12 @@ fn push_struct(out: &mut String, plan: &Plan, s: &PlanStruct) -> Option<()> {
 
 impl Plan {
     /// The RIHS01 hash of the top-level type, `RIHS01_<64 hex digits>` (module docs); `None`
-    /// for a type that has, or refers to one that has, a `char` field.
+    /// for a type that has, or refers to one that has, a `char` field, and for a type outside
+    /// the `msg` namespace.
     pub fn rihs01(&self) -> Option<String> {
+        if !self.in_msg_namespace {
+            return None;
+        }
         // The types the root refers to, directly or not, by name (each once, sorted).
         let mut referenced: BTreeMap<&str, &PlanStruct> = BTreeMap::new();
         let mut stack = vec![self.root()];
@@ -215,6 +221,14 @@ mod tests {
         let separator = "=".repeat(80);
         let nested = format!("a/Inner[2] inner\n\n{separator}\nMSG: a/Inner\nchar c\n");
         assert_eq!(hash("a/msg/Outer", &nested), None);
+    }
+
+    #[test]
+    fn a_type_outside_the_msg_namespace_gives_no_hash() {
+        assert_eq!(hash("a/srv/Get_Request", "uint8 x\n"), None);
+        assert_eq!(hash("a/action/Go_Goal", "uint8 x\n"), None);
+        assert!(hash("a/msg/Get", "uint8 x\n").is_some());
+        assert_eq!(hash("a/Get", "uint8 x\n"), hash("a/msg/Get", "uint8 x\n"));
     }
 
     #[test]

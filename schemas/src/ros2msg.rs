@@ -273,6 +273,9 @@ pub struct PlanStruct {
 pub struct Plan {
     pub(crate) structs: Vec<PlanStruct>,
     pub(crate) root: usize,
+    /// Whether the top-level type is in the `msg` namespace (`pkg/Type` or `pkg/msg/Type`, not
+    /// `pkg/srv/…` or `pkg/action/…`): [`PlanStruct::name`] spells every type `pkg/msg/Type`.
+    pub(crate) in_msg_namespace: bool,
 }
 
 impl Plan {
@@ -283,7 +286,12 @@ impl Plan {
             name: type_name.to_string(),
         })?;
         let sections = parse_sections(&root, schema_text)?;
-        Resolver::new(&root, sections).resolve_root()
+        let mut plan = Resolver::new(&root, sections).resolve_root()?;
+        plan.in_msg_namespace = !matches!(
+            type_name.trim().split('/').collect::<Vec<_>>().as_slice(),
+            [_, namespace, _] if *namespace != "msg"
+        );
+        Ok(plan)
     }
 
     /// The top-level type.
@@ -648,6 +656,7 @@ impl Resolver {
         Ok(Plan {
             structs: self.structs,
             root,
+            in_msg_namespace: true,
         })
     }
 
