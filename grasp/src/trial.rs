@@ -209,6 +209,16 @@ pub trait Environment: Sync {
     fn run_trial(&self, spec: TrialSpec, policy: &mut dyn Policy) -> TrialRecord;
 }
 
+/// An object label as reports print it: the label, or "unlabelled" for "" (an unknown object,
+/// DESIGN.md §2).
+pub fn label_for_people(label: &str) -> &str {
+    if label.is_empty() {
+        "unlabelled"
+    } else {
+        label
+    }
+}
+
 /// A recorded trial as a re-prober needs it: the object and the logged probes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoggedTrial {

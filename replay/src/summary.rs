@@ -302,7 +302,7 @@ impl Summary {
             );
         };
         for (label, f) in &self.per_family {
-            let label = if label.is_empty() { "(unknown)" } else { label };
+            let label = grasp::trial::label_for_people(label);
             row(&mut s, label, "policy", &f.policy);
             row(&mut s, label, "logged", &f.logged);
         }

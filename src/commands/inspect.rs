@@ -56,18 +56,13 @@ fn write_table(out: &mut impl Write, r: &InspectReport) -> std::io::Result<()> {
         .trials
         .labels
         .iter()
-        .map(|(label, n)| {
-            format!(
-                "{}: {n}",
-                if label.is_empty() {
-                    "unlabelled"
-                } else {
-                    label
-                }
-            )
-        })
+        .map(|(label, n)| format!("{}: {n}", grasp::trial::label_for_people(label)))
         .collect();
-    writeln!(out, "trials     {} ({})", r.trials.count, labels.join(", "))?;
+    if labels.is_empty() {
+        writeln!(out, "trials     {}", r.trials.count)?;
+    } else {
+        writeln!(out, "trials     {} ({})", r.trials.count, labels.join(", "))?;
+    }
     if r.problems.is_empty() {
         writeln!(out, "problems   none")?;
     } else {
