@@ -11,7 +11,7 @@ use arrow_array::types::{ArrowPrimitiveType, Float64Type, Int32Type, Int64Type, 
 use arrow_array::{Array, RecordBatch};
 use ingest::{Error, IngestOptions, IngestReport, Manifest};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use schemas::bag::{ChannelId, RecordOptions, Recorder};
+use schemas::bag::{RecordOptions, Recorder};
 use schemas::cdr::{CdrWriter, Endianness};
 use schemas::msgs::{ControllerEvent, Header, RosMessage, TactileProbe, Vector3};
 
@@ -22,12 +22,6 @@ use support::{Rec, contacts, probe_msg};
 const PROBE: &str = schemas::topics::PROBE;
 const CONTROLLER: &str = schemas::topics::CONTROLLER;
 const TRIAL: &str = schemas::topics::TRIAL;
-
-/// Adds a channel of `M` with our schema text.
-fn channel<M: RosMessage>(rec: &mut Recorder, topic: &str) -> ChannelId {
-    rec.add_channel(topic, M::TYPE_NAME, &M::schema_text())
-        .unwrap()
-}
 
 fn read_table(path: &Path) -> (arrow_schema::SchemaRef, Vec<RecordBatch>) {
     let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
@@ -455,7 +449,9 @@ fn topics_are_configurable() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("renamed.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
-    let ch = channel::<TactileProbe>(&mut rec, "/hand/probe");
+    let ch = rec
+        .add_message_channel::<TactileProbe>("/hand/probe")
+        .unwrap();
     rec.write(ch, 5, 5, &probe_msg(3, 0).to_cdr()).unwrap();
     rec.finish().unwrap();
     let out = tmp.path().join("ds");
@@ -561,8 +557,10 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     // Every message logged twice, and log times running backwards.
     let path = tmp.path().join("messy.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
-    let probe = channel::<TactileProbe>(&mut rec, PROBE);
-    let ctl = channel::<ControllerEvent>(&mut rec, CONTROLLER);
+    let probe = rec.add_message_channel::<TactileProbe>(PROBE).unwrap();
+    let ctl = rec
+        .add_message_channel::<ControllerEvent>(CONTROLLER)
+        .unwrap();
     let act = ControllerEvent {
         header: Header::default(),
         trial_id: 2,
@@ -592,7 +590,7 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     // The same probe index with other contents: an error naming the trial.
     let path = tmp.path().join("reused.mcap");
     let mut rec = Recorder::create(&path, RecordOptions::default()).unwrap();
-    let probe = channel::<TactileProbe>(&mut rec, PROBE);
+    let probe = rec.add_message_channel::<TactileProbe>(PROBE).unwrap();
     let mut m = probe_msg(7, 1);
     rec.write(probe, 1, 1, &m.to_cdr()).unwrap();
     m.contacts[0].normal_force = 0.09;

@@ -24,9 +24,9 @@
 //!   policy is the behaviour policy [`Explore`] (seeded per trial by the re-prober): offline
 //!   Q-learning is off-policy, so the continuation only has to visit states the way the log's
 //!   own behaviour does, and it needs no Q-table while the table is still being learned. The
-//!   work is capped at [`Reprobing::max_per_trial`] re-probes per trial (default
-//!   [`DEFAULT_MAX_REPROBES_PER_TRIAL`], `graspbag learn --max-reprobes`) (the earliest decision
-//!   points first) so learning stays fast; a re-probe that fails (the re-prober's
+//!   work is capped at [`Reprobing::max_per_trial`] re-probes per trial, the earliest decision
+//!   points first (default [`DEFAULT_MAX_REPROBES_PER_TRIAL`], `graspbag learn --max-reprobes`),
+//!   so learning stays fast; a re-probe that fails (the re-prober's
 //!   [`grasp::trial::ReprobeError`]) is counted and skipped.
 //!
 //! Reading is streamed by record batch, and only the columns used are read (the heavy

@@ -3,7 +3,7 @@
 
 use crate::bag::{ChannelId, Recorder};
 use crate::error::Error;
-use crate::msgs::{ControllerEvent, RosMessage, TactileProbe, TrialEvent};
+use crate::msgs::{ControllerEvent, TactileProbe, TrialEvent};
 
 /// graspbag_msgs/msg/TactileProbe.
 pub const PROBE: &str = TactileProbe::DEFAULT_TOPIC;
@@ -50,15 +50,11 @@ impl Topics {
     /// ```
     pub fn add_channels(&self, rec: &mut Recorder) -> Result<Channels, Error> {
         Ok(Channels {
-            trial: add::<TrialEvent>(rec, &self.trial)?,
-            controller: add::<ControllerEvent>(rec, &self.controller)?,
-            probe: add::<TactileProbe>(rec, &self.probe)?,
+            trial: rec.add_message_channel::<TrialEvent>(&self.trial)?,
+            controller: rec.add_message_channel::<ControllerEvent>(&self.controller)?,
+            probe: rec.add_message_channel::<TactileProbe>(&self.probe)?,
         })
     }
-}
-
-fn add<M: RosMessage>(rec: &mut Recorder, topic: &str) -> Result<ChannelId, Error> {
-    rec.add_channel(topic, M::TYPE_NAME, &M::schema_text())
 }
 
 /// The channels of the three topics in one recording, from [`Topics::add_channels`].

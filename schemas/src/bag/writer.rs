@@ -14,6 +14,7 @@ use super::metadata_yaml::{
 };
 use super::{DEFAULT_QOS_PROFILES, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use crate::error::Error;
+use crate::msgs::RosMessage;
 use crate::ros2msg::Plan;
 
 /// The MCAP header's library string.
@@ -262,6 +263,12 @@ impl Recorder {
             offset: 0,
             source,
         }
+    }
+
+    /// Adds a topic of message type `M`, with its schema text as rosbag2 writes it
+    /// ([`RosMessage::schema_text`]).
+    pub fn add_message_channel<M: RosMessage>(&mut self, topic: &str) -> Result<ChannelId, Error> {
+        self.add_channel(topic, M::TYPE_NAME, &M::schema_text())
     }
 
     /// Adds a topic of ROS type `type_name` (e.g. `graspbag_msgs/msg/TactileProbe`) whose
