@@ -97,7 +97,7 @@ use arrow_buffer::{BooleanBufferBuilder, Buffer, OffsetBuffer, ScalarBuffer};
 use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
 use thiserror::Error;
 
-use crate::cdr::{CdrReader, DecodeError};
+use crate::cdr::{CdrReader, DecodeError, join_field_path};
 use crate::dynamic::{Value, ValueError};
 use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
 use crate::tables::LIST_ITEM;
@@ -327,14 +327,6 @@ enum Col {
     },
 }
 
-fn join_path(path: &str, name: &str) -> String {
-    if path.is_empty() {
-        name.to_string()
-    } else {
-        format!("{path}.{name}")
-    }
-}
-
 fn fixed_size(n: usize, path: &str) -> Result<i32, ToArrowError> {
     i32::try_from(n).map_err(|_| ToArrowError::FixedArrayTooLong {
         path: path.to_string(),
@@ -444,7 +436,7 @@ impl Col {
         let mut fields = Vec::with_capacity(s.fields.len());
         let mut names = Vec::with_capacity(s.fields.len());
         for f in &s.fields {
-            let child = Col::for_field(plan, f, &join_path(path, &f.name))?;
+            let child = Col::for_field(plan, f, &join_field_path(path, &f.name))?;
             fields.push(Field::new(&*f.name, child.data_type(), false));
             names.push(f.name.clone());
             children.push(child);

@@ -219,13 +219,10 @@ impl DecodeError {
     /// Prefixes the field path of this error with `segment` (a field name or `[i]`).
     pub(crate) fn in_field(self, segment: &str) -> DecodeError {
         match self {
-            DecodeError::InField { path, source } => {
-                let sep = if path.starts_with('[') { "" } else { "." };
-                DecodeError::InField {
-                    path: format!("{segment}{sep}{path}"),
-                    source,
-                }
-            }
+            DecodeError::InField { path, source } => DecodeError::InField {
+                path: join_field_path(segment, &path),
+                source,
+            },
             other => DecodeError::InField {
                 path: segment.to_string(),
                 source: Box::new(other),
@@ -595,9 +592,29 @@ impl CdrWriter {
     }
 }
 
+/// `prefix` and `rest` joined into one field path as errors print them: `a.b`, `a[3]`,
+/// `a[3].b`; either may be empty.
+pub(crate) fn join_field_path(prefix: &str, rest: &str) -> String {
+    match (prefix.is_empty(), rest.is_empty() || rest.starts_with('[')) {
+        (true, _) => rest.to_string(),
+        (false, true) => format!("{prefix}{rest}"),
+        (false, false) => format!("{prefix}.{rest}"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn field_paths_join_as_errors_print_them() {
+        assert_eq!(join_field_path("", "a"), "a");
+        assert_eq!(join_field_path("a", ""), "a");
+        assert_eq!(join_field_path("a", "b"), "a.b");
+        assert_eq!(join_field_path("a", "[3]"), "a[3]");
+        assert_eq!(join_field_path("a", "[3].b"), "a[3].b");
+        assert_eq!(join_field_path("", "[3]"), "[3]");
+    }
 
     #[test]
     fn float64_after_uint8_is_aligned_to_8_relative_to_the_body() {

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use serde::ser::{Serialize, SerializeMap, Serializer};
 
-use crate::cdr::{CdrReader, CdrWriter, DecodeError, Endianness};
+use crate::cdr::{CdrReader, CdrWriter, DecodeError, Endianness, join_field_path};
 use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
 
 /// A decoded value of any ROS 2 type.
@@ -393,11 +393,7 @@ impl ValueError {
     /// Prefixes the field path with `segment` (a field name or `[i]`), for errors found below
     /// the field and passed up.
     pub(crate) fn in_field(self, segment: &str) -> ValueError {
-        let join = |path: String| match (path.is_empty(), path.starts_with('[')) {
-            (true, _) => segment.to_string(),
-            (false, true) => format!("{segment}{path}"),
-            (false, false) => format!("{segment}.{path}"),
-        };
+        let join = |path: String| join_field_path(segment, &path);
         match self {
             ValueError::Mismatch {
                 path,
@@ -420,13 +416,6 @@ impl ValueError {
                 got,
             },
         }
-    }
-}
-
-fn join(path: &str, segment: &str) -> String {
-    match (path.is_empty(), segment.starts_with('[')) {
-        (true, _) | (false, true) => format!("{path}{segment}"),
-        (false, false) => format!("{path}.{segment}"),
     }
 }
 
@@ -461,7 +450,7 @@ impl Plan {
             w.write_u8(0);
         }
         for field in &s.fields {
-            let fpath = join(path, &field.name);
+            let fpath = join_field_path(path, &field.name);
             let v = sv.get(&field.name).ok_or_else(|| ValueError::Mismatch {
                 path: fpath.clone(),
                 expected: self.describe(field),
@@ -505,7 +494,12 @@ impl Plan {
             Value::Bytes(b) => w.write_bytes(b),
             Value::Array(items) => {
                 for (i, item) in items.iter().enumerate() {
-                    self.encode_elem(field.elem, item, &join(path, &format!("[{i}]")), w)?;
+                    self.encode_elem(
+                        field.elem,
+                        item,
+                        &join_field_path(path, &format!("[{i}]")),
+                        w,
+                    )?;
                 }
             }
             _ => unreachable!("checked above"),
