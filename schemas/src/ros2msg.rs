@@ -470,6 +470,16 @@ fn parse_sections(root: &TypeKey, text: &str) -> Result<Vec<Section>, SchemaErro
             .last_mut()
             .expect("the root section is always there");
         match parse_line(line) {
+            // rosidl refuses two fields of one name; values are looked up by name.
+            Ok(Some(field)) if section.fields.iter().any(|f| f.name == field.name) => {
+                return Err(SchemaError::Syntax {
+                    root: root_name,
+                    type_name: section.key.full(),
+                    line: line_no,
+                    text: raw_line.to_string(),
+                    reason: format!("a second field named `{}`", field.name),
+                });
+            }
             Ok(Some(field)) => section.fields.push(RawField {
                 line: line_no,
                 ..field
@@ -765,6 +775,32 @@ mod tests {
             .iter()
             .map(|f| format!("{} {}", plan.describe(f), f.name))
             .collect()
+    }
+
+    /// Found by fuzzing (fuzz/regressions/ros2msg_schema/duplicate-field-name): a plan with two
+    /// fields of one name decoded values it could not encode again.
+    #[test]
+    fn two_fields_of_one_name_are_refused() {
+        let separator = "=".repeat(80);
+        for (text, type_name) in [
+            ("uint32 a\nstring a\n".to_owned(), "test_msgs/msg/Dup"),
+            (
+                format!("b/Inner x\n{separator}\nMSG: b/Inner\nint8 y\nint8 y\n"),
+                "b/Inner",
+            ),
+        ] {
+            match Plan::from_schema("test_msgs/msg/Dup", &text) {
+                Err(SchemaError::Syntax {
+                    reason,
+                    type_name: t,
+                    ..
+                }) => {
+                    assert!(reason.contains("second field"), "{reason}");
+                    assert!(t.ends_with(type_name.rsplit('/').next().unwrap()), "{t}");
+                }
+                other => panic!("{text:?}: {other:?}"),
+            }
+        }
     }
 
     #[test]

@@ -86,6 +86,51 @@ fn inspect_of_a_truncated_file_names_the_offset() {
     insta::assert_snapshot!("inspect_truncated_file", redact(&table, Some(dir.path())));
 }
 
+/// Found by fuzzing (fuzz/regressions/mcap_to_tables): files of under 100 bytes whose record
+/// strings claim 4 GiB made the reader reserve it (mcap's parser reserves a string's declared
+/// length), and `inspect` and `ingest` aborted under a memory limit. Under a 1 GB address-space
+/// limit both must now report the damage and exit normally.
+#[test]
+fn hostile_length_fields_are_reported_not_allocated() {
+    let dir = tempfile::tempdir().unwrap();
+    let regressions = fixture("../fuzz/regressions/mcap_to_tables");
+    let mut files: Vec<_> = std::fs::read_dir(&regressions)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 4, "{files:?}");
+    for (k, file) in files.iter().enumerate() {
+        let out = dir.path().join(format!("dataset-{k}"));
+        for args in [
+            vec!["inspect".as_ref(), file.as_os_str()],
+            vec![
+                "ingest".as_ref(),
+                file.as_os_str(),
+                "--out".as_ref(),
+                out.as_os_str(),
+            ],
+        ] {
+            let run = std::process::Command::new("sh")
+                .arg("-c")
+                .arg("ulimit -v 1000000 && exec \"$0\" \"$@\"")
+                .arg(env!("CARGO_BIN_EXE_graspbag"))
+                .args(&args)
+                .output()
+                .unwrap();
+            let code = run.status.code();
+            assert!(
+                matches!(code, Some(0 | 2)),
+                "{args:?}: exit {code:?}\n{}",
+                stderr(&run)
+            );
+            let said = format!("{}{}", stdout(&run), stderr(&run));
+            assert!(said.contains(path(file)), "{args:?}: {said}");
+        }
+    }
+}
+
 #[test]
 fn simulate_writes_sessions_that_inspect_reads() {
     let dir = tempfile::tempdir().unwrap();

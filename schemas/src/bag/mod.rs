@@ -43,6 +43,7 @@
 //! - A file with a summary but messages outside chunks (unchunked MCAP) is read by scanning.
 
 pub mod metadata_yaml;
+mod lengths;
 mod reader;
 mod writer;
 

@@ -12,6 +12,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::{MAGIC, McapError};
 
 use super::GRASPBAG_METADATA;
+use super::lengths::check_lengths;
 use super::metadata_yaml::BagMetadata;
 use crate::error::Error;
 
@@ -893,6 +894,7 @@ fn decode_chunk(
     max: u64,
     mut on_record: impl FnMut(u8, u64, &[u8]) -> Result<(), ProblemKind>,
 ) -> Result<(), ProblemKind> {
+    check_lengths(op::CHUNK, body).map_err(|detail| ProblemKind::BadChunk { detail })?;
     let (header, compressed_len) = match mcap::parse_record(op::CHUNK, body) {
         Ok(Record::Chunk { header, data }) => (header, data.len() as u64),
         Ok(_) => {
@@ -1101,9 +1103,11 @@ fn plan_from_summary(
             opcode,
             op::SCHEMA | op::CHANNEL | op::CHUNK_INDEX | op::STATISTICS | op::METADATA_INDEX
         ) {
-            let record = mcap::parse_record(opcode, &buf[start..end]).map_err(|e| {
+            let bad = |e: &dyn std::fmt::Display| {
                 SummaryError::Bad(format!("record at byte {at} (opcode {opcode:#04x}): {e}"))
-            })?;
+            };
+            check_lengths(opcode, &buf[start..end]).map_err(|e| bad(&e))?;
+            let record = mcap::parse_record(opcode, &buf[start..end]).map_err(|e| bad(&e))?;
             match record {
                 Record::Schema { header, data } => schemas.push((header, data.into_owned())),
                 Record::Channel(c) => channels.push(c),
@@ -1209,6 +1213,10 @@ fn plan_from_summary(
                     mi.name
                 )),
             ));
+            continue;
+        }
+        if let Err(detail) = check_lengths(op::METADATA, &buf[PREFIX as usize..]) {
+            problems.push(fs.bad_record(mi.offset, op::METADATA, detail));
             continue;
         }
         match mcap::parse_record(op::METADATA, &buf[PREFIX as usize..]) {
@@ -1353,7 +1361,12 @@ fn scan_file(
                                 channels.insert(h.channel_id);
                                 times.push((h.channel_id, h.log_time));
                             }
-                            op::SCHEMA | op::CHANNEL => match mcap::parse_record(opcode, data) {
+                            op::SCHEMA | op::CHANNEL => match check_lengths(opcode, data)
+                                .map_err(|detail| ProblemKind::BadChunk {
+                                    detail: format!("record of opcode {opcode:#04x}: {detail}"),
+                                })
+                                .map(|()| mcap::parse_record(opcode, data))?
+                            {
                                 Ok(Record::Schema { header, data }) => {
                                     schema_recs.push((header, data.into_owned()))
                                 }
@@ -1407,6 +1420,11 @@ fn scan_file(
                     fp.problems.push(fs.bad_record(pos, opcode, detail));
                 } else {
                     let body = fs.read_vec(pos + PREFIX, len)?;
+                    if let Err(detail) = check_lengths(opcode, &body) {
+                        fp.problems.push(fs.bad_record(pos, opcode, detail));
+                        pos = next;
+                        continue;
+                    }
                     match mcap::parse_record(opcode, &body) {
                         Ok(Record::Schema { header, data }) => {
                             fs.add_schema(header.id, header.name, header.encoding, &data)

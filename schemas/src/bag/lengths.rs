@@ -1,0 +1,195 @@
+//! The length fields inside an MCAP record, checked against the bytes of the record before
+//! `mcap::parse_record` sees them.
+//!
+//! `mcap::parse_record` (through binrw) reserves a string's declared length before reading it,
+//! so a 47-byte file whose metadata record claims a 4 GiB name would allocate 4 GiB (found by
+//! fuzzing, `fuzz/regressions/mcap_to_tables/`). Every string, byte array and map of the record
+//! types the reader parses is walked here, by the layouts of the MCAP specification, and a length
+//! that runs past its record is refused: a length field is a claim, not an allocation.
+
+use mcap::records::op;
+
+/// Walks the record body `body` of `opcode`; `Err` names the field whose length runs past the
+/// record. Opcodes without variable-length fields (and unknown ones) pass.
+pub(super) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
+    let mut c = Fields { body, at: 0 };
+    match opcode {
+        op::HEADER => {
+            c.string("profile")?;
+            c.string("library")?;
+        }
+        op::SCHEMA => {
+            c.fixed(2, "id")?;
+            c.string("name")?;
+            c.string("encoding")?;
+            c.bytes_u32("data")?;
+        }
+        op::CHANNEL => {
+            c.fixed(4, "id and schema id")?;
+            c.string("topic")?;
+            c.string("message encoding")?;
+            c.string_map("metadata")?;
+        }
+        op::CHUNK => {
+            c.fixed(28, "times, uncompressed size and CRC")?;
+            c.string("compression")?;
+            c.bytes_u64("records")?;
+        }
+        op::MESSAGE_INDEX => {
+            c.fixed(2, "channel id")?;
+            c.bytes_u32("records")?;
+        }
+        op::CHUNK_INDEX => {
+            c.fixed(32, "times, chunk offset and length")?;
+            c.bytes_u32("message index offsets")?;
+            c.fixed(8, "message index length")?;
+            c.string("compression")?;
+        }
+        op::ATTACHMENT => {
+            c.fixed(16, "times")?;
+            c.string("name")?;
+            c.string("media type")?;
+            c.bytes_u64("data")?;
+        }
+        op::ATTACHMENT_INDEX => {
+            c.fixed(40, "offset, length, times and size")?;
+            c.string("name")?;
+            c.string("media type")?;
+        }
+        op::STATISTICS => {
+            c.fixed(42, "counts and times")?;
+            c.bytes_u32("channel message counts")?;
+        }
+        op::METADATA => {
+            c.string("name")?;
+            c.string_map("metadata")?;
+        }
+        op::METADATA_INDEX => {
+            c.fixed(16, "offset and length")?;
+            c.string("name")?;
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// A cursor over a record body's fields.
+struct Fields<'a> {
+    body: &'a [u8],
+    at: usize,
+}
+
+impl Fields<'_> {
+    fn left(&self) -> usize {
+        self.body.len() - self.at
+    }
+
+    fn fixed(&mut self, n: usize, what: &str) -> Result<(), String> {
+        if n > self.left() {
+            return Err(format!(
+                "{what}: {n} bytes at byte {} of a {}-byte record",
+                self.at,
+                self.body.len()
+            ));
+        }
+        self.at += n;
+        Ok(())
+    }
+
+    /// A length prefix of `width` bytes, then that many bytes.
+    fn prefixed(&mut self, width: usize, what: &str) -> Result<(), String> {
+        let at = self.at;
+        self.fixed(width, what)?;
+        let mut le = [0u8; 8];
+        le[..width].copy_from_slice(&self.body[at..at + width]);
+        let len = u64::from_le_bytes(le);
+        if len > self.left() as u64 {
+            return Err(format!(
+                "{what} claims {len} bytes at byte {at}, and the record has {} left",
+                self.left()
+            ));
+        }
+        self.at += len as usize;
+        Ok(())
+    }
+
+    fn string(&mut self, what: &str) -> Result<(), String> {
+        self.prefixed(4, what)
+    }
+
+    fn bytes_u32(&mut self, what: &str) -> Result<(), String> {
+        self.prefixed(4, what)
+    }
+
+    fn bytes_u64(&mut self, what: &str) -> Result<(), String> {
+        self.prefixed(8, what)
+    }
+
+    /// A map<string, string>: its byte length, then keys and values, each within it.
+    fn string_map(&mut self, what: &str) -> Result<(), String> {
+        let start = self.at;
+        self.bytes_u32(what)?;
+        let mut entries = Fields {
+            body: &self.body[start + 4..self.at],
+            at: 0,
+        };
+        while entries.left() > 0 {
+            entries.string(what)?;
+            entries.string(what)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn string(s: &str) -> Vec<u8> {
+        let mut v = (s.len() as u32).to_le_bytes().to_vec();
+        v.extend(s.as_bytes());
+        v
+    }
+
+    fn metadata(name_len: u32, map: &[u8]) -> Vec<u8> {
+        let mut v = name_len.to_le_bytes().to_vec();
+        v.extend(b"graspbag");
+        v.extend((map.len() as u32).to_le_bytes());
+        v.extend(map);
+        v
+    }
+
+    #[test]
+    fn whole_records_pass() {
+        let map = [string("hand"), string("{}")].concat();
+        assert_eq!(check_lengths(op::METADATA, &metadata(8, &map)), Ok(()));
+        let mut schema = vec![1, 0];
+        schema.extend(string("pkg/msg/T"));
+        schema.extend(string("ros2msg"));
+        schema.extend(string("uint8 x\n"));
+        assert_eq!(check_lengths(op::SCHEMA, &schema), Ok(()));
+        assert_eq!(check_lengths(op::MESSAGE, &[0; 3]), Ok(()));
+    }
+
+    /// The fuzzer's first find: a name length of 0xFFFFFFF0 in a 47-byte file.
+    #[test]
+    fn a_length_past_the_record_is_refused() {
+        let err = check_lengths(op::METADATA, &metadata(0xFFFF_FFF0, &[])).unwrap_err();
+        assert!(err.starts_with("name claims 4294967280 bytes"), "{err}");
+        // A string inside the map, past the map's own length.
+        let map = [string("hand"), 0x8000_0000u32.to_le_bytes().to_vec()].concat();
+        let err = check_lengths(op::METADATA, &metadata(8, &map)).unwrap_err();
+        assert!(err.contains("metadata claims 2147483648"), "{err}");
+        // A map longer than the record.
+        let mut record = metadata(8, &[]);
+        let n = record.len();
+        record[n - 4..].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(check_lengths(op::METADATA, &record).is_err());
+        // A chunk's records claiming 2^63 bytes; a record shorter than its fixed fields.
+        let mut chunk = vec![0; 28];
+        chunk.extend(string("zstd"));
+        chunk.extend((1u64 << 63).to_le_bytes());
+        assert!(check_lengths(op::CHUNK, &chunk).is_err());
+        assert!(check_lengths(op::CHANNEL, &[0; 3]).is_err());
+    }
+}
