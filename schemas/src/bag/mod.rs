@@ -42,8 +42,8 @@
 //!   chunks all span the whole recording would be held whole.
 //! - A file with a summary but messages outside chunks (unchunked MCAP) is read by scanning.
 
-pub mod metadata_yaml;
 mod lengths;
+pub mod metadata_yaml;
 mod reader;
 mod writer;
 
