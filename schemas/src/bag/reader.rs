@@ -885,6 +885,35 @@ fn chunk_problem(e: McapError) -> ProblemKind {
     }
 }
 
+/// The records of an uncompressed chunk, `records`, each within it: mcap's reader subtracts a
+/// record's length from what is left of the chunk unchecked (an overflow panic with overflow
+/// checks on, found by fuzzing: fuzz/regressions/mcap_to_tables/chunk-record-longer-than-chunk).
+fn check_record_framing(records: &[u8]) -> Result<(), ProblemKind> {
+    let mut at = 0usize;
+    while at < records.len() {
+        let left = records.len() - at;
+        let claimed = (left >= PREFIX as usize).then(|| {
+            let mut len = [0u8; 8];
+            len.copy_from_slice(&records[at + 1..at + PREFIX as usize]);
+            u64::from_le_bytes(len)
+        });
+        match claimed {
+            Some(len) if len <= (left - PREFIX as usize) as u64 => {
+                at += PREFIX as usize + len as usize;
+            }
+            _ => {
+                return Err(ProblemKind::BadChunk {
+                    detail: format!(
+                        "the record at byte {at} of the chunk's records runs past them ({left} \
+                         bytes left)"
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Decompresses a chunk record body (after opcode and length), checks its CRC before anything
 /// is yielded, and calls `on_record(opcode, offset in the chunk, record body)` for each record
 /// inside. Allocation is bounded by the chunk's declared uncompressed size, itself capped by
@@ -895,8 +924,8 @@ fn decode_chunk(
     mut on_record: impl FnMut(u8, u64, &[u8]) -> Result<(), ProblemKind>,
 ) -> Result<(), ProblemKind> {
     check_lengths(op::CHUNK, body).map_err(|detail| ProblemKind::BadChunk { detail })?;
-    let (header, compressed_len) = match mcap::parse_record(op::CHUNK, body) {
-        Ok(Record::Chunk { header, data }) => (header, data.len() as u64),
+    let (header, records) = match mcap::parse_record(op::CHUNK, body) {
+        Ok(Record::Chunk { header, data }) => (header, data),
         Ok(_) => {
             return Err(ProblemKind::BadChunk {
                 detail: "not a chunk".to_string(),
@@ -910,6 +939,10 @@ fn decode_chunk(
             limit: max,
         });
     }
+    if header.compression.is_empty() {
+        check_record_framing(&records)?;
+    }
+    let compressed_len = records.len() as u64;
     let limit = header
         .uncompressed_size
         .max(compressed_len)

@@ -681,6 +681,19 @@ fn hostile_lengths_are_damage_not_allocations() {
     let err = reader::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
     assert!(matches!(err, ProblemKind::BadChunk { .. }), "{err:?}");
 
+    // Regression (fuzzing): a record one byte longer than the chunk's records, which made
+    // mcap's reader subtract past zero (a panic with overflow checks on).
+    let mut inner_long = vec![op::MESSAGE];
+    inner_long.extend_from_slice(&31u64.to_le_bytes());
+    inner_long.extend_from_slice(&[0u8; 30]);
+    let mut long_body = chunk_body(&inner_long, inner_long.len() as u64);
+    long_body.extend_from_slice(&[0u8; 8]); // bytes after the records, inside the chunk record
+    let err = reader::decode_chunk_for_test(&long_body, 256 << 20).unwrap_err();
+    assert!(
+        matches!(&err, ProblemKind::BadChunk { detail } if detail.contains("runs past")),
+        "{err:?}"
+    );
+
     // A chunk declaring 2^40 decompressed bytes.
     let body = chunk_body(&inner, 1 << 40);
     let err = reader::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
