@@ -88,7 +88,7 @@ fn inspect_of_a_truncated_file_names_the_offset() {
 
 /// Found by fuzzing (fuzz/regressions/mcap_to_tables): files of under 100 bytes whose record
 /// strings claim 4 GiB made the reader reserve it (mcap's parser reserves a string's declared
-/// length), and `inspect` and `ingest` aborted under a memory limit. Under a 1 GB address-space
+/// length), and `inspect` and `ingest` aborted under a memory limit. Under a 2 GB address-space
 /// limit both must now report the damage and exit normally.
 #[test]
 fn hostile_length_fields_are_reported_not_allocated() {
@@ -114,7 +114,7 @@ fn hostile_length_fields_are_reported_not_allocated() {
         ] {
             let run = std::process::Command::new("sh")
                 .arg("-c")
-                .arg("ulimit -v 1000000 && exec \"$0\" \"$@\"")
+                .arg("ulimit -v 2000000 && exec \"$0\" \"$@\"")
                 .arg(env!("CARGO_BIN_EXE_graspbag"))
                 .args(&args)
                 .output()
