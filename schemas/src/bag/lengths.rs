@@ -1,5 +1,5 @@
-//! The length fields inside an MCAP record, checked against the bytes of the record before
-//! `mcap::parse_record` sees them.
+//! MCAP records parsed with their length fields checked first: [`parse_record`] is the one way
+//! the reader parses a record (clippy.toml forbids calling `mcap::parse_record` directly).
 //!
 //! `mcap::parse_record` (through binrw) reserves a string's declared length before reading it,
 //! so a 47-byte file whose metadata record claims a 4 GiB name would allocate 4 GiB (found by
@@ -7,11 +7,60 @@
 //! types the reader parses is walked here, by the layouts of the MCAP specification, and a length
 //! that runs past its record is refused: a length field is a claim, not an allocation.
 
-use mcap::records::op;
+use std::fmt;
+
+use mcap::McapError;
+use mcap::records::{Record, op};
+
+/// Why a record did not parse.
+#[derive(Debug)]
+pub(super) enum RecordError {
+    /// A string, byte array or map that runs past the record (what, and where).
+    Length(String),
+    /// What mcap's parser says.
+    Mcap(McapError),
+}
+
+impl fmt::Display for RecordError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RecordError::Length(detail) => f.write_str(detail),
+            RecordError::Mcap(e) => e.fmt(f),
+        }
+    }
+}
+
+/// `mcap::parse_record` of the record body `body` of `opcode`, once its length fields are known
+/// to lie within it.
+pub(super) fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, RecordError> {
+    check_lengths(opcode, body).map_err(RecordError::Length)?;
+    #[allow(clippy::disallowed_methods)] // the one call, after the check
+    mcap::parse_record(opcode, body).map_err(RecordError::Mcap)
+}
+
+/// The records of an uncompressed chunk, `records`, each within it: mcap's reader subtracts a
+/// record's length from what is left of the chunk unchecked (an overflow panic with overflow
+/// checks on, found by fuzzing: fuzz/regressions/mcap_to_tables/chunk-record-longer-than-chunk).
+pub(super) fn check_record_framing(records: &[u8]) -> Result<(), String> {
+    let mut at = 0usize;
+    while at < records.len() {
+        let left = records.len() - at;
+        let mut fields = Fields {
+            body: &records[at..],
+            at: 1,
+        };
+        fields.prefixed(8, "record").map_err(|detail| {
+            format!("the record at byte {at} of the chunk's records runs past them: {detail}")
+        })?;
+        debug_assert!(fields.at <= left);
+        at += fields.at;
+    }
+    Ok(())
+}
 
 /// Walks the record body `body` of `opcode`; `Err` names the field whose length runs past the
 /// record. Opcodes without variable-length fields (and unknown ones) pass.
-pub(super) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
+fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
     let mut c = Fields { body, at: 0 };
     match opcode {
         op::HEADER => {
@@ -22,7 +71,7 @@ pub(super) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
             c.fixed(2, "id")?;
             c.string("name")?;
             c.string("encoding")?;
-            c.bytes_u32("data")?;
+            c.string("data")?;
         }
         op::CHANNEL => {
             c.fixed(4, "id and schema id")?;
@@ -37,11 +86,11 @@ pub(super) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
         }
         op::MESSAGE_INDEX => {
             c.fixed(2, "channel id")?;
-            c.bytes_u32("records")?;
+            c.string("records")?;
         }
         op::CHUNK_INDEX => {
             c.fixed(32, "times, chunk offset and length")?;
-            c.bytes_u32("message index offsets")?;
+            c.string("message index offsets")?;
             c.fixed(8, "message index length")?;
             c.string("compression")?;
         }
@@ -58,7 +107,7 @@ pub(super) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
         }
         op::STATISTICS => {
             c.fixed(42, "counts and times")?;
-            c.bytes_u32("channel message counts")?;
+            c.string("channel message counts")?;
         }
         op::METADATA => {
             c.string("name")?;
@@ -113,14 +162,12 @@ impl Fields<'_> {
         Ok(())
     }
 
+    /// A u32 length, then that many bytes: a string, a byte array, a map or an array.
     fn string(&mut self, what: &str) -> Result<(), String> {
         self.prefixed(4, what)
     }
 
-    fn bytes_u32(&mut self, what: &str) -> Result<(), String> {
-        self.prefixed(4, what)
-    }
-
+    /// A u64 length, then that many bytes.
     fn bytes_u64(&mut self, what: &str) -> Result<(), String> {
         self.prefixed(8, what)
     }
@@ -128,7 +175,7 @@ impl Fields<'_> {
     /// A map<string, string>: its byte length, then keys and values, each within it.
     fn string_map(&mut self, what: &str) -> Result<(), String> {
         let start = self.at;
-        self.bytes_u32(what)?;
+        self.string(what)?;
         let mut entries = Fields {
             body: &self.body[start + 4..self.at],
             at: 0,
@@ -191,5 +238,25 @@ mod tests {
         chunk.extend((1u64 << 63).to_le_bytes());
         assert!(check_lengths(op::CHUNK, &chunk).is_err());
         assert!(check_lengths(op::CHANNEL, &[0; 3]).is_err());
+    }
+
+    #[test]
+    fn chunk_records_lie_within_the_chunk() {
+        let record = |len: u64, body: usize| {
+            let mut r = vec![op::MESSAGE];
+            r.extend(len.to_le_bytes());
+            r.extend(vec![0u8; body]);
+            r
+        };
+        assert_eq!(check_record_framing(&[]), Ok(()));
+        assert_eq!(
+            check_record_framing(&[record(3, 3), record(0, 0)].concat()),
+            Ok(())
+        );
+        // One byte past, a length of 2^63, a prefix cut short.
+        assert!(check_record_framing(&record(4, 3)).is_err());
+        assert!(check_record_framing(&[record(0, 0), record(1 << 63, 0)].concat()).is_err());
+        let err = check_record_framing(&[record(0, 0), vec![op::MESSAGE, 1]].concat()).unwrap_err();
+        assert!(err.starts_with("the record at byte 9 "), "{err}");
     }
 }

@@ -12,7 +12,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::{MAGIC, McapError};
 
 use super::GRASPBAG_METADATA;
-use super::lengths::check_lengths;
+use super::lengths::{RecordError, check_record_framing, parse_record};
 use super::metadata_yaml::BagMetadata;
 use crate::error::Error;
 
@@ -885,35 +885,6 @@ fn chunk_problem(e: McapError) -> ProblemKind {
     }
 }
 
-/// The records of an uncompressed chunk, `records`, each within it: mcap's reader subtracts a
-/// record's length from what is left of the chunk unchecked (an overflow panic with overflow
-/// checks on, found by fuzzing: fuzz/regressions/mcap_to_tables/chunk-record-longer-than-chunk).
-fn check_record_framing(records: &[u8]) -> Result<(), ProblemKind> {
-    let mut at = 0usize;
-    while at < records.len() {
-        let left = records.len() - at;
-        let claimed = (left >= PREFIX as usize).then(|| {
-            let mut len = [0u8; 8];
-            len.copy_from_slice(&records[at + 1..at + PREFIX as usize]);
-            u64::from_le_bytes(len)
-        });
-        match claimed {
-            Some(len) if len <= (left - PREFIX as usize) as u64 => {
-                at += PREFIX as usize + len as usize;
-            }
-            _ => {
-                return Err(ProblemKind::BadChunk {
-                    detail: format!(
-                        "the record at byte {at} of the chunk's records runs past them ({left} \
-                         bytes left)"
-                    ),
-                });
-            }
-        }
-    }
-    Ok(())
-}
-
 /// Decompresses a chunk record body (after opcode and length), checks its CRC before anything
 /// is yielded, and calls `on_record(opcode, offset in the chunk, record body)` for each record
 /// inside. Allocation is bounded by the chunk's declared uncompressed size, itself capped by
@@ -923,15 +894,15 @@ fn decode_chunk(
     max: u64,
     mut on_record: impl FnMut(u8, u64, &[u8]) -> Result<(), ProblemKind>,
 ) -> Result<(), ProblemKind> {
-    check_lengths(op::CHUNK, body).map_err(|detail| ProblemKind::BadChunk { detail })?;
-    let (header, records) = match mcap::parse_record(op::CHUNK, body) {
+    let (header, records) = match parse_record(op::CHUNK, body) {
         Ok(Record::Chunk { header, data }) => (header, data),
         Ok(_) => {
             return Err(ProblemKind::BadChunk {
                 detail: "not a chunk".to_string(),
             });
         }
-        Err(e) => return Err(chunk_problem(e)),
+        Err(RecordError::Mcap(e)) => return Err(chunk_problem(e)),
+        Err(RecordError::Length(detail)) => return Err(ProblemKind::BadChunk { detail }),
     };
     if header.uncompressed_size > max {
         return Err(ProblemKind::ChunkTooLarge {
@@ -940,7 +911,7 @@ fn decode_chunk(
         });
     }
     if header.compression.is_empty() {
-        check_record_framing(&records)?;
+        check_record_framing(&records).map_err(|detail| ProblemKind::BadChunk { detail })?;
     }
     let compressed_len = records.len() as u64;
     let limit = header
@@ -1139,8 +1110,7 @@ fn plan_from_summary(
             let bad = |e: &dyn std::fmt::Display| {
                 SummaryError::Bad(format!("record at byte {at} (opcode {opcode:#04x}): {e}"))
             };
-            check_lengths(opcode, &buf[start..end]).map_err(|e| bad(&e))?;
-            let record = mcap::parse_record(opcode, &buf[start..end]).map_err(|e| bad(&e))?;
+            let record = parse_record(opcode, &buf[start..end]).map_err(|e| bad(&e))?;
             match record {
                 Record::Schema { header, data } => schemas.push((header, data.into_owned())),
                 Record::Channel(c) => channels.push(c),
@@ -1248,11 +1218,7 @@ fn plan_from_summary(
             ));
             continue;
         }
-        if let Err(detail) = check_lengths(op::METADATA, &buf[PREFIX as usize..]) {
-            problems.push(fs.bad_record(mi.offset, op::METADATA, detail));
-            continue;
-        }
-        match mcap::parse_record(op::METADATA, &buf[PREFIX as usize..]) {
+        match parse_record(op::METADATA, &buf[PREFIX as usize..]) {
             Ok(Record::Metadata(m)) => metadata.push((m.name, m.metadata)),
             Ok(_) => {}
             Err(e) => problems.push(fs.bad_record(mi.offset, op::METADATA, e.to_string())),
@@ -1394,12 +1360,7 @@ fn scan_file(
                                 channels.insert(h.channel_id);
                                 times.push((h.channel_id, h.log_time));
                             }
-                            op::SCHEMA | op::CHANNEL => match check_lengths(opcode, data)
-                                .map_err(|detail| ProblemKind::BadChunk {
-                                    detail: format!("record of opcode {opcode:#04x}: {detail}"),
-                                })
-                                .map(|()| mcap::parse_record(opcode, data))?
-                            {
+                            op::SCHEMA | op::CHANNEL => match parse_record(opcode, data) {
                                 Ok(Record::Schema { header, data }) => {
                                     schema_recs.push((header, data.into_owned()))
                                 }
@@ -1453,12 +1414,7 @@ fn scan_file(
                     fp.problems.push(fs.bad_record(pos, opcode, detail));
                 } else {
                     let body = fs.read_vec(pos + PREFIX, len)?;
-                    if let Err(detail) = check_lengths(opcode, &body) {
-                        fp.problems.push(fs.bad_record(pos, opcode, detail));
-                        pos = next;
-                        continue;
-                    }
-                    match mcap::parse_record(opcode, &body) {
+                    match parse_record(opcode, &body) {
                         Ok(Record::Schema { header, data }) => {
                             fs.add_schema(header.id, header.name, header.encoding, &data)
                         }
