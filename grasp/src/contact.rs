@@ -159,13 +159,18 @@ impl ContactPoint {
 }
 
 /// The contact points of the fingers of `set` in `contacts` (chosen by `Contact::finger`, not
-/// list position), or `None` when an enlisted finger is missing, not in contact, or has a
+/// list position), or `None` when an enlisted finger is missing, listed twice, not in contact, or has a
 /// non-finite position or normal, or a normal shorter than 1e-9 (DESIGN.md §3).
 pub fn enlisted_points(contacts: &[Contact], set: ContactSet) -> Option<Vec<ContactPoint>> {
     set.fingers()
         .iter()
         .map(|&finger| {
-            let c = contacts.iter().find(|c| c.finger == finger)?;
+            let mut listed = contacts.iter().filter(|c| c.finger == finger);
+            let c = listed.next()?;
+            // A finger listed twice is ambiguous: ε is undefined.
+            if listed.next().is_some() {
+                return None;
+            }
             let finite =
                 c.position.iter().all(|v| v.is_finite()) && c.normal.iter().all(|v| v.is_finite());
             (c.in_contact && finite && c.normal.norm() >= 1e-9)

@@ -14,6 +14,7 @@
 pub mod contact;
 pub mod controller;
 pub mod epsilon;
+pub mod log;
 pub mod math;
 pub mod mu0;
 pub mod policies;

@@ -4,9 +4,13 @@
 //! A trial is a sequence of probes. After every probe but the last the policy sees an
 //! [`Observation`] — what touch tells, never the object — and answers with an [`Action`].
 
+use std::fmt;
+use std::str::FromStr;
+
 use serde::{Deserialize, Serialize};
 
 use crate::contact::{Contact, ContactSet};
+use crate::log::LoggedTrial;
 use crate::math::{Pose, Real};
 
 /// The probe limit of a trial: probe_index 49 is the last (DESIGN.md §2a).
@@ -27,8 +31,10 @@ pub struct Observation {
     pub converged: bool,
 }
 
-/// A policy's answer after a probe.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// A policy's answer after a probe. Its one spelling, in files, tables and reports, is
+/// "keep", "terminate" and "switch:T1" … "switch:T12" ([`Display`](std::fmt::Display),
+/// [`FromStr`](std::str::FromStr), serde).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Action {
     /// Let the active controller go on.
     Keep,
@@ -36,6 +42,49 @@ pub enum Action {
     Switch(ContactSet),
     /// End the trial with the current grasp; legal only at a converged probe.
     Terminate,
+}
+
+impl fmt::Display for Action {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Action::Keep => f.write_str("keep"),
+            Action::Terminate => f.write_str("terminate"),
+            Action::Switch(c) => write!(f, "switch:{c}"),
+        }
+    }
+}
+
+impl Serialize for Action {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Action {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// A name that is none of [`Action`]'s spellings.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0:?} is no action (keep, terminate, switch:T1, switch:T2, switch:12, switch:T12)")]
+pub struct UnknownAction(pub String);
+
+impl FromStr for Action {
+    type Err = UnknownAction;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "keep" => Ok(Action::Keep),
+            "terminate" => Ok(Action::Terminate),
+            _ => s
+                .strip_prefix("switch:")
+                .and_then(|c| c.parse().ok())
+                .map(Action::Switch)
+                .ok_or_else(|| UnknownAction(s.to_owned())),
+        }
+    }
 }
 
 /// How a trial ended (TrialEvent.end_reason).
@@ -59,14 +108,27 @@ impl EndReason {
             EndReason::Aborted => "aborted",
         }
     }
+}
 
-    /// The end reason named `s`, if any.
-    pub fn parse(s: &str) -> Option<EndReason> {
+impl fmt::Display for EndReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A name that is none of [`EndReason`]'s.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0:?} is no end reason (terminated, probe_limit, aborted)")]
+pub struct UnknownEndReason(pub String);
+
+impl FromStr for EndReason {
+    type Err = UnknownEndReason;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
-            "terminated" => Some(EndReason::Terminated),
-            "probe_limit" => Some(EndReason::ProbeLimit),
-            "aborted" => Some(EndReason::Aborted),
-            _ => None,
+            "terminated" => Ok(EndReason::Terminated),
+            "probe_limit" => Ok(EndReason::ProbeLimit),
+            "aborted" => Ok(EndReason::Aborted),
+            _ => Err(UnknownEndReason(s.to_owned())),
         }
     }
 }
@@ -219,51 +281,6 @@ pub fn label_for_people(label: &str) -> &str {
     }
 }
 
-/// A recorded trial as a re-prober needs it: the object and the logged probes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LoggedTrial {
-    /// The trial id.
-    pub trial_id: u32,
-    /// The recorded object; `None` (or label "") when unknown, and then it cannot be re-probed.
-    pub object: Option<ObjectInfo>,
-    /// The logged probes' contacts, by probe_index 0, 1, 2, …
-    pub probes: Vec<Vec<Contact>>,
-    /// The logged ACTIVATED events: (probe_index, contact set), in order.
-    pub activations: Vec<(u32, ContactSet)>,
-    /// The probe indices of the logged CONVERGED events, in order (logged events are the
-    /// truth: a re-prober takes convergence from them, never by re-thresholding ε̇).
-    pub convergences: Vec<u32>,
-}
-
-impl LoggedTrial {
-    /// The log a recorder makes of `record` (DESIGN.md §2a): its object (label "" → `None`),
-    /// every probe's contacts, ACTIVATED at 0 and at k + 1 after each switch, CONVERGED where
-    /// an observation says converged.
-    pub fn from_record(record: &TrialRecord) -> LoggedTrial {
-        let mut activations = Vec::new();
-        if let Some(first) = record.steps.first() {
-            activations.push((0, first.observation.contact_set));
-        }
-        for (k, step) in record.steps.iter().enumerate() {
-            if let (Some(Action::Switch(_)), Some(next)) = (step.action, record.steps.get(k + 1)) {
-                activations.push((k as u32 + 1, next.observation.contact_set));
-            }
-        }
-        LoggedTrial {
-            trial_id: record.trial_id,
-            object: (!record.object.label.is_empty()).then(|| record.object.clone()),
-            probes: record.steps.iter().map(|s| s.contacts.clone()).collect(),
-            activations,
-            convergences: record
-                .steps
-                .iter()
-                .filter(|s| s.observation.converged)
-                .map(|s| s.observation.probe_index)
-                .collect(),
-        }
-    }
-}
-
 /// Why a trial cannot be continued in simulation.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ReprobeError {
@@ -276,6 +293,22 @@ pub enum ReprobeError {
     /// The recording carries no world description (no `graspbag` metadata record).
     #[error("the recording has no graspbag metadata record, so it cannot be re-probed")]
     NoWorld,
+    /// The recording's world description is one the re-prober cannot rebuild.
+    #[error(
+        "its graspbag metadata record does not describe a world the re-prober can rebuild: {what}"
+    )]
+    BadWorld {
+        /// What is wrong with it.
+        what: String,
+    },
+    /// A probe before the requested one is missing from the log.
+    #[error("trial {trial_id}: probe {probe_index} is missing from the log")]
+    Gap {
+        /// The trial id.
+        trial_id: u32,
+        /// The missing probe.
+        probe_index: u32,
+    },
     /// The logged trial does not contain the requested probe.
     #[error("trial {trial_id}: no probe {probe_index} to continue from")]
     NoSuchProbe {
@@ -284,7 +317,8 @@ pub enum ReprobeError {
         /// The probe asked for.
         probe_index: u32,
     },
-    /// No logged ACTIVATED event precedes the requested probe: no controller memory to rebuild.
+    /// No controller is active at a probe up to the requested one: no controller memory to
+    /// rebuild.
     #[error("trial {trial_id}: no controller was active at probe {probe_index}")]
     NoController {
         /// The trial id.
@@ -303,8 +337,29 @@ pub enum ReprobeError {
     },
 }
 
+impl ReprobeError {
+    /// The variant's name, for counting refusals by reason.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ReprobeError::UnknownObject { .. } => "unknown_object",
+            ReprobeError::NoWorld => "no_world",
+            ReprobeError::BadWorld { .. } => "bad_world",
+            ReprobeError::Gap { .. } => "gap",
+            ReprobeError::NoSuchProbe { .. } => "no_such_probe",
+            ReprobeError::NoController { .. } => "no_controller",
+            ReprobeError::BadObject { .. } => "bad_object",
+        }
+    }
+}
+
 /// Continues recorded trials in simulation (the simulator implements it).
 pub trait Reprober: Sync {
+    /// The context a policy gets at the start of recorded trial `trial_id`: the one the
+    /// recorder handed the policy that made the log, when the re-prober knows it (the
+    /// simulator: its seed and the trial id), so that a policy replayed against its own
+    /// recordings draws what it drew then.
+    fn trial_context(&self, trial_id: u32) -> TrialContext;
+
     /// Rebuilds the scene of `trial` at probe `at_probe` (the measured contacts projected onto
     /// the object, controller memory rebuilt from the segment's logged probes), applies `action`
     /// — the policy's choice after that probe, which the log did not take — and runs `policy`

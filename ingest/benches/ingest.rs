@@ -128,7 +128,7 @@ fn reader_only(file: &Path) -> Duration {
 /// sha256 of the file alone.
 fn hash_only(file: &Path) -> Duration {
     let start = Instant::now();
-    ingest::source::identify(file).unwrap();
+    ingest::identify(file).unwrap();
     start.elapsed()
 }
 

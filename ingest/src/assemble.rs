@@ -17,8 +17,10 @@
 use std::collections::BTreeMap;
 
 use grasp::contact::{Contact, ContactPoint, ContactSet, Finger, enlisted_points};
-use grasp::epsilon::{ELL, epsilon, epsilon_dot};
+use grasp::epsilon::ELL;
+use grasp::log::{ControllerEvent, ControllerEventKind, LoggedTrial};
 use grasp::math::{Point, Real, Vector};
+use grasp::trial::EndReason;
 
 use crate::events::{
     ContactMsg, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
@@ -101,6 +103,9 @@ pub struct Assembled {
     pub warnings: Vec<String>,
     /// Trials dropped because damage could have touched them.
     pub dropped_trials: Vec<u32>,
+    /// Each kept trial's log (object, contacts, timeline), by trial_id, when asked for
+    /// ([`assemble`]'s `keep_logs`).
+    pub logs: Vec<LoggedTrial>,
 }
 
 /// Ids are unique within a recording: these make it an error.
@@ -140,8 +145,14 @@ struct TrialEvents {
 }
 
 /// Assembles one recording. `events` in file order, duplicates already dropped; `damage` as the
-/// reader reported it; `mu0` scores a final grasp when ENDED carries no μ0.
-pub fn assemble(events: Vec<Event>, damage: &[Damage], mu0: Mu0Fn) -> Result<Assembled, Conflict> {
+/// reader reported it; `mu0` scores a final grasp when ENDED carries no μ0; `keep_logs` keeps
+/// every trial's [`LoggedTrial`] beside its rows.
+pub fn assemble(
+    events: Vec<Event>,
+    damage: &[Damage],
+    mu0: Mu0Fn,
+    keep_logs: bool,
+) -> Result<Assembled, Conflict> {
     let mut out = Assembled::default();
     let mut trials: BTreeMap<u32, TrialEvents> = BTreeMap::new();
     for (seq, event) in events.into_iter().enumerate() {
@@ -188,7 +199,7 @@ pub fn assemble(events: Vec<Event>, damage: &[Damage], mu0: Mu0Fn) -> Result<Ass
     drop_damaged(&mut trials, damage, &mut out);
 
     for (trial_id, t) in trials {
-        assemble_trial(trial_id, t, mu0, &mut out);
+        assemble_trial(trial_id, t, mu0, keep_logs, &mut out);
     }
     Ok(out)
 }
@@ -229,14 +240,6 @@ fn drop_damaged(trials: &mut BTreeMap<u32, TrialEvents>, damage: &[Damage], out:
     }
 }
 
-struct Segment {
-    set: ContactSet,
-    first: u32,
-    /// Set when the segment is closed (by CONVERGED or by the next ACTIVATED).
-    last: Option<u32>,
-    converged: bool,
-}
-
 /// A message's contact as the mechanics see it; `None` for a finger id the hand does not have.
 pub fn to_contact(c: &ContactMsg) -> Option<Contact> {
     Some(Contact {
@@ -248,36 +251,22 @@ pub fn to_contact(c: &ContactMsg) -> Option<Contact> {
     })
 }
 
-/// The enlisted contact points of `set` in a probe, chosen by finger (§3 NaN rules).
-fn points(probe: &ProbeMsg, set: ContactSet) -> Option<Vec<ContactPoint>> {
-    let contacts: Vec<Contact> = probe.contacts.iter().filter_map(to_contact).collect();
-    // A finger listed twice is ambiguous: ε is undefined.
-    for f in set.fingers() {
-        if contacts.iter().filter(|c| c.finger == *f).count() > 1 {
-            return None;
-        }
-    }
-    enlisted_points(&contacts, set)
-}
-
-fn epsilon_at(probe: &ProbeMsg, set: ContactSet) -> Real {
-    points(probe, set).map_or(Real::NAN, |pts| epsilon(&pts, ELL))
-}
-
-/// The segments of one trial from its controller events (§4), with warnings.
-fn segments_of(
+/// The trial's controller events as the log's rules take them (docs/design.md §4, through
+/// [`grasp::log`]): sorted by (probe_index, log time); one with an unknown event code or contact
+/// set is dropped with a warning.
+fn controller_events(
     trial_id: u32,
     controller: &mut [(u64, ControllerMsg)],
-    probes: &BTreeMap<u32, ProbeMsg>,
     warnings: &mut Vec<String>,
-) -> Vec<Segment> {
+) -> Vec<ControllerEvent> {
     // (probe_index, log time); the sort is stable, so file order breaks ties.
     controller.sort_by_key(|(time, c)| (c.probe_index, *time));
-    let mut segments: Vec<Segment> = Vec::new();
+    let mut events = Vec::with_capacity(controller.len());
     for (_, c) in controller.iter() {
         let k = c.probe_index;
         let kind = match c.kind {
-            Ok(kind) => kind,
+            Ok(ControllerKind::Activated) => ControllerEventKind::Activated,
+            Ok(ControllerKind::Converged) => ControllerEventKind::Converged,
             Err(code) => {
                 warnings.push(format!(
                     "trial {trial_id}: ControllerEvent with unknown event code {code} at probe {k} dropped"
@@ -285,136 +274,87 @@ fn segments_of(
                 continue;
             }
         };
-        let name = match kind {
-            ControllerKind::Activated => "ACTIVATED",
-            ControllerKind::Converged => "CONVERGED",
-        };
         let Ok(set) = c.contact_set.parse::<ContactSet>() else {
             warnings.push(format!(
-                "trial {trial_id}: {name} at probe {k} names an unknown contact set {:?}; dropped",
+                "trial {trial_id}: {kind} at probe {k} names an unknown contact set {:?}; dropped",
                 c.contact_set
             ));
             continue;
         };
-        if !probes.contains_key(&k) {
-            warnings.push(format!(
-                "trial {trial_id}: {name}({set}) at probe {k} names no recorded probe; dropped"
-            ));
-            continue;
-        }
-        match kind {
-            ControllerKind::Activated => {
-                if let Some(prev) = segments.last_mut() {
-                    if prev.first == k {
-                        warnings.push(format!(
-                            "trial {trial_id}: two ACTIVATED at probe {k} ({}, then {set}); the earlier is dropped",
-                            prev.set
-                        ));
-                        segments.pop();
-                    } else if prev.last.is_none() {
-                        prev.last = Some(k - 1);
-                    } else if prev.converged && prev.last == Some(k) {
-                        // ACTIVATED at the CONVERGED probe: the new segment owns k.
-                        prev.last = Some(k - 1);
-                    }
-                }
-                segments.push(Segment {
-                    set,
-                    first: k,
-                    last: None,
-                    converged: false,
-                });
-            }
-            ControllerKind::Converged => match segments.last_mut() {
-                Some(seg) if seg.last.is_none() => {
-                    if seg.set != set {
-                        warnings.push(format!(
-                            "trial {trial_id}: CONVERGED({set}) at probe {k} while {} is active; taken as its convergence",
-                            seg.set
-                        ));
-                    }
-                    seg.last = Some(k);
-                    seg.converged = true;
-                }
-                _ => warnings.push(format!(
-                    "trial {trial_id}: CONVERGED({set}) at probe {k} is outside any segment; dropped"
-                )),
-            },
-        }
+        events.push(ControllerEvent::new(k, kind, set));
     }
-    let last_probe = probes.keys().next_back().copied().unwrap_or(0);
-    for seg in &mut segments {
-        seg.last.get_or_insert(last_probe);
-    }
-    segments
+    events
 }
 
-fn assemble_trial(trial_id: u32, mut t: TrialEvents, mu0: Mu0Fn, out: &mut Assembled) {
-    let segments = segments_of(trial_id, &mut t.controller, &t.probes, &mut out.warnings);
-
-    // Probe rows: each probe belongs to at most one segment (segments are disjoint, in order).
-    let mut seg_iter = segments.iter().enumerate().peekable();
-    let mut previous: Option<(u32, usize, Real)> = None; // (probe_index, segment, ε)
-    for (&k, probe) in &t.probes {
-        while seg_iter
-            .peek()
-            .is_some_and(|(_, s)| s.last.is_some_and(|last| last < k))
-        {
-            seg_iter.next();
+/// The log of one trial: its probes' contacts (fingers the hand does not have left out), its
+/// segments and how it ended, with the segment rules' notes as warnings.
+fn trial_log(trial_id: u32, t: &mut TrialEvents, warnings: &mut Vec<String>) -> LoggedTrial {
+    let events = controller_events(trial_id, &mut t.controller, warnings);
+    let end = t.ended.as_ref().and_then(|(_, m)| {
+        let parsed = m.end_reason.parse::<EndReason>();
+        if let Err(e) = &parsed {
+            warnings.push(format!(
+                "trial {trial_id}: ENDED: {e}; the log's choice after its last probe is unread"
+            ));
         }
-        let owner = seg_iter.peek().filter(|(_, s)| s.first <= k).copied();
-        let (segment, contact_set, eps, eps_dot, converged) = match owner {
-            Some((ordinal, seg)) => {
-                let eps = epsilon_at(probe, seg.set);
-                let prev = previous
-                    .filter(|&(pk, ps, _)| ps == ordinal && pk + 1 == k)
-                    .map(|(_, _, e)| e);
-                previous = Some((k, ordinal, eps));
-                (
-                    Some(ordinal as i32),
-                    Some(seg.set),
-                    eps,
-                    epsilon_dot(prev, eps),
-                    seg.converged && seg.last == Some(k),
-                )
-            }
-            None => {
-                previous = None;
-                (None, None, Real::NAN, Real::NAN, false)
-            }
-        };
+        parsed.ok()
+    });
+    let contacts = t
+        .probes
+        .iter()
+        .map(|(&k, p)| (k, p.contacts.iter().filter_map(to_contact).collect()))
+        .collect();
+    let (log, notes) = LoggedTrial::new(trial_id, None, contacts, events, end);
+    warnings.extend(notes.iter().map(|n| format!("trial {trial_id}: {n}")));
+    log
+}
+
+fn assemble_trial(
+    trial_id: u32,
+    mut t: TrialEvents,
+    mu0: Mu0Fn,
+    keep_logs: bool,
+    out: &mut Assembled,
+) {
+    let mut log = trial_log(trial_id, &mut t, &mut out.warnings);
+    let timeline = &log.timeline;
+
+    for (&k, probe) in &t.probes {
+        let observation = log.observation(k, ELL);
+        let segment = timeline.segment_at(k).map(|(ordinal, _)| ordinal as i32);
         out.probes.push(ProbeRow {
             trial_id,
             probe_index: k,
             stamp_ns: probe.stamp_ns,
             segment,
-            contact_set,
+            contact_set: observation.map(|o| o.contact_set),
             contacts: probe.contacts.clone(),
-            epsilon: eps,
-            epsilon_dot: eps_dot,
-            converged,
+            epsilon: observation.map_or(Real::NAN, |o| o.epsilon),
+            epsilon_dot: observation.map_or(Real::NAN, |o| o.epsilon_dot),
+            converged: observation.is_some_and(|o| o.converged),
         });
     }
 
-    for (ordinal, seg) in segments.iter().enumerate() {
-        let last = seg.last.unwrap_or(seg.first);
+    for (ordinal, seg) in timeline.segments().iter().enumerate() {
         out.segments.push(SegmentRow {
             trial_id,
             segment: ordinal as i32,
-            contact_set: seg.set,
-            first_probe: seg.first,
-            last_probe: last,
-            n_probes: last - seg.first + 1,
+            contact_set: seg.contact_set,
+            first_probe: seg.first_probe,
+            last_probe: seg.last_probe,
+            n_probes: seg.last_probe - seg.first_probe + 1,
             converged: seg.converged,
-            epsilon_final: t
-                .probes
-                .get(&last)
-                .map_or(Real::NAN, |p| epsilon_at(p, seg.set)),
+            epsilon_final: log
+                .observation(seg.last_probe, ELL)
+                .map_or(Real::NAN, |o| o.epsilon),
         });
     }
 
     let n_probes = t.probes.len() as u32;
     let object = t.started.map(|(_, o)| o);
+    if keep_logs {
+        log.object = object.as_ref().and_then(ObjectMsg::to_info);
+    }
     let row = match t.ended {
         None => TrialRow {
             trial_id,
@@ -435,8 +375,8 @@ fn assemble_trial(trial_id: u32, mut t: TrialEvents, mu0: Mu0Fn, out: &mut Assem
                 score: ended.score,
                 mu0_source: Some("logged"),
             };
-            if ended.mu0.is_nan() && ended.end_reason != "aborted" {
-                match final_grasp(&segments, &t.probes) {
+            if ended.mu0.is_nan() && timeline.end() != Some(EndReason::Aborted) {
+                match final_grasp(&log) {
                     Err(why) => out.warnings.push(format!(
                         "trial {trial_id}: ENDED carries no μ0 and the final grasp cannot be scored ({why}); μ0 left NaN"
                     )),
@@ -457,19 +397,26 @@ fn assemble_trial(trial_id: u32, mut t: TrialEvents, mu0: Mu0Fn, out: &mut Assem
         }
     };
     out.trials.push(row);
+    if keep_logs {
+        out.logs.push(log);
+    }
 }
 
 /// The final grasp (§2a): the contacts of the last ACTIVATED contact set at the trial's last probe.
-fn final_grasp(
-    segments: &[Segment],
-    probes: &BTreeMap<u32, ProbeMsg>,
-) -> Result<Vec<ContactPoint>, String> {
-    let seg = segments.last().ok_or("no controller was activated")?;
-    let (k, probe) = probes.last_key_value().ok_or("no probe was recorded")?;
-    points(probe, seg.set).ok_or_else(|| {
+fn final_grasp(log: &LoggedTrial) -> Result<Vec<ContactPoint>, String> {
+    let seg = log
+        .timeline
+        .segments()
+        .last()
+        .ok_or("no controller was activated")?;
+    let (k, contacts) = log
+        .contacts
+        .last_key_value()
+        .ok_or("no probe was recorded")?;
+    enlisted_points(contacts, seg.contact_set).ok_or_else(|| {
         format!(
             "at probe {k} an enlisted finger of {} is missing, off the object, or has a bad normal",
-            seg.set
+            seg.contact_set
         )
     })
 }
@@ -583,7 +530,7 @@ mod tests {
     }
 
     fn run(events: Vec<Event>) -> Assembled {
-        assemble(events, &[], fixed_mu0).unwrap()
+        assemble(events, &[], fixed_mu0, false).unwrap()
     }
 
     fn seg_of(a: &Assembled) -> Vec<(Option<i32>, bool)> {
@@ -654,15 +601,11 @@ mod tests {
         }
         ev.push(shuffled);
         let a = run(ev);
-        let pts = points(
-            match &probe(1, 1).body {
-                EventBody::Probe(p) => p,
-                _ => unreachable!(),
-            },
-            ContactSet::T1,
-        )
-        .unwrap();
-        let expected = epsilon(&pts, ELL);
+        let contacts: Vec<Contact> = match &probe(1, 1).body {
+            EventBody::Probe(p) => p.contacts.iter().filter_map(to_contact).collect(),
+            _ => unreachable!(),
+        };
+        let expected = grasp::epsilon::epsilon_of(&contacts, ContactSet::T1, ELL);
         assert!((a.probes[1].epsilon - expected).abs() < 1e-12);
         assert!((a.probes[2].epsilon - expected).abs() < 1e-12);
         // contacts keep message order
@@ -811,7 +754,7 @@ mod tests {
         }
         let ev = vec![probe(4, 0), probe(4, 1), second];
         assert_eq!(
-            assemble(ev, &[], no_mu0),
+            assemble(ev, &[], no_mu0, false),
             Err(Conflict::ProbeTwice {
                 trial_id: 4,
                 probe_index: 1
@@ -825,7 +768,7 @@ mod tests {
         again.log_time = 77;
         let ev = vec![started(9), probe(9, 0), again];
         assert_eq!(
-            assemble(ev, &[], no_mu0),
+            assemble(ev, &[], no_mu0, false),
             Err(Conflict::StartedTwice { trial_id: 9 })
         );
     }
@@ -857,7 +800,7 @@ mod tests {
             probe(1, 0),
             ended(1, f64::NAN, "probe_limit"),
         ];
-        let a = assemble(ev, &[], inf).unwrap();
+        let a = assemble(ev, &[], inf, false).unwrap();
         assert_eq!(a.trials[0].mu0, f64::INFINITY);
         assert_eq!(a.trials[0].score, 0.0);
         assert_eq!(a.trials[0].mu0_source, Some("measured"));
@@ -866,7 +809,7 @@ mod tests {
     #[test]
     fn aborted_trials_are_not_scored() {
         let ev = vec![act(1, 0, "T1"), probe(1, 0), ended(1, f64::NAN, "aborted")];
-        let a = assemble(ev, &[], no_mu0).unwrap();
+        let a = assemble(ev, &[], no_mu0, false).unwrap();
         let t = &a.trials[0];
         assert!(t.mu0.is_nan() && t.score.is_nan());
         assert_eq!(t.mu0_source, Some("logged"));
@@ -896,7 +839,7 @@ mod tests {
             p.contacts[0].in_contact = false;
         }
         let ev = vec![act(1, 0, "T1"), p, ended(1, f64::NAN, "terminated")];
-        let a = assemble(ev, &[], no_mu0).unwrap();
+        let a = assemble(ev, &[], no_mu0, false).unwrap();
         assert!(a.trials[0].mu0.is_nan());
         assert_eq!(a.trials[0].mu0_source, Some("logged"));
         assert_eq!(a.warnings.len(), 1);
@@ -933,7 +876,7 @@ mod tests {
         let mut ev = timed_trial(1, 100, true, true);
         ev.extend(timed_trial(2, 200, true, true));
         ev.extend(timed_trial(3, 300, true, true));
-        let a = assemble(ev.clone(), &[damage(203, 210)], fixed_mu0).unwrap();
+        let a = assemble(ev.clone(), &[damage(203, 210)], fixed_mu0, false).unwrap();
         assert_eq!(a.dropped_trials, [2]);
         assert_eq!(
             a.trials.iter().map(|t| t.trial_id).collect::<Vec<_>>(),
@@ -942,7 +885,7 @@ mod tests {
         assert!(a.probes.iter().all(|p| p.trial_id != 2));
         assert!(a.segments.iter().all(|s| s.trial_id != 2));
         // between trials: touches none
-        let a = assemble(ev, &[damage(150, 190)], fixed_mu0).unwrap();
+        let a = assemble(ev, &[damage(150, 190)], fixed_mu0, false).unwrap();
         assert!(a.dropped_trials.is_empty());
     }
 
@@ -953,14 +896,14 @@ mod tests {
         let mut ev = timed_trial(1, 100, true, true);
         ev.extend(timed_trial(2, 200, false, false));
         ev.extend(timed_trial(3, 300, true, true));
-        let a = assemble(ev.clone(), &[damage(150, 160)], fixed_mu0).unwrap();
+        let a = assemble(ev.clone(), &[damage(150, 160)], fixed_mu0, false).unwrap();
         assert_eq!(a.dropped_trials, [2]);
-        let a = assemble(ev.clone(), &[damage(250, 260)], fixed_mu0).unwrap();
+        let a = assemble(ev.clone(), &[damage(250, 260)], fixed_mu0, false).unwrap();
         assert_eq!(a.dropped_trials, [2]);
         // a truncated tail cuts only the open last trial
         let mut ev = timed_trial(1, 100, true, true);
         ev.extend(timed_trial(2, 200, true, false));
-        let a = assemble(ev, &[damage(204, u64::MAX)], fixed_mu0).unwrap();
+        let a = assemble(ev, &[damage(204, u64::MAX)], fixed_mu0, false).unwrap();
         assert_eq!(a.dropped_trials, [2]);
         assert_eq!(a.trials.len(), 1);
     }

@@ -13,8 +13,9 @@ use std::path::{Path, PathBuf};
 
 use arrow_array::{Array, RecordBatch, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use schemas::tables::{MANIFEST_FILE, PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
-use serde::{Deserialize, Serialize};
+use schemas::dataset::{
+    MANIFEST_FILE, Manifest, PROBES_FILE, RowCounts, SEGMENTS_FILE, TRIALS_FILE,
+};
 
 use crate::assemble::Assembled;
 use crate::error::Error;
@@ -22,73 +23,14 @@ use crate::table::{
     BATCH_ROWS, ProbesBuilder, SegmentsBuilder, TableBuilder, TableWriter, TrialsBuilder,
 };
 
-/// The environment variable that makes ingest stop after its first temporary file (tests).
-pub const ABORT_AFTER_TEMP_ENV: &str = "GRASPBAG_INGEST_ABORT_AFTER_TEMP";
-
 const TMP_PREFIX: &str = ".graspbag-tmp-";
 
-/// manifest.json (DESIGN.md §4).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    /// The graspbag version that wrote the dataset.
-    pub graspbag_version: String,
-    /// The recordings in the dataset, in the order they were added.
-    pub sources: Vec<SourceEntry>,
-    /// Rows per table.
-    pub row_counts: RowCounts,
-}
-
-impl Default for Manifest {
-    fn default() -> Self {
-        Manifest {
-            graspbag_version: env!("CARGO_PKG_VERSION").to_string(),
-            sources: Vec::new(),
-            row_counts: RowCounts::default(),
-        }
-    }
-}
-
-/// One recording in the manifest.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SourceEntry {
-    /// The path as given on the command line.
-    pub path: String,
-    /// The session name (file stem of a bare .mcap, or the bag directory's name).
-    pub session: String,
-    /// Bytes (a directory: the sum of its .mcap files' sizes).
-    pub size: u64,
-    /// Lowercase hex sha256 (a directory: of its files' digests, see [`crate::source`]).
-    pub sha256: String,
-    /// Damage made ingest drop trials (or could have).
-    pub partial: bool,
-    /// What ingest had to say about the recording.
-    pub warnings: Vec<String>,
-    /// The recording's `graspbag` metadata record (each key's JSON), or null.
-    pub metadata: Option<serde_json::Value>,
-}
-
-/// Rows per table.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct RowCounts {
-    /// probes.parquet rows.
-    pub probes: u64,
-    /// segments.parquet rows.
-    pub segments: u64,
-    /// trials.parquet rows.
-    pub trials: u64,
-}
-
 /// Reads `dir/manifest.json`; an absent manifest is an empty dataset.
-pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>, Error> {
-    let path = dir.join(MANIFEST_FILE);
-    let text = match std::fs::read_to_string(&path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(Error::io(path, e)),
-    };
-    serde_json::from_str(&text)
-        .map(Some)
-        .map_err(|source| Error::Manifest { path, source })
+pub(crate) fn read_manifest(dir: &Path) -> Result<Option<Manifest>, Error> {
+    Manifest::read(dir).map_err(|e| match e {
+        schemas::error::Error::Manifest { path, source } => Error::Manifest { path, source },
+        source => Error::Read { source },
+    })
 }
 
 /// Deletes temporary files an interrupted ingest left in `dir`.
@@ -156,10 +98,13 @@ pub fn write_dataset(
     let old = |name: &str| had_tables.then(|| dir.join(name));
     let probes =
         merge_table::<ProbesBuilder>(old(PROBES_FILE).as_deref(), &tmp_probes, new, |a| &a.probes)?;
+    #[cfg(test)]
     if abort_after_temp {
         temps.keep = true;
         return Err(Error::AbortedForTest { path: tmp_probes });
     }
+    #[cfg(not(test))]
+    let _ = abort_after_temp;
     let segments =
         merge_table::<SegmentsBuilder>(old(SEGMENTS_FILE).as_deref(), &tmp_segments, new, |a| {
             &a.segments

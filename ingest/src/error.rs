@@ -175,9 +175,10 @@ pub enum Error {
         what: String,
     },
 
-    /// The test hook `GRASPBAG_INGEST_ABORT_AFTER_TEMP=1` stopped the ingest after its first
+    #[cfg(test)]
+    /// The crash test's hook stopped the ingest after its first
     /// temporary file, as a crash would.
-    #[error("{path}: ingest aborted after writing this temporary file (GRASPBAG_INGEST_ABORT_AFTER_TEMP)", path = .path.display())]
+    #[error("{path}: ingest aborted after writing this temporary file", path = .path.display())]
     AbortedForTest {
         /// The temporary file left behind.
         path: PathBuf,

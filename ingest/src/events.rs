@@ -4,6 +4,9 @@
 //! a pure function of them (and of the damage the reader reported), so every rule of DESIGN.md §4
 //! is unit-tested without a file.
 
+use grasp::math::pose_from_xyz_quaternion;
+use grasp::trial::ObjectInfo;
+
 /// One `graspbag_msgs/Contact` as recorded: hand frame, metres, newtons.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactMsg {
@@ -76,6 +79,18 @@ pub struct ObjectMsg {
     pub mesh_uri: String,
 }
 
+impl ObjectMsg {
+    /// The object as the mechanics see it; `None` when the label is "" (unknown).
+    pub fn to_info(&self) -> Option<ObjectInfo> {
+        (!self.label.is_empty()).then(|| ObjectInfo {
+            label: self.label.clone(),
+            dimensions: self.dimensions.clone(),
+            pose: pose_from_xyz_quaternion(self.pose),
+            mesh_uri: self.mesh_uri.clone(),
+        })
+    }
+}
+
 /// One `graspbag_msgs/TrialEvent`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialMsg {
@@ -135,4 +150,39 @@ pub struct Damage {
     pub end: u64,
     /// What happened and where (file and byte offset), for the warning.
     pub what: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_object_keeps_its_pose_bits() {
+        let o = ObjectMsg {
+            label: "cube".into(),
+            dimensions: vec![0.05, 0.06, 0.07],
+            pose: [
+                0.001,
+                -0.002,
+                0.0,
+                0.0,
+                0.0,
+                0.3826834323650898,
+                0.9238795325112867,
+            ],
+            mesh_uri: String::new(),
+        };
+        let info = o.to_info().unwrap();
+        let q = info.pose.rotation.coords;
+        assert_eq!(
+            [q.x, q.y, q.z, q.w],
+            [o.pose[3], o.pose[4], o.pose[5], o.pose[6]]
+        );
+        assert_eq!(info.pose.translation.vector.x, 0.001);
+        let unknown = ObjectMsg {
+            label: String::new(),
+            ..o
+        };
+        assert!(unknown.to_info().is_none());
+    }
 }

@@ -46,26 +46,26 @@
 
 #![deny(missing_docs)]
 
-pub mod assemble;
-pub mod dataset;
-pub mod error;
-pub mod events;
-pub mod options;
-pub mod source;
-pub mod table;
+mod assemble;
+mod dataset;
+mod error;
+mod events;
+mod options;
+mod source;
+mod table;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use grasp::log::LoggedTrial;
 use rayon::prelude::*;
 
-pub use crate::dataset::{Manifest, RowCounts, SourceEntry};
 pub use crate::error::Error;
 pub use crate::options::IngestOptions;
+pub use crate::source::{Identity, identify, session_name};
+pub use schemas::dataset::{Manifest, RowCounts, SourceEntry};
 
 use crate::assemble::{Assembled, Conflict};
-use crate::dataset::ABORT_AFTER_TEMP_ENV;
-use crate::source::Identity;
 
 /// What one ingest did.
 #[derive(Debug, Clone, PartialEq)]
@@ -100,6 +100,73 @@ const _: fn() = || {
     is_send::<Assembled>();
     is_send::<Identity>();
 };
+
+/// One recorded trial as read back: its log and what its trial row says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedTrial {
+    /// The log: object (`None` when unknown), every recorded probe's contacts, the timeline of
+    /// its controllers and how it ended ([`grasp::log`]).
+    pub log: LoggedTrial,
+    /// The object's label as recorded ("" when unknown or when the trial has no STARTED).
+    pub label: String,
+    /// The ENDED event's end_reason as recorded; `None` without ENDED.
+    pub end_reason: Option<String>,
+    /// The score of the final grasp: logged, or measured from its contacts when ENDED carries
+    /// no μ0 (`mu0_source`); NaN when unknown.
+    pub score: f64,
+    /// "logged" or "measured"; `None` without ENDED.
+    pub mu0_source: Option<&'static str>,
+}
+
+/// One recording read into its trials, as the tables would hold them (the same readback, the
+/// same trials dropped for damage), with their logs.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// The recording (a rosbag2 directory or a bare .mcap file).
+    pub path: PathBuf,
+    /// Its session name.
+    pub session: String,
+    /// Its `graspbag` Metadata record as a JSON object (each key's JSON text parsed).
+    pub metadata: Option<serde_json::Value>,
+    /// The trials, by trial id.
+    pub trials: Vec<RecordedTrial>,
+    /// What reading and assembly had to say (damage, dropped trials and events).
+    pub warnings: Vec<String>,
+    /// Whether damage was found (some trials may be missing).
+    pub partial: bool,
+}
+
+/// Reads one recording (a rosbag2 directory or a bare .mcap file) into its trials and their
+/// logs, on the topics of `options` (`strict` is not consulted: damage is reported in
+/// `warnings` and `partial`).
+pub fn read_recording(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
+    let rec = source::read(path, options)?;
+    let partial = !rec.damage.is_empty();
+    let assembled = assemble::assemble(rec.events, &rec.damage, measured_mu0, true)
+        .map_err(|c| conflict_error(path, c))?;
+    let mut warnings = rec.warnings;
+    warnings.extend(assembled.warnings);
+    let trials = assembled
+        .trials
+        .into_iter()
+        .zip(assembled.logs)
+        .map(|(row, log)| RecordedTrial {
+            label: row.object.map(|o| o.label).unwrap_or_default(),
+            log,
+            end_reason: row.end_reason,
+            score: row.score,
+            mu0_source: row.mu0_source,
+        })
+        .collect();
+    Ok(Recording {
+        path: path.to_owned(),
+        session: source::session_name(path),
+        metadata: rec.metadata,
+        trials,
+        warnings,
+        partial,
+    })
+}
 
 /// μ0 of a final grasp through [`grasp::mu0::mu0`].
 fn measured_mu0(points: &[grasp::contact::ContactPoint]) -> Result<Option<f64>, String> {
@@ -147,7 +214,7 @@ fn ingest_one(
         });
     }
     let partial = !rec.damage.is_empty();
-    let mut rows = assemble::assemble(rec.events, &rec.damage, measured_mu0)
+    let mut rows = assemble::assemble(rec.events, &rec.damage, measured_mu0, false)
         .map_err(|c| conflict_error(&id.path, c))?;
     let mut warnings = rec.warnings;
     warnings.append(&mut rows.warnings);
@@ -156,6 +223,7 @@ fn ingest_one(
         session: id.session.clone(),
         size: id.size,
         sha256: id.sha256.clone(),
+        topics: options.topics.clone(),
         partial,
         warnings,
         metadata: rec.metadata,
@@ -180,9 +248,17 @@ pub fn ingest(
     out: &Path,
     options: &IngestOptions,
 ) -> Result<IngestReport, Error> {
-    let abort_after_temp =
-        options.abort_after_temp || std::env::var(ABORT_AFTER_TEMP_ENV).is_ok_and(|v| v == "1");
+    ingest_with(recordings, out, options, false)
+}
 
+/// [`ingest`], stopping after the first temporary file as a crash would when
+/// `abort_after_temp` (the crash test's hook).
+fn ingest_with(
+    recordings: &[PathBuf],
+    out: &Path,
+    options: &IngestOptions,
+    abort_after_temp: bool,
+) -> Result<IngestReport, Error> {
     let old = dataset::read_manifest(out)?;
     let had_tables = old.is_some();
     let mut manifest = old.unwrap_or_default();
@@ -294,4 +370,65 @@ pub fn ingest(
         added,
         skipped,
     })
+}
+
+/// The recordings the integration tests write, for the crash test below.
+#[cfg(test)]
+#[path = "../tests/support/mod.rs"]
+#[allow(dead_code, missing_docs)]
+mod test_support;
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    use crate::test_support as support;
+
+    /// Every file of `dir`, hidden ones included, with its bytes.
+    fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                let name = e.file_name().to_string_lossy().into_owned();
+                (name, std::fs::read(e.path()).unwrap())
+            })
+            .collect()
+    }
+
+    fn bag(path: &Path, trials: std::ops::Range<u32>) {
+        let mut r = support::Rec::new(path);
+        for id in trials {
+            r.trial(id, 6, (id % 2 == 0).then_some(3), 0.25);
+        }
+        r.finish();
+    }
+
+    #[test]
+    fn an_interrupted_ingest_leaves_the_previous_dataset_intact() {
+        let tmp = tempfile::tempdir().unwrap();
+        let a = tmp.path().join("a.mcap");
+        let b = tmp.path().join("b.mcap");
+        bag(&a, 0..2);
+        bag(&b, 0..3);
+        let out = tmp.path().join("ds");
+        let options = IngestOptions::default();
+        ingest(std::slice::from_ref(&a), &out, &options).unwrap();
+        let before = files(&out);
+        let err = ingest_with(std::slice::from_ref(&b), &out, &options, true).unwrap_err();
+        assert!(matches!(err, Error::AbortedForTest { .. }), "{err}");
+        let after = files(&out);
+        // The tables and the manifest are untouched; only the temporary file is new.
+        for (name, bytes) in &before {
+            assert_eq!(after.get(name), Some(bytes), "{name}");
+        }
+        assert_eq!(after.len(), before.len() + 1);
+        // The next ingest cleans up and adds b.
+        let report = ingest(std::slice::from_ref(&b), &out, &options).unwrap();
+        assert_eq!(report.rows_added.trials, 3);
+        assert_eq!(files(&out).len(), 4);
+        assert_eq!(report.row_counts.trials, 5);
+    }
 }

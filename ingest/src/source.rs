@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use schemas::bag::{self, BagReader, ProblemKind, ReadOptions};
-use schemas::msgs::{ControllerEvent, RosMessage, TactileProbe, TrialEvent, TypedDecoder};
+use schemas::msgs::{ControllerEvent, TactileProbe, TrialEvent, TypedDecoder};
 use schemas::ros2msg::SchemaError;
 use sha2::{Digest, Sha256};
 
@@ -364,9 +364,9 @@ impl Seen {
 /// Reads the three topics of a recording.
 pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     let wanted = [
-        (options.topic_probe.as_str(), Topic::Probe),
-        (options.topic_controller.as_str(), Topic::Controller),
-        (options.topic_trial.as_str(), Topic::Trial),
+        (options.topics.probe.as_str(), Topic::Probe),
+        (options.topics.controller.as_str(), Topic::Controller),
+        (options.topics.trial.as_str(), Topic::Trial),
     ];
     let read_err = |source| Error::Read { source };
     let reader = BagReader::open(
@@ -382,9 +382,9 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     {
         return Err(Error::NoTopics {
             path: path.to_owned(),
-            probe: options.topic_probe.clone(),
-            controller: options.topic_controller.clone(),
-            trial: options.topic_trial.clone(),
+            probe: options.topics.probe.clone(),
+            controller: options.topics.controller.clone(),
+            trial: options.topics.trial.clone(),
             found: info
                 .topics
                 .iter()
@@ -482,15 +482,6 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
         rec.warnings.push(d.what.clone());
     }
     Ok(rec)
-}
-
-/// The message type names ingest reads, for messages.
-pub fn type_names() -> [&'static str; 3] {
-    [
-        TactileProbe::TYPE_NAME,
-        ControllerEvent::TYPE_NAME,
-        TrialEvent::TYPE_NAME,
-    ]
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use parquet::schema::types::ColumnPath;
-use schemas::tables;
+use schemas::dataset;
 
 use crate::assemble::{ProbeRow, SegmentRow, TrialRow};
 use crate::error::Error;
@@ -48,7 +48,7 @@ pub trait TableBuilder: Default {
 }
 
 fn fixed_list(values: Vec<f64>, n: i32) -> ArrayRef {
-    let DataType::FixedSizeList(item, _) = tables::fixed_doubles(n) else {
+    let DataType::FixedSizeList(item, _) = dataset::fixed_doubles(n) else {
         unreachable!("fixed_doubles is a fixed-size list")
     };
     Arc::new(FixedSizeListArray::new(
@@ -90,7 +90,7 @@ impl TableBuilder for ProbesBuilder {
     type Row = ProbeRow;
 
     fn schema() -> SchemaRef {
-        tables::probes_schema()
+        dataset::probes_schema()
     }
 
     fn append(&mut self, session: &str, row: &ProbeRow) {
@@ -127,7 +127,7 @@ impl TableBuilder for ProbesBuilder {
             offsets.push(0);
         }
         let contacts = StructArray::new(
-            tables::contact_fields(),
+            dataset::contact_fields(),
             vec![
                 Arc::new(UInt8Array::from(std::mem::take(&mut self.finger))) as ArrayRef,
                 Arc::new(BooleanArray::from(std::mem::take(&mut self.in_contact))),
@@ -138,7 +138,7 @@ impl TableBuilder for ProbesBuilder {
             None,
         );
         let contacts = ListArray::new(
-            item_field(tables::contacts_type()),
+            item_field(dataset::contacts_type()),
             OffsetBuffer::new(offsets.into()),
             Arc::new(contacts),
             None,
@@ -180,7 +180,7 @@ impl TableBuilder for SegmentsBuilder {
     type Row = SegmentRow;
 
     fn schema() -> SchemaRef {
-        tables::segments_schema()
+        dataset::segments_schema()
     }
 
     fn append(&mut self, session: &str, row: &SegmentRow) {
@@ -240,7 +240,7 @@ impl TableBuilder for TrialsBuilder {
     type Row = TrialRow;
 
     fn schema() -> SchemaRef {
-        tables::trials_schema()
+        dataset::trials_schema()
     }
 
     fn append(&mut self, session: &str, row: &TrialRow) {
@@ -283,12 +283,12 @@ impl TableBuilder for TrialsBuilder {
         let nulls = NullBuffer::from(std::mem::take(&mut self.has_object));
         let nulls = (nulls.null_count() > 0).then_some(nulls);
         let dims = ListArray::new(
-            item_field(tables::dimensions_type()),
+            item_field(dataset::dimensions_type()),
             OffsetBuffer::new(offsets.into()),
             Arc::new(Float64Array::from(std::mem::take(&mut self.dims))),
             nulls.clone(),
         );
-        let DataType::FixedSizeList(item, _) = tables::fixed_doubles(7) else {
+        let DataType::FixedSizeList(item, _) = dataset::fixed_doubles(7) else {
             unreachable!("fixed_doubles is a fixed-size list")
         };
         let pose = FixedSizeListArray::new(
@@ -399,11 +399,6 @@ impl<B: TableBuilder> TableWriter<B> {
         self.writer.write(&batch).map_err(|e| self.parquet(e))
     }
 
-    /// Rows written so far.
-    pub fn rows(&self) -> u64 {
-        self.rows
-    }
-
     /// Writes what is pending, closes the file and syncs it to disk; returns the row count.
     pub fn close(mut self) -> Result<u64, Error> {
         self.flush_rows()?;
@@ -454,7 +449,7 @@ mod tests {
         b.append("s", &probe_row(1, 1, Some(0)));
         b.append("s", &probe_row(1, 2, Some(0)));
         let batch = b.finish();
-        assert_eq!(batch.schema(), tables::probes_schema());
+        assert_eq!(batch.schema(), dataset::probes_schema());
         assert_eq!(batch.num_rows(), 3);
         assert!(batch.column(4).is_null(0) && batch.column(5).is_null(0));
         assert!(batch.column(4).is_valid(1));
@@ -492,7 +487,7 @@ mod tests {
             })),
         );
         let batch = b.finish();
-        assert_eq!(batch.schema(), tables::trials_schema());
+        assert_eq!(batch.schema(), dataset::trials_schema());
         for col in 2..6 {
             assert!(batch.column(col).is_null(0), "column {col}");
             assert!(batch.column(col).is_valid(1), "column {col}");
@@ -512,7 +507,7 @@ mod tests {
         let file = File::open(&path).unwrap();
         let reader =
             parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
-        assert_eq!(reader.schema().as_ref(), tables::probes_schema().as_ref());
+        assert_eq!(reader.schema().as_ref(), dataset::probes_schema().as_ref());
         let rows: usize = reader.build().unwrap().map(|b| b.unwrap().num_rows()).sum();
         assert_eq!(rows, BATCH_ROWS + 10);
     }

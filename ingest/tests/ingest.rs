@@ -124,7 +124,7 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     assert!(report.skipped.is_empty());
 
     let (schema, probes) = read_table(&out.join("probes.parquet"));
-    assert_eq!(schema.fields(), schemas::tables::probes_schema().fields());
+    assert_eq!(schema.fields(), schemas::dataset::probes_schema().fields());
     assert_eq!(
         strings(&probes, "session"),
         vec![Some("native-s1-0000".to_string()); 18]
@@ -146,13 +146,16 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     assert!(stamp > 1_000_000_000);
 
     let (schema, segments) = read_table(&out.join("segments.parquet"));
-    assert_eq!(schema.fields(), schemas::tables::segments_schema().fields());
+    assert_eq!(
+        schema.fields(),
+        schemas::dataset::segments_schema().fields()
+    );
     assert_eq!(u32s(&segments, "last_probe"), [3, 5, 3]);
     assert_eq!(u32s(&segments, "n_probes"), [4, 6, 4]);
     assert!((f64s(&segments, "epsilon_final")[0] - eps[3]).abs() < 1e-12);
 
     let (schema, trials) = read_table(&out.join("trials.parquet"));
-    assert_eq!(schema.fields(), schemas::tables::trials_schema().fields());
+    assert_eq!(schema.fields(), schemas::dataset::trials_schema().fields());
     assert_eq!(
         strings(&trials, "end_reason"),
         [
@@ -260,36 +263,6 @@ fn two_recordings_with_one_session_name_are_an_error_naming_both() {
     ingest_one(&first, &out).unwrap();
     let err = ingest_one(&second, &out).unwrap_err();
     assert!(matches!(err, Error::SessionConflict { .. }), "{err}");
-}
-
-#[test]
-fn an_interrupted_ingest_leaves_the_previous_dataset_intact() {
-    let tmp = tempfile::tempdir().unwrap();
-    let a = tmp.path().join("a.mcap");
-    let b = tmp.path().join("b.mcap");
-    simple_bag(&a, 0..2);
-    simple_bag(&b, 0..3);
-    let out = tmp.path().join("ds");
-    ingest_one(&a, &out).unwrap();
-    let before = files(&out, true);
-    let err = ingest::ingest(
-        std::slice::from_ref(&b),
-        &out,
-        &opts().with_abort_after_temp(true),
-    )
-    .unwrap_err();
-    assert!(matches!(err, Error::AbortedForTest { .. }), "{err}");
-    let after = files(&out, true);
-    // The tables and the manifest are untouched; only the temporary file is new.
-    for (name, bytes) in &before {
-        assert_eq!(after.get(name), Some(bytes), "{name}");
-    }
-    assert_eq!(after.len(), before.len() + 1);
-    // The next ingest cleans up and adds b.
-    let report = ingest_one(&b, &out).unwrap();
-    assert_eq!(report.rows_added.trials, 3);
-    assert_eq!(files(&out, true).len(), 4);
-    assert_eq!(manifest(&out).row_counts.trials, 5);
 }
 
 #[test]
@@ -460,7 +433,10 @@ fn topics_are_configurable() {
     let report = ingest::ingest(
         std::slice::from_ref(&path),
         &out,
-        &opts().with_topic_probe("/hand/probe"),
+        &opts().with_topics(schemas::topics::Topics {
+            probe: "/hand/probe".into(),
+            ..schemas::topics::Topics::default()
+        }),
     )
     .unwrap();
     assert_eq!(report.rows_added.probes, 1);

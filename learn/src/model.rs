@@ -58,7 +58,8 @@
 use std::collections::BTreeMap;
 
 use grasp::contact::ContactSet;
-use grasp::trial::{Action, TrialRecord};
+use grasp::log::{Timeline, protocol_events};
+use grasp::trial::TrialRecord;
 use serde::{Deserialize, Serialize};
 
 /// The observations of one segment of one controller — the input of model fitting, from a live
@@ -74,55 +75,32 @@ pub struct SegmentObservations {
 }
 
 impl SegmentObservations {
-    /// The **converged** segments of a trial as it ran.
-    ///
-    /// A segment starts at probe 0 and at the probe after each `Switch`; it is converged when one
-    /// of its probes declared convergence, and its observations run up to the first such probe
-    /// (inclusive). The label is the object's, `None` when it is "".
+    /// The **converged** segments of a trial as it ran: the segments its log has
+    /// ([`grasp::log`], docs/design.md §4), each with the observations of its probes up to its
+    /// convergence. The label is the object's, `None` when it is "".
     pub fn from_record(record: &TrialRecord) -> Vec<SegmentObservations> {
         let label = (!record.object.label.is_empty()).then(|| record.object.label.clone());
-        let mut out = Vec::new();
-        let mut open: Option<OpenSegment> = None;
-        let close = |open: Option<OpenSegment>, out: &mut Vec<SegmentObservations>| {
-            if let Some(segment) = open.filter(|s| s.converged) {
-                out.push(SegmentObservations {
-                    controller: segment.controller,
-                    label: label.clone(),
-                    observations: segment.observations,
-                });
-            }
-        };
-        for step in &record.steps {
-            let obs = &step.observation;
-            if open
-                .as_ref()
-                .is_some_and(|s| s.controller != obs.contact_set)
-            {
-                // A switch the record did not mark: the segment ends here all the same.
-                close(open.take(), &mut out);
-            }
-            let segment = open.get_or_insert_with(|| OpenSegment {
-                controller: obs.contact_set,
-                observations: Vec::new(),
-                converged: false,
-            });
-            if !segment.converged {
-                segment.observations.push((obs.epsilon, obs.epsilon_dot));
-                segment.converged = obs.converged;
-            }
-            if matches!(step.action, Some(Action::Switch(_))) {
-                close(open.take(), &mut out);
-            }
-        }
-        close(open, &mut out);
-        out
+        let (timeline, _) = Timeline::from_events(
+            record.steps.iter().map(|s| s.observation.probe_index),
+            protocol_events(record),
+            None,
+        );
+        timeline
+            .segments()
+            .iter()
+            .filter(|seg| seg.converged)
+            .map(|seg| SegmentObservations {
+                controller: seg.contact_set,
+                label: label.clone(),
+                observations: record
+                    .steps
+                    .iter()
+                    .filter(|s| seg.contains(s.observation.probe_index))
+                    .map(|s| (s.observation.epsilon, s.observation.epsilon_dot))
+                    .collect(),
+            })
+            .collect()
     }
-}
-
-struct OpenSegment {
-    controller: ContactSet,
-    observations: Vec<(f64, f64)>,
-    converged: bool,
 }
 
 /// Sufficient statistics of a set of (ε, ε̇) observations: everything the fit, the likelihood and
@@ -986,7 +964,7 @@ mod tests {
     #[test]
     fn converged_segments_are_read_from_a_trial_record() {
         use grasp::math::Pose;
-        use grasp::trial::{EndReason, ObjectInfo, Observation, Outcome, Step};
+        use grasp::trial::{Action, EndReason, ObjectInfo, Observation, Outcome, Step};
         let step = |probe, c, e: f64, d: f64, converged, action| Step {
             contacts: Vec::new(),
             observation: Observation {

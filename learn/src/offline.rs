@@ -41,18 +41,14 @@
 //! gap were not there.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
-use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use arrow_array::{
-    Array, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
-};
+use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
 use grasp::contact::ContactSet;
+use grasp::log::{LoggedTrial, Segment, Timeline};
 use grasp::policies::Explore;
-use grasp::trial::{Action, LoggedTrial, Observation, Reprober};
-use parquet::arrow::ProjectionMask;
-use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
-use schemas::tables::{MANIFEST_FILE, PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
+use grasp::trial::{Action, EndReason, Observation, ReprobeError, Reprober};
+use schemas::dataset::{MANIFEST_FILE, Manifest, PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE, Table};
 use serde::Serialize;
 
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
@@ -61,251 +57,19 @@ use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_bat
 use crate::qlearn::{Transition, transitions_from_reprobe, transitions_from_steps};
 use crate::state::{DecisionTracker, Estimator};
 
-/// Rows per record batch read.
-const BATCH_ROWS: usize = 8192;
-
-/// The last probe index of a trial (the 50th probe): no action is asked after it (§2a).
-pub const LAST_PROBE: u32 = 49;
-
 /// What can go wrong reading a dataset; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum OfflineError {
-    /// Opening or reading a file failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
+    /// A table or the manifest could not be read, or is not of docs/design.md §4's types
+    /// (the error names the file, and the column and row where it applies).
+    #[error(transparent)]
+    Dataset(#[from] schemas::error::Error),
+    /// The dataset has no manifest.json.
+    #[error("{}: no {MANIFEST_FILE}: not a dataset", dir.display())]
+    NoManifest {
+        /// The directory.
+        dir: PathBuf,
     },
-    /// The file is not readable Parquet.
-    #[error("{}: {source}", path.display())]
-    Parquet {
-        /// The file.
-        path: PathBuf,
-        /// The parquet error.
-        source: parquet::errors::ParquetError,
-    },
-    /// Decoding a record batch failed.
-    #[error("{}: {source}", path.display())]
-    Arrow {
-        /// The file.
-        path: PathBuf,
-        /// The arrow error.
-        source: arrow_schema::ArrowError,
-    },
-    /// A column is missing or has another type than DESIGN.md §4's.
-    #[error("{}: column {column}: {what}", path.display())]
-    Column {
-        /// The file.
-        path: PathBuf,
-        /// The column's name.
-        column: &'static str,
-        /// What is wrong.
-        what: String,
-    },
-    /// A value is unusable (a null in a non-null column, an unknown contact set, …).
-    #[error("{}: row {row}, column {column}: {what}", path.display())]
-    Value {
-        /// The file.
-        path: PathBuf,
-        /// The 0-based row in the file.
-        row: u64,
-        /// The column's name.
-        column: &'static str,
-        /// What is wrong.
-        what: String,
-    },
-    /// The manifest is not the JSON of DESIGN.md §4.
-    #[error("{}: {what}", path.display())]
-    Manifest {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        what: String,
-    },
-}
-
-/// One table opened for streaming, its columns found by name.
-struct Table {
-    path: PathBuf,
-    reader: ParquetRecordBatchReader,
-    /// Rows read before the current batch.
-    offset: u64,
-}
-
-impl Table {
-    /// Opens `dir/file` reading only `columns` (each must exist).
-    fn open(dir: &Path, file: &str, columns: &[&'static str]) -> Result<Table, OfflineError> {
-        let path = dir.join(file);
-        let f = File::open(&path).map_err(|source| OfflineError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        let parquet = |source| OfflineError::Parquet {
-            path: path.clone(),
-            source,
-        };
-        let builder = ParquetRecordBatchReaderBuilder::try_new(f).map_err(parquet)?;
-        let mut roots = Vec::with_capacity(columns.len());
-        for &column in columns {
-            let i = builder
-                .schema()
-                .index_of(column)
-                .map_err(|_| OfflineError::Column {
-                    path: path.clone(),
-                    column,
-                    what: "missing".into(),
-                })?;
-            roots.push(i);
-        }
-        let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
-        let reader = builder
-            .with_projection(mask)
-            .with_batch_size(BATCH_ROWS)
-            .build()
-            .map_err(parquet)?;
-        Ok(Table {
-            path,
-            reader,
-            offset: 0,
-        })
-    }
-
-    /// The next batch, with typed access to its columns.
-    fn next_batch(&mut self) -> Option<Result<Batch<'_>, OfflineError>> {
-        let batch = self.reader.next()?;
-        let offset = self.offset;
-        Some(match batch {
-            Ok(batch) => {
-                self.offset += batch.num_rows() as u64;
-                Ok(Batch {
-                    path: &self.path,
-                    batch,
-                    offset,
-                })
-            }
-            Err(source) => Err(OfflineError::Arrow {
-                path: self.path.clone(),
-                source,
-            }),
-        })
-    }
-}
-
-/// A record batch of a [`Table`].
-struct Batch<'a> {
-    path: &'a Path,
-    batch: RecordBatch,
-    offset: u64,
-}
-
-impl<'a> Batch<'a> {
-    fn rows(&self) -> usize {
-        self.batch.num_rows()
-    }
-
-    fn column<T: Array + 'static>(
-        &self,
-        column: &'static str,
-        expected: &str,
-    ) -> Result<Col<'_, T>, OfflineError> {
-        let array = self
-            .batch
-            .column_by_name(column)
-            .ok_or_else(|| OfflineError::Column {
-                path: self.path.to_owned(),
-                column,
-                what: "missing".into(),
-            })?;
-        let typed = array
-            .as_any()
-            .downcast_ref::<T>()
-            .ok_or_else(|| OfflineError::Column {
-                path: self.path.to_owned(),
-                column,
-                what: format!("type {}, expected {expected}", array.data_type()),
-            })?;
-        Ok(Col {
-            array: typed,
-            column,
-            path: self.path,
-            offset: self.offset,
-        })
-    }
-}
-
-/// A typed column of a batch.
-struct Col<'a, T> {
-    array: &'a T,
-    column: &'static str,
-    path: &'a Path,
-    offset: u64,
-}
-
-impl<T: Array> Col<'_, T> {
-    fn error(&self, i: usize, what: impl Into<String>) -> OfflineError {
-        OfflineError::Value {
-            path: self.path.to_owned(),
-            row: self.offset + i as u64,
-            column: self.column,
-            what: what.into(),
-        }
-    }
-
-    fn present(&self, i: usize) -> Result<(), OfflineError> {
-        if self.array.is_null(i) {
-            Err(self.error(i, "null in a non-null column"))
-        } else {
-            Ok(())
-        }
-    }
-}
-
-impl Col<'_, StringArray> {
-    fn str(&self, i: usize) -> Result<&str, OfflineError> {
-        self.present(i)?;
-        Ok(self.array.value(i))
-    }
-    fn opt(&self, i: usize) -> Option<&str> {
-        (!self.array.is_null(i)).then(|| self.array.value(i))
-    }
-    fn contact_set(&self, i: usize) -> Result<ContactSet, OfflineError> {
-        let s = self.str(i)?;
-        s.parse()
-            .map_err(|_| self.error(i, format!("contact set {s:?} is none of T1, T2, 12, T12")))
-    }
-}
-
-impl Col<'_, UInt32Array> {
-    fn get(&self, i: usize) -> Result<u32, OfflineError> {
-        self.present(i)?;
-        Ok(self.array.value(i))
-    }
-}
-
-impl Col<'_, Int32Array> {
-    fn opt(&self, i: usize) -> Option<i32> {
-        (!self.array.is_null(i)).then(|| self.array.value(i))
-    }
-    fn get(&self, i: usize) -> Result<i32, OfflineError> {
-        self.present(i)?;
-        Ok(self.array.value(i))
-    }
-}
-
-impl Col<'_, Float64Array> {
-    fn get(&self, i: usize) -> Result<f64, OfflineError> {
-        self.present(i)?;
-        Ok(self.array.value(i))
-    }
-}
-
-impl Col<'_, BooleanArray> {
-    fn get(&self, i: usize) -> Result<bool, OfflineError> {
-        self.present(i)?;
-        Ok(self.array.value(i))
-    }
 }
 
 /// A trial's row of trials.parquet, as learning needs it.
@@ -418,7 +182,7 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
                 .or_default()
                 .insert((id, segment.get(i)?), segments.len());
             segments.push(SegmentObservations {
-                controller: set.contact_set(i)?,
+                controller: set.parse::<ContactSet>(i)?,
                 label,
                 observations: Vec::new(),
             });
@@ -451,15 +215,17 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
             let Some(&k) = index.get(session.str(i)?).and_then(|m| m.get(&key)) else {
                 continue;
             };
-            let c = set.contact_set(i)?;
+            let c = set.parse::<ContactSet>(i)?;
             if c != segments[k].controller {
-                return Err(set.error(
-                    i,
-                    format!(
-                        "{c}, but segments.parquet gives segment {seg} of this trial to {}",
-                        segments[k].controller
-                    ),
-                ));
+                return Err(set
+                    .error(
+                        i,
+                        format!(
+                            "{c}, but segments.parquet gives segment {seg} of this trial to {}",
+                            segments[k].controller
+                        ),
+                    )
+                    .into());
             }
             let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);
             if e.is_finite() && d.is_finite() {
@@ -540,38 +306,58 @@ pub struct LogCounts {
     pub probes: usize,
 }
 
-/// An in-segment probe row, before its action is known.
+/// A probe row of a trial, before its action is known: its observation when it is in a
+/// segment.
 struct ProbeRow {
     probe_index: u32,
-    segment: i32,
-    observation: Observation,
+    in_segment: Option<(i32, Observation)>,
 }
 
-/// Turns one trial's in-segment probes into (observation, action) pairs by §2a.
-fn steps_of(rows: Vec<ProbeRow>, end_reason: &str) -> Vec<(Observation, Option<Action>)> {
-    let n = rows.len();
-    let mut steps = Vec::with_capacity(n);
-    for i in 0..n {
-        let row = &rows[i];
-        let action = match rows.get(i + 1) {
-            Some(next) if next.segment != row.segment => {
-                Some(Action::Switch(next.observation.contact_set))
-            }
-            Some(_) => Some(Action::Keep),
-            // The last probe: terminated before the 50th probe means the policy said so.
-            None if end_reason == "terminated" && row.probe_index < LAST_PROBE => {
-                Some(Action::Terminate)
-            }
-            None => None,
+/// The segments of a trial as probes.parquet materialises them: each segment's first and last
+/// probe row, its contact set, whether its last probe converged. `None` when a segment
+/// ordinal runs twice.
+fn segments_of(rows: &[ProbeRow]) -> Option<Vec<Segment>> {
+    let mut segments: Vec<(i32, Segment)> = Vec::new();
+    for row in rows {
+        let Some((ordinal, obs)) = row.in_segment else {
+            continue;
         };
-        steps.push((row.observation, action));
+        match segments.last_mut() {
+            Some((o, seg)) if *o == ordinal => {
+                seg.last_probe = row.probe_index;
+                seg.converged = obs.converged;
+            }
+            Some((o, _)) if *o > ordinal => return None,
+            _ => segments.push((
+                ordinal,
+                Segment {
+                    contact_set: obs.contact_set,
+                    first_probe: row.probe_index,
+                    last_probe: row.probe_index,
+                    converged: obs.converged,
+                },
+            )),
+        }
     }
-    steps
+    Some(segments.into_iter().map(|(_, s)| s).collect())
+}
+
+/// Turns one trial's probe rows into its in-segment probes' (observation, action) pairs: the
+/// log's choices read back by [`Timeline::choice_across_gaps`] (docs/design.md §2a).
+fn steps_of(rows: Vec<ProbeRow>, end: Option<EndReason>) -> Vec<(Observation, Option<Action>)> {
+    let Some(segments) = segments_of(&rows) else {
+        return Vec::new();
+    };
+    let timeline = Timeline::from_segments(rows.iter().map(|r| r.probe_index), segments, end);
+    rows.iter()
+        .filter_map(|r| r.in_segment)
+        .map(|(_, obs)| (obs, timeline.choice_across_gaps(obs.probe_index)))
+        .collect()
 }
 
 /// Streams the dataset's logged trials, one at a time, in (session, trial_id) order, to `f`
 /// (module docs); stops at the first error of `f` or of the reading.
-pub fn for_each_logged_trial<E: From<OfflineError>>(
+pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>>(
     dir: &Path,
     mut f: impl FnMut(LoggedSteps) -> Result<(), E>,
 ) -> Result<LogCounts, E> {
@@ -602,22 +388,27 @@ pub fn for_each_logged_trial<E: From<OfflineError>>(
             return Ok(());
         };
         let trial = trials.get(&session).and_then(|m| m.get(&trial_id));
-        let usable = trial.and_then(|t| {
+        // A trial with an ENDED that was not aborted.
+        let usable = trial.filter(|t| {
             t.end_reason
                 .as_deref()
-                .filter(|r| *r != "aborted")
-                .map(|r| (t, r))
+                .is_some_and(|r| r != EndReason::Aborted.as_str())
         });
+        let end = usable.and_then(|t| t.end_reason.as_deref()?.parse::<EndReason>().ok());
+        let steps = match usable {
+            Some(_) => steps_of(rows, end),
+            None => Vec::new(),
+        };
         match usable {
-            Some((t, reason)) if !rows.is_empty() => {
+            Some(t) if !steps.is_empty() => {
                 counts.trials += 1;
-                counts.probes += rows.len();
+                counts.probes += steps.len();
                 f(LoggedSteps {
                     session,
                     trial_id,
                     label: t.label.clone(),
                     score: t.score,
-                    steps: steps_of(rows, reason),
+                    steps,
                 })
             }
             _ => {
@@ -650,23 +441,28 @@ pub fn for_each_logged_trial<E: From<OfflineError>>(
                 }
                 flush(current.replace(key), std::mem::take(&mut rows), &mut counts)?;
             }
-            let Some(seg) = segment.opt(i) else { continue };
             let probe_index = probe.get(i)?;
             if rows.last().is_some_and(|r| r.probe_index >= probe_index) {
                 return Err(probe
                     .error(i, "probe_index not increasing within the trial")
                     .into());
             }
+            let in_segment = match segment.opt(i) {
+                None => None,
+                Some(seg) => Some((
+                    seg,
+                    Observation {
+                        probe_index,
+                        contact_set: set.parse::<ContactSet>(i)?,
+                        epsilon: epsilon.get(i)?,
+                        epsilon_dot: epsilon_dot.get(i)?,
+                        converged: converged.get(i)?,
+                    },
+                )),
+            };
             rows.push(ProbeRow {
                 probe_index,
-                segment: seg,
-                observation: Observation {
-                    probe_index,
-                    contact_set: set.contact_set(i)?,
-                    epsilon: epsilon.get(i)?,
-                    epsilon_dot: epsilon_dot.get(i)?,
-                    converged: converged.get(i)?,
-                },
+                in_segment,
             });
         }
     }
@@ -674,34 +470,11 @@ pub fn for_each_logged_trial<E: From<OfflineError>>(
     Ok(counts)
 }
 
-/// The manifest's sources as (session, sha256) pairs, for [`dataset_sha256`].
-pub fn manifest_sources(dir: &Path) -> Result<Vec<(String, String)>, OfflineError> {
-    let path = dir.join(MANIFEST_FILE);
-    let text = crate::read_text(&path).map_err(|e| match e {
-        crate::Error::Io { path, source } => OfflineError::Io { path, source },
-        e => OfflineError::Manifest {
-            path: path.clone(),
-            what: e.to_string(),
-        },
-    })?;
-    let bad = |what: &str| OfflineError::Manifest {
-        path: path.clone(),
-        what: what.to_owned(),
-    };
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(&e.to_string()))?;
-    let sources = v["sources"]
-        .as_array()
-        .ok_or_else(|| bad("no sources array"))?;
-    sources
-        .iter()
-        .enumerate()
-        .map(
-            |(i, s)| match (s["session"].as_str(), s["sha256"].as_str()) {
-                (Some(a), Some(b)) => Ok((a.to_owned(), b.to_owned())),
-                _ => Err(bad(&format!("sources[{i}] lacks a session or a sha256"))),
-            },
-        )
-        .collect()
+/// The dataset's manifest (an error when there is none).
+pub fn manifest(dir: &Path) -> Result<Manifest, OfflineError> {
+    Manifest::read(dir)?.ok_or_else(|| OfflineError::NoManifest {
+        dir: dir.to_owned(),
+    })
 }
 
 /// The controller settings the dataset's sources were recorded with (their `graspbag` metadata
@@ -710,21 +483,13 @@ pub fn manifest_sources(dir: &Path) -> Result<Vec<(String, String)>, OfflineErro
 pub fn manifest_controller(
     dir: &Path,
 ) -> Result<Option<grasp::controller::ControllerSettings>, OfflineError> {
-    let path = dir.join(MANIFEST_FILE);
-    let text = crate::read_text(&path).map_err(|e| match e {
-        crate::Error::Io { path, source } => OfflineError::Io { path, source },
-        e => OfflineError::Manifest {
-            path: path.clone(),
-            what: e.to_string(),
-        },
-    })?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| OfflineError::Manifest {
-        path: path.clone(),
-        what: e.to_string(),
-    })?;
     let mut found = None;
-    for source in v["sources"].as_array().into_iter().flatten() {
-        let c = &source["metadata"]["controller"];
+    for source in &manifest(dir)?.sources {
+        let c = source
+            .metadata
+            .as_ref()
+            .and_then(|m| m.get("controller"))
+            .unwrap_or(&serde_json::Value::Null);
         if c.is_null() {
             continue;
         }
@@ -778,11 +543,11 @@ pub struct Reprobing<'a> {
     pub max_per_trial: usize,
 }
 
-/// One session's re-prober and the logged trials it can continue, by trial id.
+/// One session's re-prober, or why it has none, and its logged trials by trial id.
 pub struct SessionReprober {
-    /// The re-prober (the session's world).
-    pub reprober: Box<dyn Reprober>,
-    /// The session's trials whose object is known, as logged.
+    /// The re-prober (the session's world), or why the session cannot be re-probed.
+    pub reprober: Result<Box<dyn Reprober>, ReprobeError>,
+    /// The session's trials, as logged.
     pub trials: HashMap<u32, LoggedTrial>,
 }
 
@@ -790,10 +555,14 @@ pub struct SessionReprober {
 pub type Reprobers = HashMap<String, SessionReprober>;
 
 /// What re-probing did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct ReprobeCounts {
     /// Logged trials that could be re-probed.
     pub trials: usize,
+    /// Logged trials that could not, by reason: a [`ReprobeError::name`] ("no_world",
+    /// "unknown_object", …), or "no_recording" when the dataset's recordings do not hold the
+    /// trial.
+    pub not_reprobable: BTreeMap<String, usize>,
     /// Re-probes run.
     pub reprobes: usize,
     /// Re-probes the re-prober refused.
@@ -860,26 +629,37 @@ pub fn learn_dataset(
     seed: u64,
     reprobing: Option<Reprobing<'_>>,
 ) -> Result<OfflineRun, OfflineError> {
-    let sources = manifest_sources(dir)?;
+    let manifest = manifest(dir)?;
     let estimator = Estimator::new(models, settings.estimator);
     let mut transitions: Vec<Transition> = Vec::new();
     let mut reprobed: Vec<Transition> = Vec::new();
     let mut reprobe = ReprobeCounts::default();
     let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
-        if let Some(reprobing) = reprobing
-            && let Some(session) = reprobing.sessions.get(&trial.session)
-            && let Some(logged) = session.trials.get(&trial.trial_id)
-            && logged.object.is_some()
-        {
-            reprobe_trial(
-                &trial.steps,
-                logged,
-                session.reprober.as_ref(),
-                &estimator,
-                reprobing.max_per_trial,
-                &mut reprobe,
-                &mut reprobed,
-            );
+        if let Some(reprobing) = reprobing {
+            let session = reprobing.sessions.get(&trial.session);
+            let logged = session.and_then(|s| s.trials.get(&trial.trial_id));
+            let refused = match (session, logged) {
+                (Some(s), Some(logged)) => match &s.reprober {
+                    Err(e) => Some(e.name()),
+                    Ok(_) if logged.object.is_none() => Some("unknown_object"),
+                    Ok(reprober) => {
+                        reprobe_trial(
+                            &trial.steps,
+                            logged,
+                            reprober.as_ref(),
+                            &estimator,
+                            reprobing.max_per_trial,
+                            &mut reprobe,
+                            &mut reprobed,
+                        );
+                        None
+                    }
+                },
+                _ => Some("no_recording"),
+            };
+            if let Some(reason) = refused {
+                *reprobe.not_reprobable.entry(reason.to_owned()).or_default() += 1;
+            }
         }
         transitions.extend(transitions_from_steps(
             trial.steps,
@@ -900,16 +680,14 @@ pub fn learn_dataset(
         ("transitions_log".to_owned(), n_log as u64),
         ("transitions_reprobe".to_owned(), n_reprobe as u64),
         ("states".to_owned(), states as u64),
-        ("sources".to_owned(), sources.len() as u64),
+        ("sources".to_owned(), manifest.sources.len() as u64),
     ]);
     if let Some(r) = reprobing {
         counts.insert("max_reprobes_per_trial".to_owned(), r.max_per_trial as u64);
     }
     let provenance = Provenance {
         method: "offline".into(),
-        dataset_sha256: Some(dataset_sha256(
-            sources.iter().map(|(a, b)| (a.as_str(), b.as_str())),
-        )),
+        dataset_sha256: Some(dataset_sha256(manifest.source_ids())),
         seeds: BTreeMap::from([("learn".to_owned(), seed)]),
         counts,
     };
@@ -936,7 +714,9 @@ pub fn learn_dataset(
 mod tests {
     use std::sync::Arc;
 
-    use arrow_array::ArrayRef;
+    use std::fs::File;
+
+    use arrow_array::{ArrayRef, RecordBatch};
     use arrow_schema::{Field, Schema};
     use parquet::arrow::ArrowWriter;
 
@@ -1142,19 +922,24 @@ mod tests {
     fn the_last_probe_asks_no_action() {
         let row = |k, converged| ProbeRow {
             probe_index: k,
-            segment: 0,
-            observation: Observation {
-                probe_index: k,
-                contact_set: ContactSet::T2,
-                epsilon: 0.1,
-                epsilon_dot: -0.001,
-                converged,
-            },
+            in_segment: Some((
+                0,
+                Observation {
+                    probe_index: k,
+                    contact_set: ContactSet::T2,
+                    epsilon: 0.1,
+                    epsilon_dot: -0.001,
+                    converged,
+                },
+            )),
         };
-        let steps = steps_of(vec![row(48, false), row(49, true)], "terminated");
+        let steps = steps_of(
+            vec![row(48, false), row(49, true)],
+            Some(EndReason::Terminated),
+        );
         assert_eq!(steps[0].1, Some(Action::Keep));
         assert_eq!(steps[1].1, None);
-        let steps = steps_of(vec![row(7, false)], "probe_limit");
+        let steps = steps_of(vec![row(7, false)], Some(EndReason::ProbeLimit));
         assert_eq!(steps[0].1, None);
     }
 

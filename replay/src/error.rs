@@ -14,14 +14,9 @@ pub enum Error {
         source: Box<ingest::Error>,
     },
 
-    /// The same trial id appears twice in one recording with different contents.
-    #[error("{path}: {what} (trial ids must be unique within a recording)", path = .path.display())]
-    Conflict {
-        /// The recording.
-        path: PathBuf,
-        /// Which trial and what.
-        what: String,
-    },
+    /// A dataset's manifest could not be read; the error names the file.
+    #[error(transparent)]
+    Dataset(#[from] schemas::error::Error),
 
     /// A source a dataset's manifest lists is not where the manifest says.
     #[error(

@@ -64,7 +64,7 @@ use schemas::topics::Topics;
 pub use crate::error::{Error, RequireError};
 pub use crate::require::Requirement;
 pub use crate::summary::Summary;
-pub use crate::walk::{ReplayPolicy, Source, TrialResult};
+pub use crate::walk::{NotEvaluable, ReplayPolicy, Source, TrialResult};
 
 use crate::summary::{ControllerNote, RESAMPLES};
 use crate::walk::RecordingContext;
@@ -72,7 +72,8 @@ use crate::walk::RecordingContext;
 /// How to replay.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayOptions {
-    /// The topics of the recording protocol.
+    /// The topics of the recording protocol, for recordings named directly (a dataset's
+    /// sources are read on the topics they were ingested with).
     pub topics: Topics,
     /// The controller settings the policy assumes (observations' ℓ, re-probing's controllers).
     pub controller: ControllerSettings,
@@ -172,32 +173,36 @@ pub fn replay<P: ReplayPolicy>(
     options: &ReplayOptions,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Replay, Error> {
-    let paths = input::expand_inputs(inputs)?;
+    let inputs = input::expand_inputs(inputs)?;
     let mut results = Vec::new();
     let mut notes = Vec::new();
     let done = std::sync::atomic::AtomicU64::new(0);
-    for path in &paths {
-        let recording = input::read_recording(path, &options.topics)?;
+    for input in &inputs {
+        let path = &input.path;
+        let topics = input.topics.as_ref().unwrap_or(&options.topics);
+        let recording = input::read_recording(path, topics)?;
         notes.extend(
             recording
                 .warnings
                 .iter()
                 .map(|w| format!("{}: {w}", path.display())),
         );
-        let simulator = match &recording.world {
+        let reprober = match &recording.world {
             Ok(world) => {
                 if let Some(note) = controller_note(path, &world.controller, &options.controller) {
                     notes.push(note);
                 }
                 let mut settings = world.clone();
                 settings.controller = options.controller;
-                sim::Simulator::new(settings).map_err(|e| {
-                    format!("the world of its metadata record with the policy's controllers: {e}")
-                })
+                sim::Simulator::new(settings)
+                    .map(|sim| Box::new(sim) as Box<dyn grasp::trial::Reprober>)
+                    .map_err(|e| grasp::trial::ReprobeError::BadWorld {
+                        what: format!("with the policy's controllers: {e}"),
+                    })
             }
             Err(why) => Err(why.clone()),
         };
-        if let Err(why) = &simulator {
+        if let Err(why) = &reprober {
             notes.push(format!(
                 "{}: cannot be re-probed ({why}); its trials are not evaluable from their first \
                  disagreement",
@@ -206,7 +211,7 @@ pub fn replay<P: ReplayPolicy>(
         }
         let cx = RecordingContext {
             session: recording.session.clone(),
-            simulator,
+            reprober,
             ell: options.controller.ell,
             seed: options.seed,
         };
@@ -223,7 +228,7 @@ pub fn replay<P: ReplayPolicy>(
     }
     Ok(Replay {
         results,
-        recordings: paths.len() as u64,
+        recordings: inputs.len() as u64,
         notes,
     })
 }

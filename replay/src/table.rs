@@ -99,7 +99,7 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
         reprobed.append_value(u32_of(r.decisions.reprobed));
         not_evaluable.append_value(u32_of(r.decisions.not_evaluable));
         fallbacks.append_value(u32_of(r.fallbacks));
-        reason.append_option(r.reason.as_deref());
+        reason.append_option(r.reason.as_ref().map(ToString::to_string));
     }
     let columns: Vec<ArrayRef> = vec![
         Arc::new(session.finish()),

@@ -13,14 +13,15 @@
 //!   (§2a), so it is what the policy's own first controller would have seen; the re-prober is
 //!   handed the log cut to that probe with the policy's controller activated at it, and the
 //!   policy's action after it.
-//! - **Observations** are the log's (§3): ε of the active controller's enlisted fingers from the
-//!   recorded contacts with the policy's ℓ, ε̇ = εₖ − εₖ₋₁ within a segment (NaN at its first
-//!   probe and after an undefined ε), `converged` from the CONVERGED events — exactly what
-//!   [`sim::Simulator::logged_steps`] rebuilds, so a policy brought up to date by the re-prober
-//!   sees what it saw here.
+//! - **Observations and the log's choices** are the one readback of docs/design.md §2a
+//!   ([`grasp::log`]): ε of the active controller's enlisted fingers from the recorded contacts
+//!   with the policy's ℓ, ε̇ within a segment, `converged` from the CONVERGED events; the log's
+//!   choice after probe k by [`grasp::log::Timeline::choice_after`] — exactly what the
+//!   re-prober rebuilds ([`LoggedTrial::steps_to`]), so a policy brought up to date by it sees
+//!   what it saw here, and what the tables hold for offline learning.
 //! - **Comparison.** A `Terminate` at a probe the log did not mark converged is illegal and taken
-//!   as `Keep`, as in a live trial, before it is compared.
-//! - **Re-probing** is [`grasp::trial::Reprober::reprobe`] on the recording's simulator with a
+//!   as `Keep`, as in a live trial ([`grasp::log::legal`]), before it is compared.
+//! - **Re-probing** is [`grasp::trial::Reprober::reprobe`] on the recording's re-prober with a
 //!   fresh clone of the policy; its outcome is the policy's. When the recording has no world, or
 //!   the re-prober refuses (unknown object, an object it cannot rebuild), the trial is not
 //!   evaluable from the disagreement on: that decision and every decision the log has after it.
@@ -29,20 +30,18 @@
 //!   cut short, no ENDED), leaves the policy's choice with nothing to compare: not evaluable from
 //!   there. A trial that agrees to its end takes the logged score; without one (NaN) it is not
 //!   evaluable.
-//! - **Seeds.** The policy's [`TrialContext`] is the recording's simulator's
-//!   ([`sim::Simulator::trial_context`]: the seed in the metadata record and the trial id), the
-//!   one `simulate` handed it, so a policy replayed against its own recordings draws what it
+//! - **Seeds.** The policy's [`TrialContext`] is the recording's re-prober's
+//!   ([`Reprober::trial_context`]; the simulator's: the seed in the metadata record and the trial
+//!   id), the one `simulate` handed it, so a policy replayed against its own recordings draws what it
 //!   drew then. Without a world the seed is derived from the replay's seed and the trial id.
 
 use grasp::contact::ContactSet;
-use grasp::epsilon::epsilon_of;
+use grasp::log::{LoggedTrial, NoChoice, legal};
 use grasp::math::Real;
 use grasp::policies::{Always, Explore, Native};
-use grasp::trial::{
-    Action, EndReason, LoggedTrial, MAX_PROBES, Observation, Policy, Reprober, TrialContext,
-};
+use grasp::trial::{Action, EndReason, MAX_PROBES, Policy, ReprobeError, Reprober, TrialContext};
+use ingest::RecordedTrial;
 use learn::policy::{FirstController, LearnedPolicy};
-use sim::Simulator;
 use sim::simulator::{Stream, stream_seed};
 
 /// A policy replay can walk: cloned fresh for every trial (and again for a re-probe).
@@ -96,9 +95,56 @@ impl std::fmt::Display for Choice {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Choice::First(c) => write!(f, "{c}"),
-            Choice::Act(Action::Keep) => f.write_str("keep"),
-            Choice::Act(Action::Terminate) => f.write_str("terminate"),
-            Choice::Act(Action::Switch(c)) => write!(f, "switch {c}"),
+            Choice::Act(a) => write!(f, "{a}"),
+        }
+    }
+}
+
+/// Why a trial, or the rest of it, could not be evaluated.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum NotEvaluable {
+    /// No controller is ACTIVATED at probe 0: there is no first controller to compare with.
+    NoFirstController,
+    /// The log cannot be followed on: it has no choice to compare with after a probe.
+    Log(NoChoice),
+    /// The trial could not be re-probed from its first disagreement.
+    Reprobe(ReprobeError),
+    /// The policy agreed with the log to its end, but the log has no score.
+    NoLoggedScore,
+    /// The re-probed final grasp could not be scored.
+    Unscored,
+}
+
+impl NotEvaluable {
+    /// A name to count the reason by ("no_first_controller", "log_missing", "reprobe_no_world", …).
+    pub fn name(&self) -> String {
+        match self {
+            NotEvaluable::NoFirstController => "no_first_controller".into(),
+            NotEvaluable::Log(why) => match why {
+                NoChoice::LastProbe => "log_last_probe",
+                NoChoice::NotObserved { .. } => "log_no_controller",
+                NoChoice::Missing { .. } => "log_missing",
+                NoChoice::Idle { .. } => "log_idle",
+                NoChoice::Ended { .. } => "log_ended",
+            }
+            .into(),
+            NotEvaluable::Reprobe(e) => format!("reprobe_{}", e.name()),
+            NotEvaluable::NoLoggedScore => "no_logged_score".into(),
+            NotEvaluable::Unscored => "unscored".into(),
+        }
+    }
+}
+
+impl std::fmt::Display for NotEvaluable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotEvaluable::NoFirstController => f.write_str("no controller is ACTIVATED at probe 0"),
+            NotEvaluable::Log(why) => write!(f, "{why}"),
+            NotEvaluable::Reprobe(e) => write!(f, "cannot be re-probed: {e}"),
+            NotEvaluable::NoLoggedScore => {
+                f.write_str("the log agrees to its end but has no score")
+            }
+            NotEvaluable::Unscored => f.write_str("the re-probed final grasp could not be scored"),
         }
     }
 }
@@ -189,7 +235,7 @@ pub struct TrialResult {
     /// Fallbacks of the policy in this trial.
     pub fallbacks: u64,
     /// Why the trial is not evaluable.
-    pub reason: Option<String>,
+    pub reason: Option<NotEvaluable>,
 }
 
 impl TrialResult {
@@ -199,24 +245,23 @@ impl TrialResult {
     }
 }
 
-/// What the walk needs of one recording: its simulator (the world of the metadata record with
+/// What the walk needs of one recording: its re-prober (the world of the metadata record with
 /// the policy's controllers), or why there is none.
-#[derive(Debug, Clone)]
 pub struct RecordingContext {
     /// The session name.
     pub session: String,
     /// The re-prober.
-    pub simulator: Result<Simulator, String>,
+    pub reprober: Result<Box<dyn Reprober>, ReprobeError>,
     /// ℓ of the observations (the policy's).
     pub ell: Real,
-    /// Seeds the policy's trial context when there is no simulator.
+    /// Seeds the policy's trial context when there is no re-prober.
     pub seed: u64,
 }
 
 impl RecordingContext {
     fn trial_context(&self, trial_id: u32) -> TrialContext {
-        match &self.simulator {
-            Ok(sim) => sim.trial_context(trial_id),
+        match &self.reprober {
+            Ok(reprober) => reprober.trial_context(trial_id),
             Err(_) => TrialContext {
                 trial_id,
                 seed: stream_seed(self.seed, trial_id, Stream::Policy),
@@ -225,92 +270,20 @@ impl RecordingContext {
     }
 }
 
-/// The active controller at each probe of the log (the latest ACTIVATED at or before it).
-fn active_sets(log: &LoggedTrial) -> Vec<Option<ContactSet>> {
-    let mut set = None;
-    (0..log.probes.len() as u32)
-        .map(|k| {
-            if let Some(&(_, s)) = log.activations.iter().rev().find(|(p, _)| *p == k) {
-                set = Some(s);
-            }
-            set
-        })
-        .collect()
-}
-
-/// The observations of the log's probes (module docs), as far as a controller is active.
-pub fn observations(log: &LoggedTrial, ell: Real) -> Vec<Observation> {
-    let sets = active_sets(log);
-    let mut out = Vec::with_capacity(log.probes.len());
-    let mut previous: Option<Real> = None;
-    for (k, contacts) in log.probes.iter().enumerate() {
-        let k = k as u32;
-        let Some(set) = sets[k as usize] else {
-            break;
-        };
-        if log.activations.iter().any(|(p, _)| *p == k) {
-            previous = None;
-        }
-        let epsilon = epsilon_of(contacts, set, ell);
-        let epsilon_dot = match previous {
-            Some(p) if epsilon.is_finite() => epsilon - p,
-            _ => Real::NAN,
-        };
-        previous = epsilon.is_finite().then_some(epsilon);
-        out.push(Observation {
-            probe_index: k,
-            contact_set: set,
-            epsilon,
-            epsilon_dot,
-            converged: log.convergences.contains(&k),
-        });
-    }
-    out
-}
-
-/// The log's choice after probe `k`, or why there is none to compare with.
-fn logged_choice(trial: &crate::input::RecordedTrial, k: u32) -> Result<Action, String> {
-    let log = &trial.log;
-    if let Some(&(_, s)) = log.activations.iter().rev().find(|(p, _)| *p == k + 1) {
-        return Ok(Action::Switch(s));
-    }
-    if (k as usize + 1) < log.probes.len() {
-        return Ok(Action::Keep);
-    }
-    if trial.n_recorded > k + 1 {
-        return Err(format!("probe {} is missing from the log", k + 1));
-    }
-    match trial.end_reason.as_deref() {
-        Some("terminated") => Ok(Action::Terminate),
-        Some(other) => Err(format!(
-            "the log ends after probe {k} ({other}) without a choice to compare with"
-        )),
-        None => Err(format!(
-            "the log ends after probe {k} without an ENDED event"
-        )),
-    }
-}
-
-/// A Terminate at a probe that did not converge is taken as Keep (a live trial does the same).
-fn legal(action: Action, observation: &Observation) -> Action {
-    match action {
-        Action::Terminate if !observation.converged => Action::Keep,
-        a => a,
-    }
-}
-
 /// Replays one trial under a fresh clone of `template`.
 pub fn walk<P: ReplayPolicy>(
     template: &P,
-    trial: &crate::input::RecordedTrial,
+    trial: &RecordedTrial,
     cx: &RecordingContext,
 ) -> TrialResult {
     let log = &trial.log;
+    let timeline = &log.timeline;
+    let n_recorded = timeline.probes().len() as u32;
     // The log's decisions: the first controller and one after every recorded probe but the 50th.
-    let log_decisions = 1 + u64::from(trial.n_recorded.min(MAX_PROBES - 1));
-    let mut result = TrialResult {
+    let log_decisions = 1 + u64::from(n_recorded.min(MAX_PROBES - 1));
+    let result = TrialResult {
         session: cx.session.clone(),
-        trial_id: trial.trial_id,
+        trial_id: log.trial_id,
         label: trial.label.clone(),
         logged_score: trial.score,
         logged_end_reason: trial.end_reason.clone(),
@@ -325,75 +298,70 @@ pub fn walk<P: ReplayPolicy>(
         |result, agreed, reason| not_evaluable_from(result, agreed, log_decisions, reason);
 
     let mut policy = template.clone();
-    let context = cx.trial_context(trial.trial_id);
+    let context = cx.trial_context(log.trial_id);
     let first = policy.begin_trial(&context);
-    let Some(&(0, logged_first)) = log.activations.first() else {
-        return not_evaluable(
-            result,
-            0,
-            "no controller is ACTIVATED at probe 0".to_owned(),
-        );
+    let Some(logged_first) = timeline
+        .segments()
+        .first()
+        .filter(|s| s.first_probe == 0 && timeline.recorded(0))
+        .map(|s| s.contact_set)
+    else {
+        return not_evaluable(result, 0, NotEvaluable::NoFirstController);
     };
-    if log.probes.is_empty() {
-        return not_evaluable(result, 0, "the log has no probe 0".to_owned());
-    }
 
     // The first controller.
     if !policy.random_first() && first != logged_first {
-        let contacts = &log.probes[0];
-        let observation = Observation {
-            probe_index: 0,
-            contact_set: first,
-            epsilon: epsilon_of(contacts, first, cx.ell),
-            epsilon_dot: Real::NAN,
-            converged: false,
-        };
+        let cut = log.first_probe_under(first).expect("probe 0 is recorded");
+        let observation = cut
+            .observation(0, cx.ell)
+            .expect("probe 0 is under `first`");
         let action = legal(policy.act(&observation), &observation);
-        let cut = LoggedTrial {
-            trial_id: log.trial_id,
-            object: log.object.clone(),
-            probes: vec![contacts.clone()],
-            activations: vec![(0, first)],
-            convergences: Vec::new(),
+        let result = TrialResult {
+            disagreement: Some(Disagreement {
+                after_probe: None,
+                logged: Choice::First(logged_first),
+                policy: Choice::First(first),
+            }),
+            ..result
         };
-        result.disagreement = Some(Disagreement {
-            after_probe: None,
-            logged: Choice::First(logged_first),
-            policy: Choice::First(first),
-        });
         return reprobe(template, result, &cut, 0, action, cx, 0, log_decisions, 0);
     }
 
     // Follow the log.
-    let observations = observations(log, cx.ell);
     let mut agreed = 1;
     for k in 0..MAX_PROBES {
-        let Some(observation) = observations.get(k as usize) else {
-            let reason = if (k as usize) < log.probes.len() {
-                format!("no controller is active at probe {k}")
+        let Some(observation) = log.observation(k, cx.ell) else {
+            let why = if timeline.recorded(k) {
+                NoChoice::NotObserved { probe_index: k }
             } else {
-                format!("probe {k} is missing from the log")
+                NoChoice::Missing { probe_index: k }
             };
-            return not_evaluable(result, agreed, reason);
+            return not_evaluable(result, agreed, NotEvaluable::Log(why));
         };
         if k + 1 == MAX_PROBES {
             break;
         }
-        let action = legal(policy.act(observation), observation);
-        let logged = match logged_choice(trial, k) {
+        let action = legal(policy.act(&observation), &observation);
+        let logged = match timeline.choice_after(k) {
             Ok(a) => a,
-            Err(reason) => {
-                result.fallbacks = policy.fallbacks();
-                return not_evaluable(result, agreed, reason);
+            Err(why) => {
+                let result = TrialResult {
+                    fallbacks: policy.fallbacks(),
+                    ..result
+                };
+                return not_evaluable(result, agreed, NotEvaluable::Log(why));
             }
         };
         if action != logged {
-            result.disagreement = Some(Disagreement {
-                after_probe: Some(k),
-                logged: Choice::Act(logged),
-                policy: Choice::Act(action),
-            });
-            result.fallbacks = policy.fallbacks();
+            let result = TrialResult {
+                disagreement: Some(Disagreement {
+                    after_probe: Some(k),
+                    logged: Choice::Act(logged),
+                    policy: Choice::Act(action),
+                }),
+                fallbacks: policy.fallbacks(),
+                ..result
+            };
             return reprobe(
                 template,
                 result,
@@ -411,21 +379,22 @@ pub fn walk<P: ReplayPolicy>(
             break;
         }
     }
-    result.fallbacks = policy.fallbacks();
-    result.decisions.agreed = agreed;
+    let mut result = TrialResult {
+        fallbacks: policy.fallbacks(),
+        decisions: DecisionCounts {
+            agreed,
+            ..DecisionCounts::default()
+        },
+        ..result
+    };
     if !trial.score.is_finite() {
-        result.reason = Some("the log agrees to its end but has no score".to_owned());
+        result.reason = Some(NotEvaluable::NoLoggedScore);
         return result;
     }
-    let end_reason = trial
-        .end_reason
-        .as_deref()
-        .and_then(EndReason::parse)
-        .unwrap_or(EndReason::Terminated);
     result.policy = Some(PolicyOutcome {
         score: trial.score,
-        end_reason,
-        n_probes: trial.n_recorded,
+        end_reason: timeline.end().unwrap_or(EndReason::Terminated),
+        n_probes: n_recorded,
     });
     result.source = Source::Log;
     result
@@ -437,7 +406,7 @@ fn not_evaluable_from(
     mut result: TrialResult,
     agreed: u64,
     log_decisions: u64,
-    reason: String,
+    reason: NotEvaluable,
 ) -> TrialResult {
     result.decisions = DecisionCounts {
         agreed,
@@ -462,13 +431,13 @@ fn reprobe<P: ReplayPolicy>(
     continuation_from: usize,
 ) -> TrialResult {
     let fail = |result, reason| not_evaluable_from(result, agreed, log_decisions, reason);
-    let sim = match &cx.simulator {
-        Ok(sim) => sim,
-        Err(why) => return fail(result, format!("cannot be re-probed: {why}")),
+    let reprober = match &cx.reprober {
+        Ok(reprober) => reprober,
+        Err(why) => return fail(result, NotEvaluable::Reprobe(why.clone())),
     };
     let mut policy = template.clone();
-    match sim.reprobe(log, at_probe, action, &mut policy) {
-        Err(e) => fail(result, format!("cannot be re-probed: {e}")),
+    match reprober.reprobe(log, at_probe, action, &mut policy) {
+        Err(e) => fail(result, NotEvaluable::Reprobe(e)),
         Ok(record) => {
             let continuation = record
                 .steps
@@ -489,7 +458,7 @@ fn reprobe<P: ReplayPolicy>(
             });
             result.source = Source::Reprobe;
             if !record.outcome.score.is_finite() {
-                result.reason = Some("the re-probed final grasp could not be scored".to_owned());
+                result.reason = Some(NotEvaluable::Unscored);
             }
             result
         }

@@ -5,10 +5,11 @@
 use std::path::{Path, PathBuf};
 
 use grasp::contact::ContactSet;
+use grasp::log::LoggedTrial;
 use grasp::policies::{Always, Explore, Native};
-use grasp::trial::{LoggedTrial, TrialRecord, TrialSpec};
+use grasp::trial::{TrialRecord, TrialSpec};
 use learn::policy::{LearnedPolicy, PolicyFile};
-use replay::walk::{ReplayPolicy, observations};
+use replay::walk::ReplayPolicy;
 use replay::{ReplayOptions, Source, TrialResult};
 use schemas::bag::{RecordOptions, Recorder};
 use sim::record::record_session;
@@ -87,7 +88,9 @@ fn observations_rebuilt_from_the_log_are_what_the_live_trial_saw() {
     let mut probes = 0;
     for rec in &records {
         let log = LoggedTrial::from_record(rec);
-        let obs = observations(&log, ell);
+        let obs: Vec<_> = (0..rec.steps.len() as u32)
+            .map(|k| log.observation(k, ell).unwrap())
+            .collect();
         assert_eq!(obs.len(), rec.steps.len());
         for (o, step) in obs.iter().zip(&rec.steps) {
             let live = step.observation;
@@ -99,7 +102,7 @@ fn observations_rebuilt_from_the_log_are_what_the_live_trial_saw() {
             probes += 1;
         }
         // The re-prober rebuilds the same ones.
-        let steps = sim.logged_steps(&log, rec.steps.len() as u32 - 1).unwrap();
+        let steps = log.steps_to(rec.steps.len() as u32 - 1, ell).unwrap();
         for (o, s) in obs.iter().zip(&steps) {
             assert_eq!(o.epsilon.to_bits(), s.observation.epsilon.to_bits());
             assert_eq!(o.epsilon_dot.to_bits(), s.observation.epsilon_dot.to_bits());
@@ -231,7 +234,13 @@ fn without_a_world_or_an_object_a_trial_is_not_evaluable_from_its_first_disagree
                 assert_eq!(r.decisions.reprobed, 0);
                 assert!(r.decisions.not_evaluable >= 1);
                 assert!(r.policy.is_none());
-                assert!(r.reason.as_deref().unwrap().contains("metadata record"));
+                assert!(
+                    r.reason
+                        .as_ref()
+                        .unwrap()
+                        .to_string()
+                        .contains("metadata record")
+                );
             }
             Source::Reprobe => panic!("re-probed without a world: {r:?}"),
         }
@@ -246,7 +255,12 @@ fn without_a_world_or_an_object_a_trial_is_not_evaluable_from_its_first_disagree
     if first.disagreement.is_some() {
         assert_eq!(first.source, Source::NotEvaluable);
         assert!(
-            first.reason.as_deref().unwrap().contains("unknown"),
+            first
+                .reason
+                .as_ref()
+                .unwrap()
+                .to_string()
+                .contains("unknown"),
             "{first:?}"
         );
     }

@@ -98,9 +98,9 @@ use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
 use thiserror::Error;
 
 use crate::cdr::{CdrReader, DecodeError, join_field_path};
+use crate::dataset::LIST_ITEM;
 use crate::dynamic::{Value, ValueError};
 use crate::ros2msg::{Arity, ElemType, Plan, PlanField, Primitive};
-use crate::tables::LIST_ITEM;
 
 /// Why a schema, a payload or a value could not go into Arrow arrays.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]

@@ -170,6 +170,60 @@ pub enum Error {
         source: Box<crate::ros2msg::SchemaError>,
     },
 
+    /// A dataset's manifest.json is not the JSON of docs/design.md §4.
+    #[error("{path}: {source}", path = .path.display())]
+    Manifest {
+        /// The manifest.
+        path: PathBuf,
+        /// What the JSON parser said.
+        #[source]
+        source: serde_json::Error,
+    },
+
+    /// A dataset table is not readable Parquet.
+    #[error("{path}: {source}", path = .path.display())]
+    Parquet {
+        /// The table.
+        path: PathBuf,
+        /// The parquet error.
+        #[source]
+        source: parquet::errors::ParquetError,
+    },
+
+    /// A record batch of a dataset table did not decode.
+    #[error("{path}: {source}", path = .path.display())]
+    TableBatch {
+        /// The table.
+        path: PathBuf,
+        /// The arrow error.
+        #[source]
+        source: arrow_schema::ArrowError,
+    },
+
+    /// A column of a dataset table is missing or has another type than docs/design.md §4's.
+    #[error("{path}: column {column}: {what}", path = .path.display())]
+    Column {
+        /// The table.
+        path: PathBuf,
+        /// The column.
+        column: &'static str,
+        /// What is wrong.
+        what: String,
+    },
+
+    /// A value of a dataset table is unusable (a null in a non-null column, an unknown name…).
+    #[error("{path}: row {row}, column {column}: {what}", path = .path.display())]
+    Value {
+        /// The table.
+        path: PathBuf,
+        /// The 0-based row in the file.
+        row: u64,
+        /// The column.
+        column: &'static str,
+        /// What is wrong.
+        what: String,
+    },
+
     /// An earlier operation on this recorder failed; it stays failed and writes nothing more.
     #[error("{path}: the recorder failed earlier and accepts no more writes", path = .path.display())]
     RecorderFailed {

@@ -11,7 +11,8 @@
 //!   [`dynamic`] values, or straight to Arrow arrays ([`arrow`]); [`rihs01`]: its type hash.
 //! - [`bag`]: the [`bag::Recorder`] (rosbag2 directory or bare .mcap, atomic) and the streaming
 //!   [`bag::BagReader`] (split bags, damage reported and skipped); [`inspect`] summarises one.
-//! - [`tables`]: the Arrow schemas of ingest's tables (DESIGN.md §4); [`topics`]: the default
+//! - [`dataset`]: the dataset contract — the Arrow schemas of the tables, manifest.json and a
+//!   typed column reader (docs/design.md §4); [`topics`]: the default
 //!   topic names.
 //!
 //! ```
@@ -39,6 +40,7 @@
 pub mod arrow;
 pub mod bag;
 pub mod cdr;
+pub mod dataset;
 pub mod dynamic;
 pub mod error;
 pub mod inspect;
@@ -46,7 +48,6 @@ pub mod interop;
 pub mod msgs;
 pub mod rihs01;
 pub mod ros2msg;
-pub mod tables;
 pub mod topics;
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ pub const CONTROLLER: &str = ControllerEvent::DEFAULT_TOPIC;
 pub const TRIAL: &str = TrialEvent::DEFAULT_TOPIC;
 
 /// The topics a reader of grasp recordings asks for.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Topics {
     /// Topic of TactileProbe messages.
     pub probe: String,

@@ -5,10 +5,9 @@
 //! the point of the object's surface nearest to its *measured* position at `at_probe` (projected
 //! in the hand's working plane, its direction clamped into its workspace). The active
 //! controller's memory is rebuilt by observing the segment's logged probes in order. The
-//! logged steps up to `at_probe` are returned as the log has them: ε and ε̇ from the measured
-//! contacts (DESIGN.md §3), convergence from the logged CONVERGED events, the log's choices
-//! read back by §2a (Switch where an ACTIVATED names the next probe, else Keep), and at
-//! `at_probe` the `action` asked for.
+//! logged steps up to `at_probe` are returned as the log has them
+//! ([`LoggedTrial::steps_to`]: the one readback of docs/design.md §2a), and at `at_probe` the
+//! `action` asked for.
 //!
 //! The policy is brought up to date before it acts: it gets `begin_trial` with the trial's
 //! context (its answer is ignored: the log's first controller stands) and sees every logged
@@ -17,14 +16,14 @@
 //!
 //! The continuation's noise comes from its own stream, seeded by (seed, trial, at_probe,
 //! action), so a re-probe is deterministic. An illegal `Terminate` (at a probe the log did not
-//! mark converged) is taken as `Keep`, as in a live trial.
+//! mark converged) is taken as `Keep`, as in a live trial ([`grasp::log::legal`]).
 
-use grasp::contact::{ContactSet, Finger};
+use grasp::contact::Finger;
 use grasp::controller::Controller;
-use grasp::epsilon::epsilon_of;
+use grasp::log::{LoggedTrial, legal};
 use grasp::trial::{
-    Action, EndReason, LoggedTrial, MAX_PROBES, Observation, Outcome, Policy, ReprobeError,
-    Reprober, Step, TrialRecord,
+    Action, EndReason, MAX_PROBES, Outcome, Policy, ReprobeError, Reprober, TrialContext,
+    TrialRecord,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -40,60 +39,11 @@ fn action_code(action: Action) -> u64 {
     }
 }
 
-impl Simulator {
-    /// The logged steps 0 ..= `at_probe` of `trial` as a trial record holds them (ε, ε̇ from
-    /// the measured contacts, convergence from the CONVERGED events, the log's choices), the
-    /// last one without an action. `None` when no ACTIVATED precedes `at_probe`.
-    pub fn logged_steps(&self, trial: &LoggedTrial, at_probe: u32) -> Option<Vec<Step>> {
-        let ell = self.settings().controller.ell;
-        let mut steps = Vec::new();
-        let mut set: Option<ContactSet> = None;
-        let mut previous: Option<f64> = None;
-        for k in 0..=at_probe {
-            let contacts = trial.probes.get(k as usize)?.clone();
-            let activated = trial
-                .activations
-                .iter()
-                .rev()
-                .find(|(p, _)| *p == k)
-                .map(|&(_, s)| s);
-            if let Some(s) = activated {
-                set = Some(s);
-                previous = None;
-            }
-            let active = set?;
-            let epsilon = epsilon_of(&contacts, active, ell);
-            let epsilon_dot = match previous {
-                Some(p) if epsilon.is_finite() => epsilon - p,
-                _ => f64::NAN,
-            };
-            previous = epsilon.is_finite().then_some(epsilon);
-            let observation = Observation {
-                probe_index: k,
-                contact_set: active,
-                epsilon,
-                epsilon_dot,
-                converged: trial.convergences.contains(&k),
-            };
-            let action = (k < at_probe).then(|| {
-                trial
-                    .activations
-                    .iter()
-                    .rev()
-                    .find(|(p, _)| *p == k + 1)
-                    .map_or(Action::Keep, |&(_, s)| Action::Switch(s))
-            });
-            steps.push(Step {
-                contacts,
-                observation,
-                action,
-            });
-        }
-        Some(steps)
-    }
-}
-
 impl Reprober for Simulator {
+    fn trial_context(&self, trial_id: u32) -> TrialContext {
+        Simulator::trial_context(self, trial_id)
+    }
+
     fn reprobe(
         &self,
         trial: &LoggedTrial,
@@ -112,18 +62,7 @@ impl Reprober for Simulator {
                 label: info.label.clone(),
             },
         )?;
-        if at_probe as usize >= trial.probes.len() || at_probe >= MAX_PROBES {
-            return Err(ReprobeError::NoSuchProbe {
-                trial_id,
-                probe_index: at_probe,
-            });
-        }
-        let mut steps = self
-            .logged_steps(trial, at_probe)
-            .ok_or(ReprobeError::NoController {
-                trial_id,
-                probe_index: at_probe,
-            })?;
+        let mut steps = trial.steps_to(at_probe, self.settings().controller.ell)?;
 
         // The scene at `at_probe`: measured contacts projected onto the object.
         let hand = &self.settings().hand;
@@ -146,13 +85,11 @@ impl Reprober for Simulator {
         // Controller memory from the segment's logged probes.
         let last = steps.last().expect("at least one step").observation;
         let mut controller = Controller::new(last.contact_set, self.settings().controller);
-        let first_of_segment = trial
-            .activations
-            .iter()
-            .filter(|(p, _)| *p <= at_probe)
-            .map(|(p, _)| *p as usize)
-            .next_back()
-            .expect("logged_steps found an activation");
+        let (_, segment) = trial
+            .timeline
+            .segment_at(at_probe)
+            .expect("steps_to found a controller at at_probe");
+        let first_of_segment = segment.first_probe as usize;
         for step in &steps[first_of_segment..] {
             controller.observe(&step.contacts);
         }
@@ -164,10 +101,7 @@ impl Reprober for Simulator {
             let _ = policy.act(&step.observation);
         }
 
-        let action = match action {
-            Action::Terminate if !last.converged => Action::Keep,
-            a => a,
-        };
+        let action = legal(action, &last);
         let at_last_probe = at_probe + 1 == MAX_PROBES;
         steps.last_mut().expect("at least one step").action = (!at_last_probe).then_some(action);
         let mut noise = ChaCha8Rng::seed_from_u64(stream_seed(

@@ -3,6 +3,7 @@
 
 use grasp::contact::{Contact, ContactPoint, ContactSet, Finger};
 use grasp::controller::{Controller, Displacement};
+use grasp::log::legal;
 use grasp::math::{Real, Vector};
 use grasp::trial::{
     Action, EndReason, Environment, MAX_PROBES, ObjectFamily, Observation, Outcome, Policy, Step,
@@ -249,10 +250,7 @@ impl Simulator {
             } else {
                 // An illegal Terminate (not at a converged probe) is taken as Keep, and
                 // recorded as what happened.
-                Some(match policy.act(&observation) {
-                    Action::Terminate if !report.converged => Action::Keep,
-                    a => a,
-                })
+                Some(legal(policy.act(&observation), &observation))
             };
             steps.push(Step {
                 contacts: contacts.clone(),

@@ -295,7 +295,8 @@ fn the_metadata_record_rebuilds_the_same_world() {
 
 mod reprobe {
     use super::*;
-    use grasp::trial::{LoggedTrial, ReprobeError, Reprober};
+    use grasp::log::{LoggedTrial, Timeline};
+    use grasp::trial::{ReprobeError, Reprober};
 
     #[test]
     fn a_reprobe_keeps_the_log_up_to_the_probe_and_continues_by_the_protocol() {
@@ -374,13 +375,14 @@ mod reprobe {
             &mut Native::new(),
         );
         let mut log = LoggedTrial::from_record(&original);
-        let n = log.probes.len() as u32;
+        let n = log.contacts.len() as u32;
         assert!(matches!(
             sim.reprobe(&log, n, Action::Keep, &mut Native::new()),
             Err(ReprobeError::NoSuchProbe { .. })
         ));
         let mut no_activation = log.clone();
-        no_activation.activations.clear();
+        no_activation.timeline =
+            Timeline::from_segments(log.contacts.keys().copied(), Vec::new(), None);
         assert!(matches!(
             sim.reprobe(&no_activation, 0, Action::Keep, &mut Native::new()),
             Err(ReprobeError::NoController { .. })

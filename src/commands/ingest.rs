@@ -18,9 +18,7 @@ pub fn run(
     topics: Topics,
 ) -> anyhow::Result<Outcome> {
     let options = IngestOptions::default()
-        .with_topic_probe(topics.probe)
-        .with_topic_controller(topics.controller)
-        .with_topic_trial(topics.trial)
+        .with_topics(topics)
         .with_strict(strict);
     let report = ingest::ingest(recordings, out, &options)?;
     for w in report.warnings() {

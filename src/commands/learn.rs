@@ -5,22 +5,19 @@
 //! ([`learn::offline::learn_dataset`]), with the re-probed transitions of the actions the log
 //! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only;
 //! `--max-reprobes N`: at most N re-probes a trial).
-//! Re-probing reads the dataset's recordings (the manifest's sources, as `graspbag replay`
-//! does, [`replay::input`]): a recording whose `graspbag` metadata record describes a world
-//! gets a [`sim::Simulator`] of it as its re-prober, and its trials with a known object are
-//! handed to learning as [`grasp::trial::LoggedTrial`]s. When the recordings cannot be read
-//! (moved, changed), the command says so on stderr and learns from the logged transitions. The policy's first controller is "random"; it states the
-//! controller settings the dataset was recorded with when its sources agree on them.
+//! Re-probing reads the dataset's recordings on the topics they were ingested with
+//! ([`replay::input::dataset_reprobers`]); when they cannot be read (moved, changed) the command
+//! fails (exit 2) and says so: `--no-reprobe` learns from the logged transitions alone. Trials
+//! that cannot be re-probed are counted by reason. The policy's first controller is "random";
+//! it states the controller settings the dataset was recorded with when its sources agree on
+//! them.
 
 use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
 use learn::model::ModelSet;
-use learn::offline::{
-    LogCounts, ReprobeCounts, Reprobers, Reprobing, SessionReprober, learn_dataset,
-    manifest_controller,
-};
+use learn::offline::{LogCounts, ReprobeCounts, Reprobing, learn_dataset, manifest_controller};
 use learn::qlearn::{BatchSettings, LearnSettings};
 use serde::Serialize;
 
@@ -66,18 +63,14 @@ pub fn run(
 ) -> anyhow::Result<Outcome> {
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
-    let reprobers = if max_reprobes.is_none() {
-        None
-    } else {
-        match reprobers_of(dataset) {
-            Ok(r) => Some(r),
-            Err(e) => {
-                eprintln!(
-                    "graspbag: warning: cannot re-probe ({e:#}); learning from the logged transitions only"
-                );
-                None
-            }
-        }
+    let reprobers = match max_reprobes {
+        None => None,
+        Some(_) => Some(replay::input::dataset_reprobers(dataset).with_context(|| {
+            format!(
+                "re-probing reads the recordings of {} (or learn with --no-reprobe)",
+                dataset.display()
+            )
+        })?),
     };
     let run = learn_dataset(
         dataset,
@@ -145,32 +138,10 @@ pub fn run(
             run.reprobe.capped,
             max_reprobes
         )?;
+        for (reason, n) in &run.reprobe.not_reprobable {
+            writeln!(stdout, "  {n} trials not re-probable: {reason}")?;
+        }
     }
     writeln!(stdout, "wrote {}", out.display())?;
     Ok(Outcome::Success)
-}
-
-/// The re-probers of the dataset's recordings (module docs).
-fn reprobers_of(dataset: &Path) -> anyhow::Result<Reprobers> {
-    let mut reprobers = Reprobers::new();
-    let topics = schemas::topics::Topics::default();
-    for path in replay::input::expand_inputs(&[dataset.to_owned()])? {
-        let recording = replay::input::read_recording(&path, &topics)?;
-        let Ok(world) = recording.world else { continue };
-        let simulator = sim::Simulator::new(world)?;
-        let trials = recording
-            .trials
-            .into_iter()
-            .filter(|t| t.log.object.is_some())
-            .map(|t| (t.trial_id, t.log))
-            .collect();
-        reprobers.insert(
-            recording.session,
-            SessionReprober {
-                reprober: Box::new(simulator),
-                trials,
-            },
-        );
-    }
-    Ok(reprobers)
 }

@@ -1,4 +1,4 @@
-//! The Arrow schemas of the three observation tables that `ingest` writes (DESIGN.md §4).
+//! The Arrow schemas of the three observation tables that `ingest` writes (docs/design.md §4).
 //!
 //! An independent checker reads these types, so they are spelled out exactly:
 //!
@@ -24,7 +24,7 @@
 //!
 //! ```
 //! use arrow_schema::DataType;
-//! let probes = schemas::tables::probes_schema();
+//! let probes = schemas::dataset::probes_schema();
 //! assert_eq!(probes.field_with_name("stamp_ns").unwrap().data_type(), &DataType::Int64);
 //! assert!(probes.field_with_name("segment").unwrap().is_nullable());
 //! ```

@@ -1,0 +1,209 @@
+//! A typed, streaming column reader of one dataset table.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use arrow_array::{
+    Array, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
+};
+use parquet::arrow::ProjectionMask;
+use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+
+use crate::error::Error;
+
+/// Rows per record batch read.
+const BATCH_ROWS: usize = 8192;
+
+/// One table of a dataset opened for streaming, only the columns asked for read.
+///
+/// ```no_run
+/// use arrow_array::UInt32Array;
+/// use schemas::dataset::{Table, TRIALS_FILE};
+/// let mut trials = Table::open("dataset".as_ref(), TRIALS_FILE, &["trial_id"])?;
+/// while let Some(batch) = trials.next_batch() {
+///     let batch = batch?;
+///     let id = batch.column::<UInt32Array>("trial_id", "uint32")?;
+///     for i in 0..batch.rows() {
+///         println!("{}", id.get(i)?);
+///     }
+/// }
+/// # Ok::<(), schemas::error::Error>(())
+/// ```
+pub struct Table {
+    path: PathBuf,
+    reader: ParquetRecordBatchReader,
+    /// Rows read before the current batch.
+    offset: u64,
+}
+
+impl Table {
+    /// Opens `dir/file` reading only `columns` (each must exist).
+    pub fn open(dir: &Path, file: &str, columns: &[&'static str]) -> Result<Table, Error> {
+        let path = dir.join(file);
+        let f = File::open(&path).map_err(|e| Error::io(&path, e))?;
+        let parquet = |source| Error::Parquet {
+            path: path.clone(),
+            source,
+        };
+        let builder = ParquetRecordBatchReaderBuilder::try_new(f).map_err(parquet)?;
+        let mut roots = Vec::with_capacity(columns.len());
+        for &column in columns {
+            let i = builder
+                .schema()
+                .index_of(column)
+                .map_err(|_| Error::Column {
+                    path: path.clone(),
+                    column,
+                    what: "missing".into(),
+                })?;
+            roots.push(i);
+        }
+        let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
+        let reader = builder
+            .with_projection(mask)
+            .with_batch_size(BATCH_ROWS)
+            .build()
+            .map_err(parquet)?;
+        Ok(Table {
+            path,
+            reader,
+            offset: 0,
+        })
+    }
+
+    /// The table's file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The next batch, with typed access to its columns.
+    pub fn next_batch(&mut self) -> Option<Result<Batch<'_>, Error>> {
+        let batch = self.reader.next()?;
+        let offset = self.offset;
+        Some(match batch {
+            Ok(batch) => {
+                self.offset += batch.num_rows() as u64;
+                Ok(Batch {
+                    path: &self.path,
+                    batch,
+                    offset,
+                })
+            }
+            Err(source) => Err(Error::TableBatch {
+                path: self.path.clone(),
+                source,
+            }),
+        })
+    }
+}
+
+/// A record batch of a [`Table`].
+pub struct Batch<'a> {
+    path: &'a Path,
+    batch: RecordBatch,
+    offset: u64,
+}
+
+impl Batch<'_> {
+    /// Rows in the batch.
+    pub fn rows(&self) -> usize {
+        self.batch.num_rows()
+    }
+
+    /// Column `column` as an array of type `T` (`expected` names the type for the error).
+    pub fn column<T: Array + 'static>(
+        &self,
+        column: &'static str,
+        expected: &str,
+    ) -> Result<Col<'_, T>, Error> {
+        let array = self
+            .batch
+            .column_by_name(column)
+            .ok_or_else(|| Error::Column {
+                path: self.path.to_owned(),
+                column,
+                what: "missing".into(),
+            })?;
+        let typed = array
+            .as_any()
+            .downcast_ref::<T>()
+            .ok_or_else(|| Error::Column {
+                path: self.path.to_owned(),
+                column,
+                what: format!("type {}, expected {expected}", array.data_type()),
+            })?;
+        Ok(Col {
+            array: typed,
+            column,
+            path: self.path,
+            offset: self.offset,
+        })
+    }
+}
+
+/// A typed column of a [`Batch`]: values by row, errors that name the file, row and column.
+pub struct Col<'a, T> {
+    array: &'a T,
+    column: &'static str,
+    path: &'a Path,
+    offset: u64,
+}
+
+impl<T: Array> Col<'_, T> {
+    /// An error about row `i` of this column.
+    pub fn error(&self, i: usize, what: impl Into<String>) -> Error {
+        Error::Value {
+            path: self.path.to_owned(),
+            row: self.offset + i as u64,
+            column: self.column,
+            what: what.into(),
+        }
+    }
+
+    fn present(&self, i: usize) -> Result<(), Error> {
+        if self.array.is_null(i) {
+            Err(self.error(i, "null in a non-null column"))
+        } else {
+            Ok(())
+        }
+    }
+}
+
+impl Col<'_, StringArray> {
+    /// The value at row `i` of a non-null column.
+    pub fn str(&self, i: usize) -> Result<&str, Error> {
+        self.present(i)?;
+        Ok(self.array.value(i))
+    }
+    /// The value at row `i`, `None` when null.
+    pub fn opt(&self, i: usize) -> Option<&str> {
+        (!self.array.is_null(i)).then(|| self.array.value(i))
+    }
+    /// The value at row `i` of a non-null column, parsed (a `FromStr` error names the row).
+    pub fn parse<V>(&self, i: usize) -> Result<V, Error>
+    where
+        V: std::str::FromStr,
+        V::Err: std::fmt::Display,
+    {
+        let s = self.str(i)?;
+        s.parse().map_err(|e: V::Err| self.error(i, e.to_string()))
+    }
+}
+
+macro_rules! non_null_values {
+    ($($array:ty => $value:ty),*) => {$(
+        impl Col<'_, $array> {
+            /// The value at row `i` of a non-null column.
+            pub fn get(&self, i: usize) -> Result<$value, Error> {
+                self.present(i)?;
+                Ok(self.array.value(i))
+            }
+            /// The value at row `i`, `None` when null.
+            pub fn opt(&self, i: usize) -> Option<$value> {
+                (!self.array.is_null(i)).then(|| self.array.value(i))
+            }
+        }
+    )*};
+}
+
+non_null_values!(UInt32Array => u32, Int32Array => i32, Float64Array => f64, BooleanArray => bool);
