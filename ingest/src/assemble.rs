@@ -112,19 +112,19 @@ pub struct Assembled {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Conflict {
     /// The same (trial_id, probe_index) logged twice with different contents.
-    ProbeTwice {
+    Probe {
         /// The trial.
         trial_id: u32,
         /// The probe.
         probe_index: u32,
     },
     /// Two STARTED for one trial id.
-    StartedTwice {
+    Started {
         /// The trial.
         trial_id: u32,
     },
     /// Two ENDED (with different contents) for one trial id.
-    EndedTwice {
+    Ended {
         /// The trial.
         trial_id: u32,
     },
@@ -168,7 +168,7 @@ pub fn assemble(
         match event.body {
             EventBody::Probe(p) => {
                 if t.probes.contains_key(&p.probe_index) {
-                    return Err(Conflict::ProbeTwice {
+                    return Err(Conflict::Probe {
                         trial_id,
                         probe_index: p.probe_index,
                     });
@@ -179,13 +179,13 @@ pub fn assemble(
             EventBody::Trial(m) => match m.kind {
                 Ok(TrialKind::Started) => {
                     if t.started.is_some() {
-                        return Err(Conflict::StartedTwice { trial_id });
+                        return Err(Conflict::Started { trial_id });
                     }
                     t.started = Some((event.log_time, m.object));
                 }
                 Ok(TrialKind::Ended) => {
                     if t.ended.is_some() {
-                        return Err(Conflict::EndedTwice { trial_id });
+                        return Err(Conflict::Ended { trial_id });
                     }
                     t.ended = Some((event.log_time, m));
                 }
@@ -755,7 +755,7 @@ mod tests {
         let ev = vec![probe(4, 0), probe(4, 1), second];
         assert_eq!(
             assemble(ev, &[], no_mu0, false),
-            Err(Conflict::ProbeTwice {
+            Err(Conflict::Probe {
                 trial_id: 4,
                 probe_index: 1
             })
@@ -769,7 +769,7 @@ mod tests {
         let ev = vec![started(9), probe(9, 0), again];
         assert_eq!(
             assemble(ev, &[], no_mu0, false),
-            Err(Conflict::StartedTwice { trial_id: 9 })
+            Err(Conflict::Started { trial_id: 9 })
         );
     }
 

@@ -176,7 +176,7 @@ fn measured_mu0(points: &[grasp::contact::ContactPoint]) -> Result<Option<f64>, 
 fn conflict_error(path: &Path, c: Conflict) -> Error {
     let path = path.to_owned();
     match c {
-        Conflict::ProbeTwice {
+        Conflict::Probe {
             trial_id,
             probe_index,
         } => Error::ProbeTwice {
@@ -184,12 +184,12 @@ fn conflict_error(path: &Path, c: Conflict) -> Error {
             trial_id,
             probe_index,
         },
-        Conflict::StartedTwice { trial_id } => Error::TrialTwice {
+        Conflict::Started { trial_id } => Error::TrialTwice {
             path,
             trial_id,
             event: "STARTED",
         },
-        Conflict::EndedTwice { trial_id } => Error::TrialTwice {
+        Conflict::Ended { trial_id } => Error::TrialTwice {
             path,
             trial_id,
             event: "ENDED",

@@ -69,27 +69,6 @@ pub fn action_of_slot(i: usize) -> Action {
     }
 }
 
-/// The name of an action in files: "switch:T1", …, "keep", "terminate".
-pub fn action_name(action: Action) -> String {
-    match action {
-        Action::Switch(c) => format!("switch:{c}"),
-        Action::Keep => "keep".into(),
-        Action::Terminate => "terminate".into(),
-    }
-}
-
-/// The action named `name` (see [`action_name`]).
-pub fn parse_action(name: &str) -> Option<Action> {
-    match name {
-        "keep" => Some(Action::Keep),
-        "terminate" => Some(Action::Terminate),
-        _ => name
-            .strip_prefix("switch:")
-            .and_then(|c| c.parse().ok())
-            .map(Action::Switch),
-    }
-}
-
 /// Q(s, ·) of one state: a value and an update count per action slot ([`slot`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Row {
@@ -232,7 +211,7 @@ impl Serialize for QTable {
                     .filter(|&i| row.visits[i] > 0)
                     .map(|i| {
                         (
-                            action_name(action_of_slot(i)),
+                            action_of_slot(i).to_string(),
                             QEntry {
                                 value: row.values[i],
                                 visits: row.visits[i],
@@ -264,7 +243,7 @@ impl<'de> Deserialize<'de> for QTable {
             }
             let mut r = Row::default();
             for (name, entry) in row.actions {
-                let action = parse_action(&name).ok_or_else(|| {
+                let action = name.parse::<Action>().map_err(|_| {
                     D::Error::custom(format!("state {}: unknown action {name:?}", row.state))
                 })?;
                 if action == Action::Switch(row.state.controller) {
@@ -864,10 +843,10 @@ mod tests {
         for i in 0..ACTION_SLOTS {
             let a = action_of_slot(i);
             assert_eq!(slot(a), i);
-            assert_eq!(parse_action(&action_name(a)), Some(a));
+            assert_eq!(a.to_string().parse::<Action>(), Ok(a));
         }
-        assert_eq!(parse_action("switch:T3"), None);
-        assert_eq!(parse_action("Keep"), None);
+        assert!("switch:T3".parse::<Action>().is_err());
+        assert!("Keep".parse::<Action>().is_err());
     }
 
     #[test]

@@ -75,7 +75,12 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<Input>, Error> {
         Ok(())
     };
     for input in inputs {
-        match Manifest::read(input)? {
+        let manifest = if input.is_dir() {
+            Manifest::read(input)?
+        } else {
+            None
+        };
+        match manifest {
             Some(manifest) => {
                 for source in &manifest.sources {
                     let path = source_path(input, source)?;
@@ -141,29 +146,6 @@ pub fn read_recording(path: &Path, topics: &Topics) -> Result<Recording, Error> 
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn no_metadata_record_means_no_world() {
-        assert_eq!(world(None).unwrap_err(), ReprobeError::NoWorld);
-        let partial = serde_json::json!({"hand": {}, "controller": {}, "noise": {}});
-        let e = world(Some(&partial)).unwrap_err();
-        assert!(
-            matches!(&e, ReprobeError::BadWorld { what } if what.contains("simulator")),
-            "{e}"
-        );
-        let full = serde_json::Value::Object(
-            SimSettings::default()
-                .to_json_objects()
-                .into_iter()
-                .collect(),
-        );
-        assert_eq!(world(Some(&full)).unwrap(), SimSettings::default());
-    }
-}
-
 /// The re-probers of a dataset's recordings, for offline learning (docs/design.md §5): each
 /// source of the manifest read on the topics it was ingested with; a recording whose
 /// `graspbag` metadata record describes a world gets a simulator of it (with the world's own
@@ -192,4 +174,27 @@ pub fn dataset_reprobers(dataset: &Path) -> Result<learn::offline::Reprobers, Er
         );
     }
     Ok(reprobers)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn no_metadata_record_means_no_world() {
+        assert_eq!(world(None).unwrap_err(), ReprobeError::NoWorld);
+        let partial = serde_json::json!({"hand": {}, "controller": {}, "noise": {}});
+        let e = world(Some(&partial)).unwrap_err();
+        assert!(
+            matches!(&e, ReprobeError::BadWorld { what } if what.contains("simulator")),
+            "{e}"
+        );
+        let full = serde_json::Value::Object(
+            SimSettings::default()
+                .to_json_objects()
+                .into_iter()
+                .collect(),
+        );
+        assert_eq!(world(Some(&full)).unwrap(), SimSettings::default());
+    }
 }

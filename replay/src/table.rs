@@ -9,7 +9,7 @@
 //! first_disagreement int32 (null when the policy agreed throughout; −1 for the first
 //!                           controller, k for the action after probe k),
 //! logged_choice utf8, policy_choice utf8 (at the first disagreement: "T12", "keep",
-//!                                         "terminate", "switch T1"; null without one),
+//!                                         "terminate", "switch:T1"; null without one),
 //! decisions_agreed uint32, decisions_reprobed uint32, decisions_not_evaluable uint32,
 //! fallbacks uint32, not_evaluable_reason utf8 (null when evaluable)
 //! ```

@@ -15,3 +15,4 @@ mod policy;
 mod replay;
 mod study;
 mod support;
+mod trial_log;
