@@ -1,4 +1,6 @@
-//! The command line of DESIGN.md §7, as clap types.
+//! The command line of DESIGN.md §7, as clap types: one `Args` struct per verb (`SimulateArgs`
+//! for `graspbag simulate`, …), which that verb's handler in `commands` takes. A verb's help text
+//! is the doc comment on its [`Command`] variant; its flags' are the doc comments on the fields.
 
 use std::path::PathBuf;
 
@@ -27,150 +29,191 @@ pub struct TopicArgs {
     pub topic_trial: String,
 }
 
-impl From<TopicArgs> for schemas::topics::Topics {
-    fn from(t: TopicArgs) -> Self {
+impl From<&TopicArgs> for schemas::topics::Topics {
+    fn from(t: &TopicArgs) -> Self {
         schemas::topics::Topics {
-            probe: t.topic_probe,
-            controller: t.topic_controller,
-            trial: t.topic_trial,
+            probe: t.topic_probe.clone(),
+            controller: t.topic_controller.clone(),
+            trial: t.topic_trial.clone(),
         }
     }
 }
 
+/// The verbs.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// The paper's study in the simulator: models, online learning, and evaluation of native,
     /// learned, best single and oracle policies on the same objects.
-    Experiment {
-        /// Online learning trials.
-        #[arg(long, default_value_t = 1600)]
-        trials: u32,
-        /// Native trials per family per controller used to build the models.
-        #[arg(long, default_value_t = 35)]
-        model_trials: u32,
-        /// Fresh evaluation objects shared by every policy.
-        #[arg(long, default_value_t = 600)]
-        eval_trials: u32,
-        /// Seed S: learning from S, evaluation from S + 1, models from S + 2.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Output directory for summary.json, the figures and policy.json.
-        #[arg(long, default_value = "experiment")]
-        out: PathBuf,
-        /// Print summary.json to stdout instead of the headline table.
-        #[arg(long)]
-        json: bool,
-    },
+    Experiment(ExperimentArgs),
     /// Record grasp sessions from the kinematic simulator as rosbag2 directories.
-    Simulate {
-        /// Number of trials.
-        #[arg(long)]
-        trials: u32,
-        /// `native`, `explore`, or a policy.json file.
-        #[arg(long, default_value = "native")]
-        policy: String,
-        /// Seed of the trial stream.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Trials per rosbag2 directory.
-        #[arg(long, default_value_t = 100)]
-        trials_per_session: u32,
-        /// Output directory (absent or empty).
-        #[arg(long)]
-        out: PathBuf,
-        /// Print the summary as JSON.
-        #[arg(long)]
-        json: bool,
-    },
+    Simulate(SimulateArgs),
     /// Describe a recording: duration, topics, trials, problems.
-    Inspect {
-        /// A bare .mcap file or a rosbag2 directory.
-        recording: PathBuf,
-        /// Print JSON instead of a table.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        topics: TopicArgs,
-    },
+    Inspect(InspectArgs),
     /// Turn recordings into the Parquet observation tables of a dataset directory.
-    Ingest {
-        /// Bare .mcap files or rosbag2 directories.
-        #[arg(required = true)]
-        recordings: Vec<PathBuf>,
-        /// Dataset directory.
-        #[arg(long)]
-        out: PathBuf,
-        /// Make any damage or dropped trial an error.
-        #[arg(long)]
-        strict: bool,
-        #[command(flatten)]
-        topics: TopicArgs,
-    },
+    Ingest(IngestArgs),
     /// Fit the generative models of each controller's (ε, ε̇) dynamics.
-    Fit {
-        /// Dataset directory written by `ingest`.
-        dataset: PathBuf,
-        /// Output models.json.
-        #[arg(long)]
-        out: PathBuf,
-        /// Merge down to this many models instead of by the likelihood-ratio test.
-        #[arg(long)]
-        target_models: Option<usize>,
-        /// Print a JSON summary.
-        #[arg(long)]
-        json: bool,
-    },
+    Fit(FitArgs),
     /// Learn a switching policy offline from a dataset (with re-probing where possible).
-    Learn {
-        /// Dataset directory written by `ingest`.
-        dataset: PathBuf,
-        /// models.json written by `fit`.
-        #[arg(long)]
-        models: PathBuf,
-        /// Output policy.json.
-        #[arg(long)]
-        out: PathBuf,
-        /// Use the logged transitions only.
-        #[arg(long)]
-        no_reprobe: bool,
-        /// At most this many re-probes per logged trial, the earliest decision points first.
-        #[arg(long, default_value_t = learn::offline::DEFAULT_MAX_REPROBES_PER_TRIAL, conflicts_with = "no_reprobe")]
-        max_reprobes: usize,
-        /// Seed of exploration and re-probing.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Print a JSON summary.
-        #[arg(long)]
-        json: bool,
-    },
+    Learn(LearnArgs),
     /// Predict how a policy does on recorded trials, and gate on it.
-    Replay {
-        /// policy.json.
-        #[arg(long)]
-        policy: PathBuf,
-        /// Recordings or dataset directories.
-        #[arg(required = true)]
-        inputs: Vec<PathBuf>,
-        /// Per-trial rows as Parquet.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// `PATH OP NUMBER`, e.g. `frac_above_0.8>=0.85`; repeatable.
-        #[arg(long)]
-        require: Vec<String>,
-        /// Seed of the bootstrap resampling (re-probing is seeded by the recording).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Print JSON instead of a table.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        topics: TopicArgs,
-    },
+    Replay(ReplayArgs),
     /// μ0, score and ε of a contact set given as JSON (a file, or `-` for stdin).
-    Quality {
-        /// `{"contacts":[{"position":[x,y,z],"normal":[x,y,z]},…]}`
-        file: PathBuf,
-    },
+    Quality(QualityArgs),
+}
+
+/// The arguments of `graspbag experiment`.
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// Online learning trials.
+    #[arg(long, default_value_t = 1600)]
+    pub trials: u32,
+    /// Native trials per family per controller used to build the models.
+    #[arg(long, default_value_t = 35)]
+    pub model_trials: u32,
+    /// Fresh evaluation objects shared by every policy.
+    #[arg(long, default_value_t = 600)]
+    pub eval_trials: u32,
+    /// Seed S: learning from S, evaluation from S + 1, models from S + 2.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory for summary.json, the figures and policy.json.
+    #[arg(long, default_value = "experiment")]
+    pub out: PathBuf,
+    /// Print summary.json to stdout instead of the headline table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `graspbag simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Number of trials.
+    #[arg(long)]
+    pub trials: u32,
+    /// `native`, `explore`, or a policy.json file.
+    #[arg(long, default_value = "native")]
+    pub policy: String,
+    /// Seed of the trial stream.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Trials per rosbag2 directory.
+    #[arg(long, default_value_t = 100)]
+    pub trials_per_session: u32,
+    /// Output directory (absent or empty).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `graspbag inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// A bare .mcap file or a rosbag2 directory.
+    pub recording: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+}
+
+/// The arguments of `graspbag ingest`.
+#[derive(Debug, Args)]
+pub struct IngestArgs {
+    /// Bare .mcap files or rosbag2 directories.
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// Dataset directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Make any damage or dropped trial an error.
+    #[arg(long)]
+    pub strict: bool,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+}
+
+/// The arguments of `graspbag fit`.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Dataset directory written by `ingest`.
+    pub dataset: PathBuf,
+    /// Output models.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Merge down to this many models instead of by the likelihood-ratio test.
+    #[arg(long)]
+    pub target_models: Option<usize>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The arguments of `graspbag learn`.
+#[derive(Debug, Args)]
+pub struct LearnArgs {
+    /// Dataset directory written by `ingest`.
+    pub dataset: PathBuf,
+    /// models.json written by `fit`.
+    #[arg(long)]
+    pub models: PathBuf,
+    /// Output policy.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Use the logged transitions only.
+    #[arg(long)]
+    pub no_reprobe: bool,
+    /// At most this many re-probes per logged trial, the earliest decision points first.
+    #[arg(long, default_value_t = learn::offline::DEFAULT_MAX_REPROBES_PER_TRIAL, conflicts_with = "no_reprobe")]
+    pub max_reprobes: usize,
+    /// Seed of exploration and re-probing.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl LearnArgs {
+    /// The cap on re-probes per logged trial; `None` with `--no-reprobe` (logged transitions
+    /// only).
+    pub fn max_reprobes_per_trial(&self) -> Option<usize> {
+        (!self.no_reprobe).then_some(self.max_reprobes)
+    }
+}
+
+/// The arguments of `graspbag replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// policy.json.
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// Recordings or dataset directories.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Per-trial rows as Parquet.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// `PATH OP NUMBER`, e.g. `frac_above_0.8>=0.85`; repeatable.
+    #[arg(long)]
+    pub require: Vec<String>,
+    /// Seed of the bootstrap resampling (re-probing is seeded by the recording).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+}
+
+/// The arguments of `graspbag quality`.
+#[derive(Debug, Args)]
+pub struct QualityArgs {
+    /// `{"contacts":[{"position":[x,y,z],"normal":[x,y,z]},…]}`
+    pub file: PathBuf,
 }
 
 #[cfg(test)]
@@ -199,11 +242,9 @@ mod tests {
         ])
         .unwrap();
         match cli.command {
-            Command::Replay {
-                inputs, require, ..
-            } => {
-                assert_eq!(inputs.len(), 2);
-                assert_eq!(require.len(), 2);
+            Command::Replay(args) => {
+                assert_eq!(args.inputs.len(), 2);
+                assert_eq!(args.require.len(), 2);
             }
             other => panic!("parsed as {other:?}"),
         }
@@ -215,7 +256,7 @@ mod tests {
             let mut args = vec!["graspbag", "learn", "d", "--models", "m", "--out", "p"];
             args.extend(extra);
             match Cli::try_parse_from(args).unwrap().command {
-                Command::Learn { max_reprobes, .. } => max_reprobes,
+                Command::Learn(args) => args.max_reprobes,
                 other => panic!("parsed as {other:?}"),
             }
         };
@@ -238,6 +279,21 @@ mod tests {
             refused(&["--no-reprobe", "--max-reprobes", "3"]),
             clap::error::ErrorKind::ArgumentConflict
         );
+    }
+
+    #[test]
+    fn no_reprobe_means_no_cap() {
+        let cap = |extra: &[&str]| {
+            let mut args = vec!["graspbag", "learn", "d", "--models", "m", "--out", "p"];
+            args.extend(extra);
+            match Cli::try_parse_from(args).unwrap().command {
+                Command::Learn(args) => args.max_reprobes_per_trial(),
+                other => panic!("parsed as {other:?}"),
+            }
+        };
+        assert_eq!(cap(&[]), Some(12));
+        assert_eq!(cap(&["--max-reprobes", "3"]), Some(3));
+        assert_eq!(cap(&["--no-reprobe"]), None);
     }
 
     #[test]

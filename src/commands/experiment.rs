@@ -12,6 +12,7 @@ use learn::study::{StudySettings, StudySummary, run_study};
 use sim::{SimSettings, Simulator};
 
 use super::Outcome;
+use crate::cli::ExperimentArgs;
 
 /// The study's world: the default simulator with seed `s`.
 fn simulator(seed: u64) -> Box<dyn Environment> {
@@ -22,21 +23,15 @@ fn simulator(seed: u64) -> Box<dyn Environment> {
 }
 
 /// Runs the verb.
-pub fn run(
-    trials: u32,
-    model_trials: u32,
-    eval_trials: u32,
-    seed: u64,
-    out: &Path,
-    json: bool,
-) -> anyhow::Result<Outcome> {
-    anyhow::ensure!(eval_trials > 0, "--eval-trials must be at least 1");
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
+    let out = args.out.as_path();
+    anyhow::ensure!(args.eval_trials > 0, "--eval-trials must be at least 1");
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let settings = StudySettings {
-        trials,
-        model_trials,
-        eval_trials,
-        seed,
+        trials: args.trials,
+        model_trials: args.model_trials,
+        eval_trials: args.eval_trials,
+        seed: args.seed,
         ..StudySettings::default()
     };
     let result = run_study(&simulator, &settings);
@@ -49,7 +44,7 @@ pub fn run(
     policy.write(&out.join("policy.json"))?;
 
     let mut stdout = std::io::stdout().lock();
-    if json {
+    if args.json {
         writeln!(stdout, "{summary_json}")?;
     } else {
         write_headline(&mut stdout, &summary, out)?;

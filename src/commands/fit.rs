@@ -13,6 +13,7 @@ use learn::offline::{ControllerModels, SegmentCounts, fit_dataset};
 use serde::Serialize;
 
 use super::Outcome;
+use crate::cli::FitArgs;
 
 /// `fit --json`.
 #[derive(Debug, Serialize)]
@@ -31,15 +32,11 @@ struct FitSummary<'a> {
 }
 
 /// Runs the verb.
-pub fn run(
-    dataset: &Path,
-    out: &Path,
-    target_models: Option<usize>,
-    json: bool,
-) -> anyhow::Result<Outcome> {
+pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
+    let (dataset, out) = (args.dataset.as_path(), args.out.as_path());
     let fit = FitSettings::default();
     let mut merge = MergeSettings::default();
-    if let Some(n) = target_models {
+    if let Some(n) = args.target_models {
         anyhow::ensure!(n > 0, "--target-models must be at least 1");
         merge = merge.with_target_models(n);
     }
@@ -54,7 +51,7 @@ pub fn run(
         .map(|(c, m)| (c.as_str().to_owned(), *m))
         .collect();
     let mut stdout = std::io::stdout().lock();
-    if json {
+    if args.json {
         let summary = FitSummary {
             dataset,
             out,

@@ -3,24 +3,20 @@
 //! A summary goes to stdout; each source's warnings go to stderr.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
 
 use ingest::IngestOptions;
 use schemas::topics::Topics;
 
 use super::Outcome;
+use crate::cli::IngestArgs;
 
 /// Runs the verb.
-pub fn run(
-    recordings: &[PathBuf],
-    out: &Path,
-    strict: bool,
-    topics: Topics,
-) -> anyhow::Result<Outcome> {
+pub fn run(args: &IngestArgs) -> anyhow::Result<Outcome> {
+    let topics = Topics::from(&args.topics);
     let options = IngestOptions::default()
         .with_topics(topics)
-        .with_strict(strict);
-    let report = ingest::ingest(recordings, out, &options)?;
+        .with_strict(args.strict);
+    let report = ingest::ingest(&args.recordings, &args.out, &options)?;
     for w in report.warnings() {
         eprintln!("graspbag: warning: {w}");
     }

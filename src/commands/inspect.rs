@@ -1,18 +1,18 @@
 //! `graspbag inspect RECORDING [--json]`: duration, topics, trials and problems.
 
 use std::io::Write;
-use std::path::Path;
 
 use schemas::inspect::{InspectReport, inspect};
 use schemas::topics::Topics;
 
 use super::Outcome;
+use crate::cli::InspectArgs;
 
 /// Runs the verb.
-pub fn run(recording: &Path, topics: &Topics, json: bool) -> anyhow::Result<Outcome> {
-    let report = inspect(recording, topics)?;
+pub fn run(args: &InspectArgs) -> anyhow::Result<Outcome> {
+    let report = inspect(&args.recording, &Topics::from(&args.topics))?;
     let mut out = std::io::stdout().lock();
-    if json {
+    if args.json {
         serde_json::to_writer_pretty(&mut out, &report)?;
         writeln!(out)?;
     } else {

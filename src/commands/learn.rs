@@ -22,6 +22,7 @@ use learn::qlearn::{BatchSettings, LearnSettings};
 use serde::Serialize;
 
 use super::Outcome;
+use crate::cli::LearnArgs;
 
 /// `learn --json`.
 #[derive(Debug, Serialize)]
@@ -53,14 +54,13 @@ struct Transitions {
 }
 
 /// Runs the verb.
-pub fn run(
-    dataset: &Path,
-    models: &Path,
-    out: &Path,
-    max_reprobes: Option<usize>,
-    seed: u64,
-    json: bool,
-) -> anyhow::Result<Outcome> {
+pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
+    let (dataset, models, out) = (
+        args.dataset.as_path(),
+        args.models.as_path(),
+        args.out.as_path(),
+    );
+    let (max_reprobes, seed, json) = (args.max_reprobes_per_trial(), args.seed, args.json);
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
     let reprobers = match max_reprobes {

@@ -1,4 +1,4 @@
-//! One handler per verb; each is a thin call into a library crate.
+//! One handler per verb, `<verb>::run(&<Verb>Args)`; each is a thin call into a library crate.
 
 use std::io;
 
@@ -23,75 +23,16 @@ pub enum Outcome {
 }
 
 /// Runs one verb.
-pub fn run(command: Command) -> anyhow::Result<Outcome> {
+pub fn run(command: &Command) -> anyhow::Result<Outcome> {
     match command {
-        Command::Experiment {
-            trials,
-            model_trials,
-            eval_trials,
-            seed,
-            out,
-            json,
-        } => experiment::run(trials, model_trials, eval_trials, seed, &out, json),
-        Command::Simulate {
-            trials,
-            policy,
-            seed,
-            trials_per_session,
-            out,
-            json,
-        } => simulate::run(trials, &policy, seed, trials_per_session, &out, json),
-        Command::Inspect {
-            recording,
-            json,
-            topics,
-        } => inspect::run(&recording, &topics.into(), json),
-        Command::Ingest {
-            recordings,
-            out,
-            strict,
-            topics,
-        } => ingest::run(&recordings, &out, strict, topics.into()),
-        Command::Fit {
-            dataset,
-            out,
-            target_models,
-            json,
-        } => fit::run(&dataset, &out, target_models, json),
-        Command::Learn {
-            dataset,
-            models,
-            out,
-            no_reprobe,
-            max_reprobes,
-            seed,
-            json,
-        } => learn::run(
-            &dataset,
-            &models,
-            &out,
-            (!no_reprobe).then_some(max_reprobes),
-            seed,
-            json,
-        ),
-        Command::Replay {
-            policy,
-            inputs,
-            out,
-            require,
-            seed,
-            json,
-            topics,
-        } => replay::run(
-            &policy,
-            &inputs,
-            out.as_deref(),
-            &require,
-            seed,
-            json,
-            topics.into(),
-        ),
-        Command::Quality { file } => quality::run(&file),
+        Command::Experiment(args) => experiment::run(args),
+        Command::Simulate(args) => simulate::run(args),
+        Command::Inspect(args) => inspect::run(args),
+        Command::Ingest(args) => ingest::run(args),
+        Command::Fit(args) => fit::run(args),
+        Command::Learn(args) => learn::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Quality(args) => quality::run(args),
     }
 }
 

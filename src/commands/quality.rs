@@ -13,6 +13,7 @@ use grasp::math::{Point, Vector};
 use serde::Deserialize;
 
 use super::Outcome;
+use crate::cli::QualityArgs;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -60,7 +61,8 @@ fn parse(text: &str, source: &str) -> anyhow::Result<Vec<ContactPoint>> {
 }
 
 /// Runs the verb.
-pub fn run(file: &Path) -> anyhow::Result<Outcome> {
+pub fn run(args: &QualityArgs) -> anyhow::Result<Outcome> {
+    let file = args.file.as_path();
     let (text, source) = if file == Path::new("-") {
         let mut text = String::new();
         std::io::stdin()

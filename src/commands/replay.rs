@@ -6,7 +6,6 @@
 //! input too (exit 2, nothing printed); a requirement that does not hold makes the exit code 1.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -15,35 +14,29 @@ use replay::{ReplayOptions, Requirement};
 use schemas::topics::Topics;
 
 use super::Outcome;
+use crate::cli::ReplayArgs;
 
 /// Runs the verb.
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    policy: &Path,
-    inputs: &[PathBuf],
-    out: Option<&Path>,
-    require: &[String],
-    seed: u64,
-    json: bool,
-    topics: Topics,
-) -> anyhow::Result<Outcome> {
-    let requirements = require
+pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
+    let policy = args.policy.as_path();
+    let requirements = args
+        .require
         .iter()
         .map(|e| Requirement::parse(e))
         .collect::<Result<Vec<_>, _>>()?;
     let file =
         PolicyFile::read(policy).with_context(|| format!("--policy {}", policy.display()))?;
     let options = ReplayOptions::default()
-        .with_topics(topics)
+        .with_topics(Topics::from(&args.topics))
         .with_controller(file.controller.unwrap_or_default())
-        .with_seed(seed);
+        .with_seed(args.seed);
 
     let bar = ProgressBar::new_spinner();
     bar.set_style(
         ProgressStyle::with_template("{spinner} {pos} trials replayed {elapsed}")
             .expect("a valid template"),
     );
-    let run = replay::replay(&LearnedPolicy::new(&file), inputs, &options, &|n| {
+    let run = replay::replay(&LearnedPolicy::new(&file), &args.inputs, &options, &|n| {
         bar.set_position(n)
     })?;
     bar.finish_and_clear();
@@ -54,7 +47,7 @@ pub fn run(
         .iter()
         .map(|r| r.check(&value))
         .collect::<Result<Vec<_>, _>>()?;
-    if let Some(out) = out {
+    if let Some(out) = &args.out {
         replay::table::write(out, &run.results)?;
     }
 
@@ -63,7 +56,7 @@ pub fn run(
         writeln!(stderr, "note: {note}")?;
     }
     let mut stdout = std::io::stdout().lock();
-    if json {
+    if args.json {
         serde_json::to_writer_pretty(&mut stdout, &value)?;
         writeln!(stdout)?;
     } else {

@@ -24,6 +24,7 @@ use serde::Serialize;
 use sim::{SimSettings, Simulator};
 
 use super::Outcome;
+use crate::cli::SimulateArgs;
 
 /// The behaviour that runs the trials.
 enum Behaviour {
@@ -159,14 +160,15 @@ fn session_name(policy: &str, seed: u64, k: u32) -> String {
 }
 
 /// Runs the verb.
-pub fn run(
-    trials: u32,
-    policy: &str,
-    seed: u64,
-    trials_per_session: u32,
-    out: &Path,
-    json: bool,
-) -> anyhow::Result<Outcome> {
+pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
+    let SimulateArgs {
+        trials,
+        ref policy,
+        seed,
+        trials_per_session,
+        ref out,
+        json,
+    } = *args;
     if trials_per_session == 0 {
         bail!("--trials-per-session must be at least 1");
     }
