@@ -82,6 +82,8 @@ pub mod state;
 pub mod study;
 
 static_assertions::assert_impl_all!(policy::LearnedPolicy: Send, Sync);
+static_assertions::assert_impl_all!(policy::FallbackCounter: Send, Sync);
+static_assertions::assert_impl_all!(policy::CountingPolicy<'static>: Send);
 static_assertions::assert_impl_all!(model::ModelSet: Send, Sync);
 static_assertions::assert_impl_all!(qlearn::QTable: Send, Sync);
 

@@ -8,6 +8,10 @@
 //! tried legal action in its row, or no Q-table at all — it **keeps at a q change and terminates at
 //! convergence**, and counts the fallback ([`Fallbacks`]).
 //!
+//! Trials run in parallel (`rayon`), one policy clone each, add their fallbacks up in a
+//! [`FallbackCounter`]: [`FallbackCounter::policy`] makes a trial's clone, which adds what it
+//! counted when the trial ends.
+//!
 //! Its first controller is `first_controller`: a contact set, or "random" — uniform over the
 //! four, drawn from a ChaCha8 generator seeded with the trial's [`TrialContext::seed`], so a
 //! trial's first controller does not depend on which thread runs it.
@@ -22,6 +26,7 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use grasp::contact::ContactSet;
 use grasp::controller::ControllerSettings;
@@ -394,6 +399,81 @@ impl Policy for LearnedPolicy {
     fn end_trial(&mut self, _outcome: &Outcome) {}
 }
 
+/// The fallbacks of many trials added up across threads: each trial runs a
+/// [`CountingPolicy`] made by [`FallbackCounter::policy`], which adds the trial's fallbacks here
+/// when the trial ends ([`Policy::end_trial`]). A trial that never ends is not counted.
+///
+/// ```
+/// use grasp::contact::ContactSet;
+/// use learn::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
+///
+/// let policy = LearnedPolicy::new(&PolicyFile::always(ContactSet::T12));
+/// let counter = FallbackCounter::new();
+/// let _trial_policy = counter.policy(&policy); // one per trial, on any thread
+/// assert_eq!(counter.fallbacks().total(), 0);
+/// ```
+#[derive(Debug, Default)]
+pub struct FallbackCounter {
+    at_pattern_change: AtomicU64,
+    at_convergence: AtomicU64,
+}
+
+impl FallbackCounter {
+    /// A counter at zero.
+    pub fn new() -> FallbackCounter {
+        FallbackCounter::default()
+    }
+
+    /// A clone of `policy` that adds its fallbacks to this counter at the end of every trial it
+    /// runs (its own counts are zeroed at the start of each trial).
+    pub fn policy(&self, policy: &LearnedPolicy) -> CountingPolicy<'_> {
+        CountingPolicy {
+            policy: policy.clone(),
+            counter: self,
+        }
+    }
+
+    /// The fallbacks of every trial that has ended so far.
+    pub fn fallbacks(&self) -> Fallbacks {
+        Fallbacks {
+            at_pattern_change: self.at_pattern_change.load(Ordering::Relaxed),
+            at_convergence: self.at_convergence.load(Ordering::Relaxed),
+        }
+    }
+
+    fn add(&self, f: Fallbacks) {
+        self.at_pattern_change
+            .fetch_add(f.at_pattern_change, Ordering::Relaxed);
+        self.at_convergence
+            .fetch_add(f.at_convergence, Ordering::Relaxed);
+    }
+}
+
+/// A [`LearnedPolicy`] that adds each trial's fallbacks to a [`FallbackCounter`]
+/// ([`FallbackCounter::policy`]); it acts exactly as the policy it wraps.
+#[derive(Debug, Clone)]
+pub struct CountingPolicy<'a> {
+    policy: LearnedPolicy,
+    counter: &'a FallbackCounter,
+}
+
+impl Policy for CountingPolicy<'_> {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        self.policy.reset_counts();
+        self.policy.begin_trial(context)
+    }
+
+    fn act(&mut self, observation: &Observation) -> Action {
+        self.policy.act(observation)
+    }
+
+    fn end_trial(&mut self, outcome: &Outcome) {
+        self.policy.end_trial(outcome);
+        self.counter.add(self.policy.fallbacks());
+        self.policy.reset_counts();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -479,6 +559,76 @@ mod tests {
         );
         let back = PolicyFile::from_json(&PolicyFile::always(ContactSet::T12).to_json()).unwrap();
         assert_eq!(back, PolicyFile::always(ContactSet::T12));
+    }
+
+    /// π_T12 from a file without a Q-table, run through one trial by hand: it keeps, then
+    /// terminates at convergence (one fallback), and returns its actions.
+    fn run_t12_trial(policy: &mut impl Policy, trial_id: u32, end: bool) -> Vec<Action> {
+        let ctx = TrialContext { trial_id, seed: 7 };
+        assert_eq!(policy.begin_trial(&ctx), ContactSet::T12);
+        let obs = |probe, e, d, converged| Observation {
+            probe_index: probe,
+            contact_set: ContactSet::T12,
+            epsilon: e,
+            epsilon_dot: d,
+            converged,
+        };
+        let actions = [
+            obs(0, 1.0, f64::NAN, false),
+            obs(1, 0.6, -0.4, false),
+            obs(2, 0.4, -0.2, false),
+            obs(3, 0.395, -0.005, true),
+        ]
+        .iter()
+        .map(|o| policy.act(o))
+        .collect();
+        if end {
+            policy.end_trial(&Outcome {
+                trial_id,
+                end_reason: grasp::trial::EndReason::Terminated,
+                mu0: Some(0.5),
+                score: 0.5,
+                n_probes: 4,
+            });
+        }
+        actions
+    }
+
+    #[test]
+    fn a_fallback_counter_adds_up_the_ended_trials_of_every_thread() {
+        let plain = LearnedPolicy::new(&PolicyFile::always(ContactSet::T12));
+        let expected = run_t12_trial(&mut plain.clone(), 0, true);
+        // A clone that already counted something: its counts do not leak into the counter.
+        let mut used = plain.clone();
+        run_t12_trial(&mut used, 0, true);
+        assert_eq!(used.fallbacks().total(), 1);
+
+        let counter = FallbackCounter::new();
+        std::thread::scope(|scope| {
+            for t in 0..4 {
+                let (counter, used) = (&counter, &used);
+                let expected = &expected;
+                scope.spawn(move || {
+                    let mut policy = counter.policy(used);
+                    for k in 0..3 {
+                        assert_eq!(&run_t12_trial(&mut policy, 3 * t + k, true), expected);
+                    }
+                });
+            }
+        });
+        assert_eq!(
+            counter.fallbacks(),
+            Fallbacks {
+                at_pattern_change: 0,
+                at_convergence: 12
+            }
+        );
+        // A trial that does not end is not counted, and does not spill into the next.
+        let mut policy = counter.policy(&plain);
+        run_t12_trial(&mut policy, 99, false);
+        assert_eq!(counter.fallbacks().total(), 12);
+        run_t12_trial(&mut policy, 100, true);
+        assert_eq!(counter.fallbacks().total(), 13);
     }
 
     #[test]

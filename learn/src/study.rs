@@ -31,7 +31,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
-use crate::policy::{FirstController, LearnedPolicy, PolicyFile};
+use crate::policy::{FallbackCounter, FirstController, LearnedPolicy, PolicyFile};
 use crate::qlearn::{LearnSettings, learn_online};
 
 /// What the study runs.
@@ -262,21 +262,15 @@ pub fn run_study(
     let n = settings.eval_trials;
     let native = evaluate(eval_env.as_ref(), n, "native", Native::new);
     let learned_policy = LearnedPolicy::new(&policy);
-    let fallbacks = std::sync::atomic::AtomicU64::new(0);
+    let fallbacks = FallbackCounter::new();
     let learned_records = (0..n)
         .into_par_iter()
         .map(|index| {
-            let mut p = learned_policy.clone();
-            p.reset_counts();
-            let r = eval_env.run_trial(
-                TrialSpec {
-                    index,
-                    family: None,
-                },
-                &mut p,
-            );
-            fallbacks.fetch_add(p.fallbacks().total(), std::sync::atomic::Ordering::Relaxed);
-            r
+            let spec = TrialSpec {
+                index,
+                family: None,
+            };
+            eval_env.run_trial(spec, &mut fallbacks.policy(&learned_policy))
         })
         .collect();
     let learned = Evaluation {
@@ -298,7 +292,7 @@ pub fn run_study(
         native,
         learned,
         singles,
-        fallbacks: fallbacks.into_inner(),
+        fallbacks: fallbacks.fallbacks().total(),
         wall_s: start.elapsed().as_secs_f64(),
     }
 }

@@ -5,21 +5,21 @@
 //!
 //! `--policy` is `native`, `explore`, or a policy.json file, run by
 //! [`learn::policy::LearnedPolicy`] (one clone per trial) and named by the file's stem. Its
-//! fallbacks — states its Q-table lacks — are counted and reported (`fallbacks` in `--json`).
+//! fallbacks — states its Q-table lacks — are counted ([`learn::policy::FallbackCounter`]) and
+//! reported (`fallbacks` in `--json`).
 //! When the file states controller settings (δ, ℓ, gains, curvature prior) other than the
 //! simulator's defaults, the simulator runs the policy's, records them in the metadata record,
 //! and says so on stderr: a policy is evaluated with the controllers it was learned with.
 
 use std::io::Write;
 use std::path::Path;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
 use grasp::policies::{Explore, Native};
 use grasp::stats::TrialsSummary;
 use grasp::trial::{Policy, TrialRecord, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
-use learn::policy::{LearnedPolicy, PolicyFile};
+use learn::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
 use serde::Serialize;
 use sim::{SimSettings, Simulator};
 
@@ -39,7 +39,7 @@ struct Learned {
     stem: String,
     file: PolicyFile,
     policy: LearnedPolicy,
-    fallbacks: AtomicU64,
+    fallbacks: FallbackCounter,
 }
 
 impl Behaviour {
@@ -60,7 +60,7 @@ impl Behaviour {
                     stem,
                     file,
                     policy,
-                    fallbacks: AtomicU64::new(0),
+                    fallbacks: FallbackCounter::new(),
                 })))
             }
         }
@@ -78,17 +78,14 @@ impl Behaviour {
         match self {
             Behaviour::Native => Box::new(Native::new()),
             Behaviour::Explore => Box::new(Explore::new()),
-            Behaviour::Learned(l) => Box::new(Counting {
-                policy: l.policy.clone(),
-                fallbacks: &l.fallbacks,
-            }),
+            Behaviour::Learned(l) => Box::new(l.fallbacks.policy(&l.policy)),
         }
     }
 
     /// The fallbacks counted so far (`None` for the built-in behaviours, which have none).
     fn fallbacks(&self) -> Option<u64> {
         match self {
-            Behaviour::Learned(l) => Some(l.fallbacks.load(Ordering::Relaxed)),
+            Behaviour::Learned(l) => Some(l.fallbacks.fallbacks().total()),
             _ => None,
         }
     }
@@ -107,28 +104,6 @@ impl Behaviour {
             changed = true;
         }
         (settings, changed)
-    }
-}
-
-/// A learned policy that adds its fallbacks to a shared count at the end of every trial.
-struct Counting<'a> {
-    policy: LearnedPolicy,
-    fallbacks: &'a AtomicU64,
-}
-
-impl Policy for Counting<'_> {
-    fn begin_trial(&mut self, context: &grasp::trial::TrialContext) -> grasp::contact::ContactSet {
-        self.policy.reset_counts();
-        self.policy.begin_trial(context)
-    }
-    fn act(&mut self, observation: &grasp::trial::Observation) -> grasp::trial::Action {
-        self.policy.act(observation)
-    }
-    fn end_trial(&mut self, outcome: &grasp::trial::Outcome) {
-        self.policy.end_trial(outcome);
-        self.fallbacks
-            .fetch_add(self.policy.fallbacks().total(), Ordering::Relaxed);
-        self.policy.reset_counts();
     }
 }
 
