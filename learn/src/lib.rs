@@ -30,6 +30,8 @@
 //!    actions the log lacks ([`qlearn::transitions_from_reprobe`]) are not wired in yet.
 //! 6. **The study** ([`study`], `graspbag experiment`): models, online learning, and native,
 //!    learned, best-single and oracle policies on the same evaluation objects.
+//! 7. **The figures' data** ([`figures`]): the learning curves, score histograms and phase
+//!    portraits of a study as points, bins and axis ranges, for `graspbag experiment` to draw.
 //!
 //! ```
 //! use grasp::contact::ContactSet;
@@ -74,6 +76,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub mod figures;
 pub mod model;
 pub mod offline;
 pub mod policy;
