@@ -10,14 +10,16 @@
 //! places no combining marks, so a dot above would land beside the ε.
 //!
 //! Text is drawn by plotters' `ab_glyph` backend with DejaVu Sans embedded in the binary (the
-//! `dejavu` crate), so drawing needs no system fonts and no fontconfig. Each PNG is drawn into a
-//! temporary file in the output directory and renamed into place.
+//! `dejavu` crate), so drawing needs no system fonts and no fontconfig. Each PNG is drawn in memory
+//! and written by [`learn::write_atomic`], the outputs' one atomic writer.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use anyhow::Context;
 use grasp::trial::ObjectFamily;
+use image::codecs::png::PngEncoder;
+use image::{ColorType, ImageEncoder};
 use learn::figures::{
     LearningCurves, PhasePortrait, SMOOTHING_WINDOW, ScoreHistogram, ScoreHistograms, TREND_WINDOW,
 };
@@ -88,31 +90,27 @@ pub fn write_all(result: &StudyResult, dir: &Path) -> anyhow::Result<Vec<PathBuf
     Ok(paths)
 }
 
-/// Draws a `SIZE` PNG into a temporary file beside `path`, then renames it into place; on
-/// failure the temporary file is removed and `path` is left as it was.
+/// Draws a `SIZE` PNG in memory and writes it with [`learn::write_atomic`] (a temporary file
+/// beside `path`, renamed into place; on failure `path` is left as it was).
 fn write_png(path: &Path, draw: impl FnOnce(&Area) -> anyhow::Result<()>) -> anyhow::Result<()> {
     register_fonts()?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("figure.png");
-    // The bitmap encoder picks the format from the extension: keep ".png" last.
-    let tmp = dir.join(format!(".{name}.{}.tmp.png", std::process::id()));
-    let drawn = (|| {
-        let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        draw(&root)?;
-        root.present()?;
-        anyhow::Ok(())
-    })();
-    let done = drawn.and_then(|()| {
-        std::fs::rename(&tmp, path).with_context(|| format!("renaming {}", tmp.display()))
-    });
-    if done.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    done.with_context(|| format!("drawing {}", path.display()))
+    let (width, height) = SIZE;
+    let mut rgb = vec![0u8; 3 * width as usize * height as usize];
+    let png = (|| {
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+            root.fill(&WHITE)?;
+            draw(&root)?;
+            root.present()?;
+        }
+        // What plotters' file target does on `present`: image's PNG encoder, default settings.
+        let mut png = Vec::new();
+        PngEncoder::new(&mut png).write_image(&rgb, width, height, ColorType::Rgb8)?;
+        anyhow::Ok(png)
+    })()
+    .with_context(|| format!("drawing {}", path.display()))?;
+    learn::write_atomic(path, &png)?;
+    Ok(())
 }
 
 /// One entry of a legend drawn below the panels.

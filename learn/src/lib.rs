@@ -190,8 +190,9 @@ pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
 }
 
 /// Writes `bytes` into a temporary file beside `path`, synced, then renames it into place; on
-/// failure the temporary file is removed and `path` is left as it was (policy.json, models.json,
-/// the study's summary.json).
+/// failure the temporary file is removed and `path` is left as it was. The one atomic writer of
+/// learn's files and the binary's (policy.json, models.json, the study's summary.json and
+/// figures).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let io = |source| Error::Io {
         path: path.to_owned(),
@@ -220,4 +221,42 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn write_atomic_replaces_the_file_and_leaves_no_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.json");
+        write_atomic(&path, b"first").unwrap();
+        write_atomic(&path, b"second").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        assert_eq!(names(dir.path()), ["out.json"]);
+    }
+
+    #[test]
+    fn write_atomic_into_a_missing_directory_fails_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("absent").join("out.json");
+        let e = write_atomic(&path, b"x").unwrap_err();
+        assert!(matches!(&e, Error::Io { path: p, .. } if p == &path), "{e}");
+        assert!(e.to_string().contains("out.json"), "{e}");
+        assert!(names(dir.path()).is_empty());
+        assert!(
+            write_atomic(Path::new("/"), b"x").is_err(),
+            "not a file name"
+        );
+    }
 }
