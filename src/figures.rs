@@ -1,4 +1,4 @@
-//! The three figures of `graspbag experiment` (DESIGN.md §7), drawn: `learning_curves.png`
+//! The three figures of `graspbag experiment` (docs/design.md §7), drawn: `learning_curves.png`
 //! (the paper's figure 4), `histograms.png` (figure 5) and `phase_portraits.png` (figure 1).
 //! What each shows — every point, bin, line and axis range — is shaped by [`learn::figures`];
 //! this module only draws it (layout, colours, fonts, pixels).
@@ -6,7 +6,7 @@
 //! Colours: an object family's colour marks its panel, points and model lines (grey for all
 //! objects); model lines are wider the more segments support them.
 //!
-//! The figures write ε̇ as Δε (it is the change of ε per probe, DESIGN.md §3): the glyph renderer
+//! The figures write ε̇ as Δε (it is the change of ε per probe, docs/design.md §3): the glyph renderer
 //! places no combining marks, so a dot above would land beside the ε.
 //!
 //! Text is drawn by plotters' `ab_glyph` backend with DejaVu Sans embedded in the binary (the

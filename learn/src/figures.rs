@@ -1,4 +1,4 @@
-//! The data of the three figures of `graspbag experiment` (DESIGN.md §7), shaped from a
+//! The data of the three figures of `graspbag experiment` (docs/design.md §7), shaped from a
 //! [`StudyResult`]: every point, line, bin and axis range in data units. The binary draws them
 //! (colours, fonts, pixels); nothing here knows about pixels.
 //!
