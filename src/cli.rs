@@ -1,4 +1,4 @@
-//! The command line of DESIGN.md §7, as clap types: one `Args` struct per verb (`SimulateArgs`
+//! The command line of docs/design.md §7, as clap types: one `Args` struct per verb (`SimulateArgs`
 //! for `graspbag simulate`, …), which that verb's handler in `commands` takes. A verb's help text
 //! is the doc comment on its [`Command`] variant; its flags' are the doc comments on the fields.
 
@@ -15,7 +15,7 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// Topic names of the recording protocol (DESIGN.md §2); the defaults are ours.
+/// Topic names of the recording protocol (docs/design.md §2); the defaults are ours.
 #[derive(Debug, Clone, Args)]
 pub struct TopicArgs {
     /// Topic of graspbag_msgs/TactileProbe messages.

@@ -1,6 +1,6 @@
 //! The `graspbag` binary: parses the command line, runs one verb, maps its outcome to an exit code.
 //!
-//! Exit codes (DESIGN.md §7): 0 success, 1 a check that failed (`replay --require`), 2 bad input
+//! Exit codes (docs/design.md §7): 0 success, 1 a check that failed (`replay --require`), 2 bad input
 //! or usage. A closed pipe is success. Data goes to stdout, diagnostics to stderr.
 
 mod cli;

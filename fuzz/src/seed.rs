@@ -1,6 +1,6 @@
 //! The seed recordings of `mcap_mutated`, and the edit operations that the fuzzer's bytes spell.
 //!
-//! The seeds are one small valid recording (three trials of DESIGN.md §2a on the §2 topics, an
+//! The seeds are one small valid recording (three trials of docs/design.md §2a on the §2 topics, an
 //! unknown topic, the `graspbag` Metadata record), written by [`Recorder`] in several layouts:
 //! zstd, lz4 and uncompressed chunks of ~1 kB, and uncompressed chunks with every CRC set to 0
 //! (MCAP's "not computed"), so that an edit inside a chunk reaches the record parser instead of

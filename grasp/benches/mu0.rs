@@ -60,7 +60,7 @@ fn on_box(rng: &mut Rng, a: Real, s: Real) -> ContactPoint {
     ContactPoint::new(Point::from(p), rng.noisy(n))
 }
 
-/// Grasp-like sets: the thumb roughly opposite the fingers, as the hand of DESIGN.md places them.
+/// Grasp-like sets: the thumb roughly opposite the fingers, as the hand of docs/design.md places them.
 fn sets(k: usize, seed: u64) -> Vec<Vec<ContactPoint>> {
     let mut rng = Rng(seed);
     (0..SETS)

@@ -64,7 +64,7 @@ pub enum ContactSet {
 }
 
 impl ContactSet {
-    /// The control basis in the tie-breaking order of DESIGN.md §5: T1, T2, 12, T12.
+    /// The control basis in the tie-breaking order of docs/design.md §5: T1, T2, 12, T12.
     pub const ALL: [ContactSet; 4] = [
         ContactSet::T1,
         ContactSet::T2,
@@ -160,7 +160,7 @@ impl ContactPoint {
 
 /// The contact points of the fingers of `set` in `contacts` (chosen by `Contact::finger`, not
 /// list position), or `None` when an enlisted finger is missing, listed twice, not in contact, or has a
-/// non-finite position or normal, or a normal shorter than 1e-9 (DESIGN.md §3).
+/// non-finite position or normal, or a normal shorter than 1e-9 (docs/design.md §3).
 pub fn enlisted_points(contacts: &[Contact], set: ContactSet) -> Option<Vec<ContactPoint>> {
     set.fingers()
         .iter()

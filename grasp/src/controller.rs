@@ -1,4 +1,4 @@
-//! The control basis Π = {π_T1, π_T2, π_12, π_T12} (PAPER.md §3, DESIGN.md §3 and §5a).
+//! The control basis Π = {π_T1, π_T2, π_12, π_T12} (docs/paper.md §3, docs/design.md §3 and §5a).
 //!
 //! A grasp controller π_c descends the squared wrench residual ε of the fingers of its contact
 //! set c, using only what touch tells it: the measured positions and outward normals of the
@@ -84,7 +84,7 @@ use crate::math::{Real, Vector};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerSettings {
-    /// Convergence threshold δ on |ε̇| (per probe); default 1e-2 (DESIGN.md §3).
+    /// Convergence threshold δ on |ε̇| (per probe); default 1e-2 (docs/design.md §3).
     pub delta: Real,
     /// The characteristic length ℓ (metres) that scales torques into ε; default 0.05.
     pub ell: Real,

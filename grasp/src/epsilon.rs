@@ -1,4 +1,4 @@
-//! The squared wrench residual ε of DESIGN.md §3 (PAPER.md eq. 1), its gradient and ε̇.
+//! The squared wrench residual ε of docs/design.md §3 (docs/paper.md eq. 1), its gradient and ε̇.
 //!
 //! Each enlisted contact applies the unit inward force fᵢ = −nᵢ/‖nᵢ‖ at its measured position
 //! rᵢ. Torques are taken about the centroid r̄ of the enlisted contacts and divided by the hand's

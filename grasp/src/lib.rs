@@ -1,7 +1,10 @@
 //! # grasp — the domain core
 //!
+//! Section numbers (§N) in this crate's docs are those of docs/design.md; "the paper" is
+//! docs/paper.md.
+//!
 //! Contact sets, observations and actions, the wrench residual ε and its gradient, the control
-//! basis Π = {π_T1, π_T2, π_12, π_T12}, μ0, and the traits that cross crates (DESIGN.md §1, §3).
+//! basis Π = {π_T1, π_T2, π_12, π_T12}, μ0, and the traits that cross crates (docs/design.md §1, §3).
 //! Pure functions, no I/O.
 //!
 //! ```

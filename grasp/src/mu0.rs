@@ -1,5 +1,5 @@
 //! μ0: the least friction coefficient that lets a contact set hold an object in equilibrium
-//! (DESIGN.md §3, PAPER.md §5.2.2), and the grasp score 1 − μ0.
+//! (docs/design.md §3, docs/paper.md §5.2.2), and the grasp score 1 − μ0.
 //!
 //! # Definition
 //!
@@ -53,7 +53,7 @@
 //! The normal forces of the SOCPs are capped at Λ = [`LAMBDA_CAP`] (1e6, in units of the least
 //! one) so that every subproblem is bounded. With four or more contacts the unattained limits are
 //! not enumerated: the cap then approaches them from above, to within about (tangential load of
-//! the weak contacts)/Λ, below 1e-6 for unit loads. The hand of DESIGN.md has three fingers.
+//! the weak contacts)/Λ, below 1e-6 for unit loads. The hand of docs/design.md has three fingers.
 //!
 //! # Tolerance and the infinite threshold
 //!
@@ -101,13 +101,13 @@ use nalgebra::{DMatrix, DVector};
 use crate::contact::ContactPoint;
 use crate::math::{Point, Real, Vector};
 
-/// Absolute tolerance of μ0 (DESIGN.md §3).
+/// Absolute tolerance of μ0 (docs/design.md §3).
 pub const TOLERANCE: Real = 1e-6;
-/// μ0 above this is infinite (DESIGN.md §3).
+/// μ0 above this is infinite (docs/design.md §3).
 pub const MU_INFINITE: Real = 1e3;
 /// Default cap Λ on the normal forces λᵢ (in units of the least normal force).
 pub const LAMBDA_CAP: Real = 1e6;
-/// Normals shorter than this are refused (DESIGN.md §3).
+/// Normals shorter than this are refused (docs/design.md §3).
 pub const MIN_NORMAL: Real = 1e-9;
 
 /// Points closer than this (metres) count as coincident in the two-contact closed form.
@@ -123,7 +123,7 @@ fn zero_margin(theta: Real) -> Real {
 /// How [`mu0_with`] computes μ0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Mu0Method {
-    /// The infimum of DESIGN.md §3 to the tolerance: closed form for two contacts, bracketed
+    /// The infimum of docs/design.md §3 to the tolerance: closed form for two contacts, bracketed
     /// second-order-cone feasibility (Dinkelbach steps guarded by bisection) otherwise.
     #[default]
     Bisection,
@@ -253,7 +253,7 @@ pub fn mu0(contacts: &[ContactPoint]) -> Result<Option<Real>, Mu0Error> {
     mu0_with(contacts, &Mu0Options::default())
 }
 
-/// The grasp score max(0, 1 − μ0); 0 for an infinite μ0. The reward of DESIGN.md §5.
+/// The grasp score max(0, 1 − μ0); 0 for an infinite μ0. The reward of docs/design.md §5.
 pub fn score(mu0: Option<Real>) -> Real {
     mu0.map_or(0.0, |m| (1.0 - m).max(0.0))
 }

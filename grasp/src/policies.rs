@@ -1,4 +1,4 @@
-//! The behaviour policies of DESIGN.md §5: `native` (the paper's baseline) and `explore` (for
+//! The behaviour policies of docs/design.md §5: `native` (the paper's baseline) and `explore` (for
 //! collecting logs; needs no models).
 //!
 //! Both are seeded from [`TrialContext::seed`] at [`Policy::begin_trial`], so a trial's choices
@@ -67,7 +67,7 @@ impl Policy for Native {
 }
 
 /// One given controller for every trial, run to convergence, then terminate: the "best single
-/// controller" and per-family oracle baselines of DESIGN.md §5 are made of these.
+/// controller" and per-family oracle baselines of docs/design.md §5 are made of these.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Always(pub ContactSet);
 
@@ -107,7 +107,7 @@ impl Default for Explore {
 }
 
 impl Explore {
-    /// The exploration policy of DESIGN.md §5 (seeded at each trial's start).
+    /// The exploration policy of docs/design.md §5 (seeded at each trial's start).
     pub fn new() -> Self {
         Explore::default()
     }

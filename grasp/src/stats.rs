@@ -1,4 +1,4 @@
-//! The uncertainty every claim carries (DESIGN.md §5): Wilson intervals for fractions of
+//! The uncertainty every claim carries (docs/design.md §5): Wilson intervals for fractions of
 //! independent trials, McNemar's exact test for two policies on the same objects, and
 //! percentile-bootstrap intervals.
 
@@ -168,7 +168,7 @@ pub fn mean(values: &[Real]) -> Real {
 pub const GOOD_SCORE: Real = 0.8;
 
 /// How a set of independent trials scored: the fraction above 0.8 with its Wilson interval and
-/// the mean score (the JSON shape of DESIGN.md §5 and §7).
+/// the mean score (the JSON shape of docs/design.md §5 and §7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScoreSummary {
     /// Fraction of trials scoring above 0.8.

@@ -1,4 +1,4 @@
-//! What crosses crates (DESIGN.md §1): observations, actions, trial records, and the `Policy`,
+//! What crosses crates (docs/design.md §1): observations, actions, trial records, and the `Policy`,
 //! `Environment` and `Reprober` traits.
 //!
 //! A trial is a sequence of probes. After every probe but the last the policy sees an
@@ -13,7 +13,7 @@ use crate::contact::{Contact, ContactSet};
 use crate::log::LoggedTrial;
 use crate::math::{Pose, Real};
 
-/// The probe limit of a trial: probe_index 49 is the last (DESIGN.md §2a).
+/// The probe limit of a trial: probe_index 49 is the last (docs/design.md §2a).
 pub const MAX_PROBES: u32 = 50;
 
 /// What a policy sees after a probe.
@@ -218,7 +218,7 @@ pub struct Step {
 }
 
 /// A trial as it ran: the object, every probe, and the outcome. A recorder turns it into the
-/// messages of the recording protocol (DESIGN.md §2a).
+/// messages of the recording protocol (docs/design.md §2a).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialRecord {
     /// The trial id (its index in the seed's stream).
@@ -272,7 +272,7 @@ pub trait Environment: Sync {
 }
 
 /// An object label as reports print it: the label, or "unlabelled" for "" (an unknown object,
-/// DESIGN.md §2).
+/// docs/design.md §2).
 pub fn label_for_people(label: &str) -> &str {
     if label.is_empty() {
         "unlabelled"

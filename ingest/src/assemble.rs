@@ -1,5 +1,5 @@
 //! Assembly: one recording's decoded, de-duplicated events → probe, segment and trial rows
-//! (DESIGN.md §4). Pure: no I/O.
+//! (docs/design.md §4). Pure: no I/O.
 //!
 //! Decisions the contract leaves open, made here:
 //! - A CONVERGED that names no recorded probe is dropped with a warning, like such an ACTIVATED;

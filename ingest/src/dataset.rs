@@ -5,7 +5,7 @@
 //! and the manifest are complete; manifest.json is renamed last. Temporary files that an
 //! interrupted ingest left behind are deleted by the next one. Rows of sessions already in the
 //! dataset are streamed from the old tables batch by batch and merged with the new sessions'
-//! rows in session order, so every table stays sorted as DESIGN.md §4 requires.
+//! rows in session order, so every table stays sorted as docs/design.md §4 requires.
 
 use std::collections::BTreeMap;
 use std::fs::File;

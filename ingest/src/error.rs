@@ -166,7 +166,7 @@ pub enum Error {
         source: serde_json::Error,
     },
 
-    /// An existing table does not have the schema of DESIGN.md §4.
+    /// An existing table does not have the schema of docs/design.md §4.
     #[error("{path}: not a graspbag table: {what}", path = .path.display())]
     IncompatibleTable {
         /// The table file.

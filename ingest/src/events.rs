@@ -1,7 +1,7 @@
 //! The decoded events of one recording, as the assembly sees them.
 //!
 //! These are ingest's own plain types, filled from the typed decoders of `schemas`: assembly is
-//! a pure function of them (and of the damage the reader reported), so every rule of DESIGN.md §4
+//! a pure function of them (and of the damage the reader reported), so every rule of docs/design.md §4
 //! is unit-tested without a file.
 
 use grasp::math::pose_from_xyz_quaternion;

@@ -1,7 +1,10 @@
 //! # ingest — recordings to Parquet observation tables
 //!
+//! Section numbers (§N) in this crate's docs are those of docs/design.md; "the paper" is
+//! docs/paper.md.
+//!
 //! Turns rosbag2/MCAP grasp recordings into the probes, segments and trials tables of
-//! DESIGN.md §4, plus manifest.json, in one dataset directory. Every probe row carries ε of the
+//! docs/design.md §4, plus manifest.json, in one dataset directory. Every probe row carries ε of the
 //! active controller's enlisted contacts and ε̇ within its segment, recomputed from the recorded
 //! contacts (§3); segments are the stretches of one controller, from its ACTIVATED probe to its
 //! CONVERGED probe (or the probe before the next ACTIVATED, or the trial's last probe); each
@@ -237,7 +240,7 @@ fn first_error<T>(results: Vec<Result<T, Error>>) -> Result<Vec<T>, Error> {
 }
 
 /// Ingests `recordings` (bare .mcap files or rosbag2 directories) into the dataset directory
-/// `out` (created if absent), per DESIGN.md §4.
+/// `out` (created if absent), per docs/design.md §4.
 ///
 /// A recording whose sha256 the manifest holds already is skipped; the others are added, and
 /// the tables are rewritten with the old rows and the new, sorted. Errors name the file and,

@@ -31,7 +31,7 @@ use crate::events::{
 };
 use crate::options::IngestOptions;
 
-/// Who a recording is: DESIGN.md §4's identity.
+/// Who a recording is: docs/design.md §4's identity.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Identity {
     /// The path as given.

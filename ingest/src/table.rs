@@ -33,7 +33,7 @@ pub const BATCH_ROWS: usize = 8192;
 pub trait TableBuilder: Default {
     /// The row type.
     type Row;
-    /// The table's Arrow schema (DESIGN.md §4).
+    /// The table's Arrow schema (docs/design.md §4).
     fn schema() -> SchemaRef;
     /// Appends a row of `session`.
     fn append(&mut self, session: &str, row: &Self::Row);

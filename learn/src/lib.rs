@@ -1,6 +1,9 @@
 //! # learn — models of control dynamics, membership state and Q-learning
 //!
-//! The learning half of the paper (its §5.2 and §6; DESIGN.md §5), in its terms:
+//! Section numbers (§N) in this crate's docs are those of docs/design.md; "the paper" is
+//! docs/paper.md.
+//!
+//! The learning half of the paper (its §5.2 and §6; docs/design.md §5), in its terms:
 //!
 //! 1. **Generative models** ([`model`]). Each converged segment of a grasp controller π_c ∈
 //!    {π_T1, π_T2, π_12, π_T12} gives observations o = (ε, ε̇) — ε the squared wrench residual,
@@ -24,10 +27,11 @@
 //!    convergence, and counts it. policy.json ([`policy::PolicyFile`]) carries everything it
 //!    needs.
 //! 5. **Offline** ([`offline`]): a dataset's Parquet tables give the converged segments for
-//!    `graspbag fit` and the logged trials with their choices read back by DESIGN.md §2a for
-//!    `graspbag learn`, which learns in batch from the logged transitions
-//!    ([`qlearn::transitions_from_steps`], [`qlearn::learn_batch`]). Re-probed transitions for the
-//!    actions the log lacks ([`qlearn::transitions_from_reprobe`]) are not wired in yet.
+//!    `graspbag fit` and the logged trials with their choices read back by docs/design.md §2a for
+//!    `graspbag learn`, which learns in batch ([`qlearn::learn_batch`]) from the logged
+//!    transitions ([`qlearn::transitions_from_steps`]) and the re-probed ones of the actions the
+//!    log lacks ([`qlearn::transitions_from_reprobe`]), wherever a recording can be re-probed
+//!    ([`offline::Reprobing`]; docs/design.md §5).
 //! 6. **The study** ([`study`], `graspbag experiment`): models, online learning, and native,
 //!    learned, best-single and oracle policies on the same evaluation objects.
 //! 7. **The figures' data** ([`figures`]): the learning curves, score histograms and phase

@@ -1,4 +1,4 @@
-//! Generative models of a controller's (ε, ε̇) dynamics (DESIGN.md §5; the paper's §5.2.1, eq. 3).
+//! Generative models of a controller's (ε, ε̇) dynamics (docs/design.md §5; the paper's §5.2.1, eq. 3).
 //!
 //! Each converged segment of a controller π_c gives observations oⱼ = (εⱼ, ε̇ⱼ). Its model
 //! M = M_πc(θ, o), θ = [σ², K, ε0], says
@@ -289,7 +289,7 @@ impl FitSettings {
 /// The default threshold on Λ is **16.27**, the 0.999 quantile of χ²(3). On the simulator's
 /// model trials (35 native trials per family per controller, 420 trials, about 340 segments
 /// converged with at least 3 observations) it left 52–60 models over seeds 1–8 (mean 56; 53 on a
-/// later state of the simulator), near the paper's 61 and the ~60 that DESIGN.md §5a found to
+/// later state of the simulator), near the paper's 61 and the ~60 that docs/design.md §5a found to
 /// learn best; a stricter 25.9 (χ²(3) at 10⁻⁵) left about 40 and learned within a point of it. Greedy merging picks, at every step,
 /// the closest of many pairs, so the clusters it grows are partly chosen by their noise: on
 /// synthetic segments of a single generator (20 segments of 10 observations) 16.27 left two

@@ -1,4 +1,4 @@
-//! Offline learning from a dataset directory — the Parquet tables of DESIGN.md §4 that
+//! Offline learning from a dataset directory — the Parquet tables of docs/design.md §4 that
 //! `graspbag ingest` writes.
 //!
 //! - [`read_segments`] / [`fit_dataset`] (`graspbag fit`): every **converged** segment of
@@ -8,12 +8,12 @@
 //!   null label are unknown); then [`ModelSet::build`].
 //! - [`for_each_logged_trial`] / [`learn_dataset`] (`graspbag learn`): every trial with an
 //!   ENDED event (a non-null `end_reason`, not "aborted") as its probes' (observation, action)
-//!   pairs, the log's choices read back by DESIGN.md §2a — after probe k the choice is
+//!   pairs, the log's choices read back by docs/design.md §2a — after probe k the choice is
 //!   `Switch(X)` when a segment of X starts at k + 1, `Terminate` when the trial ended
 //!   "terminated" at k (its last probe) before the 50th probe, and `Keep` otherwise; no action
 //!   after the last probe. Their transitions ([`transitions_from_steps`], source `log`) are learned
 //!   in batch ([`learn_batch`]).
-//! - Re-probing ([`Reprobers`], DESIGN.md §5): for a logged trial whose recording can be
+//! - Re-probing ([`Reprobers`], docs/design.md §5): for a logged trial whose recording can be
 //!   re-probed (the caller — the binary, which knows the simulator — hands in a
 //!   [`Reprober`] and the [`LoggedTrial`] of each such trial: its session has a `graspbag`
 //!   metadata record and the trial's object is known), at each decision point of the logged

@@ -1,4 +1,4 @@
-//! The learned policy at run time and its file, policy.json (DESIGN.md §5).
+//! The learned policy at run time and its file, policy.json (docs/design.md §5).
 //!
 //! [`LearnedPolicy`] is greedy in the learned Q-table: at a decision point
 //! ([`crate::state::DecisionTracker`]) it takes the tried legal action of highest Q, ties broken

@@ -1,4 +1,4 @@
-//! Tabular Q-learning of controller switching (DESIGN.md §5; the paper's §5.2 and §6).
+//! Tabular Q-learning of controller switching (docs/design.md §5; the paper's §5.2 and §6).
 //!
 //! The agent learns Q(s, a) over states s = (π_c, q) and the actions legal at a decision point
 //! ([`Decision::legal_actions`]). Between two decision points it keeps the active controller.
@@ -345,7 +345,7 @@ pub struct LearnSettings {
     pub q: QSettings,
 }
 
-/// Where a transition came from (DESIGN.md §5 Provenance).
+/// Where a transition came from (docs/design.md §5 Provenance).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Source {

@@ -1,4 +1,4 @@
-//! The membership state estimator and the decision points (DESIGN.md §5; the paper's §5.2.1 and
+//! The membership state estimator and the decision points (docs/design.md §5; the paper's §5.2.1 and
 //! §5.2.3).
 //!
 //! Under controller π_c, after a probe with observation o = (ε, ε̇), the estimator computes the
@@ -10,7 +10,7 @@
 //!
 //! and the membership pattern q = { k : P(M_k | o) ≥ τ } ∪ { argmax_k P(M_k | o) }, with the
 //! **membership threshold** τ = [`EstimatorSettings::membership_threshold`], default **0.1**
-//! (DESIGN.md §5a: near 0.1 learned better than 0.3; on this project's simulator τ = 0.3
+//! (docs/design.md §5a: near 0.1 learned better than 0.3; on this project's simulator τ = 0.3
 //! learned 0.936 of grasps above 0.8 against 0.944 at 0.1, seeds 1–6, and 0.866 against 0.883
 //! on an earlier, harder state of it). q is undefined when ε or ε̇ is NaN — at a
 //! segment's first probe, or when an enlisted finger lost contact. A controller without models

@@ -1,4 +1,4 @@
-//! The paper's study (`graspbag experiment`, DESIGN.md §5): models, online learning, and the
+//! The paper's study (`graspbag experiment`, docs/design.md §5): models, online learning, and the
 //! evaluation of native, learned, best-single and oracle policies on the same objects.
 //!
 //! Protocol, for a seed S:
@@ -311,7 +311,7 @@ pub struct PolicySummary {
     pub controllers: Option<BTreeMap<String, String>>,
 }
 
-/// summary.json (DESIGN.md §5: the keys listed there are the contract).
+/// summary.json (docs/design.md §5: the keys listed there are the contract).
 #[derive(Debug, Clone, Serialize)]
 pub struct StudySummary {
     /// Native controllers (a random one to convergence).

@@ -157,7 +157,7 @@ impl Environment for Toy {
     }
 }
 
-/// `per` trials of every family under every controller, run to convergence (DESIGN.md §5's model
+/// `per` trials of every family under every controller, run to convergence (docs/design.md §5's model
 /// trials), from seed `seed`.
 fn model_segments(seed: u64, per: u32) -> Vec<SegmentObservations> {
     let env = Toy { seed };
@@ -338,7 +338,7 @@ fn online_learning_is_deterministic_in_its_seeds() {
     );
 }
 
-/// DESIGN.md §5's `explore`: at a converged probe terminate with probability ¼, else switch to
+/// docs/design.md §5's `explore`: at a converged probe terminate with probability ¼, else switch to
 /// one of the other three uniformly; elsewhere switch with probability 0.1.
 struct Explore {
     rng: ChaCha8Rng,

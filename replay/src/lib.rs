@@ -1,6 +1,9 @@
 //! # replay — validate a policy against recordings before it goes on the hardware
 //!
-//! Walks every recorded trial under a policy (DESIGN.md §6): while the policy's choice — the
+//! Section numbers (§N) in this crate's docs are those of docs/design.md; "the paper" is
+//! docs/paper.md.
+//!
+//! Walks every recorded trial under a policy (docs/design.md §6): while the policy's choice — the
 //! first controller, then the action after each probe, given the observation the log makes
 //! (ε, ε̇ from the recorded contacts, convergence from the CONVERGED events) — agrees with the
 //! log's, replay follows the log; at the first disagreement it re-probes: the scene is rebuilt

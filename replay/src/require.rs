@@ -1,4 +1,4 @@
-//! `--require EXPR` (DESIGN.md §6): `PATH OP NUMBER`, OP one of `>= > <= < ==`.
+//! `--require EXPR` (docs/design.md §6): `PATH OP NUMBER`, OP one of `>= > <= < ==`.
 //!
 //! PATH is a dotted path into the summary's JSON. Keys may contain dots (`frac_above_0.8`), so
 //! each step takes the longest run of the remaining dot-separated parts that is a key of the

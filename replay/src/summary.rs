@@ -1,4 +1,4 @@
-//! The summary of DESIGN.md §6: the policy's predicted figures beside the log's, the decisions
+//! The summary of docs/design.md §6: the policy's predicted figures beside the log's, the decisions
 //! by how they were made, per object family, with percentile-bootstrap intervals.
 //!
 //! - `policy` figures cover the evaluable trials (a finite predicted score); `logged` figures
@@ -139,7 +139,7 @@ pub struct Bootstrap {
     pub seed: u64,
 }
 
-/// The summary (`--json`): the keys of DESIGN.md §6, and a few more.
+/// The summary (`--json`): the keys of docs/design.md §6, and a few more.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     /// The policy's predicted figures (evaluable trials).

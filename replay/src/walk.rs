@@ -1,4 +1,4 @@
-//! The walk of DESIGN.md §6: follow a recorded trial while the policy agrees with the log, and
+//! The walk of docs/design.md §6: follow a recorded trial while the policy agrees with the log, and
 //! re-probe from the first disagreement.
 //!
 //! A *decision* is the choice of the first controller or one [`Policy::act`] call. The log's

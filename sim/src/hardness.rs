@@ -1,6 +1,6 @@
 //! How hard the world is: the per-family × per-controller table of the fraction of grasps
 //! scoring above 0.8 and the mean score, the native baseline, the best single controller and
-//! the per-family oracle (DESIGN.md §5, §5a). The seeded tests in `sim/tests/` hold the world
+//! the per-family oracle (docs/design.md §5, §5a). The seeded tests in `sim/tests/` hold the world
 //! to the thresholds of the simulator's issue; `cargo run --release -p sim --example table`
 //! prints it.
 

@@ -1,13 +1,16 @@
 //! # sim — kinematic simulation of a Stanford/JPL-like 3-finger hand
 //!
+//! Section numbers (§N) in this crate's docs are those of docs/design.md; "the paper" is
+//! docs/paper.md.
+//!
 //! Objects (cylinders, cubes, triangular prisms), a hand whose fingers T, 1, 2 reach bounded
 //! workspaces, Brock-like tactile noise, the probing supervisor, the trial runner and the
-//! recorder ([`record`]) (DESIGN.md §5a, PAPER.md §5.1). [`Simulator`] implements
+//! recorder ([`record`]) (docs/design.md §5a, docs/paper.md §5.1). [`Simulator`] implements
 //! [`grasp::trial::Environment`].
 //!
 //! # The world
 //!
-//! - **A planar first world** (DESIGN.md §5a): objects stand upright and the fingertips work in
+//! - **A planar first world** (docs/design.md §5a): objects stand upright and the fingertips work in
 //!   the horizontal plane z = `hand.plane_z` through the object, so every contact normal is
 //!   horizontal and μ0 reduces exactly to the planar problem. Contacts, normals, noise and the
 //!   controllers stay 3-D (measured normals tilt out of the plane, and the controllers may
@@ -29,7 +32,7 @@
 //!   face); with narrower arcs (1 [15°, 85°], 2 [95°, 165°]) π_T12 on prisms stayed near
 //!   65–70%. Arcs that wide alone let π_12 reach antipodal pairs on cylinders (π_12 ~100% there,
 //!   native ~69%); the spread limit takes that away again — one finger may reach far, not both —
-//!   which gives the prototype's structure of DESIGN.md §5a: cylinders good with every
+//!   which gives the prototype's structure of docs/design.md §5a: cylinders good with every
 //!   controller but π_12, cubes best with the thumb pairs and π_T12 about half the time, prisms
 //!   good only with π_T12, natives near 58%. `tests/world.rs` holds the world to it.
 //! - **Objects** ([`object`]): sizes from [`object::ObjectDistributions`], drawn uniformly
@@ -45,7 +48,7 @@
 //!   enlisted or not, is measured with Brock-like noise ([`settings::NoiseSettings`]: 1 mm per
 //!   axis on position, 4° per tangent axis on the normal). The loads are recorded; the
 //!   simulation is kinematic (the object does not move).
-//! - **Trials** (DESIGN.md §2a): probe 0 measures the initial contacts; after every probe but
+//! - **Trials** (docs/design.md §2a): probe 0 measures the initial contacts; after every probe but
 //!   the 50th the policy acts. A switch after probe k starts a new segment at probe k + 1 (a new
 //!   controller with empty memory, whose first command uses the probe-k measurement); a
 //!   `Switch` to the active set restarts it the same way. `Terminate` is only legal at a
@@ -58,7 +61,7 @@
 //!   a hash of (seed, i, stream) ([`simulator::stream_seed`]): the same seed gives the same
 //!   object and initial contacts for trial i under any policy, on any thread.
 //!
-//! # Recording a trial (DESIGN.md §2a) from a [`grasp::trial::TrialRecord`]
+//! # Recording a trial (docs/design.md §2a) from a [`grasp::trial::TrialRecord`]
 //!
 //! STARTED with `record.object`; ACTIVATED(`steps[0].observation.contact_set`) at 0; a
 //! TactileProbe per step (`steps[k].contacts`, every finger); CONVERGED at k where

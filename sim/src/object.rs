@@ -1,7 +1,7 @@
 //! The objects: cylinders, cubes (boxes with independently drawn edges) and triangular prisms,
 //! with rounded vertical edges, posed upright relative to the hand.
 //!
-//! # Frames (DESIGN.md §2)
+//! # Frames (docs/design.md §2)
 //!
 //! - cylinder: origin at its centre, z along its axis; dimensions [radius, height];
 //! - cube: origin at its centre, axes along its edges; dimensions [x, y, z];
@@ -209,7 +209,7 @@ pub struct Object {
     pub section: Section,
 }
 
-/// The triangle with sides a, b, c in the frame of DESIGN.md §2: centroid at the origin, side a
+/// The triangle with sides a, b, c in the frame of docs/design.md §2: centroid at the origin, side a
 /// parallel to x, the opposite vertex at +y; vertices counter-clockwise.
 pub fn prism_triangle(a: Real, b: Real, c: Real) -> [Planar; 3] {
     // B = (0, 0), C = (a, 0): side a; A opposite it, |AB| = c, |AC| = b.

@@ -1,4 +1,4 @@
-//! Trials to messages: the recording protocol of DESIGN.md §2a, written with the rosbag2
+//! Trials to messages: the recording protocol of docs/design.md §2a, written with the rosbag2
 //! [`Recorder`] of `schemas`.
 //!
 //! Stamps are simulated, not wall-clock, so a recording is a pure function of its trials: trial
@@ -128,7 +128,7 @@ fn controller_event(
     })
 }
 
-/// The messages of one trial in protocol order (DESIGN.md §2a), with their stamps.
+/// The messages of one trial in protocol order (docs/design.md §2a), with their stamps.
 pub fn trial_messages(record: &TrialRecord) -> Vec<TrialMessage> {
     let id = record.trial_id;
     let t0 = STAMP_ORIGIN_NS + i64::from(id) * TRIAL_SPACING_NS;

@@ -1,4 +1,4 @@
-//! Re-probing (DESIGN.md §6): continuing a recorded trial in simulation from a recorded probe.
+//! Re-probing (docs/design.md §6): continuing a recorded trial in simulation from a recorded probe.
 //!
 //! The scene is rebuilt from the recording: the object from its description (with the
 //! simulator's corner rounding, taken from the recording's metadata record), and each finger at

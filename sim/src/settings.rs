@@ -1,5 +1,5 @@
 //! The simulator's settings: the four JSON objects of the recording's `graspbag` metadata
-//! record (DESIGN.md §2), keyed `hand`, `controller`, `noise` and `simulator`.
+//! record (docs/design.md §2), keyed `hand`, `controller`, `noise` and `simulator`.
 //!
 //! Every struct takes `#[serde(default)]`, so a metadata record written by an older version
 //! that lacks a field still loads, and rejects unknown fields, so a typo is an error rather than
@@ -135,7 +135,7 @@ impl HandSettings {
 /// normal tilted by N(0, σ_n²) along each of two tangent directions, renormalised. The Brock
 /// sensors of the paper's hand localise a contact to about a millimetre on the fingertip and
 /// estimate its normal to a few degrees; a prototype of this design ran with ~1 mm and ~4°, and
-/// found δ = 1e-2 converging reliably with 4° of normal noise (DESIGN.md §3).
+/// found δ = 1e-2 converging reliably with 4° of normal noise (docs/design.md §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NoiseSettings {

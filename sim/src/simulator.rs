@@ -1,4 +1,4 @@
-//! The simulator: seeded trial streams, the probing supervisor and the trial loop of DESIGN.md
+//! The simulator: seeded trial streams, the probing supervisor and the trial loop of docs/design.md
 //! §2a.
 
 use grasp::contact::{Contact, ContactPoint, ContactSet, Finger};
@@ -212,7 +212,7 @@ impl Simulator {
         }
     }
 
-    /// Runs a trial from `scene` under `policy` (DESIGN.md §2a), starting at probe `first_probe` with `controller` (a fresh one or one whose memory was
+    /// Runs a trial from `scene` under `policy` (docs/design.md §2a), starting at probe `first_probe` with `controller` (a fresh one or one whose memory was
     /// rebuilt) and the latest measurement `latest` (None at a trial's start), appending to
     /// `steps`. Returns the outcome; the caller calls `end_trial`.
     #[allow(clippy::too_many_arguments)]

@@ -1,6 +1,6 @@
 //! The simulated world: as hard as the paper's (the thresholds of the simulator's issue, 300
 //! seeded trials per family and controller), deterministic, and faithful to the recording
-//! protocol of DESIGN.md §2a. Fast in --release (a few seconds on 2 cores).
+//! protocol of docs/design.md §2a. Fast in --release (a few seconds on 2 cores).
 //!
 //! `cargo test --release -p sim --test world -- --nocapture` prints the table.
 

@@ -1,4 +1,4 @@
-//! `graspbag experiment`: the paper's study in the simulator (DESIGN.md §5, §7).
+//! `graspbag experiment`: the paper's study in the simulator (docs/design.md §5, §7).
 //!
 //! Writes DIR/summary.json and DIR/policy.json and prints the headline table.
 

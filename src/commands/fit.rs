@@ -1,5 +1,5 @@
 //! `graspbag fit DATASET --out models.json`: the generative models of each controller's (ε, ε̇)
-//! dynamics from a dataset's converged segments (DESIGN.md §5), merged, written atomically.
+//! dynamics from a dataset's converged segments (docs/design.md §5), merged, written atomically.
 //!
 //! Prints the models before and after merging, per controller; `--json` prints the same as JSON.
 

@@ -1,4 +1,4 @@
-//! `graspbag ingest RECORDING… --out DATASET`: recordings → Parquet tables (DESIGN.md §4).
+//! `graspbag ingest RECORDING… --out DATASET`: recordings → Parquet tables (docs/design.md §4).
 //!
 //! A summary goes to stdout; each source's warnings go to stderr.
 

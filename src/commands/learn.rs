@@ -1,7 +1,7 @@
 //! `graspbag learn DATASET --models models.json --out policy.json`: a switching policy learned
-//! offline from a dataset's logged transitions (DESIGN.md §5).
+//! offline from a dataset's logged transitions (docs/design.md §5).
 //!
-//! The log's choices are read back by DESIGN.md §2a and learned in batch
+//! The log's choices are read back by docs/design.md §2a and learned in batch
 //! ([`learn::offline::learn_dataset`]), with the re-probed transitions of the actions the log
 //! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only;
 //! `--max-reprobes N`: at most N re-probes a trial).

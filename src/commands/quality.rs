@@ -1,4 +1,4 @@
-//! `graspbag quality FILE|-`: μ0, score and ε of a contact set (DESIGN.md §3).
+//! `graspbag quality FILE|-`: μ0, score and ε of a contact set (docs/design.md §3).
 //!
 //! Input: `{"contacts":[{"position":[x,y,z],"normal":[x,y,z]},…]}`, every contact enlisted,
 //! ℓ = 0.05 m. Output: `{"mu0":…, "score":…, "epsilon":…}` with `mu0` null when infinite.

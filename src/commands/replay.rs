@@ -1,4 +1,4 @@
-//! `graspbag replay`: predict how a policy does on recorded trials, and gate on it (DESIGN.md §6).
+//! `graspbag replay`: predict how a policy does on recorded trials, and gate on it (docs/design.md §6).
 //!
 //! The requirements are parsed before anything is read (a bad EXPR is bad input, exit 2), the
 //! replay runs ([`replay::replay`]), the per-trial rows go to `--out`, the summary to stdout (a

@@ -1,4 +1,4 @@
-//! `graspbag simulate`: record sessions from the kinematic simulator (DESIGN.md §7).
+//! `graspbag simulate`: record sessions from the kinematic simulator (docs/design.md §7).
 //!
 //! Trials 0 … N−1 of the seed's stream, run in parallel, written as rosbag2 directories
 //! `DIR/<policy>-s<S>-0000`, `-0001`, … of `--trials-per-session` trials each.

@@ -1,4 +1,4 @@
-//! The one end-to-end test binary of the `graspbag` CLI (STYLE.md "Tests": fewer test binaries
+//! The one end-to-end test binary of the `graspbag` CLI (docs/style.md "Tests": fewer test binaries
 //! link faster). Each module tests one part of the command line through
 //! `env!("CARGO_BIN_EXE_graspbag")`, or, for the study, through the library as the binary runs it;
 //! `support` holds what they share. Snapshots of what a person reads are in `snapshots/`

@@ -1,4 +1,4 @@
-//! End-to-end tests of `graspbag replay` (DESIGN.md §6): the fixture policy passes its gate and
+//! End-to-end tests of `graspbag replay` (docs/design.md §6): the fixture policy passes its gate and
 //! the "always π_T12" file fails it (exit 1), bad expressions are bad input (exit 2), a policy
 //! replayed against its own recordings agrees everywhere and reproduces every score, replay's
 //! prediction comes true online (issue 6), and the fixtures regenerate byte for byte.

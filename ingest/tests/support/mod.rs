@@ -1,4 +1,4 @@
-//! Recordings of protocol trials (DESIGN.md §2a) written with the schemas [`Recorder`], for the
+//! Recordings of protocol trials (docs/design.md §2a) written with the schemas [`Recorder`], for the
 //! ingest tests and the ingest benchmark (`benches/ingest.rs` includes this file).
 
 use std::collections::BTreeMap;
