@@ -32,8 +32,7 @@ pub struct Observation {
 }
 
 /// A policy's answer after a probe. Its one spelling, in files, tables and reports, is
-/// "keep", "terminate" and "switch:T1" … "switch:T12" ([`Display`](std::fmt::Display),
-/// [`FromStr`](std::str::FromStr), serde).
+/// "keep", "terminate" and "switch:T1" … "switch:T12" (`Display`, `FromStr`, serde).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Action {
     /// Let the active controller go on.

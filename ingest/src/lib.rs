@@ -27,10 +27,13 @@
 //! manifest does not list by path is read while it is hashed); then the three
 //! tables are rewritten — old rows streamed from the old tables, new rows appended, sorted by
 //! session — into temporary files that replace the old ones only when all are complete
-//! ([`dataset`]). Nothing is written when every source is in the manifest already.
+//! (`dataset.rs`). Nothing is written when every source is in the manifest already. The tables,
+//! the manifest and their column reader are the dataset contract of [`schemas::dataset`]; the
+//! segments, observations and choices of each trial are the one readback of [`grasp::log`].
 //!
-//! Decisions the contract left open are written where the code makes them: [`assemble`] (the
-//! segment rules' corner cases), [`source`] (what counts as damage), [`dataset`] (the commit).
+//! Decisions the contract left open are written where the code makes them (and gathered in
+//! docs/decisions.md): `assemble.rs` (the corner cases of events), `source.rs` (what counts as
+//! damage), `dataset.rs` (the commit).
 //! The recorded `ℓ` is not consulted: ε uses the hand's characteristic length of §3,
 //! [`grasp::epsilon::ELL`]. The new rows of one call are held in memory (they are the §2 topics
 //! only: a few hundred bytes per probe), and so are the payloads of the §2 topics for dropping
@@ -38,14 +41,7 @@
 //! damaged chunk, a §2 message that does not decode) into an error; other warnings (a dropped
 //! event, extra schema fields) stay warnings.
 //!
-//! Throughput (`cargo bench -p ingest --bench ingest`, 2 cores shared with other builds, so
-//! ±20%): (a) the §2 topics only, 3.8 MB, 100 000 probes: ingest ≈ 0.28 s (≈ 13 MB/s,
-//! ≈ 350 000 probes/s) against 0.03 s for a plain mcap iteration — bounded by per-message work
-//! (decoding, the repeat check, assembly) and the Parquet encoding of the probe rows, not by
-//! reading; (b) 553 MB of 640×480 rgb8 images at 30 Hz with a probe per frame: ingest 0.9×
-//! the mcap iteration when the second core is free (0.49 s against 0.55 s; up to 1.4× when it is
-//! busy), bounded by the sha256 of the file (≈ 1.2 GB/s, 0.44 s), which runs beside the reader
-//! (0.30 s on the three topics alone).
+//! Throughput: `cargo bench -p ingest --bench ingest`; the figures are in docs/results.md.
 
 #![deny(missing_docs)]
 

@@ -17,7 +17,7 @@
 //! [`Summary`]: the policy's predicted fraction above 0.8 and mean score (over evaluable
 //! trials) beside the log's, with percentile-bootstrap intervals, per object family too; the
 //! decisions by how they were made (agreed with the log, re-probed, not evaluable); the
-//! fallbacks. [`require`] checks `--require` expressions against it.
+//! fallbacks. [`Requirement`] checks `--require` expressions against it.
 //!
 //! ```no_run
 //! use learn::policy::{LearnedPolicy, PolicyFile};
@@ -31,10 +31,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! Decisions the contract left open are written where the code makes them: [`input`] (what a
-//! dataset stands for, gaps, event order), [`walk`] (the first controller, illegal Terminates,
-//! the log running out, seeds), [`summary`] (what the figures cover, the bootstrap), [`require`]
-//! (the grammar). Also made here:
+//! Decisions the contract left open are written where the code makes them (and gathered in
+//! docs/decisions.md): [`input`] (what a dataset stands for), `walk.rs` (the first controller,
+//! illegal Terminates, the log running out, seeds), `summary.rs` (what the figures cover, the
+//! bootstrap), `require.rs` (the grammar). Also made here:
 //!
 //! - **Controllers.** The observations use the policy's ℓ and re-probing runs the policy's
 //!   controllers (δ, ℓ, gains, curvature prior; the defaults when the file states none), in the
@@ -51,12 +51,12 @@
 
 #![deny(missing_docs)]
 
-pub mod error;
+mod error;
 pub mod input;
-pub mod require;
-pub mod summary;
+mod require;
+mod summary;
 pub mod table;
-pub mod walk;
+mod walk;
 
 use std::path::PathBuf;
 
@@ -66,10 +66,14 @@ use schemas::topics::Topics;
 
 pub use crate::error::{Error, RequireError};
 pub use crate::require::Requirement;
-pub use crate::summary::Summary;
-pub use crate::walk::{NotEvaluable, ReplayPolicy, Source, TrialResult};
+pub use crate::summary::{
+    Bootstrap, ControllerNote, Decisions, FamilyFigures, Figures, RESAMPLES, Summary, Trials,
+};
+pub use crate::walk::{
+    Choice, DecisionCounts, Disagreement, NotEvaluable, PolicyOutcome, ReplayPolicy, Source,
+    TrialResult,
+};
 
-use crate::summary::{ControllerNote, RESAMPLES};
 use crate::walk::RecordingContext;
 
 /// How to replay.
@@ -82,7 +86,7 @@ pub struct ReplayOptions {
     pub controller: ControllerSettings,
     /// Seeds the bootstrap (and the policy's trial seeds in recordings without a world).
     pub seed: u64,
-    /// Bootstrap resamples ([`summary::RESAMPLES`]).
+    /// Bootstrap resamples ([`RESAMPLES`]).
     pub resamples: usize,
 }
 

@@ -108,6 +108,9 @@ pub struct Trials {
     pub from_log: u64,
     /// Predicted through re-probing.
     pub reprobed: u64,
+    /// Trials without a predicted score, by why ([`crate::NotEvaluable::name`]:
+    /// "reprobe_no_world", "log_missing", …).
+    pub not_evaluable: BTreeMap<String, u64>,
 }
 
 /// One family's figures.
@@ -242,6 +245,17 @@ impl Summary {
                     .filter(|r| r.source == Source::Log)
                     .count() as u64,
                 reprobed: evaluable.filter(|r| r.source == Source::Reprobe).count() as u64,
+                not_evaluable: results.iter().filter(|r| r.policy_score().is_none()).fold(
+                    BTreeMap::new(),
+                    |mut m, r| {
+                        let name = r
+                            .reason
+                            .as_ref()
+                            .map_or_else(|| "unscored".to_owned(), |why| why.name());
+                        *m.entry(name).or_insert(0) += 1;
+                        m
+                    },
+                ),
             },
             fallbacks: results.iter().map(|r| r.fallbacks).sum(),
             per_family,
@@ -328,6 +342,14 @@ impl Summary {
             "trials: {} in {} recordings, {} evaluable ({} scored from the log, {} re-probed)",
             t.total, self.recordings, t.evaluable, t.from_log, t.reprobed
         );
+        if !t.not_evaluable.is_empty() {
+            let why: Vec<String> = t
+                .not_evaluable
+                .iter()
+                .map(|(name, n)| format!("{n} {name}"))
+                .collect();
+            let _ = writeln!(s, "not evaluable: {}", why.join(", "));
+        }
         let _ = writeln!(
             s,
             "fallbacks (states the policy's Q-table lacks): {}",

@@ -42,7 +42,7 @@ use grasp::policies::{Always, Explore, Native};
 use grasp::trial::{Action, EndReason, MAX_PROBES, Policy, ReprobeError, Reprober, TrialContext};
 use ingest::RecordedTrial;
 use learn::policy::{FirstController, LearnedPolicy};
-use sim::simulator::{Stream, stream_seed};
+use sim::{Stream, stream_seed};
 
 /// A policy replay can walk: cloned fresh for every trial (and again for a re-probe).
 pub trait ReplayPolicy: Policy + Clone + Send + Sync {

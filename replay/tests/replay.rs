@@ -9,7 +9,7 @@ use grasp::log::LoggedTrial;
 use grasp::policies::{Always, Explore, Native};
 use grasp::trial::{TrialRecord, TrialSpec};
 use learn::policy::{LearnedPolicy, PolicyFile};
-use replay::walk::ReplayPolicy;
+use replay::ReplayPolicy;
 use replay::{ReplayOptions, Source, TrialResult};
 use schemas::bag::{RecordOptions, Recorder};
 use sim::record::record_session;

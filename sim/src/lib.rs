@@ -35,7 +35,7 @@
 //!   which gives the prototype's structure of docs/design.md §5a: cylinders good with every
 //!   controller but π_12, cubes best with the thumb pairs and π_T12 about half the time, prisms
 //!   good only with π_T12, natives near 58%. `tests/world.rs` holds the world to it.
-//! - **Objects** ([`object`]): sizes from [`object::ObjectDistributions`], drawn uniformly
+//! - **Objects** ([`Object`]): sizes from [`ObjectDistributions`], drawn uniformly
 //!   (defaults: cylinder radius 25–45 mm; cube edges each 50–80 mm independently; prism nominal
 //!   side 70–100 mm, each side within ±10% of it; heights 80–150 mm); a uniform rotation about
 //!   the vertical; a horizontal offset within 4 mm of the grasp centre; the vertical edges of
@@ -45,7 +45,7 @@
 //! - **Probing**: one probe = the active controller commands tangential displacements of its
 //!   fingertips from the latest measurement; each slides (its direction clamped into its arc)
 //!   and settles on the surface; the supervisor settles the load in [0.05, 0.1] N; every finger,
-//!   enlisted or not, is measured with Brock-like noise ([`settings::NoiseSettings`]: 1 mm per
+//!   enlisted or not, is measured with Brock-like noise ([`NoiseSettings`]: 1 mm per
 //!   axis on position, 4° per tangent axis on the normal). The loads are recorded; the
 //!   simulation is kinematic (the object does not move).
 //! - **Trials** (docs/design.md §2a): probe 0 measures the initial contacts; after every probe but
@@ -83,18 +83,19 @@
 
 #![deny(missing_docs)]
 
-pub mod error;
+mod error;
 pub mod hardness;
-pub mod object;
+mod object;
 pub mod record;
-pub mod reprobe;
-pub mod runner;
-pub mod settings;
-pub mod simulator;
+mod reprobe;
+mod runner;
+mod settings;
+mod simulator;
 
 pub use error::SimError;
+pub use object::{Object, ObjectDistributions};
 pub use runner::run_trials;
-pub use settings::SimSettings;
-pub use simulator::Simulator;
+pub use settings::{FingerWorkspace, HandSettings, NoiseSettings, SimSettings, WorldSettings};
+pub use simulator::{Scene, Simulator, Stream, stream_seed};
 
 static_assertions::assert_impl_all!(Simulator: Send, Sync);
