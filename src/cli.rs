@@ -51,6 +51,8 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Turn recordings into the Parquet observation tables of a dataset directory.
     Ingest(IngestArgs),
+    /// Write any one topic of a recording (joint states, wrenches, notes…) as a Parquet table.
+    Export(ExportArgs),
     /// Fit the generative models of each controller's (ε, ε̇) dynamics.
     Fit(FitArgs),
     /// Learn a switching policy offline from a dataset (with re-probing where possible).
@@ -117,6 +119,19 @@ pub struct InspectArgs {
     pub json: bool,
     #[command(flatten)]
     pub topics: TopicArgs,
+}
+
+/// The arguments of `graspbag export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// A bare .mcap file or a rosbag2 directory.
+    pub recording: PathBuf,
+    /// The topic to export (every message of it: log and publish times, then its fields).
+    #[arg(long)]
+    pub topic: String,
+    /// The Parquet file to write.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// The arguments of `graspbag ingest`.

@@ -136,6 +136,50 @@ pub enum Error {
         what: String,
     },
 
+    /// `export`: the recording is damaged (export reads whole recordings only).
+    #[error("{path}: damaged recording: {what} (export reads whole recordings only)", path = .path.display())]
+    ExportDamaged {
+        /// The recording.
+        path: PathBuf,
+        /// What the reader reported.
+        what: String,
+    },
+
+    /// `export`: the recording has no such topic.
+    #[error("{path}: no topic {topic:?}; the recording has: {}", found.join(", "), path = .path.display())]
+    NoSuchTopic {
+        /// The recording.
+        path: PathBuf,
+        /// The topic asked for.
+        topic: String,
+        /// The topics it has, with their types.
+        found: Vec<String>,
+    },
+
+    /// `export`: the topic is declared but carries no message.
+    #[error("{path}: topic {topic:?} has no message", path = .path.display())]
+    NoMessages {
+        /// The recording.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+    },
+
+    /// `export`: a message does not decode by its channel's schema.
+    #[error("{path}: at byte {offset}: topic {topic} message at log time {log_time} does not decode: {what}", path = .path.display())]
+    Undecodable {
+        /// The file it is in.
+        path: PathBuf,
+        /// Byte offset of its record (or of its chunk).
+        offset: u64,
+        /// The topic.
+        topic: String,
+        /// Its log time (ns).
+        log_time: u64,
+        /// What the decoder said.
+        what: String,
+    },
+
     /// Parquet failed on `path`.
     #[error("{path}: Parquet", path = .path.display())]
     Parquet {

@@ -49,6 +49,7 @@ mod assemble;
 mod dataset;
 mod error;
 mod events;
+mod export;
 mod options;
 mod source;
 mod table;
@@ -60,6 +61,7 @@ use grasp::log::LoggedTrial;
 use rayon::prelude::*;
 
 pub use crate::error::Error;
+pub use crate::export::{ExportReport, export_topic};
 pub use crate::options::IngestOptions;
 pub use crate::source::{Identity, identify, session_name};
 pub use schemas::dataset::{Manifest, RowCounts, SourceEntry};

@@ -5,6 +5,7 @@ use std::io;
 use crate::cli::Command;
 
 mod experiment;
+mod export;
 mod fit;
 mod ingest;
 mod inspect;
@@ -29,6 +30,7 @@ pub fn run(command: &Command) -> anyhow::Result<Outcome> {
         Command::Simulate(args) => simulate::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Ingest(args) => ingest::run(args),
+        Command::Export(args) => export::run(args),
         Command::Fit(args) => fit::run(args),
         Command::Learn(args) => learn::run(args),
         Command::Replay(args) => replay::run(args),
