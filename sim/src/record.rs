@@ -10,7 +10,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use grasp::contact::Contact as GraspContact;
-use grasp::trial::{Action, TrialRecord};
+use grasp::log::{ControllerEventKind, protocol_events};
+use grasp::trial::TrialRecord;
 use schemas::bag::{RecordOptions, Recorder, RecordingSummary};
 use schemas::error::Error as BagError;
 use schemas::msgs::{
@@ -147,13 +148,30 @@ pub fn trial_messages(record: &TrialRecord) -> Vec<TrialMessage> {
             end_reason: String::new(),
         }),
     });
-    if let Some(first) = record.steps.first() {
-        let set = first.observation.contact_set.as_str();
-        out.push(TrialMessage {
-            topic: topics::CONTROLLER,
-            stamp_ns: t0 + MICRO,
-            message: controller_event(id, 0, ControllerEvent::ACTIVATED, set, t0 + MICRO),
-        });
+    // The controller events are grasp::log's (what the readback reads), each published just
+    // after the probe it follows: ACTIVATED at 0 before probe 0, CONVERGED(k) 1 µs after probe
+    // k, ACTIVATED(k + 1) 2 µs after it.
+    let events = protocol_events(record);
+    let controller = |e: &grasp::log::ControllerEvent, stamp_ns: i64| TrialMessage {
+        topic: topics::CONTROLLER,
+        stamp_ns,
+        message: controller_event(
+            id,
+            e.probe_index,
+            match e.kind {
+                ControllerEventKind::Activated => ControllerEvent::ACTIVATED,
+                ControllerEventKind::Converged => ControllerEvent::CONVERGED,
+            },
+            e.contact_set.as_str(),
+            stamp_ns,
+        ),
+    };
+    let first_probe = record.steps.first().map(|s| s.observation.probe_index);
+    for e in events
+        .iter()
+        .filter(|e| e.kind == ControllerEventKind::Activated && Some(e.probe_index) == first_probe)
+    {
+        out.push(controller(e, t0 + MICRO));
     }
     for (k, step) in record.steps.iter().enumerate() {
         let t = probe_stamp(k);
@@ -168,32 +186,16 @@ pub fn trial_messages(record: &TrialRecord) -> Vec<TrialMessage> {
                 contacts: step.contacts.iter().map(contact_msg).collect(),
             }),
         });
-        if step.observation.converged {
-            let set = step.observation.contact_set.as_str();
-            out.push(TrialMessage {
-                topic: topics::CONTROLLER,
-                stamp_ns: t + MICRO,
-                message: controller_event(
-                    id,
-                    probe_index,
-                    ControllerEvent::CONVERGED,
-                    set,
-                    t + MICRO,
-                ),
-            });
-        }
-        if let Some(Action::Switch(next)) = step.action {
-            out.push(TrialMessage {
-                topic: topics::CONTROLLER,
-                stamp_ns: t + 2 * MICRO,
-                message: controller_event(
-                    id,
-                    probe_index + 1,
-                    ControllerEvent::ACTIVATED,
-                    next.as_str(),
-                    t + 2 * MICRO,
-                ),
-            });
+        for e in &events {
+            match e.kind {
+                ControllerEventKind::Converged if e.probe_index == probe_index => {
+                    out.push(controller(e, t + MICRO));
+                }
+                ControllerEventKind::Activated if e.probe_index == probe_index + 1 => {
+                    out.push(controller(e, t + 2 * MICRO));
+                }
+                _ => {}
+            }
         }
     }
     let t_end = probe_stamp(record.steps.len().saturating_sub(1)) + 3 * MICRO;
@@ -259,6 +261,7 @@ pub fn write_trials(
 mod tests {
     use super::*;
     use grasp::policies::Explore;
+    use grasp::trial::Action;
     use grasp::trial::{Environment, TrialSpec};
     use schemas::bag::{BagReader, Event, ReadOptions};
     use schemas::msgs::TypedDecoder;
