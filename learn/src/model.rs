@@ -286,16 +286,11 @@ impl FitSettings {
 
 /// How redundant models are merged (module docs).
 ///
-/// The default threshold on Λ is **16.27**, the 0.999 quantile of χ²(3). On the simulator's
-/// model trials (35 native trials per family per controller, 420 trials, about 340 segments
-/// converged with at least 3 observations) it left 52–60 models over seeds 1–8 (mean 56; 53 on a
-/// later state of the simulator), near the paper's 61 and the ~60 that docs/design.md §5a found to
-/// learn best; a stricter 25.9 (χ²(3) at 10⁻⁵) left about 40 and learned within a point of it. Greedy merging picks, at every step,
-/// the closest of many pairs, so the clusters it grows are partly chosen by their noise: on
-/// synthetic segments of a single generator (20 segments of 10 observations) 16.27 left two
-/// near-identical models in 7 seeds of 10, and 25.9 one in all 10 — harmless for the state,
-/// since two models with one θ share every membership pattern. `target_models` fixes the count
-/// instead (60 learned as well as 16.27 on the simulator).
+/// The default threshold on Λ is **16.27**, the 0.999 quantile of χ²(3). `target_models` fixes
+/// the count instead: the closest pair is merged until that many models are left, whatever Λ.
+/// Greedy merging may leave near-duplicate models of one generator; that is harmless for the
+/// state, since two models with one θ share every membership pattern. How many models each
+/// setting leaves, and how well they learn: docs/results.md (Models).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct MergeSettings {

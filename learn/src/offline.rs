@@ -14,19 +14,19 @@
 //!   after the last probe. Their transitions ([`transitions_from_steps`], source `log`) are learned
 //!   in batch ([`learn_batch`]).
 //! - Re-probing ([`Reprobers`], docs/design.md §5): for a logged trial whose recording can be
-//!   re-probed (the caller — the binary, which knows the simulator — hands in a
-//!   [`Reprober`] and the [`LoggedTrial`] of each such trial: its session has a `graspbag`
-//!   metadata record and the trial's object is known), at each decision point of the logged
-//!   trial ([`DecisionTracker`]) before its last probe, every legal action the log did not take
-//!   there (Switch to each other controller; Terminate at a converged probe; Keep at a q change)
-//!   is re-probed once, and the continuation's transitions from that decision on
-//!   ([`transitions_from_reprobe`], source `reprobe`) join the logged ones. The continuation
-//!   policy is the behaviour policy [`Explore`] (seeded per trial by the re-prober): offline
-//!   Q-learning is off-policy, so the continuation only has to visit states the way the log's
-//!   own behaviour does, and it needs no Q-table while the table is still being learned. The
-//!   work is capped at [`Reprobing::max_per_trial`] re-probes per trial, the earliest decision
-//!   points first (default [`DEFAULT_MAX_REPROBES_PER_TRIAL`], `graspbag learn --max-reprobes`),
-//!   so learning stays fast; a re-probe that fails (the re-prober's
+//!   re-probed (its session has a `graspbag` metadata record and the trial's object is known;
+//!   the caller hands in each session's [`Reprober`] and the [`LoggedTrial`] of each of its
+//!   trials — replay's `dataset_reprobers` builds them from the dataset's recordings), at each
+//!   decision point of the logged trial ([`DecisionTracker`]) before its last probe, every legal
+//!   action the log did not take there (Switch to each other controller; Terminate at a
+//!   converged probe; Keep at a q change) is re-probed once, and the continuation's transitions
+//!   from that decision on ([`transitions_from_reprobe`], source `reprobe`) join the logged ones.
+//!   The continuation policy is the behaviour policy [`Explore`] (seeded per trial by the
+//!   re-prober): offline Q-learning is off-policy, so the continuation only has to visit states
+//!   the way the log's own behaviour does, and it needs no Q-table while the table is still being
+//!   learned. The work is capped at [`Reprobing::max_per_trial`] re-probes per trial, the
+//!   earliest decision points first (default [`DEFAULT_MAX_REPROBES_PER_TRIAL`], `graspbag learn
+//!   --max-reprobes`), so learning stays fast; a re-probe that fails (the re-prober's
 //!   [`grasp::trial::ReprobeError`]) is counted and skipped.
 //!
 //! Reading is streamed by record batch, and only the columns used are read (the heavy
@@ -530,8 +530,8 @@ pub struct OfflineRun {
     pub batch: BatchReport,
 }
 
-/// The default cap on re-probes per logged trial (module docs): at seed 0, 400 explore trials,
-/// it gives about ten re-probed transitions for every logged one.
+/// The default cap on re-probes per logged trial (module docs); see docs/results.md (Offline
+/// learning).
 pub const DEFAULT_MAX_REPROBES_PER_TRIAL: usize = 12;
 
 /// Where and how much to re-probe (module docs).

@@ -8,9 +8,8 @@
 //! - **Discount** γ per decision, default **γ = 0.9** ([`QSettings::gamma`]): the backup after
 //!   decision t is r + γ·max_{a′} Q(s_{t+1}, a′), the max over the actions legal at the next
 //!   decision point. With γ = 1 a prototype of this design switched back and forth about 17 times a
-//!   trial and learned worse (78% of grasps above 0.8 against 90% at γ = 0.9): γ < 1 makes every
-//!   detour cost. (On this project's simulator γ = 1 learned about as well — 0.939 against 0.944,
-//!   seeds 1–6 — but switched more: 2.9 times a trial against 2.5.)
+//!   trial and learned worse (78% of grasps above 0.8 against 90% at γ = 0.9; docs/design.md §5):
+//!   γ < 1 makes every detour cost.
 //! - **Learning rate** α = n^(−ω) with n the number of updates of (s, a) so far, this one included,
 //!   ω = [`QSettings::learning_rate_exponent`], default **0.6** (polynomial rate; the first update
 //!   sets Q to its target). Untried actions count as Q = [`QSettings::q_init`] (default 0) in
@@ -19,11 +18,8 @@
 //!   trial: T(n) = T_min + (T_0 − T_min)·2^(−n / h), n the number of trials learned so far;
 //!   defaults T_0 = **0.4**, T_min = **0.01**, half-life h = **400** trials ([`Temperature`]).
 //!   Scores lie in [0, 1], so at T_0 an advantage of 0.4 makes an action e ≈ 2.7 times likelier;
-//!   by the 1600th trial T = 0.034 and the agent is nearly greedy. On the simulator (the working
-//!   tree of 2026-12-12; 1600 trials, 600 evaluation objects, greedy evaluation) this schedule
-//!   learned a mean 0.896 of grasps above 0.8 over seeds 1–8 (worst 0.87) where T_0 = 0.2, h = 200
-//!   learned 0.883 (worst 0.83) and T_0 = 0.1 0.855; on a later, easier state of the simulator
-//!   0.944 against 0.931 (seeds 1–6). T_0 up to 1.0 or h = 800 did about as well.
+//!   by the 1600th trial T = 0.034 and the agent is nearly greedy. The schedule was chosen by
+//!   measurement: docs/results.md (Learning settings).
 //! - **The first controller** of a trial is drawn uniformly at random (it is not learned).
 //!
 //! The online learner [`QLearner`] implements [`Policy`]: it updates from each decision and from

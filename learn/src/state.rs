@@ -10,11 +10,9 @@
 //!
 //! and the membership pattern q = { k : P(M_k | o) ≥ τ } ∪ { argmax_k P(M_k | o) }, with the
 //! **membership threshold** τ = [`EstimatorSettings::membership_threshold`], default **0.1**
-//! (docs/design.md §5a: near 0.1 learned better than 0.3; on this project's simulator τ = 0.3
-//! learned 0.936 of grasps above 0.8 against 0.944 at 0.1, seeds 1–6, and 0.866 against 0.883
-//! on an earlier, harder state of it). q is undefined when ε or ε̇ is NaN — at a
-//! segment's first probe, or when an enlisted finger lost contact. A controller without models
-//! has the empty pattern (defined, and never changing).
+//! (docs/design.md §5a; measured: docs/results.md (Learning settings)). q is undefined when ε or
+//! ε̇ is NaN — at a segment's first probe, or when an enlisted finger lost contact. A controller
+//! without models has the empty pattern (defined, and never changing).
 //!
 //! The state is (π_c, q): a [`State`], hashable, written "T12:3,7" (controller, sorted model ids).
 //!
