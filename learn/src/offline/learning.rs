@@ -1,0 +1,127 @@
+//! Learning a policy from a dataset ([`learn_dataset`], `graspbag learn`): the logged transitions
+//! of every logged trial plus the re-probed ones where the recordings can be re-probed, learned
+//! in batch, and the policy file with its provenance ([`OfflineRun`]).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::reprobe::reprobe_trial;
+use super::{LogCounts, OfflineError, ReprobeCounts, Reprobing, for_each_logged_trial, manifest};
+use crate::model::ModelSet;
+use crate::policy::{FirstController, PolicyFile, Provenance, dataset_sha256};
+use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
+use crate::qlearn::{Transition, transitions_from_steps};
+use crate::state::Estimator;
+
+/// What [`learn_dataset`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OfflineRun {
+    /// The learned policy (first controller random, controller settings unstated: the caller
+    /// adds those it knows, from the dataset's metadata).
+    pub policy: PolicyFile,
+    /// The trials read.
+    pub log: LogCounts,
+    /// Transitions from the log.
+    pub transitions_log: usize,
+    /// Transitions from re-probing.
+    pub transitions_reprobe: usize,
+    /// Re-probing's counts.
+    pub reprobe: ReprobeCounts,
+    /// Distinct states in the Q-table.
+    pub states: usize,
+    /// Batch learning's report.
+    pub batch: BatchReport,
+}
+
+/// Learns a policy from the logged transitions of the dataset in `dir` under `models`, plus
+/// the re-probed ones of the trials `reprobing` can continue (module docs; `None`: logged
+/// transitions only); `seed` is recorded in the provenance (batch learning itself draws
+/// nothing).
+pub fn learn_dataset(
+    dir: &Path,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    batch: &BatchSettings,
+    seed: u64,
+    reprobing: Option<Reprobing<'_>>,
+) -> Result<OfflineRun, OfflineError> {
+    let manifest = manifest(dir)?;
+    let estimator = Estimator::new(models, settings.estimator);
+    let mut transitions: Vec<Transition> = Vec::new();
+    let mut reprobed: Vec<Transition> = Vec::new();
+    let mut reprobe = ReprobeCounts::default();
+    let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
+        if let Some(reprobing) = reprobing {
+            let session = reprobing.sessions.get(&trial.session);
+            let logged = session.and_then(|s| s.trials.get(&trial.trial_id));
+            let refused = match (session, logged) {
+                (Some(s), Some(logged)) => match &s.reprober {
+                    Err(e) => Some(e.name()),
+                    Ok(_) if logged.object.is_none() => Some("unknown_object"),
+                    Ok(reprober) => {
+                        reprobe_trial(
+                            &trial.steps,
+                            logged,
+                            reprober.as_ref(),
+                            &estimator,
+                            reprobing.max_per_trial,
+                            &mut reprobe,
+                            &mut reprobed,
+                        );
+                        None
+                    }
+                },
+                _ => Some("no_recording"),
+            };
+            if let Some(reason) = refused {
+                *reprobe.not_reprobable.entry(reason.to_owned()).or_default() += 1;
+            }
+        }
+        transitions.extend(transitions_from_steps(
+            trial.steps,
+            trial.score,
+            &estimator,
+            Source::Log,
+            0,
+        ));
+        Ok(())
+    })?;
+    let n_log = transitions.len();
+    let n_reprobe = reprobed.len();
+    transitions.extend(reprobed);
+    let (table, report) = learn_batch(&transitions, &settings.q, batch);
+    let states = table.len();
+    let mut counts = BTreeMap::from([
+        ("trials".to_owned(), log.trials as u64),
+        ("transitions_log".to_owned(), n_log as u64),
+        ("transitions_reprobe".to_owned(), n_reprobe as u64),
+        ("states".to_owned(), states as u64),
+        ("sources".to_owned(), manifest.sources.len() as u64),
+    ]);
+    if let Some(r) = reprobing {
+        counts.insert("max_reprobes_per_trial".to_owned(), r.max_per_trial as u64);
+    }
+    let provenance = Provenance {
+        method: "offline".into(),
+        dataset_sha256: Some(dataset_sha256(manifest.source_ids())),
+        seeds: BTreeMap::from([("learn".to_owned(), seed)]),
+        counts,
+    };
+    let policy = PolicyFile::learned(
+        FirstController::Random,
+        models.clone(),
+        settings.estimator,
+        table,
+        settings.q,
+    )
+    .with_provenance(provenance);
+    Ok(OfflineRun {
+        policy,
+        log,
+        transitions_log: n_log,
+        transitions_reprobe: n_reprobe,
+        reprobe,
+        states,
+        batch: report,
+    })
+}

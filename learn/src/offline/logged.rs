@@ -1,0 +1,210 @@
+//! The logged trials of a dataset for learning (`graspbag learn`): each usable trial's in-segment
+//! probes as (observation, action) pairs, the log's choices read back by docs/design.md §2a
+//! through [`grasp::log::Timeline`], streamed one trial at a time ([`for_each_logged_trial`]).
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
+use grasp::contact::ContactSet;
+use grasp::log::{Segment, Timeline};
+use grasp::trial::{Action, EndReason, Observation};
+use schemas::dataset::{PROBES_FILE, Table};
+use serde::Serialize;
+
+use super::OfflineError;
+use super::trials::read_trials;
+
+/// One logged trial as offline learning reads it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedSteps {
+    /// The session.
+    pub session: String,
+    /// The trial id.
+    pub trial_id: u32,
+    /// Its object label, when known.
+    pub label: Option<String>,
+    /// Its final score (NaN when not computed: it teaches nothing at its end).
+    pub score: f64,
+    /// Its in-segment probes' observations and the log's choices after them (`None` after the
+    /// last probe), in probe order.
+    pub steps: Vec<(Observation, Option<Action>)>,
+}
+
+/// Counts of what [`for_each_logged_trial`] read.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LogCounts {
+    /// Trials handed on.
+    pub trials: usize,
+    /// Trials left out: no ENDED (null end_reason), aborted, or no probe in a segment.
+    pub skipped: usize,
+    /// Probes handed on.
+    pub probes: usize,
+}
+
+/// A probe row of a trial, before its action is known: its observation when it is in a
+/// segment.
+pub(super) struct ProbeRow {
+    pub(super) probe_index: u32,
+    pub(super) in_segment: Option<(i32, Observation)>,
+}
+
+/// The segments of a trial as probes.parquet materialises them: each segment's first and last
+/// probe row, its contact set, whether its last probe converged. `None` when a segment
+/// ordinal runs twice.
+fn segments_of(rows: &[ProbeRow]) -> Option<Vec<Segment>> {
+    let mut segments: Vec<(i32, Segment)> = Vec::new();
+    for row in rows {
+        let Some((ordinal, obs)) = row.in_segment else {
+            continue;
+        };
+        match segments.last_mut() {
+            Some((o, seg)) if *o == ordinal => {
+                seg.last_probe = row.probe_index;
+                seg.converged = obs.converged;
+            }
+            Some((o, _)) if *o > ordinal => return None,
+            _ => segments.push((
+                ordinal,
+                Segment {
+                    contact_set: obs.contact_set,
+                    first_probe: row.probe_index,
+                    last_probe: row.probe_index,
+                    converged: obs.converged,
+                },
+            )),
+        }
+    }
+    Some(segments.into_iter().map(|(_, s)| s).collect())
+}
+
+/// Turns one trial's probe rows into its in-segment probes' (observation, action) pairs: the
+/// log's choices read back by [`Timeline::choice_across_gaps`] (docs/design.md §2a).
+pub(super) fn steps_of(
+    rows: Vec<ProbeRow>,
+    end: Option<EndReason>,
+) -> Vec<(Observation, Option<Action>)> {
+    let Some(segments) = segments_of(&rows) else {
+        return Vec::new();
+    };
+    let timeline = Timeline::from_segments(rows.iter().map(|r| r.probe_index), segments, end);
+    rows.iter()
+        .filter_map(|r| r.in_segment)
+        .map(|(_, obs)| (obs, timeline.choice_across_gaps(obs.probe_index)))
+        .collect()
+}
+
+/// Streams the dataset's logged trials, one at a time, in (session, trial_id) order, to `f`
+/// (module docs); stops at the first error of `f` or of the reading.
+pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>>(
+    dir: &Path,
+    mut f: impl FnMut(LoggedSteps) -> Result<(), E>,
+) -> Result<LogCounts, E> {
+    let trials = read_trials(dir)?;
+    let mut counts = LogCounts::default();
+    let mut table = Table::open(
+        dir,
+        PROBES_FILE,
+        &[
+            "session",
+            "trial_id",
+            "probe_index",
+            "segment",
+            "contact_set",
+            "epsilon",
+            "epsilon_dot",
+            "converged",
+        ],
+    )?;
+    let mut seen: HashSet<(String, u32)> = HashSet::new();
+    let mut current: Option<(String, u32)> = None;
+    let mut rows: Vec<ProbeRow> = Vec::new();
+    let mut flush = |key: Option<(String, u32)>,
+                     rows: Vec<ProbeRow>,
+                     counts: &mut LogCounts|
+     -> Result<(), E> {
+        let Some((session, trial_id)) = key else {
+            return Ok(());
+        };
+        let trial = trials.get(&session).and_then(|m| m.get(&trial_id));
+        // A trial with an ENDED that was not aborted.
+        let usable = trial.filter(|t| {
+            t.end_reason
+                .as_deref()
+                .is_some_and(|r| r != EndReason::Aborted.as_str())
+        });
+        let end = usable.and_then(|t| t.end_reason.as_deref()?.parse::<EndReason>().ok());
+        let steps = match usable {
+            Some(_) => steps_of(rows, end),
+            None => Vec::new(),
+        };
+        match usable {
+            Some(t) if !steps.is_empty() => {
+                counts.trials += 1;
+                counts.probes += steps.len();
+                f(LoggedSteps {
+                    session,
+                    trial_id,
+                    label: t.label.clone(),
+                    score: t.score,
+                    steps,
+                })
+            }
+            _ => {
+                counts.skipped += 1;
+                Ok(())
+            }
+        }
+    };
+    while let Some(batch) = table.next_batch() {
+        let batch = batch?;
+        let session = batch.column::<StringArray>("session", "utf8")?;
+        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+        let probe = batch.column::<UInt32Array>("probe_index", "uint32")?;
+        let segment = batch.column::<Int32Array>("segment", "int32")?;
+        let set = batch.column::<StringArray>("contact_set", "utf8")?;
+        let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
+        let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
+        let converged = batch.column::<BooleanArray>("converged", "bool")?;
+        for i in 0..batch.rows() {
+            let (s, id) = (session.str(i)?, trial.get(i)?);
+            if current
+                .as_ref()
+                .is_none_or(|(cs, cid)| cs.as_str() != s || *cid != id)
+            {
+                let key = (s.to_owned(), id);
+                if !seen.insert(key.clone()) {
+                    return Err(session
+                        .error(i, format!("trial {s}/{id} again: rows must be sorted by (session, trial_id, probe_index)"))
+                        .into());
+                }
+                flush(current.replace(key), std::mem::take(&mut rows), &mut counts)?;
+            }
+            let probe_index = probe.get(i)?;
+            if rows.last().is_some_and(|r| r.probe_index >= probe_index) {
+                return Err(probe
+                    .error(i, "probe_index not increasing within the trial")
+                    .into());
+            }
+            let in_segment = match segment.opt(i) {
+                None => None,
+                Some(seg) => Some((
+                    seg,
+                    Observation {
+                        probe_index,
+                        contact_set: set.parse::<ContactSet>(i)?,
+                        epsilon: epsilon.get(i)?,
+                        epsilon_dot: epsilon_dot.get(i)?,
+                        converged: converged.get(i)?,
+                    },
+                )),
+            };
+            rows.push(ProbeRow {
+                probe_index,
+                in_segment,
+            });
+        }
+    }
+    flush(current.take(), rows, &mut counts)?;
+    Ok(counts)
+}

@@ -1,0 +1,80 @@
+//! Offline learning from a dataset directory — the Parquet tables of docs/design.md §4 that
+//! `graspbag ingest` writes.
+//!
+//! - [`read_segments`] / [`fit_dataset`] (`graspbag fit`): every **converged** segment of
+//!   segments.parquet becomes a [`SegmentObservations`](crate::model::SegmentObservations) of its probes' (ε, ε̇) from
+//!   probes.parquet (pairs with a non-finite ε or ε̇ left out — ε̇ is NaN at a segment's first
+//!   probe), labelled with its trial's `object_label` from trials.parquet ("" and a missing or
+//!   null label are unknown); then [`ModelSet::build`](crate::model::ModelSet::build).
+//! - [`for_each_logged_trial`] / [`learn_dataset`] (`graspbag learn`): every trial with an
+//!   ENDED event (a non-null `end_reason`, not "aborted") as its probes' (observation, action)
+//!   pairs, the log's choices read back by docs/design.md §2a — after probe k the choice is
+//!   `Switch(X)` when a segment of X starts at k + 1, `Terminate` when the trial ended
+//!   "terminated" at k (its last probe) before the 50th probe, and `Keep` otherwise; no action
+//!   after the last probe. Their transitions ([`transitions_from_steps`](crate::qlearn::transitions_from_steps), source `log`) are learned
+//!   in batch ([`learn_batch`](crate::qlearn::learn_batch)).
+//! - Re-probing ([`Reprobers`], docs/design.md §5): for a logged trial whose recording can be
+//!   re-probed (its session has a `graspbag` metadata record and the trial's object is known;
+//!   the caller hands in each session's [`Reprober`](grasp::trial::Reprober) and the [`LoggedTrial`](grasp::log::LoggedTrial) of each of its
+//!   trials — replay's `dataset_reprobers` builds them from the dataset's recordings), at each
+//!   decision point of the logged trial ([`DecisionTracker`](crate::state::DecisionTracker)) before its last probe, every legal
+//!   action the log did not take there (Switch to each other controller; Terminate at a
+//!   converged probe; Keep at a q change) is re-probed once, and the continuation's transitions
+//!   from that decision on ([`transitions_from_reprobe`](crate::qlearn::transitions_from_reprobe), source `reprobe`) join the logged ones.
+//!   The continuation policy is the behaviour policy [`Explore`](grasp::policies::Explore) (seeded per trial by the
+//!   re-prober): offline Q-learning is off-policy, so the continuation only has to visit states
+//!   the way the log's own behaviour does, and it needs no Q-table while the table is still being
+//!   learned. The work is capped at [`Reprobing::max_per_trial`] re-probes per trial, the
+//!   earliest decision points first (default [`DEFAULT_MAX_REPROBES_PER_TRIAL`], `graspbag learn
+//!   --max-reprobes`), so learning stays fast; a re-probe that fails (the re-prober's
+//!   [`grasp::trial::ReprobeError`]) is counted and skipped.
+//!
+//! Reading is streamed by record batch, and only the columns used are read (the heavy
+//! `contacts` column never is). What is kept is what learning needs: the trials' labels, end
+//! reasons and scores, the converged segments' observations (for fitting), one trial's steps at a
+//! time (for learning). Columns are found by name and must have the types of §4; an error names
+//! the file and the column (and the row, for a bad value).
+//!
+//! Probes outside every segment (null `segment`: before the first ACTIVATED, or idle between a
+//! CONVERGED and the next ACTIVATED) are no observation of any controller and are skipped; the
+//! choice after the last probe before such a gap is read from the next segment's start as if the
+//! gap were not there.
+
+use std::path::PathBuf;
+
+use schemas::dataset::MANIFEST_FILE;
+
+mod learning;
+mod logged;
+mod manifest;
+mod reprobe;
+mod segments;
+mod trials;
+
+#[cfg(test)]
+mod tests;
+
+pub use learning::{OfflineRun, learn_dataset};
+pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial};
+pub use manifest::{manifest, manifest_controller};
+pub use reprobe::{
+    DEFAULT_MAX_REPROBES_PER_TRIAL, ReprobeCounts, Reprobers, Reprobing, SessionReprober,
+};
+pub use segments::{
+    ControllerModels, DatasetSegments, FitReport, SegmentCounts, fit_dataset, read_segments,
+};
+
+/// What can go wrong reading a dataset; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum OfflineError {
+    /// A table or the manifest could not be read, or is not of docs/design.md §4's types
+    /// (the error names the file, and the column and row where it applies).
+    #[error(transparent)]
+    Dataset(#[from] schemas::error::Error),
+    /// The dataset has no manifest.json.
+    #[error("{}: no {MANIFEST_FILE}: not a dataset", dir.display())]
+    NoManifest {
+        /// The directory.
+        dir: PathBuf,
+    },
+}

@@ -1,0 +1,101 @@
+//! Re-probing logged trials (docs/design.md §5): the re-probers a caller hands in per session
+//! ([`Reprobers`], [`SessionReprober`]), how much to re-probe ([`Reprobing`]), what it did
+//! ([`ReprobeCounts`]), and the re-probed transitions of one logged trial — every legal action
+//! the log did not take at a decision point, continued by [`grasp::policies::Explore`].
+
+use std::collections::{BTreeMap, HashMap};
+
+use grasp::log::LoggedTrial;
+use grasp::policies::Explore;
+use grasp::trial::{Action, Observation, ReprobeError, Reprober};
+use serde::Serialize;
+
+use crate::qlearn::{Transition, transitions_from_reprobe};
+use crate::state::{DecisionTracker, Estimator};
+
+/// The default cap on re-probes per logged trial (module docs); see docs/results.md (Offline
+/// learning).
+pub const DEFAULT_MAX_REPROBES_PER_TRIAL: usize = 12;
+
+/// Where and how much to re-probe (module docs).
+#[derive(Clone, Copy)]
+pub struct Reprobing<'a> {
+    /// The sessions that can be re-probed.
+    pub sessions: &'a Reprobers,
+    /// At most this many re-probes per logged trial, the earliest decision points first.
+    pub max_per_trial: usize,
+}
+
+/// One session's re-prober, or why it has none, and its logged trials by trial id.
+pub struct SessionReprober {
+    /// The re-prober (the session's world), or why the session cannot be re-probed.
+    pub reprober: Result<Box<dyn Reprober>, ReprobeError>,
+    /// The session's trials, as logged.
+    pub trials: HashMap<u32, LoggedTrial>,
+}
+
+/// The sessions that can be re-probed, by session name.
+pub type Reprobers = HashMap<String, SessionReprober>;
+
+/// What re-probing did.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct ReprobeCounts {
+    /// Logged trials that could be re-probed.
+    pub trials: usize,
+    /// Logged trials that could not, by reason: a [`ReprobeError::name`] ("no_world",
+    /// "unknown_object", …), or "no_recording" when the dataset's recordings do not hold the
+    /// trial.
+    pub not_reprobable: BTreeMap<String, usize>,
+    /// Re-probes run.
+    pub reprobes: usize,
+    /// Re-probes the re-prober refused.
+    pub failed: usize,
+    /// Re-probes left out by the per-trial cap.
+    pub capped: usize,
+}
+
+/// The re-probed transitions of one logged trial (module docs).
+pub(super) fn reprobe_trial(
+    steps: &[(Observation, Option<Action>)],
+    logged: &LoggedTrial,
+    reprober: &dyn Reprober,
+    estimator: &Estimator,
+    max_reprobes: usize,
+    counts: &mut ReprobeCounts,
+    out: &mut Vec<Transition>,
+) {
+    counts.trials += 1;
+    let mut tracker = DecisionTracker::new();
+    let mut done = 0;
+    for (obs, action) in steps {
+        let decision = tracker.observe(estimator, obs);
+        if let Some(Action::Switch(_)) = action {
+            tracker.switched();
+        }
+        let (Some(decision), Some(taken)) = (decision, action) else {
+            continue;
+        };
+        for alternative in decision.legal_actions() {
+            if alternative == *taken {
+                continue;
+            }
+            if done == max_reprobes {
+                counts.capped += 1;
+                continue;
+            }
+            done += 1;
+            let mut policy = Explore::new();
+            match reprober.reprobe(logged, obs.probe_index, alternative, &mut policy) {
+                Ok(record) => {
+                    counts.reprobes += 1;
+                    out.extend(transitions_from_reprobe(
+                        &record,
+                        obs.probe_index,
+                        estimator,
+                    ));
+                }
+                Err(_) => counts.failed += 1,
+            }
+        }
+    }
+}

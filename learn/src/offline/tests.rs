@@ -1,0 +1,297 @@
+//! Tests of offline learning's readers on small tables written here.
+
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{
+    ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
+};
+use arrow_schema::{Field, Schema};
+use grasp::contact::ContactSet;
+use grasp::trial::{Action, EndReason, Observation};
+use parquet::arrow::ArrowWriter;
+use schemas::dataset::{PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
+
+use super::logged::{ProbeRow, steps_of};
+use super::*;
+use crate::model::{FitSettings, MergeSettings};
+
+/// Writes a table of the given columns (a subset of §4's: the reader needs no more).
+fn write(dir: &Path, file: &str, columns: Vec<(&str, ArrayRef)>) {
+    let schema = Schema::new(
+        columns
+            .iter()
+            .map(|(n, a)| Field::new(*n, a.data_type().clone(), true))
+            .collect::<Vec<_>>(),
+    );
+    let batch = RecordBatch::try_new(
+        Arc::new(schema),
+        columns.into_iter().map(|(_, a)| a).collect(),
+    )
+    .unwrap();
+    let f = File::create(dir.join(file)).unwrap();
+    let mut w = ArrowWriter::try_new(f, batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+}
+
+fn strs(v: &[Option<&str>]) -> ArrayRef {
+    Arc::new(StringArray::from(v.to_vec()))
+}
+fn u32s(v: &[u32]) -> ArrayRef {
+    Arc::new(UInt32Array::from(v.to_vec()))
+}
+fn i32s(v: &[Option<i32>]) -> ArrayRef {
+    Arc::new(Int32Array::from(v.to_vec()))
+}
+fn f64s(v: &[f64]) -> ArrayRef {
+    Arc::new(Float64Array::from(v.to_vec()))
+}
+fn bools(v: &[bool]) -> ArrayRef {
+    Arc::new(BooleanArray::from(v.to_vec()))
+}
+
+/// Two trials of session "s": trial 0 runs T1 (probes 0–3, converged at 3) then T12
+/// (probes 4–5, converged at 5, terminated); trial 1 runs 12 from probe 1 (probe 0 outside
+/// every segment) and is aborted; trial 2 has no ENDED.
+fn dataset() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(
+        d,
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 1, 2])),
+            ("object_label", strs(&[Some("cube"), Some(""), None])),
+            (
+                "end_reason",
+                strs(&[Some("terminated"), Some("aborted"), None]),
+            ),
+            ("score", f64s(&[0.9, f64::NAN, f64::NAN])),
+        ],
+    );
+    write(
+        d,
+        SEGMENTS_FILE,
+        vec![
+            ("session", strs(&[Some("s"); 4])),
+            ("trial_id", u32s(&[0, 0, 1, 2])),
+            ("segment", i32s(&[Some(0), Some(1), Some(0), Some(0)])),
+            (
+                "contact_set",
+                strs(&[Some("T1"), Some("T12"), Some("12"), Some("T2")]),
+            ),
+            ("converged", bools(&[true, true, true, false])),
+        ],
+    );
+    let nan = f64::NAN;
+    write(
+        d,
+        PROBES_FILE,
+        vec![
+            ("session", strs(&[Some("s"); 10])),
+            ("trial_id", u32s(&[0, 0, 0, 0, 0, 0, 1, 1, 1, 2])),
+            ("probe_index", u32s(&[0, 1, 2, 3, 4, 5, 0, 1, 2, 0])),
+            (
+                "segment",
+                i32s(&[
+                    Some(0),
+                    Some(0),
+                    Some(0),
+                    Some(0),
+                    Some(1),
+                    Some(1),
+                    None,
+                    Some(0),
+                    Some(0),
+                    Some(0),
+                ]),
+            ),
+            (
+                "contact_set",
+                strs(&[
+                    Some("T1"),
+                    Some("T1"),
+                    Some("T1"),
+                    Some("T1"),
+                    Some("T12"),
+                    Some("T12"),
+                    None,
+                    Some("12"),
+                    Some("12"),
+                    Some("T2"),
+                ]),
+            ),
+            (
+                "epsilon",
+                f64s(&[1.0, 0.6, 0.4, 0.395, 0.3, 0.295, nan, 0.5, 0.49, 0.7]),
+            ),
+            (
+                "epsilon_dot",
+                f64s(&[nan, -0.4, -0.2, -0.005, nan, -0.005, nan, nan, -0.01, nan]),
+            ),
+            (
+                "converged",
+                bools(&[
+                    false, false, false, true, false, true, false, false, true, false,
+                ]),
+            ),
+        ],
+    );
+    dir
+}
+
+#[test]
+fn converged_segments_carry_their_finite_observations_and_labels() {
+    let dir = dataset();
+    let data = read_segments(dir.path()).unwrap();
+    assert_eq!(
+        data.counts,
+        SegmentCounts {
+            trials: 3,
+            segments: 4,
+            converged: 3,
+            labelled: 2
+        }
+    );
+    let s = &data.segments;
+    assert_eq!(s.len(), 3);
+    assert_eq!(s[0].controller, ContactSet::T1);
+    assert_eq!(s[0].label.as_deref(), Some("cube"));
+    assert_eq!(
+        s[0].observations,
+        vec![(0.6, -0.4), (0.4, -0.2), (0.395, -0.005)]
+    );
+    assert_eq!(s[1].observations, vec![(0.295, -0.005)]);
+    assert_eq!(s[2].controller, ContactSet::F12);
+    assert_eq!(s[2].label, None, "\"\" is unknown");
+    assert_eq!(s[2].observations, vec![(0.49, -0.01)]);
+
+    let report = fit_dataset(
+        dir.path(),
+        &FitSettings::default(),
+        &MergeSettings::default(),
+    )
+    .unwrap();
+    assert_eq!(report.models.counts.before, 1, "one segment has 3 pairs");
+    assert_eq!(report.per_controller[&ContactSet::T1].before, 1);
+    assert_eq!(report.per_controller[&ContactSet::T12].after, 0);
+}
+
+#[test]
+fn the_logs_choices_are_read_back_by_2a() {
+    let dir = dataset();
+    let mut trials = Vec::new();
+    let counts = for_each_logged_trial::<OfflineError>(dir.path(), |t| {
+        trials.push(t);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(
+        counts,
+        LogCounts {
+            trials: 1,
+            skipped: 2,
+            probes: 6
+        }
+    );
+    let actions: Vec<Option<Action>> = trials[0].steps.iter().map(|s| s.1).collect();
+    assert_eq!(
+        actions,
+        [
+            Some(Action::Keep),
+            Some(Action::Keep),
+            Some(Action::Keep),
+            Some(Action::Switch(ContactSet::T12)),
+            Some(Action::Keep),
+            Some(Action::Terminate),
+        ]
+    );
+    assert!(trials[0].steps[3].0.converged);
+    assert_eq!(trials[0].label.as_deref(), Some("cube"));
+}
+
+#[test]
+fn the_last_probe_asks_no_action() {
+    let row = |k, converged| ProbeRow {
+        probe_index: k,
+        in_segment: Some((
+            0,
+            Observation {
+                probe_index: k,
+                contact_set: ContactSet::T2,
+                epsilon: 0.1,
+                epsilon_dot: -0.001,
+                converged,
+            },
+        )),
+    };
+    let steps = steps_of(
+        vec![row(48, false), row(49, true)],
+        Some(EndReason::Terminated),
+    );
+    assert_eq!(steps[0].1, Some(Action::Keep));
+    assert_eq!(steps[1].1, None);
+    let steps = steps_of(vec![row(7, false)], Some(EndReason::ProbeLimit));
+    assert_eq!(steps[0].1, None);
+}
+
+#[test]
+fn errors_name_the_file_and_the_column() {
+    let dir = dataset();
+    // A missing table.
+    std::fs::remove_file(dir.path().join(SEGMENTS_FILE)).unwrap();
+    let e = read_segments(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("segments.parquet"), "{e}");
+    // A retyped column.
+    write(
+        dir.path(),
+        SEGMENTS_FILE,
+        vec![
+            ("session", strs(&[Some("s")])),
+            ("trial_id", u32s(&[0])),
+            ("segment", u32s(&[0])),
+            ("contact_set", strs(&[Some("T1")])),
+            ("converged", bools(&[true])),
+        ],
+    );
+    let e = read_segments(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("segments.parquet") && e.contains("column segment") && e.contains("int32"),
+        "{e}"
+    );
+    // A missing column.
+    write(
+        dir.path(),
+        TRIALS_FILE,
+        vec![("session", strs(&[Some("s")])), ("trial_id", u32s(&[0]))],
+    );
+    let e = read_segments(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("trials.parquet") && e.contains("column object_label"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_bad_value_names_its_row() {
+    let dir = dataset();
+    write(
+        dir.path(),
+        SEGMENTS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 0])),
+            ("segment", i32s(&[Some(0), Some(1)])),
+            ("contact_set", strs(&[Some("T1"), Some("T3")])),
+            ("converged", bools(&[true, true])),
+        ],
+    );
+    let e = read_segments(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("row 1") && e.contains("contact_set") && e.contains("T3"),
+        "{e}"
+    );
+}
