@@ -2,26 +2,26 @@
 //! `graspbag ingest` writes.
 //!
 //! - [`read_segments`] / [`fit_dataset`] (`graspbag fit`): every **converged** segment of
-//!   segments.parquet becomes a [`SegmentObservations`](crate::model::SegmentObservations) of its probes' (ε, ε̇) from
+//!   segments.parquet becomes a [`SegmentObservations`] of its probes' (ε, ε̇) from
 //!   probes.parquet (pairs with a non-finite ε or ε̇ left out — ε̇ is NaN at a segment's first
 //!   probe), labelled with its trial's `object_label` from trials.parquet ("" and a missing or
-//!   null label are unknown); then [`ModelSet::build`](crate::model::ModelSet::build).
+//!   null label are unknown); then [`ModelSet::build`].
 //! - [`for_each_logged_trial`] / [`learn_dataset`] (`graspbag learn`): every trial with an
 //!   ENDED event (a non-null `end_reason`, not "aborted") as its probes' (observation, action)
 //!   pairs, the log's choices read back by docs/design.md §2a — after probe k the choice is
 //!   `Switch(X)` when a segment of X starts at k + 1, `Terminate` when the trial ended
 //!   "terminated" at k (its last probe) before the 50th probe, and `Keep` otherwise; no action
-//!   after the last probe. Their transitions ([`transitions_from_steps`](crate::qlearn::transitions_from_steps), source `log`) are learned
-//!   in batch ([`learn_batch`](crate::qlearn::learn_batch)).
+//!   after the last probe. Their transitions ([`transitions_from_steps`], source `log`) are learned
+//!   in batch ([`learn_batch`]).
 //! - Re-probing ([`Reprobers`], docs/design.md §5): for a logged trial whose recording can be
 //!   re-probed (its session has a `graspbag` metadata record and the trial's object is known;
-//!   the caller hands in each session's [`Reprober`](grasp::trial::Reprober) and the [`LoggedTrial`](grasp::log::LoggedTrial) of each of its
+//!   the caller hands in each session's [`Reprober`] and the [`LoggedTrial`] of each of its
 //!   trials — replay's `dataset_reprobers` builds them from the dataset's recordings), at each
-//!   decision point of the logged trial ([`DecisionTracker`](crate::state::DecisionTracker)) before its last probe, every legal
+//!   decision point of the logged trial ([`DecisionTracker`]) before its last probe, every legal
 //!   action the log did not take there (Switch to each other controller; Terminate at a
 //!   converged probe; Keep at a q change) is re-probed once, and the continuation's transitions
-//!   from that decision on ([`transitions_from_reprobe`](crate::qlearn::transitions_from_reprobe), source `reprobe`) join the logged ones.
-//!   The continuation policy is the behaviour policy [`Explore`](grasp::policies::Explore) (seeded per trial by the
+//!   from that decision on ([`transitions_from_reprobe`], source `reprobe`) join the logged ones.
+//!   The continuation policy is the behaviour policy [`Explore`] (seeded per trial by the
 //!   re-prober): offline Q-learning is off-policy, so the continuation only has to visit states
 //!   the way the log's own behaviour does, and it needs no Q-table while the table is still being
 //!   learned. The work is capped at [`Reprobing::max_per_trial`] re-probes per trial, the
@@ -39,6 +39,16 @@
 //! CONVERGED and the next ACTIVATED) are no observation of any controller and are skipped; the
 //! choice after the last probe before such a gap is read from the next segment's start as if the
 //! gap were not there.
+//!
+//! [`SegmentObservations`]: crate::model::SegmentObservations
+//! [`ModelSet::build`]: crate::model::ModelSet::build
+//! [`transitions_from_steps`]: crate::qlearn::transitions_from_steps
+//! [`learn_batch`]: crate::qlearn::learn_batch
+//! [`Reprober`]: grasp::trial::Reprober
+//! [`LoggedTrial`]: grasp::log::LoggedTrial
+//! [`DecisionTracker`]: crate::state::DecisionTracker
+//! [`transitions_from_reprobe`]: crate::qlearn::transitions_from_reprobe
+//! [`Explore`]: grasp::policies::Explore
 
 use std::path::PathBuf;
 
