@@ -146,33 +146,6 @@ impl Error {
     }
 }
 
-impl model::ModelSet {
-    /// Parses and validates models.json text.
-    pub fn from_json(text: &str) -> Result<model::ModelSet, Error> {
-        let set: model::ModelSet =
-            serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
-        set.validate()
-            .map_err(|reason| Error::Invalid { path: None, reason })?;
-        Ok(set)
-    }
-
-    /// The pretty-printed JSON.
-    pub fn to_json(&self) -> String {
-        serde_json::to_string_pretty(self).expect("a model set serialises")
-    }
-
-    /// Reads and validates models.json.
-    pub fn read(path: &Path) -> Result<model::ModelSet, Error> {
-        let text = read_text(path)?;
-        model::ModelSet::from_json(&text).map_err(|e| e.at(path))
-    }
-
-    /// Writes models.json atomically.
-    pub fn write(&self, path: &Path) -> Result<(), Error> {
-        write_atomic(path, self.to_json().as_bytes())
-    }
-}
-
 /// The most bytes a models.json or policy.json may have (a guard against reading anything huge).
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 

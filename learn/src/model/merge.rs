@@ -1,0 +1,183 @@
+//! Merging redundant models (the paper's "elimination of redundant models"): the likelihood-ratio
+//! statistic Λ of a pair of one controller's models, and greedy agglomerative merging of the
+//! closest pair first with a heap of candidate pairs, until Λ exceeds the threshold or a target
+//! count is reached ([`MergeSettings`]).
+
+use std::collections::BTreeMap;
+
+use grasp::contact::ContactSet;
+use serde::{Deserialize, Serialize};
+
+use super::{FitSettings, SufficientStats, Theta};
+
+/// How redundant models are merged (module docs).
+///
+/// The default threshold on Λ is **16.27**, the 0.999 quantile of χ²(3). `target_models` fixes
+/// the count instead: the closest pair is merged until that many models are left, whatever Λ.
+/// Greedy merging may leave near-duplicate models of one generator; that is harmless for the
+/// state, since two models with one θ share every membership pattern. How many models each
+/// setting leaves, and how well they learn: docs/results.md (Models).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MergeSettings {
+    /// Merge while the smallest likelihood-ratio statistic Λ is at most this (default 16.27).
+    pub lr_threshold: f64,
+    /// When set, merge the closest pair until this many models are left, whatever Λ.
+    pub target_models: Option<usize>,
+}
+
+/// The 0.999 quantile of χ² with 3 degrees of freedom (the default merge threshold).
+pub const CHI2_3_999: f64 = 16.266;
+/// The 1 − 10⁻⁵ quantile of χ² with 3 degrees of freedom (a stricter merge threshold).
+pub const CHI2_3_1E5: f64 = 25.902;
+
+impl Default for MergeSettings {
+    fn default() -> Self {
+        MergeSettings {
+            lr_threshold: CHI2_3_999,
+            target_models: None,
+        }
+    }
+}
+
+impl MergeSettings {
+    /// Merge until `n` models are left.
+    pub fn with_target_models(mut self, n: usize) -> Self {
+        self.target_models = Some(n);
+        self
+    }
+
+    /// Merge while Λ ≤ `threshold`.
+    pub fn with_lr_threshold(mut self, threshold: f64) -> Self {
+        self.lr_threshold = threshold;
+        self.target_models = None;
+        self
+    }
+}
+
+/// A model in the making: one segment's fit, or the pooled fit of the segments merged into it.
+pub(super) struct Candidate {
+    pub(super) controller: ContactSet,
+    pub(super) stats: SufficientStats,
+    pub(super) theta: Theta,
+    pub(super) support: u32,
+    pub(super) labels: BTreeMap<String, u32>,
+}
+
+/// Λ of merging `a` and `b`, and the pooled fit.
+pub(super) fn merge_statistic(
+    a: &Candidate,
+    b: &Candidate,
+    fit: &FitSettings,
+) -> (f64, SufficientStats, Theta) {
+    let pooled = a.stats.pool(&b.stats);
+    let theta = fit
+        .fit(&pooled)
+        .expect("a pool of fitted segments has enough observations");
+    let lambda = 2.0
+        * (a.stats.log_likelihood(&a.theta) + b.stats.log_likelihood(&b.theta)
+            - pooled.log_likelihood(&theta));
+    (lambda.max(0.0), pooled, theta)
+}
+
+/// A candidate pair for merging in the heap: Λ, the two indices, and the versions of the two
+/// models when Λ was computed (an entry is stale once either model has changed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PairEntry {
+    lambda: f64,
+    i: usize,
+    j: usize,
+    version_i: u32,
+    version_j: u32,
+}
+
+impl Eq for PairEntry {}
+
+impl Ord for PairEntry {
+    /// Reversed, so that `BinaryHeap` pops the smallest Λ first, ties to the lowest (i, j).
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other
+            .lambda
+            .total_cmp(&self.lambda)
+            .then(other.i.cmp(&self.i))
+            .then(other.j.cmp(&self.j))
+    }
+}
+
+impl PartialOrd for PairEntry {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Greedy agglomerative merging (module docs), the closest pair first, with a heap of candidate
+/// pairs and lazy invalidation: O(m² log m) time and O(m²) memory for m segments of one
+/// controller.
+pub(super) fn merge_candidates(
+    mut models: Vec<Candidate>,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+) -> Vec<Candidate> {
+    use std::collections::BinaryHeap;
+    let n = models.len();
+    let mut alive = vec![true; n];
+    let mut version = vec![0u32; n];
+    let mut count = n;
+    let entry = |models: &[Candidate], version: &[u32], i: usize, j: usize| PairEntry {
+        lambda: merge_statistic(&models[i], &models[j], fit).0,
+        i,
+        j,
+        version_i: version[i],
+        version_j: version[j],
+    };
+    let mut heap = BinaryHeap::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            if models[i].controller == models[j].controller {
+                heap.push(entry(&models, &version, i, j));
+            }
+        }
+    }
+    while let Some(best) = heap.pop() {
+        if merge.target_models.is_some_and(|t| count <= t) {
+            break;
+        }
+        let (i, j) = (best.i, best.j);
+        let current =
+            alive[i] && alive[j] && version[i] == best.version_i && version[j] == best.version_j;
+        if !current {
+            continue;
+        }
+        if merge.target_models.is_none() && best.lambda > merge.lr_threshold {
+            break;
+        }
+        absorb(&mut models, i, j, fit);
+        alive[j] = false;
+        version[i] += 1;
+        count -= 1;
+        for k in (0..n).filter(|&k| alive[k] && k != i) {
+            if models[k].controller == models[i].controller {
+                heap.push(entry(&models, &version, k.min(i), k.max(i)));
+            }
+        }
+    }
+    models
+        .into_iter()
+        .zip(alive)
+        .filter_map(|(m, a)| a.then_some(m))
+        .collect()
+}
+
+/// Merges model `j` into model `i`: the pooled fit, the summed support and labels.
+pub(super) fn absorb(models: &mut [Candidate], i: usize, j: usize, fit: &FitSettings) {
+    let (_, stats, theta) = merge_statistic(&models[i], &models[j], fit);
+    let absorbed = std::mem::take(&mut models[j].labels);
+    let absorbed_support = models[j].support;
+    let target = &mut models[i];
+    target.stats = stats;
+    target.theta = theta;
+    target.support += absorbed_support;
+    for (label, k) in absorbed {
+        *target.labels.entry(label).or_default() += k;
+    }
+}

@@ -1,0 +1,242 @@
+//! The model set — models.json: every model of the control basis with its θ, L, support and
+//! labels ([`Model`]), how it was built ([`ModelSettings`], [`ModelCounts`]), building it from
+//! segments ([`ModelSet::build`]: one fit per segment, one L per controller, merging, ids in
+//! order), and its file format (format name and version, validation, JSON, atomic writing).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use grasp::contact::ContactSet;
+use serde::{Deserialize, Serialize};
+
+use super::merge::{Candidate, merge_candidates};
+use super::{FitSettings, MergeSettings, SegmentObservations, SufficientStats, Theta};
+use crate::Error;
+
+/// One generative model M_πc(θ, o).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Model {
+    /// Its index in [`ModelSet::models`]: the id that membership patterns name.
+    pub id: u32,
+    /// The controller whose dynamics it describes.
+    pub controller: ContactSet,
+    /// θ = [σ², K, ε0].
+    pub theta: Theta,
+    /// L, the normalising width of the ε axis (the controller's ε range).
+    pub l: f64,
+    /// How many segments were merged into it; the prior P(M) is proportional to it.
+    pub support: u32,
+    /// The object labels of those segments, label → count ("" for unknown objects).
+    pub labels: BTreeMap<String, u32>,
+    /// The pooled sufficient statistics of its data.
+    pub stats: SufficientStats,
+}
+
+impl Model {
+    /// ln P(o | M) = ln N(ε̇; −K(ε − ε0), σ²) − ln L.
+    pub fn log_density(&self, epsilon: f64, epsilon_dot: f64) -> f64 {
+        let r = epsilon_dot - self.theta.predict(epsilon);
+        -0.5 * (2.0 * std::f64::consts::PI * self.theta.sigma2).ln()
+            - r * r / (2.0 * self.theta.sigma2)
+            - self.l.ln()
+    }
+}
+
+/// How many segments and models model building saw and kept.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ModelCounts {
+    /// Segments given to the builder.
+    pub segments: usize,
+    /// Segments with too few finite observations: no model.
+    pub skipped: usize,
+    /// Models before merging (one per fitted segment).
+    pub before: usize,
+    /// Models after merging.
+    pub after: usize,
+}
+
+/// The settings a model set was built with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelSettings {
+    /// The fit's rules.
+    pub fit: FitSettings,
+    /// The merge rule.
+    pub merge: MergeSettings,
+    /// L of each controller that has models.
+    pub l: BTreeMap<ContactSet, f64>,
+}
+
+/// The format name in models.json.
+pub const MODELS_FORMAT: &str = "graspbag-models";
+/// The version of the models.json format.
+pub const MODELS_VERSION: u32 = 1;
+
+/// All the models of the control basis — the content of models.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelSet {
+    /// Always [`MODELS_FORMAT`].
+    pub format: String,
+    /// [`MODELS_VERSION`].
+    pub version: u32,
+    /// How they were built.
+    pub settings: ModelSettings,
+    /// Segment and model counts.
+    pub counts: ModelCounts,
+    /// The models, ordered by controller (T1, T2, 12, T12), then by decreasing support; a model's
+    /// `id` is its index here.
+    pub models: Vec<Model>,
+}
+
+impl ModelSet {
+    /// Fits a model to every segment with enough observations and merges the redundant ones.
+    pub fn build(
+        segments: &[SegmentObservations],
+        fit: &FitSettings,
+        merge: &MergeSettings,
+    ) -> ModelSet {
+        // One model per segment.
+        let mut candidates: Vec<Candidate> = Vec::new();
+        let mut skipped = 0;
+        for segment in segments {
+            let stats = SufficientStats::from_observations(&segment.observations);
+            match stats.and_then(|s| fit.fit(&s).map(|theta| (s, theta))) {
+                Some((stats, theta)) => {
+                    let mut labels = BTreeMap::new();
+                    labels.insert(segment.label.clone().unwrap_or_default(), 1);
+                    candidates.push(Candidate {
+                        controller: segment.controller,
+                        stats,
+                        theta,
+                        support: 1,
+                        labels,
+                    });
+                }
+                None => skipped += 1,
+            }
+        }
+        let before = candidates.len();
+
+        let mut l = BTreeMap::new();
+        for c in &candidates {
+            let (lo, hi) = l
+                .entry(c.controller)
+                .or_insert((f64::INFINITY, f64::NEG_INFINITY));
+            *lo = f64::min(*lo, c.stats.epsilon_min);
+            *hi = f64::max(*hi, c.stats.epsilon_max);
+        }
+        let l: BTreeMap<ContactSet, f64> = l
+            .into_iter()
+            .map(|(c, (lo, hi))| (c, (hi - lo).max(fit.l_floor)))
+            .collect();
+
+        let merged = merge_candidates(candidates, fit, merge);
+
+        let mut models: Vec<Model> = merged
+            .into_iter()
+            .map(|c| Model {
+                id: 0,
+                controller: c.controller,
+                theta: c.theta,
+                l: l[&c.controller],
+                support: c.support,
+                labels: c.labels,
+                stats: c.stats,
+            })
+            .collect();
+        models.sort_by(|a, b| {
+            a.controller
+                .cmp(&b.controller)
+                .then(b.support.cmp(&a.support))
+                .then(a.theta.epsilon0.total_cmp(&b.theta.epsilon0))
+                .then(a.theta.k.total_cmp(&b.theta.k))
+        });
+        for (i, m) in models.iter_mut().enumerate() {
+            m.id = i as u32;
+        }
+        ModelSet {
+            format: MODELS_FORMAT.to_owned(),
+            version: MODELS_VERSION,
+            settings: ModelSettings {
+                fit: *fit,
+                merge: *merge,
+                l,
+            },
+            counts: ModelCounts {
+                segments: segments.len(),
+                skipped,
+                before,
+                after: models.len(),
+            },
+            models,
+        }
+    }
+
+    /// A model set with no models (for policies that need none, such as "always π_T12").
+    pub fn empty() -> ModelSet {
+        ModelSet::build(&[], &FitSettings::default(), &MergeSettings::default())
+    }
+
+    /// The models of controller `c`.
+    pub fn of(&self, c: ContactSet) -> impl Iterator<Item = &Model> {
+        self.models.iter().filter(move |m| m.controller == c)
+    }
+
+    /// Checks what serde cannot: the format, the version, ids equal to positions, finite
+    /// parameters, σ² > 0, L > 0, support ≥ 1.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.format != MODELS_FORMAT {
+            return Err(format!(
+                "format is {:?}, expected {MODELS_FORMAT:?}",
+                self.format
+            ));
+        }
+        if self.version != MODELS_VERSION {
+            return Err(format!(
+                "version is {}, this build reads {MODELS_VERSION}",
+                self.version
+            ));
+        }
+        for (i, m) in self.models.iter().enumerate() {
+            if m.id as usize != i {
+                return Err(format!("model at position {i} has id {}", m.id));
+            }
+            let t = &m.theta;
+            let finite = t.k.is_finite() && t.epsilon0.is_finite() && t.sigma2.is_finite();
+            if !finite || t.sigma2 <= 0.0 || !(m.l.is_finite() && m.l > 0.0) || m.support == 0 {
+                return Err(format!(
+                    "model {i}: θ = [{}, {}, {}], L = {}, support {}: parameters must be finite, \
+                     σ² and L positive, support at least 1",
+                    t.sigma2, t.k, t.epsilon0, m.l, m.support
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ModelSet {
+    /// Parses and validates models.json text.
+    pub fn from_json(text: &str) -> Result<ModelSet, Error> {
+        let set: ModelSet =
+            serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
+        set.validate()
+            .map_err(|reason| Error::Invalid { path: None, reason })?;
+        Ok(set)
+    }
+
+    /// The pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a model set serialises")
+    }
+
+    /// Reads and validates models.json.
+    pub fn read(path: &Path) -> Result<ModelSet, Error> {
+        let text = crate::read_text(path)?;
+        ModelSet::from_json(&text).map_err(|e| e.at(path))
+    }
+
+    /// Writes models.json atomically.
+    pub fn write(&self, path: &Path) -> Result<(), Error> {
+        crate::write_atomic(path, self.to_json().as_bytes())
+    }
+}
