@@ -41,19 +41,35 @@
 //!   for a recording written in log-time order (what rosbag2 and [`Recorder`] do); a file whose
 //!   chunks all span the whole recording would be held whole.
 //! - A file with a summary but messages outside chunks (unchunked MCAP) is read by scanning.
+//!
+//! # Files
+//! The reader is written by idea: `types` (the public types) and `problems` ([`Problem`]);
+//! `reader` (opening a recording, a bare file or a directory of files); `plan` (what to read of
+//! each file), planned from the summary by `summary` or by one walk over the records by `scan`;
+//! `chunk` (decoding a chunk); `merge` (the plans of all files loaded as log time reaches them and
+//! their messages handed out in order); `layout` (the record bytes the reader reads itself),
+//! `file` (one open file) and `lengths` (records parsed with their lengths checked first).
 
+mod chunk;
+mod file;
+mod layout;
 mod lengths;
+mod merge;
 pub mod metadata_yaml;
+mod plan;
+mod problems;
 mod reader;
+mod scan;
+mod summary;
+mod types;
 mod writer;
 
 #[cfg(test)]
 mod tests;
 
-pub use reader::{
-    BagInfo, BagMessage, BagReader, ChannelInfo, Event, Problem, ProblemKind, ReadOptions,
-    ReadStats, TopicInfo,
-};
+pub use problems::{Problem, ProblemKind};
+pub use reader::BagReader;
+pub use types::{BagInfo, BagMessage, ChannelInfo, Event, ReadOptions, ReadStats, TopicInfo};
 pub use writer::{ChannelId, LIBRARY, RecordOptions, Recorder, RecordingSummary};
 
 /// The MCAP header profile of ROS 2 recordings.

@@ -678,7 +678,7 @@ fn hostile_lengths_are_damage_not_allocations() {
     inner.extend_from_slice(&(1u64 << 31).to_le_bytes());
     inner.extend_from_slice(&[0u8; 30]);
     let body = chunk_body(&inner, inner.len() as u64);
-    let err = reader::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
+    let err = chunk::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
     assert!(matches!(err, ProblemKind::BadChunk { .. }), "{err:?}");
 
     // Regression (fuzzing): a record one byte longer than the chunk's records, which made
@@ -688,7 +688,7 @@ fn hostile_lengths_are_damage_not_allocations() {
     inner_long.extend_from_slice(&[0u8; 30]);
     let mut long_body = chunk_body(&inner_long, inner_long.len() as u64);
     long_body.extend_from_slice(&[0u8; 8]); // bytes after the records, inside the chunk record
-    let err = reader::decode_chunk_for_test(&long_body, 256 << 20).unwrap_err();
+    let err = chunk::decode_chunk_for_test(&long_body, 256 << 20).unwrap_err();
     assert!(
         matches!(&err, ProblemKind::BadChunk { detail } if detail.contains("runs past")),
         "{err:?}"
@@ -696,7 +696,7 @@ fn hostile_lengths_are_damage_not_allocations() {
 
     // A chunk declaring 2^40 decompressed bytes.
     let body = chunk_body(&inner, 1 << 40);
-    let err = reader::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
+    let err = chunk::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
     assert_eq!(
         err,
         ProblemKind::ChunkTooLarge {
@@ -724,7 +724,7 @@ fn hostile_lengths_are_damage_not_allocations() {
     let mut body = chunk_body(&[], 0);
     let n = body.len();
     body[n - 8..].copy_from_slice(&(1u64 << 31).to_le_bytes());
-    assert!(reader::decode_chunk_for_test(&body, 256 << 20).is_err());
+    assert!(chunk::decode_chunk_for_test(&body, 256 << 20).is_err());
 }
 
 #[test]

@@ -1,0 +1,257 @@
+//! Planning from a file's summary section: its chunk indexes say where every chunk is, which
+//! channels it holds and its log-time range, so no chunk is read at open; its statistics give
+//! the message counts.
+
+use mcap::records::{ChunkIndex, MetadataIndex, Record, SchemaHeader, Statistics, op};
+
+use super::file::FileState;
+use super::layout::{FOOTER_AND_MAGIC, MAX_RECORD_BYTES, PREFIX, split_prefix};
+use super::lengths::parse_record;
+use super::plan::{FilePlan, MetadataRecord, Plan, PlanKind};
+use super::{Problem, ProblemKind};
+use crate::error::Error;
+
+/// Why a summary was not used.
+pub(super) enum SummaryError {
+    /// Reading the file failed: the recording cannot be read at all.
+    Io(Error),
+    /// The summary is damaged (what is wrong): the file is scanned instead.
+    Bad(String),
+}
+
+/// The records of a summary section that the plan needs.
+#[derive(Default)]
+struct Summary {
+    schemas: Vec<(SchemaHeader, Vec<u8>)>,
+    channels: Vec<mcap::records::Channel>,
+    chunk_indexes: Vec<ChunkIndex>,
+    metadata_indexes: Vec<MetadataIndex>,
+    stats: Option<Statistics>,
+}
+
+/// Plans a file from the summary section that starts at `summary_start` and ends at the
+/// footer. `Ok(None)`: the summary is whole but cannot plan the file (no statistics, or
+/// messages outside chunks), which is then scanned.
+pub(super) fn plan_from_summary(
+    fs: &mut FileState,
+    summary_start: u64,
+    max_chunk: u64,
+) -> Result<Option<FilePlan>, SummaryError> {
+    let summary = read_summary(fs, summary_start, max_chunk)?;
+    let Some(stats) = summary.stats else {
+        return Ok(None);
+    };
+    if summary.chunk_indexes.is_empty() && stats.message_count > 0 {
+        return Ok(None);
+    }
+    for (header, data) in summary.schemas {
+        fs.add_schema(header.id, header.name, header.encoding, &data);
+    }
+    for c in summary.channels {
+        fs.add_channel(c);
+    }
+    let mut problems = Vec::new();
+    let plans = plan_chunks(
+        fs,
+        &summary.chunk_indexes,
+        summary_start,
+        max_chunk,
+        &mut problems,
+    );
+    let metadata = read_indexed_metadata(fs, &summary.metadata_indexes, &mut problems)?;
+    Ok(Some(FilePlan {
+        plans,
+        problems,
+        metadata,
+        counts: stats.channel_message_counts.into_iter().collect(),
+        time_range: (stats.message_count > 0)
+            .then_some((stats.message_start_time, stats.message_end_time)),
+    }))
+}
+
+/// Reads the summary section, checks its CRC, and parses the records the plan needs, record by
+/// record with bounded lengths.
+fn read_summary(
+    fs: &mut FileState,
+    summary_start: u64,
+    max_chunk: u64,
+) -> Result<Summary, SummaryError> {
+    let summary_end = fs.size - FOOTER_AND_MAGIC;
+    let summary_len = summary_end - summary_start;
+    let limit = max_chunk.max(MAX_RECORD_BYTES);
+    if summary_len > limit {
+        return Err(SummaryError::Bad(format!(
+            "summary section of {summary_len} bytes is larger than {limit}"
+        )));
+    }
+    // Read through the footer's summary_offset_start: the summary CRC covers those bytes too.
+    let crc_len = summary_len + PREFIX + 16;
+    let mut buf = fs
+        .read_vec(summary_start, crc_len + 4)
+        .map_err(SummaryError::Io)?;
+    let saved = u32::from_le_bytes([
+        buf[crc_len as usize],
+        buf[crc_len as usize + 1],
+        buf[crc_len as usize + 2],
+        buf[crc_len as usize + 3],
+    ]);
+    if saved != 0 {
+        let got = crc32fast::hash(&buf[..crc_len as usize]);
+        if got != saved {
+            return Err(SummaryError::Bad(format!(
+                "summary CRC mismatch: expected {saved:08x}, got {got:08x}"
+            )));
+        }
+    }
+    buf.truncate(summary_len as usize);
+    let mut summary = Summary::default();
+    let mut pos = 0usize;
+    while pos < buf.len() {
+        let at = summary_start + pos as u64;
+        if buf.len() - pos < PREFIX as usize {
+            return Err(SummaryError::Bad(format!("record at byte {at} cut short")));
+        }
+        let (opcode, len) = split_prefix(&buf[pos..pos + PREFIX as usize]);
+        let start = pos + PREFIX as usize;
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|l| start.checked_add(l))
+            .filter(|&e| e <= buf.len())
+            .ok_or_else(|| {
+                SummaryError::Bad(format!(
+                    "record at byte {at} (opcode {opcode:#04x}) claims {len} bytes, beyond the summary"
+                ))
+            })?;
+        if matches!(
+            opcode,
+            op::SCHEMA | op::CHANNEL | op::CHUNK_INDEX | op::STATISTICS | op::METADATA_INDEX
+        ) {
+            let record = parse_record(opcode, &buf[start..end]).map_err(|e| {
+                SummaryError::Bad(format!("record at byte {at} (opcode {opcode:#04x}): {e}"))
+            })?;
+            match record {
+                Record::Schema { header, data } => {
+                    summary.schemas.push((header, data.into_owned()))
+                }
+                Record::Channel(c) => summary.channels.push(c),
+                Record::ChunkIndex(ci) => summary.chunk_indexes.push(ci),
+                Record::Statistics(st) => summary.stats = Some(st),
+                Record::MetadataIndex(mi) => summary.metadata_indexes.push(mi),
+                _ => {}
+            }
+        }
+        pos = end;
+    }
+    Ok(summary)
+}
+
+/// A plan per chunk index that points inside the data section at a chunk within the size cap;
+/// the others are problems.
+fn plan_chunks(
+    fs: &FileState,
+    chunk_indexes: &[ChunkIndex],
+    summary_start: u64,
+    max_chunk: u64,
+    problems: &mut Vec<Problem>,
+) -> Vec<Plan> {
+    let mut plans = Vec::new();
+    for ci in chunk_indexes {
+        let range = Some((ci.message_start_time, ci.message_end_time));
+        let fits = ci.chunk_start_offset >= 8
+            && ci.chunk_length >= PREFIX
+            && ci
+                .chunk_start_offset
+                .checked_add(ci.chunk_length)
+                .is_some_and(|e| e <= summary_start);
+        if !fits {
+            problems.push(fs.problem(
+                ci.chunk_start_offset,
+                range,
+                ProblemKind::BadIndex {
+                    detail: format!(
+                        "chunk of {} bytes at {} lies outside the data section",
+                        ci.chunk_length, ci.chunk_start_offset
+                    ),
+                },
+            ));
+            continue;
+        }
+        if ci.chunk_length > max_chunk.saturating_add(1024) || ci.uncompressed_size > max_chunk {
+            problems.push(fs.problem(
+                ci.chunk_start_offset,
+                range,
+                ProblemKind::ChunkTooLarge {
+                    size: ci.chunk_length.max(ci.uncompressed_size),
+                    limit: max_chunk,
+                },
+            ));
+            continue;
+        }
+        plans.push(Plan {
+            file: fs.index,
+            offset: ci.chunk_start_offset,
+            len: ci.chunk_length,
+            kind: PlanKind::Chunk,
+            start: ci.message_start_time,
+            end: ci.message_end_time,
+            channels: if ci.message_index_offsets.is_empty() {
+                None
+            } else {
+                Some(ci.message_index_offsets.keys().copied().collect())
+            },
+        });
+    }
+    plans
+}
+
+/// The Metadata records the metadata indexes point at; an index that points outside the file
+/// or at another record, and a record that does not parse, are problems.
+fn read_indexed_metadata(
+    fs: &mut FileState,
+    metadata_indexes: &[MetadataIndex],
+    problems: &mut Vec<Problem>,
+) -> Result<Vec<MetadataRecord>, SummaryError> {
+    let mut metadata = Vec::new();
+    for mi in metadata_indexes {
+        let fits = mi.offset >= 8
+            && mi.length >= PREFIX
+            && mi.length <= MAX_RECORD_BYTES
+            && mi
+                .offset
+                .checked_add(mi.length)
+                .is_some_and(|e| e <= fs.size);
+        let bad = |detail: String| ProblemKind::BadIndex { detail };
+        if !fits {
+            problems.push(fs.problem(
+                mi.offset,
+                None,
+                bad(format!(
+                    "metadata index {:?} points outside the file",
+                    mi.name
+                )),
+            ));
+            continue;
+        }
+        let buf = fs
+            .read_vec(mi.offset, mi.length)
+            .map_err(SummaryError::Io)?;
+        let (opcode, len) = split_prefix(&buf);
+        if opcode != op::METADATA || len != mi.length - PREFIX {
+            problems.push(fs.problem(
+                mi.offset,
+                None,
+                bad(format!(
+                    "metadata index {:?} points at another record",
+                    mi.name
+                )),
+            ));
+            continue;
+        }
+        match parse_record(op::METADATA, &buf[PREFIX as usize..]) {
+            Ok(Record::Metadata(m)) => metadata.push((m.name, m.metadata)),
+            Ok(_) => {}
+            Err(e) => problems.push(fs.bad_record(mi.offset, op::METADATA, e.to_string())),
+        }
+    }
+    Ok(metadata)
+}
