@@ -1,4 +1,7 @@
 use super::*;
+use crate::cdr::{CdrWriter, DecodeError, Endianness};
+use crate::dynamic::{StructValue, Value};
+use crate::ros2msg::{Plan, SchemaError};
 use proptest::prelude::*;
 
 const ALL_MSGS: &[(&str, &str)] = &[
