@@ -5,9 +5,17 @@ use arrow_array::cast::AsArray;
 use arrow_array::{Array, RecordBatch};
 use proptest::prelude::*;
 
+use arrow_array::types::{
+    Float32Type, Float64Type, Int8Type, Int16Type, Int32Type, Int64Type, UInt8Type, UInt16Type,
+    UInt32Type, UInt64Type,
+};
+use arrow_schema::{Field, Fields};
+
+use super::columns::push_offset;
 use super::*;
 use crate::bag::{BagReader, Event, ReadOptions};
 use crate::cdr::Endianness;
+use crate::dataset::LIST_ITEM;
 use crate::dynamic::StructValue;
 use crate::interop::{same, to_json};
 use crate::msgs::RULE;
@@ -15,6 +23,7 @@ use crate::msgs::{
     Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
     TactileProbe, Time, TrialEvent, TypedDecoder, Vector3,
 };
+use crate::ros2msg::{Arity, ElemType, PlanField, Primitive};
 
 // ---------------------------------------------------------------------------------------------
 // Arrow → Value, to compare a batch's rows with what `Plan::decode` gives.
