@@ -7,7 +7,8 @@
 //! the NUL terminator, then the bytes and the NUL; sequences are a uint32 element count, then the
 //! elements; fixed arrays are their elements; bool is one byte, 0 or 1. A payload may end with
 //! up to 3 padding bytes after the last field. Other representations (XCDR2, parameter lists)
-//! are refused with [`DecodeError::UnsupportedEncapsulation`], which names them.
+//! are refused with [`DecodeError::UnsupportedEncapsulation`], which names them; a payload that
+//! is a zstd or LZ4 frame (a message compressed on its own) with [`DecodeError::Compressed`].
 //!
 //! Untrusted bytes never cause a panic or an allocation beyond what they hold: every length is
 //! checked against the bytes that remain before anything is reserved for it.
@@ -53,6 +54,9 @@ impl Endianness {
                 got: payload.len(),
             });
         }
+        if let Some(compression) = compression_of(payload) {
+            return Err(DecodeError::Compressed { compression });
+        }
         let id = u16::from_be_bytes([payload[0], payload[1]]);
         match id {
             0x0000 => Ok(Endianness::Big),
@@ -65,9 +69,10 @@ impl Endianness {
     }
 }
 
-/// The name of an RTPS/DDS-XTypes encapsulation identifier (`"XCDR2_LE"`, `"PL_CDR_BE"`, …).
-pub fn encapsulation_name(id: u16) -> &'static str {
-    match id {
+/// The name of an RTPS/DDS-XTypes encapsulation identifier (`"XCDR2_LE"`, `"PL_CDR_BE"`, …);
+/// `None` for an identifier that is none of them.
+pub fn encapsulation_name(id: u16) -> Option<&'static str> {
+    Some(match id {
         0x0000 => "CDR_BE",
         0x0001 => "CDR_LE",
         0x0002 => "PL_CDR_BE",
@@ -85,7 +90,26 @@ pub fn encapsulation_name(id: u16) -> &'static str {
         0x0013 => "PL_XCDR2_LE (parameter list)",
         0x0014 => "D_XCDR2_BE (delimited)",
         0x0015 => "D_XCDR2_LE (delimited)",
-        _ => "unknown encapsulation",
+        _ => return None,
+    })
+}
+
+/// The compression whose frame `payload` is, by its magic number: `"zstd"` (`28 b5 2f fd`) or
+/// `"lz4"` (an LZ4 frame, `04 22 4d 18`). A CDR payload never starts so (its first byte is 0),
+/// so such a payload is a message compressed on its own, as rosbag2 and rosbags write with
+/// `--compression-mode message`.
+pub fn compression_of(payload: &[u8]) -> Option<&'static str> {
+    match payload.get(..4)? {
+        [0x28, 0xb5, 0x2f, 0xfd] => Some("zstd"),
+        [0x04, 0x22, 0x4d, 0x18] => Some("lz4"),
+        _ => None,
+    }
+}
+
+fn describe_encapsulation(kind: &Option<&'static str>, id: u16) -> String {
+    match kind {
+        Some(kind) => format!("unsupported CDR encapsulation {kind} (0x{id:04x})"),
+        None => format!("unknown CDR encapsulation identifier 0x{id:04x}"),
     }
 }
 
@@ -134,13 +158,25 @@ pub enum DecodeError {
     },
     /// The payload is not plain CDR.
     #[error(
-        "unsupported CDR encapsulation {kind} (0x{id:04x}): only plain CDR (CDR_LE, CDR_BE) is read"
+        "{}: only plain CDR (CDR_LE 00 01, CDR_BE 00 00) is read",
+        describe_encapsulation(kind, *id)
     )]
     UnsupportedEncapsulation {
-        /// The representation's name, e.g. `"XCDR2_LE"`.
-        kind: &'static str,
+        /// The representation's name, e.g. `"XCDR2_LE"`; `None` for an identifier that names
+        /// no representation.
+        kind: Option<&'static str>,
         /// The representation identifier.
         id: u16,
+    },
+    /// The payload is a compressed frame ([`compression_of`]), not CDR: the recording was
+    /// written with per-message compression.
+    #[error(
+        "the payload is a {compression} frame, not CDR: the message was compressed on its own \
+         (rosbag2 compression mode `message`), which is not read"
+    )]
+    Compressed {
+        /// `"zstd"` or `"lz4"`.
+        compression: &'static str,
     },
     /// A bool byte that is neither 0 nor 1.
     #[error("at byte {offset}: bool must be 0 or 1, got {got}")]
@@ -210,7 +246,9 @@ impl DecodeError {
             | DecodeError::MissingNul { offset, .. }
             | DecodeError::InvalidUtf8 { offset }
             | DecodeError::TrailingBytes { offset, .. } => Some(*offset),
-            DecodeError::UnsupportedEncapsulation { .. } => Some(0),
+            DecodeError::UnsupportedEncapsulation { .. } | DecodeError::Compressed { .. } => {
+                Some(0)
+            }
             DecodeError::FieldMismatch { .. } => None,
             DecodeError::InField { source, .. } => source.offset(),
         }
@@ -672,6 +710,35 @@ mod tests {
         assert!(e.to_string().contains("PL_CDR_LE"), "{e}");
         let e = CdrReader::new(&[0x00, 0x11, 0, 0]).unwrap_err();
         assert!(e.to_string().contains("XCDR2_LE"), "{e}");
+    }
+
+    /// Was "unsupported CDR encapsulation unknown encapsulation (0x28b5)".
+    #[test]
+    fn an_unknown_encapsulation_is_worded_once() {
+        let e = CdrReader::new(&[0x12, 0x34, 0, 0]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "unknown CDR encapsulation identifier 0x1234: only plain CDR (CDR_LE 00 01, CDR_BE \
+             00 00) is read"
+        );
+    }
+
+    /// A rosbags `--compress-mode message` payload read as CDR gave "unknown encapsulation
+    /// (0x28b5)".
+    #[test]
+    fn a_zstd_compressed_payload_is_named_as_such() {
+        let zstd = [0x28, 0xb5, 0x2f, 0xfd, 0x20, 0x08, 0x41, 0x00];
+        let e = CdrReader::new(&zstd).unwrap_err();
+        assert_eq!(
+            e,
+            DecodeError::Compressed {
+                compression: "zstd"
+            }
+        );
+        assert!(e.to_string().contains("zstd frame, not CDR"), "{e}");
+        assert_eq!(compression_of(&[0x04, 0x22, 0x4d, 0x18, 0]), Some("lz4"));
+        assert_eq!(compression_of(&Endianness::Little.header()), None);
+        assert_eq!(compression_of(&[0x28, 0xb5]), None);
     }
 
     #[test]
