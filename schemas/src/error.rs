@@ -87,6 +87,43 @@ pub enum Error {
         got: String,
     },
 
+    /// A chunk is compressed with a codec this reader does not have. The file is not damaged;
+    /// the reader refuses it rather than skip its chunks.
+    #[error(
+        "{path}: at byte {offset}: chunk compression {compression:?} is not one this reader \
+         has (it reads \"\" (none), \"zstd\" and \"lz4\"); the file is not damaged",
+        path = .path.display()
+    )]
+    UnsupportedCompression {
+        /// The file.
+        path: PathBuf,
+        /// The byte offset of the chunk (or of the chunk index that names it).
+        offset: u64,
+        /// The chunk's compression string.
+        compression: String,
+    },
+
+    /// A message of a `cdr` channel is a compressed frame ([`crate::cdr::compression_of`]),
+    /// not CDR: the recording was written with per-message compression (rosbag2 and rosbags
+    /// compression mode `message`), which this reader refuses, as it refuses a rosbag2
+    /// directory whose metadata.yaml says so.
+    #[error(
+        "{path}: at byte {offset}: topic {topic}: the message is a {compression} frame, not \
+         CDR: the recording is message-compressed (compression mode `message`), which graspbag \
+         does not read; convert it without message compression",
+        path = .path.display()
+    )]
+    MessageCompressed {
+        /// The file.
+        path: PathBuf,
+        /// Byte offset of the message record, or of the chunk holding it.
+        offset: u64,
+        /// The message's topic.
+        topic: String,
+        /// `"zstd"` or `"lz4"`.
+        compression: &'static str,
+    },
+
     /// The MCAP library refused an operation on `path` at byte `offset`.
     #[error("{path}: at byte {offset}", path = .path.display())]
     Mcap {

@@ -6,8 +6,39 @@ use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::ProblemKind;
+use super::file::FileState;
 use super::layout::PREFIX;
 use super::lengths::{RecordError, check_record_framing, parse_record};
+use crate::error::Error;
+
+/// The chunk compressions this reader decodes: none, and the codecs of the workspace's mcap
+/// features (`zstd`, `lz4`).
+pub(super) const COMPRESSIONS: [&str; 3] = ["", "zstd", "lz4"];
+
+/// Why a chunk was not decoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(super) enum ChunkError {
+    /// The chunk is damaged: reported, and skipped.
+    Damaged(ProblemKind),
+    /// Its compression is not one of [`COMPRESSIONS`]: the file is refused.
+    Unsupported(String),
+}
+
+impl From<ProblemKind> for ChunkError {
+    fn from(kind: ProblemKind) -> Self {
+        ChunkError::Damaged(kind)
+    }
+}
+
+/// The refusal of a chunk at `offset` of `fs` compressed with `compression`, a codec this
+/// reader does not have.
+pub(super) fn unsupported(fs: &FileState, offset: u64, compression: String) -> Error {
+    Error::UnsupportedCompression {
+        path: fs.path.to_path_buf(),
+        offset,
+        compression,
+    }
+}
 
 /// The message time range in a chunk record body's header, if the header is readable.
 pub(super) fn chunk_time_range(body: &[u8]) -> Option<(u64, u64)> {
@@ -36,27 +67,33 @@ fn chunk_problem(e: McapError) -> ProblemKind {
 /// Decompresses a chunk record body (after opcode and length), checks its CRC before anything
 /// is yielded, and calls `on_record(opcode, offset in the chunk, record body)` for each record
 /// inside. Allocation is bounded by the chunk's declared uncompressed size, itself capped by
-/// `max`.
+/// `max`. A compression this reader does not have is [`ChunkError::Unsupported`], before
+/// anything else is looked at.
 pub(super) fn decode_chunk(
     body: &[u8],
     max: u64,
     mut on_record: impl FnMut(u8, u64, &[u8]) -> Result<(), ProblemKind>,
-) -> Result<(), ProblemKind> {
+) -> Result<(), ChunkError> {
     let (header, records) = match parse_record(op::CHUNK, body) {
         Ok(Record::Chunk { header, data }) => (header, data),
         Ok(_) => {
             return Err(ProblemKind::BadChunk {
                 detail: "not a chunk".to_string(),
-            });
+            }
+            .into());
         }
-        Err(RecordError::Mcap(e)) => return Err(chunk_problem(e)),
-        Err(RecordError::Length(detail)) => return Err(ProblemKind::BadChunk { detail }),
+        Err(RecordError::Mcap(e)) => return Err(chunk_problem(e).into()),
+        Err(RecordError::Length(detail)) => return Err(ProblemKind::BadChunk { detail }.into()),
     };
+    if !COMPRESSIONS.contains(&header.compression.as_str()) {
+        return Err(ChunkError::Unsupported(header.compression));
+    }
     if header.uncompressed_size > max {
         return Err(ProblemKind::ChunkTooLarge {
             size: header.uncompressed_size,
             limit: max,
-        });
+        }
+        .into());
     }
     if header.compression.is_empty() {
         check_record_framing(&records).map_err(|detail| ProblemKind::BadChunk { detail })?;
@@ -113,7 +150,7 @@ pub(super) fn decode_chunk(
 }
 
 #[cfg(test)]
-pub(super) fn decode_chunk_for_test(body: &[u8], max: u64) -> Result<usize, ProblemKind> {
+pub(super) fn decode_chunk_for_test(body: &[u8], max: u64) -> Result<usize, ChunkError> {
     let mut n = 0;
     decode_chunk(body, max, |_, _, _| {
         n += 1;

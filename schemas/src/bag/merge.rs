@@ -7,11 +7,12 @@
 
 use mcap::records::op;
 
-use super::chunk::{chunk_time_range, decode_chunk};
+use super::chunk::{ChunkError, chunk_time_range, decode_chunk};
 use super::file::FileState;
 use super::layout::{MessageHeader, PREFIX, parse_message, split_prefix};
 use super::plan::{Plan, PlanKind};
-use super::{BagMessage, BagReader, Event, ProblemKind};
+use super::{BagMessage, BagReader, Event, MESSAGE_ENCODING, ProblemKind};
+use crate::cdr::compression_of;
 use crate::error::Error;
 
 /// A message read from a plan, before its channel is looked up: header, payload, the offset of
@@ -61,11 +62,31 @@ impl BagReader {
                     }
                     Ok(())
                 });
-                if let Err(kind) = res {
-                    let range = chunk_time_range(&body).unwrap_or((plan.start, plan.end));
-                    self.problems
-                        .push_back(fs.problem(plan.offset, Some(range), kind));
-                    return Ok(());
+                match res {
+                    Ok(()) => {}
+                    Err(ChunkError::Damaged(kind)) => {
+                        let range = chunk_time_range(&body).unwrap_or((plan.start, plan.end));
+                        self.problems
+                            .push_back(fs.problem(plan.offset, Some(range), kind));
+                        return Ok(());
+                    }
+                    // Open refused every file whose chunk indexes name a compression this
+                    // reader lacks, and every scanned chunk that has one: this chunk's header
+                    // contradicts its index.
+                    Err(ChunkError::Unsupported(compression)) => {
+                        let kind = ProblemKind::BadChunk {
+                            detail: format!(
+                                "compression {compression:?}, where its chunk index names one \
+                                 this reader has"
+                            ),
+                        };
+                        self.problems.push_back(fs.problem(
+                            plan.offset,
+                            Some((plan.start, plan.end)),
+                            kind,
+                        ));
+                        return Ok(());
+                    }
                 }
             }
             PlanKind::Loose => {
@@ -97,13 +118,14 @@ impl BagReader {
                 }
             }
         }
-        self.enqueue(plan.file, out);
-        Ok(())
+        self.enqueue(plan.file, out)
     }
 
     /// Gives each message its channel (a message on a channel the file never defines is
-    /// reported once per channel and dropped) and queues them in log-time order.
-    fn enqueue(&mut self, file: usize, out: Vec<RawMessage>) {
+    /// reported once per channel and dropped) and queues them in log-time order. A message of a
+    /// `cdr` channel that is a compressed frame refuses the recording
+    /// ([`Error::MessageCompressed`]): it is not damage, and none of its messages would decode.
+    fn enqueue(&mut self, file: usize, out: Vec<RawMessage>) -> Result<(), Error> {
         let fs: &FileState = &self.files[file];
         let mut queue = Vec::with_capacity(out.len());
         for (header, data, offset, offset_in_chunk) in out {
@@ -119,6 +141,16 @@ impl BagReader {
                 }
                 continue;
             };
+            if channel.message_encoding == MESSAGE_ENCODING
+                && let Some(compression) = compression_of(&data)
+            {
+                return Err(Error::MessageCompressed {
+                    path: fs.path.to_path_buf(),
+                    offset,
+                    topic: channel.topic.clone(),
+                    compression,
+                });
+            }
             queue.push(BagMessage {
                 channel: channel.clone(),
                 log_time: header.log_time,
@@ -135,6 +167,7 @@ impl BagReader {
         if !queue.is_empty() {
             self.queues.push(queue.into());
         }
+        Ok(())
     }
 
     /// The queue whose next message comes first (ties: the chunk loaded first), and its time.

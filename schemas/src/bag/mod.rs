@@ -41,6 +41,20 @@
 //!   for a recording written in log-time order (what rosbag2 and [`Recorder`] do); a file whose
 //!   chunks all span the whole recording would be held whole.
 //! - A file with a summary but messages outside chunks (unchunked MCAP) is read by scanning.
+//! - The summary plans a file alone only when it is complete and agrees with itself: a
+//!   Statistics record, a chunk index per chunk, the Channel and Schema records repeated, a
+//!   metadata index per Metadata record, per-channel counts that add up and name the channels
+//!   the chunk indexes name, and the time range the chunk indexes give. The MCAP spec makes
+//!   every one of these optional, and some writers' statistics are off (libmcap's once left out
+//!   a message at log time 0); any other file is scanned, which is slower but finds all of it,
+//!   and is no problem (foxglove's conformance suite, `schemas/tests/conformance.rs`).
+//! - Two things are refused with an error rather than reported as damage, since the file is
+//!   whole and skipping would read it as empty: a chunk compression the reader lacks
+//!   ([`Error::UnsupportedCompression`](crate::error::Error::UnsupportedCompression), at open
+//!   when the chunk indexes or the scan find it), and a message of a `cdr` channel that is a
+//!   zstd or LZ4 frame, i.e. a recording with per-message compression
+//!   ([`Error::MessageCompressed`](crate::error::Error::MessageCompressed), when the message is
+//!   read), as a rosbag2 directory whose metadata.yaml says `compression_mode: message` is.
 //!
 //! # Files
 //! The reader is written by idea: `types` (the public types) and `problems` ([`Problem`]);
@@ -66,6 +80,8 @@ mod writer;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_foreign;
 
 pub use problems::{Problem, ProblemKind};
 pub use reader::BagReader;

@@ -105,9 +105,9 @@ pub(super) fn plan_file(
                     fp.problems = problems;
                     return Ok(fp);
                 }
-                // Usable summary, but messages outside chunks or no statistics: scan.
+                // A whole summary that cannot plan the file alone: scan.
                 Ok(None) => {}
-                Err(SummaryError::Io(e)) => return Err(e),
+                Err(SummaryError::Fatal(e)) => return Err(e),
                 Err(SummaryError::Bad(detail)) => problems.push(fs.problem(
                     summary_start,
                     None,

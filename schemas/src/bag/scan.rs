@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 
 use mcap::records::{Channel, Record, SchemaHeader, op};
 
-use super::chunk::{chunk_time_range, decode_chunk};
+use super::chunk::{ChunkError, chunk_time_range, decode_chunk, unsupported};
 use super::file::FileState;
 use super::layout::{
     LOOSE_RUN_BYTES, MAX_RECORD_BYTES, MESSAGE_HEADER, PREFIX, parse_message, split_prefix,
@@ -181,9 +181,12 @@ impl Scan<'_> {
             contents.add(opcode, data)
         }) {
             Ok(()) => self.add_chunk(pos, PREFIX + len, contents),
-            Err(kind) => {
+            Err(ChunkError::Damaged(kind)) => {
                 let problem = self.fs.problem(pos, chunk_time_range(&body), kind);
                 self.fp.problems.push(problem);
+            }
+            Err(ChunkError::Unsupported(compression)) => {
+                return Err(unsupported(self.fs, pos, compression));
             }
         }
         Ok(())

@@ -2,8 +2,11 @@
 //! channels it holds and its log-time range, so no chunk is read at open; its statistics give
 //! the message counts.
 
+use std::collections::{BTreeSet, HashSet};
+
 use mcap::records::{ChunkIndex, MetadataIndex, Record, SchemaHeader, Statistics, op};
 
+use super::chunk::{COMPRESSIONS, unsupported};
 use super::file::FileState;
 use super::layout::{FOOTER_AND_MAGIC, MAX_RECORD_BYTES, PREFIX, split_prefix};
 use super::lengths::parse_record;
@@ -13,8 +16,9 @@ use crate::error::Error;
 
 /// Why a summary was not used.
 pub(super) enum SummaryError {
-    /// Reading the file failed: the recording cannot be read at all.
-    Io(Error),
+    /// The recording cannot be read at all: reading the file failed, or a chunk index names a
+    /// compression this reader does not have.
+    Fatal(Error),
     /// The summary is damaged (what is wrong): the file is scanned instead.
     Bad(String),
 }
@@ -30,19 +34,29 @@ struct Summary {
 }
 
 /// Plans a file from the summary section that starts at `summary_start` and ends at the
-/// footer. `Ok(None)`: the summary is whole but cannot plan the file (no statistics, or
-/// messages outside chunks), which is then scanned.
+/// footer. `Ok(None)`: the summary is whole but cannot plan the file alone, which is then
+/// scanned (see [`Summary::plans_alone`]).
 pub(super) fn plan_from_summary(
     fs: &mut FileState,
     summary_start: u64,
     max_chunk: u64,
 ) -> Result<Option<FilePlan>, SummaryError> {
     let summary = read_summary(fs, summary_start, max_chunk)?;
-    let Some(stats) = summary.stats else {
+    let Some(time_range) = summary.plans_alone() else {
         return Ok(None);
     };
-    if summary.chunk_indexes.is_empty() && stats.message_count > 0 {
-        return Ok(None);
+    // A compression this reader lacks refuses the file now, before any chunk is read.
+    if let Some(ci) = summary
+        .chunk_indexes
+        .iter()
+        .find(|ci| !COMPRESSIONS.contains(&ci.compression.as_str()))
+    {
+        let offset = ci.chunk_start_offset;
+        return Err(SummaryError::Fatal(unsupported(
+            fs,
+            offset,
+            ci.compression.clone(),
+        )));
     }
     for (header, data) in summary.schemas {
         fs.add_schema(header.id, header.name, header.encoding, &data);
@@ -59,14 +73,82 @@ pub(super) fn plan_from_summary(
         &mut problems,
     );
     let metadata = read_indexed_metadata(fs, &summary.metadata_indexes, &mut problems)?;
+    let counts = summary.stats.map(|st| st.channel_message_counts);
     Ok(Some(FilePlan {
         plans,
         problems,
         metadata,
-        counts: stats.channel_message_counts.into_iter().collect(),
-        time_range: (stats.message_count > 0)
-            .then_some((stats.message_start_time, stats.message_end_time)),
+        counts: counts.unwrap_or_default().into_iter().collect(),
+        time_range,
     }))
+}
+
+impl Summary {
+    /// Whether the summary alone can plan the file, and if so the log-time range of its
+    /// messages (`Some(None)`: it has none).
+    ///
+    /// Most of a summary is optional (the conformance suite's variants leave out every part in
+    /// turn), so it plans alone only when its Statistics record is there and everything agrees
+    /// with it: a chunk index per chunk, and chunks for the messages; a Channel record for each
+    /// channel, with its Schema record (the repeats of both are optional: without them the
+    /// definitions are only in the data section); a metadata index per Metadata record; the
+    /// per-channel counts adding up to the message count and naming the channels that the
+    /// chunk indexes name; the message time range equal to the one the chunk indexes give (some
+    /// writers' statistics leave out a message at log time 0). Otherwise the file is scanned,
+    /// which finds all of it.
+    fn plans_alone(&self) -> Option<Option<(u64, u64)>> {
+        let stats = self.stats.as_ref()?;
+        let channels: HashSet<u16> = self.channels.iter().map(|c| c.id).collect();
+        let schemas: HashSet<u16> = self.schemas.iter().map(|(h, _)| h.id).collect();
+        let chunk_count = usize::try_from(stats.chunk_count).ok()?;
+        let counted: u64 = stats.channel_message_counts.values().sum();
+        let indexed: BTreeSet<u16> = self
+            .chunk_indexes
+            .iter()
+            .flat_map(|ci| ci.message_index_offsets.keys().copied())
+            .collect();
+        let with_messages: BTreeSet<u16> = stats
+            .channel_message_counts
+            .iter()
+            .filter(|&(_, &n)| n > 0)
+            .map(|(&id, _)| id)
+            .collect();
+        let every_chunk_indexes_messages = self
+            .chunk_indexes
+            .iter()
+            .all(|ci| !ci.message_index_offsets.is_empty());
+        let complete = self.chunk_indexes.len() == chunk_count
+            && (stats.message_count == 0 || !self.chunk_indexes.is_empty())
+            && counted == stats.message_count
+            && channels.len() >= usize::try_from(stats.channel_count).ok()?
+            && with_messages.iter().all(|id| channels.contains(id))
+            && indexed.iter().all(|id| channels.contains(id))
+            && self
+                .channels
+                .iter()
+                .all(|c| c.schema_id == 0 || schemas.contains(&c.schema_id))
+            && schemas.len() >= usize::from(stats.schema_count)
+            && self.metadata_indexes.len() >= usize::try_from(stats.metadata_count).ok()?
+            && (!every_chunk_indexes_messages || indexed == with_messages);
+        if !complete {
+            return None;
+        }
+        if stats.message_count == 0 {
+            return Some(None);
+        }
+        let start = self
+            .chunk_indexes
+            .iter()
+            .map(|ci| ci.message_start_time)
+            .min()?;
+        let end = self
+            .chunk_indexes
+            .iter()
+            .map(|ci| ci.message_end_time)
+            .max()?;
+        let agree = (start, end) == (stats.message_start_time, stats.message_end_time);
+        agree.then_some(Some((start, end)))
+    }
 }
 
 /// Reads the summary section, checks its CRC, and parses the records the plan needs, record by
@@ -88,7 +170,7 @@ fn read_summary(
     let crc_len = summary_len + PREFIX + 16;
     let mut buf = fs
         .read_vec(summary_start, crc_len + 4)
-        .map_err(SummaryError::Io)?;
+        .map_err(SummaryError::Fatal)?;
     let saved = u32::from_le_bytes([
         buf[crc_len as usize],
         buf[crc_len as usize + 1],
@@ -234,7 +316,7 @@ fn read_indexed_metadata(
         }
         let buf = fs
             .read_vec(mi.offset, mi.length)
-            .map_err(SummaryError::Io)?;
+            .map_err(SummaryError::Fatal)?;
         let (opcode, len) = split_prefix(&buf);
         if opcode != op::METADATA || len != mi.length - PREFIX {
             problems.push(fs.problem(

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::op;
 
+use super::chunk::ChunkError;
 use super::metadata_yaml::{BagMetadata, FileMetadata, TopicMetadata};
 use super::*;
 use crate::error::Error;
@@ -679,7 +680,10 @@ fn hostile_lengths_are_damage_not_allocations() {
     inner.extend_from_slice(&[0u8; 30]);
     let body = chunk_body(&inner, inner.len() as u64);
     let err = chunk::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
-    assert!(matches!(err, ProblemKind::BadChunk { .. }), "{err:?}");
+    assert!(
+        matches!(err, ChunkError::Damaged(ProblemKind::BadChunk { .. })),
+        "{err:?}"
+    );
 
     // Regression (fuzzing): a record one byte longer than the chunk's records, which made
     // mcap's reader subtract past zero (a panic with overflow checks on).
@@ -690,7 +694,7 @@ fn hostile_lengths_are_damage_not_allocations() {
     long_body.extend_from_slice(&[0u8; 8]); // bytes after the records, inside the chunk record
     let err = chunk::decode_chunk_for_test(&long_body, 256 << 20).unwrap_err();
     assert!(
-        matches!(&err, ProblemKind::BadChunk { detail } if detail.contains("runs past")),
+        matches!(&err, ChunkError::Damaged(ProblemKind::BadChunk { detail }) if detail.contains("runs past")),
         "{err:?}"
     );
 
@@ -699,10 +703,10 @@ fn hostile_lengths_are_damage_not_allocations() {
     let err = chunk::decode_chunk_for_test(&body, 256 << 20).unwrap_err();
     assert_eq!(
         err,
-        ProblemKind::ChunkTooLarge {
+        ChunkError::Damaged(ProblemKind::ChunkTooLarge {
             size: 1 << 40,
             limit: 256 << 20
-        }
+        })
     );
 
     // The same in a file: reported with the file and offset, reading goes on.
@@ -898,7 +902,8 @@ fn decode_errors_carry_file_topic_and_offset() {
 }
 
 /// Every truncation and many single-byte corruptions of a small recording: never a panic, never
-/// an error other than the file's own (bad magic), and every whole message before a cut read.
+/// an error other than the file's own (bad magic, or a chunk compression made unknown, which is
+/// refused at open), and every whole message before a cut read.
 #[test]
 fn hostile_mutations_never_panic() {
     let dir = tempfile::tempdir().unwrap();
@@ -912,7 +917,7 @@ fn hostile_mutations_never_panic() {
     let check = |data: &[u8], what: &str| {
         std::fs::write(&target, data).unwrap();
         match BagReader::open(&target, ReadOptions::default().with_topics(["/a"])) {
-            Err(Error::BadMagic { .. }) => {}
+            Err(Error::BadMagic { .. } | Error::UnsupportedCompression { .. }) => {}
             Err(e) => panic!("{what}: {e}"),
             Ok(reader) => {
                 let mut last = 0;
