@@ -90,6 +90,19 @@ pub enum SchemaError {
         /// The section kind found (`"IDL:"`).
         found: String,
     },
+    /// The text is a service's or an action's definition (`---` between its parts), not a
+    /// message's: rosbag2 records a service's event topic (`pkg/srv/Name_Event`) with the
+    /// `.srv` text as its schema.
+    #[error(
+        "schema of {root}: line {line}: `---` divides a service's or an action's parts: a .srv \
+         or .action definition, not a message's"
+    )]
+    ServiceOrAction {
+        /// The schema's top-level type.
+        root: String,
+        /// 1-based line number of the first `---`.
+        line: usize,
+    },
     /// A type name that is not `pkg/Type` or `pkg/msg/Type`.
     #[error("`{name}` is not a message type name (pkg/msg/Type)")]
     BadTypeName {
@@ -287,10 +300,7 @@ impl Plan {
         })?;
         let sections = parse_sections(&root, schema_text)?;
         let mut plan = Resolver::new(&root, sections).resolve_root()?;
-        plan.in_msg_namespace = !matches!(
-            type_name.trim().split('/').collect::<Vec<_>>().as_slice(),
-            [_, namespace, _] if *namespace != "msg"
-        );
+        plan.in_msg_namespace = msg_type_name(type_name).is_some();
         Ok(plan)
     }
 
@@ -344,6 +354,33 @@ fn same_struct(a: &Plan, ai: usize, b: &Plan, bi: usize) -> bool {
                     (x, y) => x == y,
                 }
         })
+}
+
+/// The one spelling of a message type's name, `pkg/msg/Type`, for a name as recordings carry
+/// it: `pkg/msg/Type`, or `pkg/Type` as ROS 1-style bags and some writers put it (the MCAP
+/// Schema record's name). `None` for a name that is not a message type's: another namespace
+/// (`pkg/srv/Name_Event`, `pkg/action/…`), or not `package/Name` at all. Two names are the same
+/// type exactly when this gives the same `Some`; [`RosMessage::is_type_name`] uses it
+/// (`graspbag inspect` and ingest alike).
+///
+/// [`RosMessage::is_type_name`]: crate::msgs::RosMessage::is_type_name
+///
+/// ```
+/// use schemas::ros2msg::msg_type_name;
+/// let full = Some("graspbag_msgs/msg/TrialEvent".to_string());
+/// assert_eq!(msg_type_name("graspbag_msgs/TrialEvent"), full);
+/// assert_eq!(msg_type_name("graspbag_msgs/msg/TrialEvent"), full);
+/// assert_eq!(msg_type_name("example_interfaces/srv/AddTwoInts_Event"), None);
+/// assert_eq!(msg_type_name("TrialEvent"), None);
+/// ```
+pub fn msg_type_name(name: &str) -> Option<String> {
+    let parts: Vec<&str> = name.trim().split('/').collect();
+    match parts.as_slice() {
+        [package, name] | [package, "msg", name] if is_ident(package) && is_ident(name) => {
+            Some(format!("{package}/msg/{name}"))
+        }
+        _ => None,
+    }
 }
 
 /// `pkg/Type`, the key under which sections and references meet.
@@ -465,6 +502,12 @@ fn parse_sections(root: &TypeKey, text: &str) -> Result<Vec<Section>, SchemaErro
         }
         if line.is_empty() || line.starts_with('#') {
             continue;
+        }
+        if line == "---" {
+            return Err(SchemaError::ServiceOrAction {
+                root: root_name,
+                line: line_no,
+            });
         }
         let section = sections
             .last_mut()

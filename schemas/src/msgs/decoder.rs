@@ -8,7 +8,7 @@ use super::definitions::{our_plan, schema_text};
 use super::fields::mismatch;
 use crate::cdr::{CdrReader, CdrWriter, DecodeError, Endianness};
 use crate::dynamic::{StructValue, Value};
-use crate::ros2msg::{Arity, ElemType, Plan, SchemaError};
+use crate::ros2msg::{Arity, ElemType, Plan, SchemaError, msg_type_name};
 
 /// A ROS 2 message type with a hand-written CDR codec.
 ///
@@ -59,6 +59,19 @@ pub trait RosMessage: Sized + Clone + Send + Sync + 'static {
     /// The decoding plan of our own schema.
     fn plan() -> &'static Plan {
         our_plan(Self::TYPE_NAME)
+    }
+
+    /// Whether a recording's type name `name` (an MCAP Schema record's name) names this type:
+    /// `pkg/msg/Type` or `pkg/Type`, by the one rule of [`msg_type_name`].
+    ///
+    /// ```
+    /// use schemas::msgs::{RosMessage, TrialEvent};
+    /// assert!(TrialEvent::is_type_name("graspbag_msgs/TrialEvent"));
+    /// assert!(TrialEvent::is_type_name("graspbag_msgs/msg/TrialEvent"));
+    /// assert!(!TrialEvent::is_type_name("graspbag_msgs/srv/TrialEvent"));
+    /// ```
+    fn is_type_name(name: &str) -> bool {
+        msg_type_name(name).is_some_and(|full| full == Self::TYPE_NAME)
     }
 }
 

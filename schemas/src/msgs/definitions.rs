@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::sync::OnceLock;
 
-use crate::ros2msg::Plan;
+use crate::ros2msg::{Plan, msg_type_name};
 
 /// `graspbag_msgs/msg/Contact`, as in `schemas/msg/Contact.msg`.
 pub const CONTACT_MSG: &str = include_str!("../../msg/Contact.msg");
@@ -45,13 +45,9 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("geometry_msgs/Quaternion", QUATERNION_MSG),
 ];
 
-/// `pkg/msg/Type` or `pkg/Type` → `pkg/Type`.
+/// `pkg/msg/Type` or `pkg/Type` → `pkg/Type` (by [`msg_type_name`]'s rule).
 fn short_name(type_name: &str) -> Option<String> {
-    let parts: Vec<&str> = type_name.split('/').collect();
-    match parts.as_slice() {
-        [p, n] | [p, "msg", n] => Some(format!("{p}/{n}")),
-        _ => None,
-    }
+    msg_type_name(type_name).map(|full| full.replacen("/msg/", "/", 1))
 }
 
 fn definition(short: &str) -> Option<&'static str> {

@@ -219,3 +219,49 @@ fn bad_type_name() {
         Err(SchemaError::BadTypeName { .. })
     ));
 }
+
+/// rosbag2 records a service's event topic with the `.srv` text: a `---` line, which was a
+/// syntax error "expected a type and a field name"; it is refused by what it is.
+#[test]
+fn a_service_definition_is_named_as_such() {
+    let e = Plan::from_schema(
+        "example_interfaces/srv/AddTwoInts_Event",
+        "int64 a\nint64 b\n---\nint64 sum\n",
+    )
+    .unwrap_err();
+    assert_eq!(
+        e,
+        SchemaError::ServiceOrAction {
+            root: "example_interfaces/msg/AddTwoInts_Event".into(),
+            line: 3
+        }
+    );
+    assert!(e.to_string().contains(".srv"), "{e}");
+}
+
+/// One rule for type names: `pkg/Type` and `pkg/msg/Type` are the same message type, other
+/// namespaces are not message types.
+#[test]
+fn message_type_names_have_one_spelling() {
+    for name in ["pkg/T", "pkg/msg/T", " pkg/msg/T "] {
+        assert_eq!(msg_type_name(name).as_deref(), Some("pkg/msg/T"), "{name}");
+    }
+    for name in [
+        "pkg/srv/T",
+        "pkg/action/T",
+        "T",
+        "pkg/msg/T/U",
+        "pkg/",
+        "9pkg/T",
+        "",
+    ] {
+        assert_eq!(msg_type_name(name), None, "{name}");
+    }
+    let srv = Plan::from_schema("pkg/srv/T_Request", "int8 x\n").unwrap();
+    assert!(!srv.in_msg_namespace);
+    assert!(
+        Plan::from_schema("pkg/T", "int8 x\n")
+            .unwrap()
+            .in_msg_namespace
+    );
+}
