@@ -1,7 +1,7 @@
 //! Recoverable damage: a [`Problem`] names the file, the byte offset and the [`ProblemKind`].
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// What kind of damage.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -79,9 +79,35 @@ pub struct Problem {
     pub kind: ProblemKind,
 }
 
-impl fmt::Display for Problem {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: at byte {}: ", self.file.display(), self.offset)?;
+impl Problem {
+    /// The problem as text for a message that names the recording at `recording` already
+    /// (ingest's warnings, `F: …`): the file is left out when it is the recording itself (a
+    /// bare `.mcap`), named by its file name when it is one of the recording's files (a rosbag2
+    /// directory's), and by its path otherwise. [`Display`](fmt::Display) always names it.
+    ///
+    /// ```
+    /// use std::path::{Path, PathBuf};
+    /// use schemas::bag::{Problem, ProblemKind};
+    /// let p = Problem {
+    ///     file: PathBuf::from("bag/bag_0.mcap"),
+    ///     offset: 9,
+    ///     time_range: None,
+    ///     kind: ProblemKind::NoFooter,
+    /// };
+    /// assert!(p.to_string().starts_with("bag/bag_0.mcap: at byte 9: file ends"));
+    /// assert!(p.within(Path::new("bag")).to_string().starts_with("bag_0.mcap: at byte 9: "));
+    /// assert!(p.within(Path::new("bag/bag_0.mcap")).to_string().starts_with("at byte 9: "));
+    /// ```
+    pub fn within<'a>(&'a self, recording: &'a Path) -> impl fmt::Display + 'a {
+        ProblemWithin {
+            problem: self,
+            recording,
+        }
+    }
+
+    /// "at byte N: what (log times …)".
+    fn write_where_and_what(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "at byte {}: ", self.offset)?;
         match &self.kind {
             ProblemKind::Truncated { needed, available } => write!(
                 f,
@@ -122,5 +148,33 @@ impl fmt::Display for Problem {
             }
         }
         Ok(())
+    }
+}
+
+impl fmt::Display for Problem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: ", self.file.display())?;
+        self.write_where_and_what(f)
+    }
+}
+
+/// [`Problem::within`].
+struct ProblemWithin<'a> {
+    problem: &'a Problem,
+    recording: &'a Path,
+}
+
+impl fmt::Display for ProblemWithin<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let file = &self.problem.file;
+        if file != self.recording {
+            match file.file_name() {
+                Some(name) if file.parent() == Some(self.recording) => {
+                    write!(f, "{}: ", Path::new(name).display())?
+                }
+                _ => write!(f, "{}: ", file.display())?,
+            }
+        }
+        self.problem.write_where_and_what(f)
     }
 }
