@@ -84,7 +84,7 @@ mod tests;
 mod tests_foreign;
 
 pub use problems::{Problem, ProblemKind};
-pub use reader::BagReader;
+pub use reader::{BagReader, RecordingFiles, recording_files};
 pub use types::{BagInfo, BagMessage, ChannelInfo, Event, ReadOptions, ReadStats, TopicInfo};
 pub use writer::{ChannelId, LIBRARY, RecordOptions, Recorder, RecordingSummary};
 

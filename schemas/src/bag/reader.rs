@@ -58,7 +58,10 @@ impl BagReader {
     /// no error: it shows in [`BagInfo::problems`] and as [`Event::Problem`](super::Event::Problem).
     pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, Error> {
         let path = path.as_ref();
-        let (paths, bag_metadata) = recording_files(path)?;
+        let RecordingFiles {
+            files: paths,
+            metadata: bag_metadata,
+        } = recording_files(path)?;
         let mut files = Vec::new();
         let mut info = BagInfo {
             path: path.to_path_buf(),
@@ -145,11 +148,32 @@ impl BagReader {
     }
 }
 
-/// The .mcap files of a recording, in order, and a rosbag2 directory's parsed metadata.yaml.
-fn recording_files(path: &Path) -> Result<(Vec<PathBuf>, Option<BagMetadata>), Error> {
+/// The files of a recording, as [`recording_files`] finds them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordingFiles {
+    /// Its .mcap files, in order: the file itself, or a rosbag2 directory's files in
+    /// `relative_file_paths` order.
+    pub files: Vec<PathBuf>,
+    /// A rosbag2 directory's parsed metadata.yaml.
+    pub metadata: Option<BagMetadata>,
+}
+
+/// The .mcap files of the recording at `path` (a bare .mcap, or a rosbag2 directory), as
+/// [`BagReader::open`] reads them: the one rule for what a recording is, for anything else that
+/// reads its files (ingest hashes them).
+///
+/// Errors: the path is not there ([`Error::NotFound`]); a directory without metadata.yaml
+/// ([`Error::NotABag`]); a metadata.yaml that does not parse, names another storage plugin or
+/// per-file/per-message compression, or names files that are not there. Each file of a
+/// directory is looked for by its file name, in the directory (as rosbag2 and rosbags do: old
+/// bags wrote "bag/bag_0.mcap").
+pub fn recording_files(path: &Path) -> Result<RecordingFiles, Error> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if !meta.is_dir() {
-        return Ok((vec![path.to_path_buf()], None));
+        return Ok(RecordingFiles {
+            files: vec![path.to_path_buf()],
+            metadata: None,
+        });
     }
     let yaml = path.join("metadata.yaml");
     if !yaml.exists() {
@@ -178,8 +202,6 @@ fn recording_files(path: &Path) -> Result<(Vec<PathBuf>, Option<BagMetadata>), E
     let mut paths = Vec::new();
     let mut missing = Vec::new();
     for rel in &md.relative_file_paths {
-        // As rosbag2 and rosbags do: the file name, in the bag directory (old bags wrote
-        // "bag/bag_0.mcap").
         let name = Path::new(rel).file_name().map(Path::new);
         match name {
             Some(name) if path.join(name).is_file() => paths.push(path.join(name)),
@@ -192,5 +214,8 @@ fn recording_files(path: &Path) -> Result<(Vec<PathBuf>, Option<BagMetadata>), E
             missing,
         });
     }
-    Ok((paths, Some(md)))
+    Ok(RecordingFiles {
+        files: paths,
+        metadata: Some(md),
+    })
 }

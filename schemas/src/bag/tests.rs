@@ -952,3 +952,34 @@ fn hostile_mutations_never_panic() {
         check(&m, &format!("byte {at} changed"));
     }
 }
+
+/// The reader's rule for what a recording's files are is a function of its own, for ingest to
+/// hash the same files: a directory without metadata.yaml is `NotABag` there too.
+#[test]
+fn recording_files_are_the_files_the_reader_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let bare = dir.path().join("bare.mcap");
+    record(&bare, RecordOptions::default(), &many("/a", 1, 2));
+    let files = recording_files(&bare).unwrap();
+    assert_eq!((files.files, files.metadata), (vec![bare.clone()], None));
+
+    let bag = split_bag(
+        dir.path(),
+        "split",
+        &[many("/a", 10, 3), many("/a", 100, 3)],
+    );
+    let files = recording_files(&bag).unwrap();
+    let info = BagReader::open(&bag, ReadOptions::default())
+        .unwrap()
+        .info()
+        .clone();
+    assert_eq!(files.files, info.files);
+    assert_eq!(files.metadata, info.bag_metadata);
+
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    assert!(matches!(
+        recording_files(&empty),
+        Err(Error::NotABag { .. })
+    ));
+}
