@@ -36,6 +36,23 @@ struct Message {
 struct Expected {
     messages: Vec<Message>,
     metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// The variant's features (`ch`, `chx`, `st`, `rch`, …).
+    features: Vec<String>,
+}
+
+impl Expected {
+    /// Whether the summary holds all the reader needs to plan without reading a chunk: chunk
+    /// indexes, statistics, the channels and schemas repeated, and a metadata index when there
+    /// is metadata.
+    fn plans_from_the_summary(&self) -> bool {
+        let has = |f: &str| self.features.iter().any(|x| x == f);
+        has("ch")
+            && has("chx")
+            && has("st")
+            && has("rch")
+            && has("rsh")
+            && (self.metadata.is_empty() || has("mdx"))
+    }
 }
 
 fn field<'a>(record: &'a Value, name: &str) -> Result<&'a Value, String> {
@@ -119,7 +136,21 @@ fn expected(json: &Path) -> Result<Expected, String> {
         }
     }
     messages.sort_by_key(|m| m.log_time);
-    Ok(Expected { messages, metadata })
+    let features = doc["meta"]["variant"]["features"]
+        .as_array()
+        .ok_or("no meta.variant.features")?
+        .iter()
+        .map(|f| {
+            f.as_str()
+                .map(str::to_owned)
+                .ok_or("a feature is not a string")
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(Expected {
+        messages,
+        metadata,
+        features,
+    })
 }
 
 /// Reads one file and compares it with its `.json`.
@@ -127,6 +158,13 @@ fn check(file: &Path) -> Result<(), String> {
     let want = expected(&file.with_extension("json"))?;
     let reader = BagReader::open(file, ReadOptions::default()).map_err(|e| format!("{e:#}"))?;
     let info = reader.info().clone();
+    // The fast path is taken where it can be, and read right (not only the scan).
+    let scanned = reader.stats().chunks_scanned;
+    if want.plans_from_the_summary() && scanned > 0 {
+        return Err(format!(
+            "the summary has all the reader needs, yet it scanned {scanned} chunks"
+        ));
+    }
     let mut got = Vec::new();
     for event in reader {
         match event.map_err(|e| format!("{e:#}"))? {

@@ -93,9 +93,10 @@ impl Summary {
     /// channel, with its Schema record (the repeats of both are optional: without them the
     /// definitions are only in the data section); a metadata index per Metadata record; the
     /// per-channel counts adding up to the message count and naming the channels that the
-    /// chunk indexes name; the message time range equal to the one the chunk indexes give (some
-    /// writers' statistics leave out a message at log time 0). Otherwise the file is scanned,
-    /// which finds all of it.
+    /// chunk indexes' message indexes name (when there are any); the message time range equal to
+    /// the one the chunk indexes give (some writers' statistics leave out a message at log time
+    /// 0), a chunk of definitions only (times 0, no message index) left out. Otherwise the file
+    /// is scanned, which finds all of it.
     fn plans_alone(&self) -> Option<Option<(u64, u64)>> {
         let stats = self.stats.as_ref()?;
         let channels: HashSet<u16> = self.channels.iter().map(|c| c.id).collect();
@@ -113,10 +114,6 @@ impl Summary {
             .filter(|&(_, &n)| n > 0)
             .map(|(&id, _)| id)
             .collect();
-        let every_chunk_indexes_messages = self
-            .chunk_indexes
-            .iter()
-            .all(|ci| !ci.message_index_offsets.is_empty());
         let complete = self.chunk_indexes.len() == chunk_count
             && (stats.message_count == 0 || !self.chunk_indexes.is_empty())
             && counted == stats.message_count
@@ -129,23 +126,22 @@ impl Summary {
                 .all(|c| c.schema_id == 0 || schemas.contains(&c.schema_id))
             && schemas.len() >= usize::from(stats.schema_count)
             && self.metadata_indexes.len() >= usize::try_from(stats.metadata_count).ok()?
-            && (!every_chunk_indexes_messages || indexed == with_messages);
+            && (indexed.is_empty() || indexed == with_messages);
         if !complete {
             return None;
         }
         if stats.message_count == 0 {
             return Some(None);
         }
-        let start = self
-            .chunk_indexes
-            .iter()
-            .map(|ci| ci.message_start_time)
-            .min()?;
-        let end = self
-            .chunk_indexes
-            .iter()
-            .map(|ci| ci.message_end_time)
-            .max()?;
+        // A chunk of definitions only (no message index, times 0) holds no message.
+        let with_times = || {
+            self.chunk_indexes.iter().filter(|ci| {
+                !ci.message_index_offsets.is_empty()
+                    || (ci.message_start_time, ci.message_end_time) != (0, 0)
+            })
+        };
+        let start = with_times().map(|ci| ci.message_start_time).min()?;
+        let end = with_times().map(|ci| ci.message_end_time).max()?;
         let agree = (start, end) == (stats.message_start_time, stats.message_end_time);
         agree.then_some(Some((start, end)))
     }

@@ -320,3 +320,21 @@ fn a_message_compressed_recording_is_refused_by_name() {
     let (_, msgs, problems) = read_all(&other, ReadOptions::default());
     assert_eq!((msgs.len(), problems.len()), (30, 0));
 }
+
+/// Our recorder's files (and mcap's writer's) begin with a chunk of definitions only, whose
+/// index has times 0 and no message index: that is no disagreement with the statistics, and the
+/// fast path holds (a fixture of `graspbag simulate` was scanned at open).
+#[test]
+fn a_chunk_of_definitions_only_keeps_the_fast_path() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../fixtures/replay/recordings/explore-s11-0000/explore-s11-0000_0.mcap");
+    let summary = mcap::Summary::read(&std::fs::read(&path).unwrap())
+        .unwrap()
+        .unwrap();
+    let first = &summary.chunk_indexes[0];
+    assert_eq!((first.message_start_time, first.message_end_time), (0, 0));
+    assert!(first.message_index_offsets.is_empty());
+    let reader = BagReader::open(&path, ReadOptions::default()).unwrap();
+    assert_eq!(reader.stats().chunks_scanned, 0);
+    assert_eq!(reader.info().message_count, 2773);
+}
