@@ -21,7 +21,7 @@ use thiserror::Error;
 /// Size of the encapsulation header that starts every CDR payload.
 pub const HEADER_LEN: usize = 4;
 
-/// Trailing padding accepted after the last field of a payload (DESIGN.md §2).
+/// Trailing padding accepted after the last field of a payload (docs/design.md §2).
 pub const MAX_TRAILING_PADDING: usize = 3;
 
 /// Byte order of a plain CDR payload.

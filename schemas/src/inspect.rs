@@ -1,5 +1,5 @@
 //! What `graspbag inspect` tells about a recording: duration, topics, trials found and problems
-//! found (DESIGN.md §7).
+//! found (docs/design.md §7).
 //!
 //! Every message is read (damage in a chunk only shows when the chunk is read), but only the
 //! trial topic's messages are decoded, when its type is TrialEvent by

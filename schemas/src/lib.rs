@@ -2,7 +2,9 @@
 //!
 //! The `graspbag_msgs` ROS 2 message definitions (the `.msg` files in `schemas/msg/`), their Rust
 //! types, the CDR codec, a decoder driven by any `ros2msg` schema text, and rosbag2-compatible
-//! MCAP reading and writing (DESIGN.md §2).
+//! MCAP reading and writing (docs/design.md §2).
+//!
+//! Section numbers (§N) in this crate's docs are those of docs/design.md.
 //!
 //! - [`msgs`]: the message types, their schema texts as rosbag2 writes them, and
 //!   [`msgs::TypedDecoder`] (a fast path when a recording's layout is ours, by field name

@@ -17,7 +17,7 @@
 //!
 //! Why not a crate: the `mcap` crate handles the container only, and `ros2_message` (0.0.5)
 //! decodes little-endian CDR only, without the bounds checks before allocation and the byte
-//! offsets in errors that DESIGN.md asks for; the parser below is a few hundred lines.
+//! offsets in errors that docs/design.md asks for; the parser below is a few hundred lines.
 
 use std::collections::HashMap;
 use std::fmt;

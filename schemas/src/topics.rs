@@ -1,4 +1,4 @@
-//! The default topic names of the recording protocol (DESIGN.md §2). Every command that reads
+//! The default topic names of the recording protocol (docs/design.md §2). Every command that reads
 //! recordings can be told other names. Each is its message type's `DEFAULT_TOPIC`.
 
 use crate::bag::{ChannelId, Recorder};

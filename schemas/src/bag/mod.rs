@@ -1,5 +1,5 @@
 //! rosbag2-compatible MCAP recordings: the [`Recorder`] that writes them and the [`BagReader`]
-//! that streams them back (DESIGN.md §2).
+//! that streams them back (docs/design.md §2).
 //!
 //! A recording is a bare `.mcap` file or a rosbag2 directory (`metadata.yaml` plus one or more
 //! `.mcap` files, in `relative_file_paths` order). The layer is byte-level: it moves CDR payloads
@@ -94,7 +94,7 @@ pub const PROFILE: &str = "ros2";
 pub const SCHEMA_ENCODING: &str = "ros2msg";
 /// The message encoding of ROS 2 payloads.
 pub const MESSAGE_ENCODING: &str = "cdr";
-/// The name of graspbag's MCAP Metadata record (DESIGN §2).
+/// The name of graspbag's MCAP Metadata record (docs/design.md §2).
 pub const GRASPBAG_METADATA: &str = "graspbag";
 
 /// The `offered_qos_profiles` text rosbag2 Humble/Iron records for a reliable, volatile,

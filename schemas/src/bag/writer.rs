@@ -377,9 +377,9 @@ impl Recorder {
     }
 
     /// Writes an MCAP Metadata record `name` (for graspbag's own record, `graspbag`, with keys
-    /// `hand`, `controller`, `noise`, `simulator`, each a JSON object as a string: DESIGN §2).
-    /// It is written at once, so a recording cut short still carries it; readers take the last
-    /// record of a name.
+    /// `hand`, `controller`, `noise`, `simulator`, each a JSON object as a string: §2). It is
+    /// written at once, so a recording cut short still carries it; readers take the last record
+    /// of a name.
     pub fn set_metadata(
         &mut self,
         name: &str,

@@ -1,4 +1,4 @@
-//! The `graspbag_msgs` messages (DESIGN.md §2) and the standard ROS 2 types they use, as Rust
+//! The `graspbag_msgs` messages (docs/design.md §2) and the standard ROS 2 types they use, as Rust
 //! types with a hand-written CDR codec, their `.msg` texts, and their schema texts as rosbag2
 //! writes them.
 //!

@@ -41,14 +41,11 @@ fn ros2_package_copies_match() {
     }
 }
 
-/// The .msg files are DESIGN.md §2's blocks, verbatim (checked where the design is beside the
-/// checkout, as it is for developers and CI).
+/// The .msg files are docs/design.md §2's blocks, verbatim.
 #[test]
 fn msg_files_match_the_design() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/DESIGN.md");
-    let Ok(design) = std::fs::read_to_string(path) else {
-        return;
-    };
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/design.md");
+    let design = std::fs::read_to_string(path).expect("docs/design.md");
     let start = design
         .find("```\n# graspbag_msgs/msg/Contact")
         .expect("§2 message block")
@@ -60,7 +57,7 @@ fn msg_files_match_the_design() {
         .collect();
     assert_eq!(blocks.len(), ALL_MSGS.len());
     for (block, (name, text)) in blocks.iter().zip(ALL_MSGS) {
-        assert_eq!(block, text, "{name}.msg differs from DESIGN.md §2");
+        assert_eq!(block, text, "{name}.msg differs from docs/design.md §2");
     }
 }
 

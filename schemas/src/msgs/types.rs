@@ -19,7 +19,7 @@ pub struct Time {
 }
 
 impl Time {
-    /// The time in nanoseconds: `sec·1e9 + nanosec` (DESIGN.md §4's `stamp_ns`).
+    /// The time in nanoseconds: `sec·1e9 + nanosec` (docs/design.md §4's `stamp_ns`).
     pub fn as_nanos(self) -> i64 {
         i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
     }
@@ -328,7 +328,7 @@ pub struct TactileProbe {
 }
 
 impl TactileProbe {
-    /// The topic it is published on by default (DESIGN.md §2; every reader takes another).
+    /// The topic it is published on by default (docs/design.md §2; every reader takes another).
     pub const DEFAULT_TOPIC: &str = "/tactile/probe";
 }
 
@@ -388,7 +388,7 @@ impl ControllerEvent {
     pub const ACTIVATED: u8 = 0;
     /// The controller declared |ε̇| < δ at `probe_index`.
     pub const CONVERGED: u8 = 1;
-    /// The topic it is published on by default (DESIGN.md §2; every reader takes another).
+    /// The topic it is published on by default (docs/design.md §2; every reader takes another).
     pub const DEFAULT_TOPIC: &str = "/grasp/controller";
 }
 
@@ -433,7 +433,7 @@ pub struct ObjectDescription {
     pub label: String,
     /// Metres. Cylinder `[radius, height]`; cube `[x, y, z]` edges; prism `[a, b, c, height]`.
     pub dimensions: Vec<f64>,
-    /// The object frame in the hand frame (DESIGN.md §2 fixes each shape's frame).
+    /// The object frame in the hand frame (docs/design.md §2 fixes each shape's frame).
     pub pose: Pose,
     /// For `"mesh"` only.
     pub mesh_uri: String,
@@ -497,7 +497,7 @@ impl TrialEvent {
     pub const STARTED: u8 = 0;
     /// The trial ended; `mu0`, `score` and `end_reason` are set.
     pub const ENDED: u8 = 1;
-    /// The topic it is published on by default (DESIGN.md §2; every reader takes another).
+    /// The topic it is published on by default (docs/design.md §2; every reader takes another).
     pub const DEFAULT_TOPIC: &str = "/grasp/trial";
 }
 
