@@ -102,7 +102,11 @@ impl Summary {
         let channels: HashSet<u16> = self.channels.iter().map(|c| c.id).collect();
         let schemas: HashSet<u16> = self.schemas.iter().map(|(h, _)| h.id).collect();
         let chunk_count = usize::try_from(stats.chunk_count).ok()?;
-        let counted: u64 = stats.channel_message_counts.values().sum();
+        // Checked: the counts are the file's claims (a sum past u64::MAX is a disagreement).
+        let counted = stats
+            .channel_message_counts
+            .values()
+            .try_fold(0u64, |sum, &n| sum.checked_add(n));
         let indexed: BTreeSet<u16> = self
             .chunk_indexes
             .iter()
@@ -116,7 +120,7 @@ impl Summary {
             .collect();
         let complete = self.chunk_indexes.len() == chunk_count
             && (stats.message_count == 0 || !self.chunk_indexes.is_empty())
-            && counted == stats.message_count
+            && counted == Some(stats.message_count)
             && channels.len() >= usize::try_from(stats.channel_count).ok()?
             && with_messages.iter().all(|id| channels.contains(id))
             && indexed.iter().all(|id| channels.contains(id))

@@ -206,6 +206,19 @@ fn the_time_range_is_the_messages_when_the_statistics_contradict_the_chunk_index
     let reader = BagReader::open(&path, ReadOptions::default()).unwrap();
     assert!(reader.stats().chunks_scanned > 0);
     assert_eq!(reader.info().message_count, 30);
+
+    // Per-channel counts whose sum passes u64::MAX: a disagreement, not an overflow.
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[count..count + 8].copy_from_slice(&30u64.to_le_bytes());
+    let counts = count + 42 + 4; // the map's byte length, then (u16 id, u64 count) entries
+    for entry in 0..2 {
+        let at = counts + entry * 10 + 2;
+        bytes[at..at + 8].copy_from_slice(&(u64::MAX - 1).to_le_bytes());
+    }
+    std::fs::write(&path, &bytes).unwrap();
+    let reader = BagReader::open(&path, ReadOptions::default()).unwrap();
+    assert!(reader.stats().chunks_scanned > 0);
+    assert_eq!(reader.info().message_count, 30);
 }
 
 fn chunk_count(bytes: &[u8]) -> usize {
