@@ -444,11 +444,13 @@ fn read_every_message(recording: &Path) {
         if let Err(e) = plan.decode(&msg.data) {
             let _ = msg.decode_error(e).to_string();
         }
-        match msg.type_name() {
-            TactileProbe::TYPE_NAME => typed::<TactileProbe>(plan, &msg.data),
-            ControllerEvent::TYPE_NAME => typed::<ControllerEvent>(plan, &msg.data),
-            TrialEvent::TYPE_NAME => typed::<TrialEvent>(plan, &msg.data),
-            _ => {}
+        let name = msg.type_name();
+        if TactileProbe::is_type_name(name) {
+            typed::<TactileProbe>(plan, &msg.data);
+        } else if ControllerEvent::is_type_name(name) {
+            typed::<ControllerEvent>(plan, &msg.data);
+        } else if TrialEvent::is_type_name(name) {
+            typed::<TrialEvent>(plan, &msg.data);
         }
     }
 }
