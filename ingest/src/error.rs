@@ -136,6 +136,18 @@ pub enum Error {
         what: String,
     },
 
+    /// Not one message of the protocol topics decoded: there is nothing to ingest (an empty
+    /// session, every chunk damaged, every payload undecodable).
+    #[error("{path}: no message of {} decoded{}", topics.join(", "), first_problem.as_ref().map(|p| format!(" (first problem: {p})")).unwrap_or_default(), path = .path.display())]
+    NothingDecoded {
+        /// The recording.
+        path: PathBuf,
+        /// The topics read.
+        topics: Vec<String>,
+        /// The first thing the reader had to say, if anything.
+        first_problem: Option<String>,
+    },
+
     /// `export`: the recording is damaged (export reads whole recordings only).
     #[error("{path}: damaged recording: {what} (export reads whole recordings only)", path = .path.display())]
     ExportDamaged {

@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use schemas::bag::{self, BagReader, ProblemKind, ReadOptions};
-use schemas::msgs::{ControllerEvent, TactileProbe, TrialEvent, TypedDecoder};
+use schemas::msgs::{ControllerEvent, RosMessage, TactileProbe, TrialEvent, TypedDecoder};
 use schemas::ros2msg::SchemaError;
 use sha2::{Digest, Sha256};
 
@@ -82,14 +82,12 @@ pub fn session_name(path: &Path) -> String {
 
 /// Hashes a recording (a file, or a rosbag2 directory's files in relative_file_paths order).
 pub fn identify(path: &Path) -> Result<Identity, Error> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    let (size, sha256) = if meta.is_dir() {
-        let yaml = path.join("metadata.yaml");
-        let md = bag::metadata_yaml::BagMetadata::read(&yaml)?;
+    let files = bag::recording_files(path)?;
+    let (size, sha256) = if files.metadata.is_some() {
         let mut hasher = Sha256::new();
         let mut size = 0;
-        for rel in &md.relative_file_paths {
-            let (n, digest) = hash_file(&path.join(rel))?;
+        for file in &files.files {
+            let (n, digest) = hash_file(file)?;
             size += n;
             hasher.update(digest.as_bytes());
             hasher.update(b"\n");
@@ -187,6 +185,19 @@ fn plan(path: &Path, topic: Topic, channel: &bag::ChannelInfo) -> Result<Decoder
         )));
     }
     let t = &channel.type_name;
+    let expected = match topic {
+        Topic::Probe => TactileProbe::TYPE_NAME,
+        Topic::Controller => ControllerEvent::TYPE_NAME,
+        Topic::Trial => TrialEvent::TYPE_NAME,
+    };
+    let known = match topic {
+        Topic::Probe => TactileProbe::is_type_name(t),
+        Topic::Controller => ControllerEvent::is_type_name(t),
+        Topic::Trial => TrialEvent::is_type_name(t),
+    };
+    if !known {
+        return Err(fail(format!("type {t:?}, expected {expected:?}")));
+    }
     let text = &channel.schema_text;
     let err = |e| schema_error(path, &channel.topic, t, e);
     Ok(match topic {
@@ -445,8 +456,8 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
                     Ok(body) => rec.events.push(Event { log_time, body }),
                     Err(e) => {
                         let what = format!(
-                            "{}: at byte {offset}: topic {} (type {}): message at log time {log_time} does not decode: {e}",
-                            file.display(),
+                            "{}at byte {offset}: topic {} (type {}): message at log time {log_time} does not decode: {e}",
+                            file_within(path, &file),
                             channel.topic,
                             channel.type_name,
                         );
@@ -459,7 +470,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
                 }
             }
             bag::Event::Problem(p) => {
-                let what = p.to_string();
+                let what = p.within(path).to_string();
                 let range = match p.kind {
                     ProblemKind::BadSummary { .. } | ProblemKind::SummaryCut => {
                         rec.warnings.push(what);
@@ -481,7 +492,30 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     for d in &rec.damage {
         rec.warnings.push(d.what.clone());
     }
+    if rec.events.is_empty() {
+        return Err(Error::NothingDecoded {
+            path: path.to_owned(),
+            topics: wanted.iter().map(|(t, _)| t.to_string()).collect(),
+            first_problem: rec.warnings.first().cloned(),
+        });
+    }
     Ok(rec)
+}
+
+/// How a message that names the recording `path` already names `file` of it: not at all when
+/// it is the recording (a bare .mcap), by its file name when it is one of a rosbag2
+/// directory's files, else by its path ("F: " then).
+fn file_within(path: &Path, file: &Path) -> String {
+    if file == path {
+        String::new()
+    } else if file.parent() == Some(path) {
+        format!(
+            "{}: ",
+            file.file_name().map(Path::new).unwrap_or(file).display()
+        )
+    } else {
+        format!("{}: ", file.display())
+    }
 }
 
 #[cfg(test)]

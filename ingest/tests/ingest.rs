@@ -348,7 +348,15 @@ fn a_truncation_drops_exactly_the_trials_open_at_the_cut_chunk() {
             let path = tmp.path().join(format!("cut-{cut}.mcap"));
             std::fs::write(&path, &bytes[..cut as usize]).unwrap();
             let out = tmp.path().join(format!("ds-{cut}"));
-            let report = ingest_one(&path, &out).unwrap();
+            let report = match ingest_one(&path, &out) {
+                Ok(report) => report,
+                // A cut that leaves no message at all is refused, not an empty dataset.
+                Err(Error::NothingDecoded { .. }) if expected.is_empty() => {
+                    assert!(!out.exists(), "cut at {cut}: nothing written");
+                    continue;
+                }
+                Err(e) => panic!("cut at {cut}: {e}"),
+            };
             let (_, trials) = read_table(&out.join("trials.parquet"));
             assert_eq!(
                 u32s(&trials, "trial_id"),

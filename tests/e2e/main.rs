@@ -11,6 +11,7 @@
 mod cli;
 mod export;
 mod figures;
+mod foreign;
 mod offline;
 mod policy;
 mod replay;
