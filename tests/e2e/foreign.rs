@@ -38,19 +38,7 @@ fn messages_are_counted_when_the_summary_does_not_repeat_the_channels() {
 
 /// Writes 3 simulated trials with the three types named the ROS 1 way (`pkg/Type`).
 fn ros1_named_session(path: &Path) {
-    let sim = sim::Simulator::new(sim::SimSettings::default().with_seed(9)).unwrap();
-    let records: Vec<_> = (0..3)
-        .map(|index| {
-            grasp::trial::Environment::run_trial(
-                &sim,
-                grasp::trial::TrialSpec {
-                    index,
-                    family: None,
-                },
-                &mut grasp::policies::Native::new(),
-            )
-        })
-        .collect();
+    let (_, records) = simulated_trials(9, 3, grasp::policies::Native::new);
     let mut rec = Recorder::create(path, RecordOptions::default()).unwrap();
     let ros1 = |name: &str| name.replace("/msg/", "/");
     let channels = schemas::topics::Channels {

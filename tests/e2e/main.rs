@@ -14,6 +14,10 @@ mod figures;
 mod foreign;
 mod offline;
 mod policy;
+/// ingest's test recordings (the three protocol topics written by hand).
+#[path = "../../ingest/tests/support/mod.rs"]
+#[allow(dead_code)]
+mod recordings;
 mod replay;
 mod study;
 mod support;

@@ -168,3 +168,20 @@ pub fn redact(text: &str, tmp: Option<&Path>) -> String {
     }
     text.replace(path(root()), "[ROOT]")
 }
+
+/// `n` trials of the simulator's default world at `seed` under `policy`, from trial 0.
+pub fn simulated_trials<P: grasp::trial::Policy>(
+    seed: u64,
+    n: u32,
+    policy: impl Fn() -> P + Sync,
+) -> (sim::Simulator, Vec<grasp::trial::TrialRecord>) {
+    let sim = sim::Simulator::new(sim::SimSettings::default().with_seed(seed)).unwrap();
+    let specs: Vec<_> = (0..n)
+        .map(|index| grasp::trial::TrialSpec {
+            index,
+            family: None,
+        })
+        .collect();
+    let records = sim::run_trials(&sim, &specs, |_| policy());
+    (sim, records)
+}

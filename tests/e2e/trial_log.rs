@@ -12,8 +12,8 @@ use grasp::trial::{Action, Observation};
 use schemas::bag::{RecordOptions, Recorder};
 use schemas::dataset::{PROBES_FILE, Table};
 use schemas::msgs::{
-    Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
-    TactileProbe, Time, TrialEvent, Vector3,
+    ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage, TactileProbe,
+    Time, TrialEvent,
 };
 use schemas::topics::Topics;
 
@@ -24,29 +24,6 @@ fn header(t: u64) -> Header {
         stamp: Time::from_nanos(t as i64),
         frame_id: "hand".into(),
     }
-}
-
-/// Three fingers on a 3 cm cylinder, the thumb drifting with `k`.
-fn contacts(k: u32) -> Vec<Contact> {
-    let at = |finger: u8, angle: f64| {
-        let (s, c) = angle.sin_cos();
-        Contact {
-            finger,
-            in_contact: true,
-            position: Point {
-                x: 0.03 * c,
-                y: 0.03 * s,
-                z: 0.0,
-            },
-            normal: Vector3 { x: c, y: s, z: 0.0 },
-            normal_force: 0.07,
-        }
-    };
-    vec![
-        at(0, std::f64::consts::PI + 0.3 / (1.0 + f64::from(k))),
-        at(1, 0.2 + 0.01 * f64::from(k)),
-        at(2, -0.4),
-    ]
 }
 
 /// A bare recording of one trial in which the ACTIVATED of the switch names the probe of the
@@ -110,7 +87,7 @@ fn write_k_minus_one_layout(path: &Path) {
                 header,
                 trial_id: 0,
                 probe_index: k,
-                contacts: contacts(k),
+                contacts: crate::recordings::contacts(k),
             }
             .to_cdr()
         });
@@ -280,19 +257,7 @@ fn learn_re_probes_a_dataset_ingested_on_other_topics() {
         trial: "/hand/trial".into(),
     };
     // 20 explore trials on the hand's own topic names.
-    let sim = sim::Simulator::new(sim::SimSettings::default().with_seed(5)).unwrap();
-    let records: Vec<_> = (0..20)
-        .map(|index| {
-            grasp::trial::Environment::run_trial(
-                &sim,
-                grasp::trial::TrialSpec {
-                    index,
-                    family: None,
-                },
-                &mut grasp::policies::Explore::new(),
-            )
-        })
-        .collect();
+    let (sim, records) = simulated_trials(5, 20, grasp::policies::Explore::new);
     let bag = tmp.path().join("hand-0000");
     let mut rec = Recorder::create_bag(&bag, RecordOptions::default()).unwrap();
     let channels = topics.add_channels(&mut rec).unwrap();
