@@ -1,5 +1,5 @@
-//! foxglove/mcap's conformance suite (`shared/conformance/mcap/`, beside the repository: see
-//! `shared/conformance/README.md`) read with the reader `graspbag inspect` uses
+//! foxglove/mcap's conformance suite (`shared/conformance/mcap/`, beside the repository, with
+//! its own README there) read with the reader `graspbag inspect` uses
 //! ([`BagReader`] with default options, through [`schemas::inspect::inspect`] too).
 //!
 //! Every file is valid, whichever optional parts of the summary it lacks, so each must read
