@@ -44,7 +44,7 @@ pub struct LogCounts {
 
 /// A probe row of a trial, before its action is known: its observation when it is in a
 /// segment.
-pub(super) struct ProbeRow {
+pub(super) struct ProbeReading {
     pub(super) probe_index: u32,
     pub(super) in_segment: Option<(i32, Observation)>,
 }
@@ -52,7 +52,7 @@ pub(super) struct ProbeRow {
 /// The segments of a trial as probes.parquet materialises them: each segment's first and last
 /// probe row, its contact set, whether its last probe converged. `None` when a segment
 /// ordinal runs twice.
-fn segments_of(rows: &[ProbeRow]) -> Option<Vec<Segment>> {
+fn segments_of(rows: &[ProbeReading]) -> Option<Vec<Segment>> {
     let mut segments: Vec<(i32, Segment)> = Vec::new();
     for row in rows {
         let Some((ordinal, obs)) = row.in_segment else {
@@ -81,7 +81,7 @@ fn segments_of(rows: &[ProbeRow]) -> Option<Vec<Segment>> {
 /// Turns one trial's probe rows into its in-segment probes' (observation, action) pairs: the
 /// log's choices read back by [`Timeline::choice_across_gaps`] (docs/design.md §2a).
 pub(super) fn steps_of(
-    rows: Vec<ProbeRow>,
+    rows: Vec<ProbeReading>,
     end: Option<EndReason>,
 ) -> Vec<(Observation, Option<Action>)> {
     let Some(segments) = segments_of(&rows) else {
@@ -118,9 +118,9 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
     )?;
     let mut seen: HashSet<(String, u32)> = HashSet::new();
     let mut current: Option<(String, u32)> = None;
-    let mut rows: Vec<ProbeRow> = Vec::new();
+    let mut rows: Vec<ProbeReading> = Vec::new();
     let mut flush = |key: Option<(String, u32)>,
-                     rows: Vec<ProbeRow>,
+                     rows: Vec<ProbeReading>,
                      counts: &mut LogCounts|
      -> Result<(), E> {
         let Some((session, trial_id)) = key else {
@@ -199,7 +199,7 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
                     },
                 )),
             };
-            rows.push(ProbeRow {
+            rows.push(ProbeReading {
                 probe_index,
                 in_segment,
             });

@@ -13,7 +13,7 @@ use grasp::trial::{Action, EndReason, Observation};
 use parquet::arrow::ArrowWriter;
 use schemas::dataset::{PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
 
-use super::logged::{ProbeRow, steps_of};
+use super::logged::{ProbeReading, steps_of};
 use super::*;
 use crate::model::{FitSettings, MergeSettings};
 
@@ -215,7 +215,7 @@ fn the_logs_choices_are_read_back_by_2a() {
 
 #[test]
 fn the_last_probe_asks_no_action() {
-    let row = |k, converged| ProbeRow {
+    let row = |k, converged| ProbeReading {
         probe_index: k,
         in_segment: Some((
             0,

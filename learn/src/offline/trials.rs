@@ -12,14 +12,14 @@ use super::OfflineError;
 
 /// A trial's row of trials.parquet, as learning needs it.
 #[derive(Debug, Clone, PartialEq)]
-pub(super) struct TrialRow {
+pub(super) struct TrialOutcome {
     pub(super) label: Option<String>,
     pub(super) end_reason: Option<String>,
     pub(super) score: f64,
 }
 
 /// (session, trial id) → what is known of the trial.
-pub(super) type Trials = HashMap<String, HashMap<u32, TrialRow>>;
+pub(super) type Trials = HashMap<String, HashMap<u32, TrialOutcome>>;
 
 pub(super) fn read_trials(dir: &Path) -> Result<Trials, OfflineError> {
     let mut table = Table::open(
@@ -37,7 +37,7 @@ pub(super) fn read_trials(dir: &Path) -> Result<Trials, OfflineError> {
         let score = batch.column::<Float64Array>("score", "double")?;
         for i in 0..batch.rows() {
             let s = session.str(i)?;
-            let row = TrialRow {
+            let row = TrialOutcome {
                 label: label.opt(i).filter(|l| !l.is_empty()).map(str::to_owned),
                 end_reason: end.opt(i).map(str::to_owned),
                 score: score.get(i)?,
