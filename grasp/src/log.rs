@@ -525,21 +525,38 @@ impl LoggedTrial {
     /// the segment (NaN at its first probe, after a missing probe or an undefined ε),
     /// `converged` from the events. `None` when `k` is not recorded or in no segment.
     pub fn observation(&self, k: u32, ell: Real) -> Option<Observation> {
-        let contacts = self.contacts.get(&k)?;
-        let (_, seg) = self.timeline.segment_at(k)?;
-        let epsilon = epsilon_of(contacts, seg.contact_set, ell);
-        let previous = (k > seg.first_probe)
-            .then(|| self.contacts.get(&(k - 1)))
-            .flatten();
-        let epsilon_dot =
-            previous.map_or(Real::NAN, |p| epsilon - epsilon_of(p, seg.contact_set, ell));
-        Some(Observation {
-            probe_index: k,
-            contact_set: seg.contact_set,
-            epsilon,
-            epsilon_dot,
-            converged: seg.converged && seg.last_probe == k,
-        })
+        self.observations(ell).remove(&k)
+    }
+
+    /// Every observation the log makes ([`LoggedTrial::observation`]), by probe_index, in one
+    /// pass (each probe's ε computed once): the recorded probes that are in a segment.
+    pub fn observations(&self, ell: Real) -> BTreeMap<u32, Observation> {
+        let mut out = BTreeMap::new();
+        // (probe, segment ordinal, ε) of the previous in-segment probe.
+        let mut previous: Option<(u32, usize, Real)> = None;
+        for (&k, contacts) in &self.contacts {
+            let Some((ordinal, seg)) = self.timeline.segment_at(k) else {
+                previous = None;
+                continue;
+            };
+            let epsilon = epsilon_of(contacts, seg.contact_set, ell);
+            let epsilon_dot = match previous {
+                Some((p, o, e)) if o == ordinal && p + 1 == k => epsilon - e,
+                _ => Real::NAN,
+            };
+            previous = Some((k, ordinal, epsilon));
+            out.insert(
+                k,
+                Observation {
+                    probe_index: k,
+                    contact_set: seg.contact_set,
+                    epsilon,
+                    epsilon_dot,
+                    converged: seg.converged && seg.last_probe == k,
+                },
+            );
+        }
+        out
     }
 
     /// The logged steps 0 ..= `at_probe` as a trial record holds them: contacts, observations
@@ -554,6 +571,7 @@ impl LoggedTrial {
                 probe_index: at_probe,
             });
         }
+        let observations = self.observations(ell);
         let mut steps = Vec::with_capacity(at_probe as usize + 1);
         for k in 0..=at_probe {
             let Some(contacts) = self.contacts.get(&k) else {
@@ -562,7 +580,7 @@ impl LoggedTrial {
                     probe_index: k,
                 });
             };
-            let observation = self.observation(k, ell).ok_or(ReprobeError::NoController {
+            let observation = *observations.get(&k).ok_or(ReprobeError::NoController {
                 trial_id,
                 probe_index: k,
             })?;

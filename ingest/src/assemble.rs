@@ -318,9 +318,10 @@ fn assemble_trial(
 ) {
     let mut log = trial_log(trial_id, &mut t, &mut out.warnings);
     let timeline = &log.timeline;
+    let observations = log.observations(ELL);
 
     for (&k, probe) in &t.probes {
-        let observation = log.observation(k, ELL);
+        let observation = observations.get(&k);
         let segment = timeline.segment_at(k).map(|(ordinal, _)| ordinal as i32);
         out.probes.push(ProbeRow {
             trial_id,
@@ -344,8 +345,8 @@ fn assemble_trial(
             last_probe: seg.last_probe,
             n_probes: seg.last_probe - seg.first_probe + 1,
             converged: seg.converged,
-            epsilon_final: log
-                .observation(seg.last_probe, ELL)
+            epsilon_final: observations
+                .get(&seg.last_probe)
                 .map_or(Real::NAN, |o| o.epsilon),
         });
     }

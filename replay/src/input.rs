@@ -16,7 +16,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use grasp::trial::ReprobeError;
+use grasp::controller::ControllerSettings;
+use grasp::trial::{ReprobeError, Reprober};
 use ingest::{IngestOptions, RecordedTrial};
 use schemas::dataset::{Manifest, SourceEntry};
 use schemas::topics::Topics;
@@ -119,6 +120,22 @@ fn source_path(dataset: &Path, source: &SourceEntry) -> Result<PathBuf, Error> {
     Ok(path)
 }
 
+/// The re-prober of a recording's world: the simulator of `world`, with `controller` instead of
+/// the world's own controllers when given (replay runs the policy's).
+pub fn reprober(
+    mut world: SimSettings,
+    controller: Option<ControllerSettings>,
+) -> Result<Box<dyn Reprober>, ReprobeError> {
+    if let Some(c) = controller {
+        world.controller = c;
+    }
+    sim::Simulator::new(world)
+        .map(|sim| Box::new(sim) as Box<dyn Reprober>)
+        .map_err(|e| ReprobeError::BadWorld {
+            what: e.to_string(),
+        })
+}
+
 /// The world of a metadata record (each key's JSON, as ingest parses it).
 fn world(metadata: Option<&serde_json::Value>) -> Result<SimSettings, ReprobeError> {
     let Some(serde_json::Value::Object(map)) = metadata else {
@@ -156,13 +173,7 @@ pub fn dataset_reprobers(dataset: &Path) -> Result<learn::offline::Reprobers, Er
     for input in expand_inputs(&[dataset.to_owned()])? {
         let topics = input.topics.unwrap_or_default();
         let recording = read_recording(&input.path, &topics)?;
-        let reprober = recording.world.and_then(|world| {
-            sim::Simulator::new(world)
-                .map(|sim| Box::new(sim) as Box<dyn grasp::trial::Reprober>)
-                .map_err(|e| ReprobeError::BadWorld {
-                    what: e.to_string(),
-                })
-        });
+        let reprober = recording.world.and_then(|world| reprober(world, None));
         let trials = recording
             .trials
             .into_iter()

@@ -199,13 +199,7 @@ pub fn replay<P: ReplayPolicy>(
                 if let Some(note) = controller_note(path, &world.controller, &options.controller) {
                     notes.push(note);
                 }
-                let mut settings = world.clone();
-                settings.controller = options.controller;
-                sim::Simulator::new(settings)
-                    .map(|sim| Box::new(sim) as Box<dyn grasp::trial::Reprober>)
-                    .map_err(|e| grasp::trial::ReprobeError::BadWorld {
-                        what: format!("with the policy's controllers: {e}"),
-                    })
+                input::reprober(world.clone(), Some(options.controller))
             }
             Err(why) => Err(why.clone()),
         };

@@ -328,9 +328,10 @@ pub fn walk<P: ReplayPolicy>(
     }
 
     // Follow the log.
+    let observations = log.observations(cx.ell);
     let mut agreed = 1;
     for k in 0..MAX_PROBES {
-        let Some(observation) = log.observation(k, cx.ell) else {
+        let Some(&observation) = observations.get(&k) else {
             let why = if timeline.recorded(k) {
                 NoChoice::NotObserved { probe_index: k }
             } else {
