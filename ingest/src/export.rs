@@ -6,8 +6,7 @@
 //! operator notes — and a lab wants them beside the observation tables in pandas, polars or
 //! DuckDB. Export is strict: a schema it cannot plan, a message that does not decode, or damage
 //! the reader reports (a truncated tail, a bad chunk) is an error naming the file and where;
-//! nothing is written then. The output appears whole or not at all (a temporary file in its
-//! directory, renamed on success).
+//! nothing is written then. The output appears whole or not at all ([`schemas::atomic`]).
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -19,6 +18,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use schemas::arrow::MessageBatchBuilder;
+use schemas::atomic::AtomicFile;
 use schemas::bag::{self, BagReader, ReadOptions};
 use schemas::ros2msg::Plan;
 
@@ -49,7 +49,7 @@ fn time_fields() -> [Field; 2] {
 }
 
 struct Output {
-    tmp: tempfile::NamedTempFile,
+    tmp: AtomicFile,
     writer: ArrowWriter<File>,
     schema: SchemaRef,
 }
@@ -155,15 +155,7 @@ pub fn export_topic(recording: &Path, topic: &str, out: &Path) -> Result<ExportR
         source,
     };
     output.writer.close().map_err(parquet)?;
-    output
-        .tmp
-        .as_file()
-        .sync_all()
-        .map_err(|e| Error::io(out, e))?;
-    output
-        .tmp
-        .persist(out)
-        .map_err(|e| Error::io(out, e.error))?;
+    output.tmp.commit().map_err(|e| Error::io(out, e))?;
     Ok(ExportReport {
         out: out.to_owned(),
         type_name,
@@ -184,14 +176,7 @@ fn flush(
     };
     let messages = builder.finish();
     if output.is_none() {
-        let dir = match out.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let tmp = tempfile::Builder::new()
-            .prefix(".graspbag-export-")
-            .tempfile_in(dir)
-            .map_err(|e| Error::io(dir, e))?;
+        let tmp = AtomicFile::create(out).map_err(|e| Error::io(out, e))?;
         let fields: Vec<Field> = time_fields()
             .into_iter()
             .chain(
@@ -207,7 +192,7 @@ fn flush(
             .set_compression(Compression::ZSTD(ZstdLevel::default()))
             .set_max_row_group_row_count(Some(BATCH_ROWS))
             .build();
-        let file = tmp.reopen().map_err(|e| Error::io(tmp.path(), e))?;
+        let file = tmp.reopen().map_err(|e| Error::io(out, e))?;
         let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(parquet)?;
         *output = Some(Output {
             tmp,

@@ -77,7 +77,6 @@
 
 #![deny(missing_docs)]
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub mod figures;
@@ -166,38 +165,21 @@ pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
     std::fs::read_to_string(path).map_err(io)
 }
 
-/// Writes `bytes` into a temporary file beside `path`, synced, then renames it into place; on
-/// failure the temporary file is removed and `path` is left as it was. The one atomic writer of
-/// learn's files and the binary's (policy.json, models.json, the study's summary.json and
+/// Writes `bytes` to `path` through the one atomic writer, [`schemas::atomic`]: a temporary
+/// file beside it, synced, renamed into place; on failure `path` is left as it was. learn's files
+/// and the binary's go through it (policy.json, models.json, the study's summary.json and
 /// figures).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let io = |source| Error::Io {
+    if path.file_name().is_none() {
+        return Err(Error::Invalid {
+            path: Some(path.to_owned()),
+            reason: "not a file name".into(),
+        });
+    }
+    schemas::atomic::write(path, bytes).map_err(|source| Error::Io {
         path: path.to_owned(),
         source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| Error::Invalid {
-        path: Some(path.to_owned()),
-        reason: "not a file name".into(),
-    })?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    })
 }
 
 #[cfg(test)]

@@ -18,6 +18,8 @@
 //! complete; nothing is left behind on failure.
 
 use std::path::Path;
+
+use schemas::atomic::AtomicFile;
 use std::sync::Arc;
 
 use arrow_array::builder::{Float64Builder, Int32Builder, StringBuilder, UInt32Builder};
@@ -129,15 +131,7 @@ pub fn write(path: &Path, results: &[TrialResult]) -> Result<(), Error> {
         path: path.to_owned(),
         source,
     })?;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = tempfile::Builder::new()
-        .prefix(".graspbag-replay-")
-        .suffix(".parquet.tmp")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(dir, e))?;
+    let out = AtomicFile::create(path).map_err(|e| Error::io(path, e))?;
     let parquet = |source| Error::Parquet {
         path: path.to_owned(),
         source,
@@ -145,13 +139,9 @@ pub fn write(path: &Path, results: &[TrialResult]) -> Result<(), Error> {
     let props = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::default()))
         .build();
-    let file = tmp.reopen().map_err(|e| Error::io(tmp.path(), e))?;
+    let file = out.reopen().map_err(|e| Error::io(path, e))?;
     let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(parquet)?;
     writer.write(&batch).map_err(parquet)?;
     writer.close().map_err(parquet)?;
-    tmp.as_file()
-        .sync_all()
-        .map_err(|e| Error::io(tmp.path(), e))?;
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
+    out.commit().map_err(|e| Error::io(path, e))
 }

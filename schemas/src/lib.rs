@@ -40,6 +40,7 @@
 #![deny(missing_docs)]
 
 pub mod arrow;
+pub mod atomic;
 pub mod bag;
 pub mod cdr;
 pub mod dataset;
