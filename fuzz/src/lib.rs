@@ -414,7 +414,7 @@ fn recording_to_tables(recording: &Path, scratch: &Path) {
             "--strict found nothing to refuse, yet the rows differ"
         );
         assert!(
-            strict.added.iter().all(|s| !s.partial),
+            strict.added.iter().all(|s| !s.entry.partial),
             "--strict accepted a partial source"
         );
     }

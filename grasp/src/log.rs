@@ -104,7 +104,7 @@ impl ControllerEvent {
     }
 }
 
-/// One controller's stretch of a trial: a row of segments.parquet.
+/// One controller's stretch of a trial: a row of the segments table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Segment {
     /// The controller's contact set.

@@ -27,7 +27,7 @@ use crate::events::{
     TrialKind, TrialMsg,
 };
 
-/// One row of probes.parquet (without the session).
+/// One row of the probes table (without the session).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProbeRow {
     /// The trial.
@@ -50,7 +50,7 @@ pub struct ProbeRow {
     pub converged: bool,
 }
 
-/// One row of segments.parquet (without the session).
+/// One row of the segments table (without the session).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SegmentRow {
     /// The trial.
@@ -71,7 +71,7 @@ pub struct SegmentRow {
     pub epsilon_final: Real,
 }
 
-/// One row of trials.parquet (without the session).
+/// One row of the trials table (without the session).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialRow {
     /// The trial.

@@ -1,238 +1,282 @@
-//! The dataset directory: manifest.json, the merge of old and new rows, and the atomic commit.
+//! Writing the dataset directory of [`schemas::dataset`]: the lock, recovery from an
+//! interrupted commit, each new source's parts staged under hidden names, and the commit.
 //!
-//! Every output is first written to a temporary file in the dataset directory (named
-//! `.graspbag-tmp-<pid>-<table>`), synced, and renamed into place only when all three tables
-//! and the manifest are complete; manifest.json is renamed last. Temporary files that an
-//! interrupted ingest left behind are deleted by the next one. Rows of sessions already in the
-//! dataset are streamed from the old tables batch by batch and merged with the new sessions'
-//! rows in session order, so every table stays sorted as docs/design.md §4 requires.
+//! - **The lock.** An ingest holds an exclusive lock on `D/.lock` from start to end (released
+//!   by the kernel if the process dies); a second ingest of `D` fails at once with
+//!   [`Error::Locked`] ("another ingest is writing D") instead of waiting.
+//! - **Staging.** Each new source's three parts are written, as it is read, to hidden
+//!   temporary files in the tables' directories and synced; nothing is renamed until every
+//!   source is read, so a failure leaves the dataset as it was.
+//! - **The commit.** `.pending.json` names the parts about to appear; the parts are renamed
+//!   into place; manifest.json is replaced in one rename (the commit point); `.pending.json` is
+//!   deleted. Old parts are never rewritten: adding recordings costs the new ones only.
+//! - **Recovery** (at the start of every ingest, under the lock): hidden temporaries are
+//!   deleted, and so are the parts an interrupted commit's `.pending.json` names that the
+//!   manifest does not (that commit did not happen). A kill at any point therefore leaves the
+//!   previous dataset, readable as it was, or the new one, whole; and a retry never adds a
+//!   source twice, because a source's part is named by its session and sha256.
 
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use arrow_array::{Array, RecordBatch, StringArray};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use schemas::dataset::{
-    MANIFEST_FILE, Manifest, PROBES_FILE, RowCounts, SEGMENTS_FILE, TRIALS_FILE,
+    LOCK_FILE, MANIFEST_FILE, Manifest, PENDING_FILE, Pending, RowCounts, SourceEntry, TEMP_PREFIX,
+    TableKind,
 };
 
 use crate::assemble::Assembled;
 use crate::error::Error;
-use crate::table::{
-    BATCH_ROWS, ProbesBuilder, SegmentsBuilder, TableBuilder, TableWriter, TrialsBuilder,
-};
+use crate::table::{ProbesBuilder, SegmentsBuilder, TableBuilder, TableWriter, TrialsBuilder};
 
-const TMP_PREFIX: &str = ".graspbag-tmp-";
-
-/// Reads `dir/manifest.json`; an absent manifest is an empty dataset.
-pub(crate) fn read_manifest(dir: &Path) -> Result<Option<Manifest>, Error> {
-    Manifest::read(dir).map_err(|e| match e {
-        schemas::error::Error::Manifest { path, source } => Error::Manifest { path, source },
-        source => Error::Read { source },
-    })
+/// The exclusive lock of a dataset directory, held while an ingest writes it.
+pub(crate) struct Lock {
+    _file: File,
 }
 
-/// Deletes temporary files an interrupted ingest left in `dir`.
-pub fn remove_stale_temporaries(dir: &Path) -> Result<(), Error> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    for entry in entries {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
-        if entry.file_name().to_string_lossy().starts_with(TMP_PREFIX) {
-            let path = entry.path();
-            std::fs::remove_file(&path).map_err(|e| Error::io(path, e))?;
-        }
-    }
-    Ok(())
-}
-
-/// The rows of one new session.
-pub struct NewSession<'a> {
-    /// Its name.
-    pub session: &'a str,
-    /// Its rows.
-    pub rows: &'a Assembled,
-}
-
-/// Temporary files of one commit; deleted on drop unless committed.
-struct Temporaries {
-    files: Vec<(PathBuf, PathBuf)>,
-    keep: bool,
-}
-
-impl Drop for Temporaries {
-    fn drop(&mut self) {
-        if !self.keep {
-            for (tmp, _) in &self.files {
-                let _ = std::fs::remove_file(tmp);
-            }
-        }
+/// Creates `dir` if needed and locks it; `created` says whether `dir` was made here.
+pub(crate) fn lock(dir: &Path) -> Result<(Lock, bool), Error> {
+    let created = !dir.exists();
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let path = dir.join(LOCK_FILE);
+    let file = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| Error::io(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => Ok((Lock { _file: file }, created)),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Error::Locked {
+            dir: dir.to_owned(),
+        }),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::io(path, e)),
     }
 }
 
-/// Rewrites the dataset in `dir` with the old rows plus `new` (sessions sorted by name, none of
-/// them in the old tables) and `manifest`, atomically as far as the file system allows.
-/// `abort_after_temp` stops after the first temporary file, leaving it behind as a crash would.
-pub fn write_dataset(
-    dir: &Path,
-    had_tables: bool,
-    new: &[NewSession<'_>],
-    mut manifest: Manifest,
-    abort_after_temp: bool,
-) -> Result<RowCounts, Error> {
-    let pid = std::process::id();
-    let mut temps = Temporaries {
-        files: Vec::new(),
-        keep: false,
-    };
-    let mut temp = |name: &str| -> PathBuf {
-        let tmp = dir.join(format!("{TMP_PREFIX}{pid}-{name}"));
-        temps.files.push((tmp.clone(), dir.join(name)));
-        tmp
-    };
-    let tmp_probes = temp(PROBES_FILE);
-    let tmp_segments = temp(SEGMENTS_FILE);
-    let tmp_trials = temp(TRIALS_FILE);
-    let tmp_manifest = temp(MANIFEST_FILE);
-
-    let old = |name: &str| had_tables.then(|| dir.join(name));
-    let probes =
-        merge_table::<ProbesBuilder>(old(PROBES_FILE).as_deref(), &tmp_probes, new, |a| &a.probes)?;
-    #[cfg(test)]
-    if abort_after_temp {
-        temps.keep = true;
-        return Err(Error::AbortedForTest { path: tmp_probes });
-    }
-    #[cfg(not(test))]
-    let _ = abort_after_temp;
-    let segments =
-        merge_table::<SegmentsBuilder>(old(SEGMENTS_FILE).as_deref(), &tmp_segments, new, |a| {
-            &a.segments
-        })?;
-    let trials =
-        merge_table::<TrialsBuilder>(old(TRIALS_FILE).as_deref(), &tmp_trials, new, |a| &a.trials)?;
-    manifest.row_counts = RowCounts {
-        probes,
-        segments,
-        trials,
-    };
-    manifest.graspbag_version = env!("CARGO_PKG_VERSION").to_string();
-    let mut json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
-    json.push('\n');
+/// Undoes what an interrupted ingest left (module docs); returns the files it deleted.
+pub(crate) fn recover(dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    let mut removed = Vec::new();
+    for sub in
+        std::iter::once(dir.to_owned()).chain(TableKind::ALL.iter().map(|t| dir.join(t.name())))
     {
-        use std::io::Write;
-        let mut f = File::create(&tmp_manifest).map_err(|e| Error::io(&tmp_manifest, e))?;
-        f.write_all(json.as_bytes())
-            .and_then(|()| f.sync_all())
-            .map_err(|e| Error::io(&tmp_manifest, e))?;
-    }
-    // Commit: the tables, then the manifest.
-    for (tmp, dest) in &temps.files {
-        std::fs::rename(tmp, dest).map_err(|e| Error::io(dest, e))?;
-    }
-    temps.keep = true;
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(manifest.row_counts)
-}
-
-/// Writes `tmp` with the rows of `old` (if any) and of `new`, merged in session order.
-fn merge_table<B: TableBuilder>(
-    old: Option<&Path>,
-    tmp: &Path,
-    new: &[NewSession<'_>],
-    rows: fn(&Assembled) -> &Vec<B::Row>,
-) -> Result<u64, Error> {
-    let mut writer = TableWriter::<B>::create(tmp)?;
-    let mut pending = new.iter().peekable();
-    let emit = |writer: &mut TableWriter<B>, s: &NewSession<'_>| -> Result<(), Error> {
-        for row in rows(s.rows) {
-            writer.append(s.session, row)?;
-        }
-        Ok(())
-    };
-    if let Some(old) = old.filter(|p| p.exists()) {
-        for batch in read_table::<B>(old)? {
-            let batch = batch?;
-            for (session, slice) in session_runs(&batch, old)? {
-                while let Some(s) = pending.next_if(|s| s.session < session.as_str()) {
-                    emit(&mut writer, s)?;
-                }
-                writer.append_batch(&slice)?;
+        let entries = match std::fs::read_dir(&sub) {
+            Ok(entries) => entries,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(Error::io(sub, e)),
+        };
+        for entry in entries {
+            let entry = entry.map_err(|e| Error::io(&sub, e))?;
+            if entry.file_name().to_string_lossy().starts_with(TEMP_PREFIX) {
+                let path = entry.path();
+                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+                removed.push(path);
             }
         }
     }
-    for s in pending {
-        emit(&mut writer, s)?;
+    let pending_path = dir.join(PENDING_FILE);
+    if pending_path.exists() {
+        let pending = Pending::read(dir).map_err(|source| Error::Read { source })?;
+        let manifest = Manifest::read(dir)
+            .map_err(|source| Error::Read { source })?
+            .unwrap_or_default();
+        let committed: std::collections::HashSet<String> = TableKind::ALL
+            .iter()
+            .flat_map(|t| {
+                manifest
+                    .sources
+                    .iter()
+                    .map(move |s| format!("{t}/{}", s.part_name()))
+            })
+            .collect();
+        for part in pending.parts.iter().filter(|p| !committed.contains(*p)) {
+            let path = dir.join(part);
+            match std::fs::remove_file(&path) {
+                Ok(()) => removed.push(path),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(Error::io(path, e)),
+            }
+        }
+        std::fs::remove_file(&pending_path).map_err(|e| Error::io(&pending_path, e))?;
+        removed.push(pending_path);
+        sync_dir(dir)?;
+    }
+    Ok(removed)
+}
+
+/// Where the crash test stops an ingest, as a kill would (nothing is cleaned up after it).
+#[derive(Debug, Default)]
+pub(crate) struct Faults {
+    /// Stop at the write or rename of this ordinal (0-based); never when `None`.
+    #[cfg(test)]
+    pub(crate) stop_at: Option<usize>,
+    #[cfg(test)]
+    pub(crate) steps: std::sync::atomic::AtomicUsize,
+}
+
+impl Faults {
+    /// One write or rename, of `path`, is done.
+    #[cfg_attr(not(test), allow(clippy::unused_self))]
+    fn step(&self, path: &Path) -> Result<(), Error> {
+        #[cfg(test)]
+        {
+            let n = self.steps.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            if self.stop_at == Some(n) {
+                return Err(Error::AbortedForTest {
+                    path: path.to_owned(),
+                });
+            }
+        }
+        let _ = path;
+        Ok(())
+    }
+}
+
+/// One new source's parts, written and synced under hidden names.
+pub(crate) struct Staged {
+    /// Its manifest entry (rows filled in).
+    pub(crate) entry: SourceEntry,
+    /// (temporary file, part) of each table.
+    parts: Vec<(tempfile::TempPath, PathBuf)>,
+}
+
+impl Staged {
+    /// Leaves the temporary files where they are, as a killed process would.
+    fn abandon(self) {
+        for (tmp, _) in self.parts {
+            let _ = tmp.keep();
+        }
+    }
+}
+
+/// Writes `rows` as `entry`'s parts of the dataset in `dir` (module docs: staging).
+pub(crate) fn stage(
+    dir: &Path,
+    mut entry: SourceEntry,
+    rows: &Assembled,
+    faults: &Faults,
+) -> Result<Staged, Error> {
+    let mut parts = Vec::with_capacity(3);
+    let part = entry.part_name();
+    let mut counts = RowCounts::default();
+    for table in TableKind::ALL {
+        let tdir = dir.join(table.name());
+        std::fs::create_dir_all(&tdir).map_err(|e| Error::io(&tdir, e))?;
+        let tmp = tempfile::Builder::new()
+            .prefix(TEMP_PREFIX)
+            .suffix(".parquet")
+            .tempfile_in(&tdir)
+            .map_err(|e| Error::io(&tdir, e))?;
+        let (file, tmp) = tmp.into_parts();
+        let n = match table {
+            TableKind::Probes => {
+                write_part::<ProbesBuilder>(file, &tmp, &entry.session, &rows.probes)
+            }
+            TableKind::Segments => {
+                write_part::<SegmentsBuilder>(file, &tmp, &entry.session, &rows.segments)
+            }
+            TableKind::Trials => {
+                write_part::<TrialsBuilder>(file, &tmp, &entry.session, &rows.trials)
+            }
+        }?;
+        match table {
+            TableKind::Probes => counts.probes = n,
+            TableKind::Segments => counts.segments = n,
+            TableKind::Trials => counts.trials = n,
+        }
+        let fault = faults.step(&tmp);
+        parts.push((tmp, tdir.join(&part)));
+        if let Err(e) = fault {
+            Staged { entry, parts }.abandon();
+            return Err(e);
+        }
+    }
+    entry.rows = counts;
+    Ok(Staged { entry, parts })
+}
+
+fn write_part<B: TableBuilder>(
+    file: File,
+    path: &Path,
+    session: &str,
+    rows: &[B::Row],
+) -> Result<u64, Error> {
+    let mut writer = TableWriter::<B>::new(file, path)?;
+    for row in rows {
+        writer.append(session, row)?;
     }
     writer.close()
 }
 
-/// Streams the batches of an existing table, checking its schema.
-fn read_table<B: TableBuilder>(
-    path: &Path,
-) -> Result<impl Iterator<Item = Result<RecordBatch, Error>>, Error> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|source| Error::Parquet {
-            path: path.to_owned(),
-            source,
-        })?
-        .with_batch_size(BATCH_ROWS);
-    let expected = B::schema();
-    if builder.schema().fields() != expected.fields() {
-        return Err(Error::IncompatibleTable {
-            path: path.to_owned(),
-            what: format!(
-                "its schema is {:?}, expected {:?}",
-                builder.schema().fields(),
-                expected.fields()
-            ),
-        });
-    }
-    let reader = builder.build().map_err(|source| Error::Parquet {
-        path: path.to_owned(),
-        source,
-    })?;
-    let path = path.to_owned();
-    Ok(reader.map(move |b| {
-        b.map_err(|source| Error::Arrow {
-            path: path.clone(),
-            source,
-        })
-    }))
-}
+/// Commits `staged` onto the dataset whose manifest is `old` (module docs: the commit).
+/// Returns the new row counts.
+pub(crate) fn commit(
+    dir: &Path,
+    old: Manifest,
+    staged: Vec<Staged>,
+    faults: &Faults,
+) -> Result<RowCounts, Error> {
+    let mut manifest = old;
+    let pending = Pending {
+        parts: staged
+            .iter()
+            .flat_map(|s| TableKind::ALL.map(|t| format!("{t}/{}", s.entry.part_name())))
+            .collect(),
+    };
+    manifest
+        .sources
+        .extend(staged.iter().map(|s| s.entry.clone()));
+    manifest.sources.sort_by(|a, b| a.session.cmp(&b.session));
+    manifest.row_counts = manifest
+        .sources
+        .iter()
+        .fold(RowCounts::default(), |acc, s| acc + s.rows);
+    manifest.graspbag_version = env!("CARGO_PKG_VERSION").to_string();
 
-/// Splits a batch into runs of one session (column 0).
-fn session_runs(batch: &RecordBatch, path: &Path) -> Result<Vec<(String, RecordBatch)>, Error> {
-    let sessions = batch
-        .column(0)
-        .as_any()
-        .downcast_ref::<StringArray>()
-        .ok_or_else(|| Error::IncompatibleTable {
-            path: path.to_owned(),
-            what: "column 0 is not the session".into(),
-        })?;
-    let mut runs = Vec::new();
-    let mut start = 0;
-    for i in 1..=sessions.len() {
-        if i == sessions.len() || sessions.value(i) != sessions.value(start) {
-            runs.push((
-                sessions.value(start).to_string(),
-                batch.slice(start, i - start),
-            ));
-            start = i;
+    let abandon = |staged: Vec<Staged>, e: Error| -> Error {
+        staged.into_iter().for_each(Staged::abandon);
+        e
+    };
+    let pending_path = dir.join(PENDING_FILE);
+    let json = serde_json::to_string_pretty(&pending).expect("a journal serialises");
+    schemas::atomic::write(&pending_path, json.as_bytes())
+        .map_err(|e| Error::io(&pending_path, e))?;
+    if let Err(e) = sync_dir(dir).and_then(|()| faults.step(&pending_path)) {
+        return Err(abandon(staged, e));
+    }
+    let mut staged = staged;
+    let mut tdirs = Vec::new();
+    while let Some(mut source) = staged.pop() {
+        while let Some((tmp, part)) = source.parts.pop() {
+            tmp.persist(&part).map_err(|e| Error::io(&part, e.error))?;
+            if let Some(d) = part
+                .parent()
+                .filter(|d| !tdirs.iter().any(|t: &PathBuf| t == d))
+            {
+                tdirs.push(d.to_owned());
+            }
+            if let Err(e) = faults.step(&part) {
+                staged.push(source);
+                return Err(abandon(staged, e));
+            }
         }
     }
-    Ok(runs)
+    for d in &tdirs {
+        sync_dir(d)?;
+    }
+    let manifest_path = dir.join(MANIFEST_FILE);
+    schemas::atomic::write(&manifest_path, manifest.to_json().as_bytes())
+        .map_err(|e| Error::io(&manifest_path, e))?;
+    sync_dir(dir)?;
+    faults.step(&manifest_path)?;
+    std::fs::remove_file(&pending_path).map_err(|e| Error::io(&pending_path, e))?;
+    sync_dir(dir)?;
+    faults.step(&pending_path)?;
+    Ok(manifest.row_counts)
 }
 
-/// Sessions of `new` sorted by name, for [`write_dataset`].
-pub fn sorted_sessions<'a>(new: &'a [(String, Assembled)]) -> Vec<NewSession<'a>> {
-    let by_name: BTreeMap<&str, &Assembled> = new.iter().map(|(s, a)| (s.as_str(), a)).collect();
-    by_name
-        .into_iter()
-        .map(|(session, rows)| NewSession { session, rows })
-        .collect()
+/// Syncs a directory, so that the renames in it are on disk.
+fn sync_dir(dir: &Path) -> Result<(), Error> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| Error::io(dir, e))
 }

@@ -212,23 +212,40 @@ pub enum Error {
         source: arrow_schema::ArrowError,
     },
 
-    /// The existing manifest.json does not parse.
-    #[error("{path}: not a graspbag manifest", path = .path.display())]
-    Manifest {
-        /// The manifest.
-        path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: serde_json::Error,
+    /// Another ingest holds the dataset's lock.
+    #[error(
+        "another ingest is writing {dir} (it holds {dir}/.lock); try again when it has finished",
+        dir = .dir.display()
+    )]
+    Locked {
+        /// The dataset directory.
+        dir: PathBuf,
     },
 
-    /// An existing table does not have the schema of docs/design.md §4.
-    #[error("{path}: not a graspbag table: {what}", path = .path.display())]
-    IncompatibleTable {
-        /// The table file.
+    /// A path given as a recording is not one, and is refused before it is read.
+    #[error("{path}: {what}", path = .path.display())]
+    NotARecording {
+        /// The path.
         path: PathBuf,
-        /// What differs.
+        /// Why.
         what: String,
+    },
+
+    /// A recording shares some, but not all, of its files with a recording the dataset (or
+    /// this ingest) has already.
+    #[error(
+        "{path}: its file {file} is already in the dataset as part of session {session:?}          ({other}); a recording's files can be added once, whole",
+        path = .path.display(), other = .other.display()
+    )]
+    FilesOverlap {
+        /// The recording being added.
+        path: PathBuf,
+        /// The sha256 of the shared file.
+        file: String,
+        /// The session that has it.
+        session: String,
+        /// That session's recording.
+        other: PathBuf,
     },
 
     #[cfg(test)]

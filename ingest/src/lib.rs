@@ -22,22 +22,25 @@
 //! # Ok::<(), ingest::Error>(())
 //! ```
 //!
-//! How it goes: every recording is hashed (its identity is its sha256, §4) and, unless the
-//! manifest holds it already, read and assembled, recordings in parallel (rayon; a recording the
-//! manifest does not list by path is read while it is hashed); then the three
-//! tables are rewritten — old rows streamed from the old tables, new rows appended, sorted by
-//! session — into temporary files that replace the old ones only when all are complete
-//! (`dataset.rs`). Nothing is written when every source is in the manifest already. The tables,
-//! the manifest and their column reader are the dataset contract of [`schemas::dataset`]; the
-//! segments, observations and choices of each trial are the one readback of [`grasp::log`].
+//! How it goes: the dataset is locked (a second ingest of it fails at once), what an
+//! interrupted ingest left is undone, and the dataset is checked (its manifest against its
+//! tables). Every recording is hashed (its identity is its sha256, and that of each of its files,
+//! §4) and, unless the dataset holds it already, read, assembled and written as one new part of
+//! each table, under a hidden name — recordings in parallel (rayon), each one's rows in memory
+//! only while it is written. Nothing is renamed until every recording is read; then the parts
+//! are renamed into place and manifest.json is replaced in one rename, the dataset's commit
+//! point (`dataset.rs`). Old parts are never rewritten. Nothing is written when every source is
+//! in the manifest already. The tables, the manifest and their reader are the dataset contract
+//! of [`schemas::dataset`]; the segments, observations and choices of each trial are the one
+//! readback of [`grasp::log`].
 //!
 //! Decisions the contract left open are written where the code makes them (and gathered in
 //! docs/decisions.md): `assemble.rs` (the corner cases of events), `source.rs` (what counts as
 //! damage), `dataset.rs` (the commit).
 //! The recorded `ℓ` is not consulted: ε uses the hand's characteristic length of §3,
-//! [`grasp::epsilon::ELL`]. The new rows of one call are held in memory (they are the §2 topics
-//! only: a few hundred bytes per probe), and so are the payloads of the §2 topics for dropping
-//! repeats; old rows are streamed. `--strict` turns damage (a truncated or unfinished tail, a
+//! [`grasp::epsilon::ELL`]. The rows of one recording are held in memory while it is written
+//! (the §2 topics only: a few hundred bytes per probe), and so are the payloads of its §2 topics
+//! for dropping repeats. `--strict` turns damage (a truncated or unfinished tail, a
 //! damaged chunk, a §2 message that does not decode) into an error; other warnings (a dropped
 //! event, extra schema fields) stay warnings.
 //!
@@ -77,18 +80,34 @@ pub struct IngestReport {
     pub rows_added: RowCounts,
     /// Rows in each table now.
     pub row_counts: RowCounts,
-    /// The sources added, as their manifest entries (warnings and `partial` included).
-    pub added: Vec<SourceEntry>,
-    /// Sources skipped because the dataset holds them already (same sha256), as given.
+    /// The sources added, with their manifest entries (warnings and `partial` included).
+    pub added: Vec<AddedSource>,
+    /// Sources skipped because the dataset holds them already (same sha256, or every file of
+    /// theirs), as given.
     pub skipped: Vec<PathBuf>,
+    /// What an interrupted ingest had left and this one removed first (its temporary files,
+    /// and the parts of a commit that did not happen).
+    pub recovered: Vec<PathBuf>,
+}
+
+/// One source an ingest added.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AddedSource {
+    /// The path as given.
+    pub given: PathBuf,
+    /// Its manifest entry (its `path` relative to the dataset).
+    pub entry: SourceEntry,
 }
 
 impl IngestReport {
-    /// Every warning of the added sources, each prefixed with its source's path.
+    /// Every warning of the added sources, each prefixed with its source's path as given.
     pub fn warnings(&self) -> impl Iterator<Item = String> + '_ {
-        self.added
-            .iter()
-            .flat_map(|s| s.warnings.iter().map(move |w| format!("{}: {w}", s.path)))
+        self.added.iter().flat_map(|s| {
+            s.entry
+                .warnings
+                .iter()
+                .map(move |w| format!("{}: {w}", s.given.display()))
+        })
     }
 }
 
@@ -198,16 +217,14 @@ fn conflict_error(path: &Path, c: Conflict) -> Error {
     }
 }
 
-/// Reads and assembles one recording into its rows and manifest entry.
+/// Assembles one recording, read, into its rows and manifest entry (its path relative to the
+/// dataset directory `base`, canonical).
 fn ingest_one(
     id: &Identity,
-    read: Option<Result<source::Recording, Error>>,
+    rec: source::Recording,
     options: &IngestOptions,
+    base: &Path,
 ) -> Result<(SourceEntry, Assembled), Error> {
-    let rec = match read {
-        Some(read) => read?,
-        None => source::read(&id.path, options)?,
-    };
     if let Some(d) = rec.damage.first().filter(|_| options.strict) {
         return Err(Error::Damaged {
             path: id.path.clone(),
@@ -220,16 +237,26 @@ fn ingest_one(
     let mut warnings = rec.warnings;
     warnings.append(&mut rows.warnings);
     let entry = SourceEntry {
-        path: id.path.to_string_lossy().into_owned(),
+        path: manifest_path(&id.path, base)?,
         session: id.session.clone(),
         size: id.size,
         sha256: id.sha256.clone(),
+        files: id.files.clone(),
         topics: options.topics.clone(),
         partial,
         warnings,
         metadata: rec.metadata,
+        rows: RowCounts::default(),
     };
     Ok((entry, rows))
+}
+
+/// A recording's path as the manifest holds it: relative to the dataset directory `base`
+/// (canonical), or absolute when no relative path leads there.
+fn manifest_path(path: &Path, base: &Path) -> Result<String, Error> {
+    let canonical = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
+    let relative = pathdiff::diff_paths(&canonical, base).unwrap_or(canonical);
+    Ok(relative.to_string_lossy().into_owned())
 }
 
 /// The first error in input order, else all values.
@@ -240,80 +267,131 @@ fn first_error<T>(results: Vec<Result<T, Error>>) -> Result<Vec<T>, Error> {
 /// Ingests `recordings` (bare .mcap files or rosbag2 directories) into the dataset directory
 /// `out` (created if absent), per docs/design.md §4.
 ///
-/// A recording whose sha256 the manifest holds already is skipped; the others are added, and
-/// the tables are rewritten with the old rows and the new, sorted. Errors name the file and,
-/// where it applies, the topic, type, field or trial; on any error the previous dataset is left
-/// as it was. The output does not depend on the number of threads.
+/// A recording whose sha256 the manifest holds already, or whose every file it holds already
+/// (a bag directory's file given alone, or the other way round), is skipped; the others are
+/// added, each as one new part per table. Errors name the file and, where it applies, the
+/// topic, type, field or trial; on any error the previous dataset is left as it was. A dataset
+/// whose manifest and tables disagree is refused ([`schemas::dataset::Dataset::open_if_any`]),
+/// and so is a dataset another ingest is writing ([`Error::Locked`]). The output does not
+/// depend on the number of threads, nor on how the recordings were split between calls.
 pub fn ingest(
     recordings: &[PathBuf],
     out: &Path,
     options: &IngestOptions,
 ) -> Result<IngestReport, Error> {
-    ingest_with(recordings, out, options, false)
+    ingest_with(recordings, out, options, &dataset::Faults::default())
 }
 
-/// [`ingest`], stopping after the first temporary file as a crash would when
-/// `abort_after_temp` (the crash test's hook).
+/// [`ingest`], stopped where `faults` says as a kill would (the crash test's hook).
 fn ingest_with(
     recordings: &[PathBuf],
     out: &Path,
     options: &IngestOptions,
-    abort_after_temp: bool,
+    faults: &dataset::Faults,
 ) -> Result<IngestReport, Error> {
-    let old = dataset::read_manifest(out)?;
-    let had_tables = old.is_some();
-    let mut manifest = old.unwrap_or_default();
+    let (lock, created) = dataset::lock(out)?;
+    let result = ingest_locked(recordings, out, options, faults);
+    #[cfg(test)]
+    let killed = matches!(result, Err(Error::AbortedForTest { .. }));
+    #[cfg(not(test))]
+    let killed = false;
+    if result.is_err() && created && !killed {
+        // Leave no empty dataset behind where there was none.
+        drop(lock);
+        for table in schemas::dataset::TableKind::ALL {
+            let _ = std::fs::remove_dir(out.join(table.name()));
+        }
+        let _ = std::fs::remove_file(out.join(schemas::dataset::LOCK_FILE));
+        let _ = std::fs::remove_dir(out);
+    }
+    result
+}
 
-    // Hash every recording. One that the manifest does not list by path is most likely new:
-    // read it while it is hashed (two passes over the file at once instead of one after the
-    // other); the read is thrown away if its sha256 shows it known after all.
-    let listed: HashMap<&str, u64> = manifest
-        .sources
-        .iter()
-        .map(|s| (s.path.as_str(), s.size))
-        .collect();
-    let identified = first_error(
+/// [`ingest`] with the dataset locked.
+fn ingest_locked(
+    recordings: &[PathBuf],
+    out: &Path,
+    options: &IngestOptions,
+    faults: &dataset::Faults,
+) -> Result<IngestReport, Error> {
+    let recovered = dataset::recover(out)?;
+    let manifest = schemas::dataset::Dataset::open_if_any(out)?
+        .map(|d| d.manifest().clone())
+        .unwrap_or_default();
+    let base = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
+
+    // What the dataset has: by sha256, by file digest, by session, and by where it is.
+    let mut by_sha: HashMap<String, PathBuf> = HashMap::new();
+    let mut by_file: HashMap<String, (String, PathBuf)> = HashMap::new();
+    let mut by_session: HashMap<String, (String, PathBuf)> = HashMap::new();
+    let mut listed: HashMap<PathBuf, u64> = HashMap::new();
+    for s in &manifest.sources {
+        let path = base.join(&s.path);
+        by_sha.insert(s.sha256.clone(), path.clone());
+        for f in &s.files {
+            by_file.insert(f.clone(), (s.session.clone(), path.clone()));
+        }
+        by_session.insert(s.session.clone(), (s.sha256.clone(), path.clone()));
+        if let Ok(canonical) = std::fs::canonicalize(&path) {
+            listed.insert(canonical, s.size);
+        }
+    }
+    let known = |id: &Identity| {
+        by_sha.contains_key(&id.sha256) || id.files.iter().all(|f| by_file.contains_key(f))
+    };
+
+    // Each recording: hashed, and unless the dataset has it, read, assembled and staged as it
+    // goes (recordings in parallel; one recording's rows in memory at a time per thread). One
+    // that the manifest does not list by where it is is most likely new: it is read while it
+    // is hashed, and the read is thrown away if its sha256 shows it known after all.
+    let outcomes = first_error(
         recordings
             .par_iter()
-            .map(|p| {
-                let known = listed
-                    .get(p.to_string_lossy().as_ref())
-                    .is_some_and(|&size| {
-                        std::fs::metadata(p).is_ok_and(|m| m.is_dir() || m.len() == size)
-                    });
-                if known {
-                    source::identify(p).map(|id| (id, None))
+            .map(|p| -> Result<(Identity, Option<dataset::Staged>), Error> {
+                let listed_here = std::fs::canonicalize(p).ok().and_then(|c| listed.get(&c));
+                let likely_known = listed_here.is_some_and(|&size| {
+                    std::fs::metadata(p).is_ok_and(|m| m.is_dir() || m.len() == size)
+                });
+                let (id, read) = if likely_known {
+                    (source::identify(p)?, None)
                 } else {
                     let (id, read) =
                         rayon::join(|| source::identify(p), || source::read(p, options));
-                    id.map(|id| (id, Some(read)))
+                    (id?, Some(read))
+                };
+                if known(&id) {
+                    return Ok((id, None));
                 }
+                let read = match read {
+                    Some(read) => read?,
+                    None => source::read(p, options)?,
+                };
+                let (entry, rows) = ingest_one(&id, read, options, &base)?;
+                let staged = dataset::stage(out, entry, &rows, faults)?;
+                Ok((id, Some(staged)))
             })
             .collect(),
     )?;
 
-    // Decide what is new: by sha256; two different sources with one session are an error.
-    let mut by_sha: HashMap<String, PathBuf> = manifest
-        .sources
-        .iter()
-        .map(|s| (s.sha256.clone(), PathBuf::from(&s.path)))
-        .collect();
-    let mut by_session: HashMap<String, (String, PathBuf)> = manifest
-        .sources
-        .iter()
-        .map(|s| {
-            (
-                s.session.clone(),
-                (s.sha256.clone(), PathBuf::from(&s.path)),
-            )
-        })
-        .collect();
-    let mut new_ids = Vec::new();
+    // Decide what is new, in input order: by sha256 and by file; two different sources with
+    // one session are an error, and so is a recording that shares only some of its files.
+    let mut staged = Vec::new();
     let mut skipped = Vec::new();
-    for (id, read) in identified {
-        if by_sha.contains_key(&id.sha256) {
+    let mut added = Vec::new();
+    for (id, stage) in outcomes {
+        let overlap = id.files.iter().find_map(|f| by_file.get(f).map(|o| (f, o)));
+        let whole = id.files.iter().all(|f| by_file.contains_key(f));
+        let (Some(stage), false, false) = (stage, by_sha.contains_key(&id.sha256), whole) else {
             skipped.push(id.path.clone());
             continue;
+        };
+        if let Some((file, (session, other))) = overlap {
+            return Err(Error::FilesOverlap {
+                path: id.path.clone(),
+                file: file.clone(),
+                session: session.clone(),
+                other: other.clone(),
+            });
         }
         if let Some((_, first)) = by_session
             .get(&id.session)
@@ -326,40 +404,23 @@ fn ingest_with(
             });
         }
         by_sha.insert(id.sha256.clone(), id.path.clone());
+        for f in &id.files {
+            by_file.insert(f.clone(), (id.session.clone(), id.path.clone()));
+        }
         by_session.insert(id.session.clone(), (id.sha256.clone(), id.path.clone()));
-        new_ids.push((id, read));
+        added.push(AddedSource {
+            given: id.path.clone(),
+            entry: stage.entry.clone(),
+        });
+        staged.push(stage);
     }
 
     let before = manifest.row_counts;
-    if new_ids.is_empty() {
-        return Ok(IngestReport {
-            out: out.to_owned(),
-            rows_added: RowCounts::default(),
-            row_counts: before,
-            added: Vec::new(),
-            skipped,
-        });
-    }
-
-    let results = first_error(
-        new_ids
-            .into_par_iter()
-            .map(|(id, read)| ingest_one(&id, read, options))
-            .collect(),
-    )?;
-
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    dataset::remove_stale_temporaries(out)?;
-    let mut added = Vec::new();
-    let mut rows = Vec::new();
-    for (entry, assembled) in results {
-        rows.push((entry.session.clone(), assembled));
-        added.push(entry);
-    }
-    manifest.sources.extend(added.iter().cloned());
-    let sessions = dataset::sorted_sessions(&rows);
-    let row_counts =
-        dataset::write_dataset(out, had_tables, &sessions, manifest, abort_after_temp)?;
+    let row_counts = if staged.is_empty() {
+        before
+    } else {
+        dataset::commit(out, manifest, staged, faults)?
+    };
     Ok(IngestReport {
         out: out.to_owned(),
         rows_added: RowCounts {
@@ -370,6 +431,7 @@ fn ingest_with(
         row_counts,
         added,
         skipped,
+        recovered,
     })
 }
 
@@ -387,16 +449,49 @@ mod tests {
 
     use crate::test_support as support;
 
-    /// Every file of `dir`, hidden ones included, with its bytes.
+    /// Every file under `dir` (hidden ones included, the lock aside), by relative path, with its
+    /// bytes.
     fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-        std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| {
+        fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+            for e in std::fs::read_dir(dir).unwrap() {
                 let e = e.unwrap();
-                let name = e.file_name().to_string_lossy().into_owned();
-                (name, std::fs::read(e.path()).unwrap())
-            })
-            .collect()
+                let path = e.path();
+                if path.is_dir() {
+                    walk(root, &path, out);
+                } else if e.file_name() != schemas::dataset::LOCK_FILE {
+                    let rel = path
+                        .strip_prefix(root)
+                        .unwrap()
+                        .to_string_lossy()
+                        .into_owned();
+                    out.insert(rel, std::fs::read(&path).unwrap());
+                }
+            }
+        }
+        let mut out = BTreeMap::new();
+        walk(dir, dir, &mut out);
+        out
+    }
+
+    /// What a reader of the dataset sees: the manifest and the parts it names, by path.
+    fn readable(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+        let dataset = schemas::dataset::Dataset::open(dir).unwrap();
+        let mut out = BTreeMap::new();
+        out.insert(
+            "manifest.json".into(),
+            std::fs::read(dir.join("manifest.json")).unwrap(),
+        );
+        for table in schemas::dataset::TableKind::ALL {
+            for part in dataset.parts(table) {
+                let rel = part
+                    .strip_prefix(dir)
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned();
+                out.insert(rel, std::fs::read(&part).unwrap());
+            }
+        }
+        out
     }
 
     fn bag(path: &Path, trials: std::ops::Range<u32>) {
@@ -407,8 +502,100 @@ mod tests {
         r.finish();
     }
 
+    fn stopped_at(n: usize) -> dataset::Faults {
+        dataset::Faults {
+            stop_at: Some(n),
+            ..dataset::Faults::default()
+        }
+    }
+
+    /// Issue 17.3: a kill at every write and rename of an append leaves the previous dataset
+    /// readable and byte-identical, or the new one complete; the retry never adds a source twice
+    /// and ends with the dataset that one uninterrupted ingest makes.
     #[test]
-    fn an_interrupted_ingest_leaves_the_previous_dataset_intact() {
+    fn finding_03_a_kill_at_any_write_or_rename_leaves_the_old_dataset_or_the_new() {
+        let tmp = tempfile::tempdir().unwrap();
+        let a = tmp.path().join("a.mcap");
+        let b = tmp.path().join("b.mcap");
+        let c = tmp.path().join("c.mcap");
+        bag(&a, 0..2);
+        bag(&b, 0..3);
+        bag(&c, 0..4);
+        let options = IngestOptions::default();
+        let whole = tmp.path().join("whole");
+        ingest(&[a.clone(), b.clone(), c.clone()], &whole, &options).unwrap();
+        let expected = readable(&whole);
+
+        // Writes and renames of the append of b and c: 6 staged parts, the journal, 6 renames,
+        // the manifest, the journal's removal.
+        let steps = 6 + 1 + 6 + 1 + 1;
+        let mut outcomes = (0, 0);
+        for n in 0..steps + 1 {
+            let out = tmp.path().join(format!("ds{n}"));
+            ingest(std::slice::from_ref(&a), &out, &options).unwrap();
+            let before = readable(&out);
+            let result = ingest_with(&[b.clone(), c.clone()], &out, &options, &stopped_at(n));
+            let after = readable(&out);
+            if n < steps {
+                assert!(
+                    matches!(result, Err(Error::AbortedForTest { .. })),
+                    "step {n}: {result:?}"
+                );
+            } else {
+                assert!(result.is_ok(), "past the last step: {result:?}");
+            }
+            if after == before {
+                outcomes.0 += 1;
+            } else {
+                assert_eq!(
+                    after, expected,
+                    "step {n}: neither the old dataset nor the new"
+                );
+                outcomes.1 += 1;
+            }
+            // The retry completes it, never twice.
+            let retry = ingest(&[b.clone(), c.clone()], &out, &options).unwrap();
+            assert_eq!(readable(&out), expected, "step {n}: after the retry");
+            assert_eq!(retry.row_counts.trials, 9, "step {n}");
+            let left: Vec<String> = files(&out)
+                .into_keys()
+                .filter(|f| f.contains(schemas::dataset::TEMP_PREFIX) || f.contains("pending"))
+                .collect();
+            assert!(left.is_empty(), "step {n}: left behind {left:?}");
+        }
+        // Kills before the manifest's rename keep the old dataset; after it, the new.
+        assert_eq!(outcomes, (steps - 2, 3), "(old, new) outcomes");
+    }
+
+    /// Issue 14/17.3: appending costs the new recordings only, and a dataset built in two
+    /// appends is the dataset built at once, file for file.
+    #[test]
+    fn appends_write_only_new_parts_and_equal_one_ingest() {
+        let tmp = tempfile::tempdir().unwrap();
+        let a = tmp.path().join("a.mcap");
+        let b = tmp.path().join("b.mcap");
+        bag(&a, 0..2);
+        bag(&b, 0..3);
+        let options = IngestOptions::default();
+        let once = tmp.path().join("once");
+        ingest(&[b.clone(), a.clone()], &once, &options).unwrap();
+        let twice = tmp.path().join("twice");
+        ingest(std::slice::from_ref(&b), &twice, &options).unwrap();
+        let first = files(&twice);
+        ingest(std::slice::from_ref(&a), &twice, &options).unwrap();
+        let second = files(&twice);
+        for (name, bytes) in &first {
+            if name != "manifest.json" {
+                assert_eq!(second.get(name), Some(bytes), "{name} was rewritten");
+            }
+        }
+        assert_eq!(files(&once), second);
+    }
+
+    /// Issue 17.4: a second ingest of a dataset that another is writing fails at once, naming
+    /// the dataset, and changes nothing.
+    #[test]
+    fn finding_04_a_second_ingest_of_a_locked_dataset_fails_with_the_lock_message() {
         let tmp = tempfile::tempdir().unwrap();
         let a = tmp.path().join("a.mcap");
         let b = tmp.path().join("b.mcap");
@@ -418,18 +605,31 @@ mod tests {
         let options = IngestOptions::default();
         ingest(std::slice::from_ref(&a), &out, &options).unwrap();
         let before = files(&out);
-        let err = ingest_with(std::slice::from_ref(&b), &out, &options, true).unwrap_err();
-        assert!(matches!(err, Error::AbortedForTest { .. }), "{err}");
-        let after = files(&out);
-        // The tables and the manifest are untouched; only the temporary file is new.
-        for (name, bytes) in &before {
-            assert_eq!(after.get(name), Some(bytes), "{name}");
-        }
-        assert_eq!(after.len(), before.len() + 1);
-        // The next ingest cleans up and adds b.
-        let report = ingest(std::slice::from_ref(&b), &out, &options).unwrap();
-        assert_eq!(report.rows_added.trials, 3);
-        assert_eq!(files(&out).len(), 4);
-        assert_eq!(report.row_counts.trials, 5);
+        let (held, _) = dataset::lock(&out).unwrap();
+        let err = ingest(std::slice::from_ref(&b), &out, &options).unwrap_err();
+        assert!(matches!(err, Error::Locked { .. }), "{err}");
+        assert!(
+            err.to_string().contains("another ingest is writing"),
+            "{err}"
+        );
+        assert_eq!(files(&out), before);
+        drop(held);
+        ingest(std::slice::from_ref(&b), &out, &options).unwrap();
+    }
+
+    /// Issue 17.7: a bag directory's file given alone is the same content, and is not added
+    /// twice.
+    #[test]
+    fn finding_07_a_recording_is_identified_by_content_not_by_path() {
+        let tmp = tempfile::tempdir().unwrap();
+        let a = tmp.path().join("a.mcap");
+        bag(&a, 0..2);
+        let copy = tmp.path().join("copy.mcap");
+        std::fs::copy(&a, &copy).unwrap();
+        let out = tmp.path().join("ds");
+        let report = ingest(&[a.clone(), copy], &out, &IngestOptions::default()).unwrap();
+        assert_eq!(report.added.len(), 1);
+        assert_eq!(report.skipped.len(), 1);
+        assert_eq!(report.row_counts.trials, 2);
     }
 }

@@ -43,14 +43,29 @@ pub struct Identity {
     /// Lowercase hex sha256; a directory: of its files' digests, each followed by "\n", in
     /// relative_file_paths order.
     pub sha256: String,
+    /// The sha256 of each .mcap file (a bare .mcap: its own): the same file has the same digest
+    /// alone and inside a bag directory.
+    pub files: Vec<String>,
 }
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The MCAP magic a recording file starts with.
+const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// (size, sha256) of one recording file. What is not a regular file, or does not start with the
+/// MCAP magic, is refused before any hashing (a device or FIFO would never end).
 fn hash_file(path: &Path) -> Result<(u64, String), Error> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::NotARecording {
+            path: path.to_owned(),
+            what: "not a regular file (a device, FIFO or socket is never a recording)".into(),
+        });
+    }
     let mut hasher = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];
     let mut size = 0u64;
@@ -58,6 +73,19 @@ fn hash_file(path: &Path) -> Result<(u64, String), Error> {
         let n = file.read(&mut buf).map_err(|e| Error::io(path, e))?;
         if n == 0 {
             break;
+        }
+        if size < MCAP_MAGIC.len() as u64 {
+            let have = &buf[..n.min(MCAP_MAGIC.len() - size as usize)];
+            let want = &MCAP_MAGIC[size as usize..size as usize + have.len()];
+            if have != want {
+                return Err(Error::Read {
+                    source: schemas::error::Error::BadMagic {
+                        path: path.to_owned(),
+                        offset: 0,
+                        got: buf[..n.min(8)].to_vec(),
+                    },
+                });
+            }
         }
         hasher.update(&buf[..n]);
         size += n as u64;
@@ -83,24 +111,28 @@ pub fn session_name(path: &Path) -> String {
 /// Hashes a recording (a file, or a rosbag2 directory's files in relative_file_paths order).
 pub fn identify(path: &Path) -> Result<Identity, Error> {
     let files = bag::recording_files(path)?;
-    let (size, sha256) = if files.metadata.is_some() {
+    let (size, sha256, digests) = if files.metadata.is_some() {
         let mut hasher = Sha256::new();
         let mut size = 0;
+        let mut digests = Vec::with_capacity(files.files.len());
         for file in &files.files {
             let (n, digest) = hash_file(file)?;
             size += n;
             hasher.update(digest.as_bytes());
             hasher.update(b"\n");
+            digests.push(digest);
         }
-        (size, hex(&hasher.finalize()))
+        (size, hex(&hasher.finalize()), digests)
     } else {
-        hash_file(path)?
+        let (size, digest) = hash_file(path)?;
+        (size, digest.clone(), vec![digest])
     };
     Ok(Identity {
         path: path.to_owned(),
         session: session_name(path),
         size,
         sha256,
+        files: digests,
     })
 }
 

@@ -66,7 +66,7 @@ fn item_field(list: DataType) -> Arc<Field> {
     }
 }
 
-/// Builds probes.parquet batches.
+/// Builds batches of the probes table.
 #[derive(Default)]
 pub struct ProbesBuilder {
     session: StringBuilder,
@@ -162,7 +162,7 @@ impl TableBuilder for ProbesBuilder {
     }
 }
 
-/// Builds segments.parquet batches.
+/// Builds batches of the segments table.
 #[derive(Default)]
 pub struct SegmentsBuilder {
     session: StringBuilder,
@@ -218,7 +218,7 @@ impl TableBuilder for SegmentsBuilder {
     }
 }
 
-/// Builds trials.parquet batches.
+/// Builds batches of the trials table.
 #[derive(Default)]
 pub struct TrialsBuilder {
     session: StringBuilder,
@@ -317,9 +317,9 @@ impl TableBuilder for TrialsBuilder {
     }
 }
 
-/// Writes one table to a Parquet file (zstd), from rows and from existing batches, in the order
-/// given. Close it with [`TableWriter::close`]; a writer dropped unclosed leaves an unreadable
-/// file, which the caller then deletes (it is a temporary file).
+/// Writes one table to a Parquet file (zstd), from rows, in the order given. Close it with
+/// [`TableWriter::close`]; a writer dropped unclosed leaves an unreadable file, which the caller
+/// then deletes (it is a temporary file).
 pub struct TableWriter<B: TableBuilder> {
     path: PathBuf,
     builder: B,
@@ -328,9 +328,8 @@ pub struct TableWriter<B: TableBuilder> {
 }
 
 impl<B: TableBuilder> TableWriter<B> {
-    /// Creates `path` (truncating it) for a table of `B`'s schema.
-    pub fn create(path: &Path) -> Result<Self, Error> {
-        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+    /// Writes a table of `B`'s schema into `file`, which is at `path` (named in errors).
+    pub fn new(file: File, path: &Path) -> Result<Self, Error> {
         // Dictionary encoding only where values repeat (names); measurements are plain.
         let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::default()))
@@ -383,20 +382,6 @@ impl<B: TableBuilder> TableWriter<B> {
             self.flush_rows()?;
         }
         Ok(())
-    }
-
-    /// Appends a batch of this table's schema (rows carried over from an existing table).
-    pub fn append_batch(&mut self, batch: &RecordBatch) -> Result<(), Error> {
-        self.flush_rows()?;
-        let batch = batch
-            .clone()
-            .with_schema(B::schema())
-            .map_err(|source| Error::Arrow {
-                path: self.path.clone(),
-                source,
-            })?;
-        self.rows += batch.num_rows() as u64;
-        self.writer.write(&batch).map_err(|e| self.parquet(e))
     }
 
     /// Writes what is pending, closes the file and syncs it to disk; returns the row count.
@@ -499,7 +484,8 @@ mod tests {
     fn writer_flushes_batches_and_round_trips() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.parquet");
-        let mut w = TableWriter::<ProbesBuilder>::create(&path).unwrap();
+        let file = File::create(&path).unwrap();
+        let mut w = TableWriter::<ProbesBuilder>::new(file, &path).unwrap();
         for k in 0..(BATCH_ROWS as u32 + 10) {
             w.append("s", &probe_row(k / 50, k % 50, Some(0))).unwrap();
         }

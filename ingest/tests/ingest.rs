@@ -13,6 +13,7 @@ use ingest::{Error, IngestOptions, IngestReport, Manifest};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use schemas::bag::{RecordOptions, Recorder};
 use schemas::cdr::{CdrWriter, Endianness};
+use schemas::dataset::{Dataset, TableKind};
 use schemas::msgs::{ControllerEvent, Header, RosMessage, TactileProbe, Vector3};
 
 mod support;
@@ -23,10 +24,21 @@ const PROBE: &str = schemas::topics::PROBE;
 const CONTROLLER: &str = schemas::topics::CONTROLLER;
 const TRIAL: &str = schemas::topics::TRIAL;
 
-fn read_table(path: &Path) -> (arrow_schema::SchemaRef, Vec<RecordBatch>) {
-    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
-    let schema = builder.schema().clone();
-    let batches = builder.build().unwrap().map(|b| b.unwrap()).collect();
+/// The table `name` of the dataset in `dir`: the schema of its parts and their batches, the
+/// parts in manifest order.
+fn read_table(dir: &Path, name: &str) -> (arrow_schema::SchemaRef, Vec<RecordBatch>) {
+    let kind = TableKind::ALL
+        .into_iter()
+        .find(|t| t.name() == name)
+        .unwrap();
+    let dataset = Dataset::open(dir).unwrap();
+    let mut schema = kind.schema();
+    let mut batches = Vec::new();
+    for part in dataset.parts(kind) {
+        let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(&part).unwrap()).unwrap();
+        schema = builder.schema().clone();
+        batches.extend(builder.build().unwrap().map(|b| b.unwrap()));
+    }
     (schema, batches)
 }
 
@@ -70,19 +82,36 @@ fn ingest_one(path: &Path, out: &Path) -> Result<IngestReport, Error> {
     ingest::ingest(&[path.to_path_buf()], out, &opts())
 }
 
-/// The files in `dir` by name, with their bytes; dot files (temporaries) only if `hidden`.
+/// The files under `dir` by relative path, with their bytes; dot files (temporaries, the lock)
+/// only if `hidden`.
 fn files(dir: &Path, hidden: bool) -> BTreeMap<String, Vec<u8>> {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .filter(|e| hidden || !e.file_name().to_string_lossy().starts_with('.'))
-        .map(|e| {
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect()
+    fn walk(root: &Path, dir: &Path, hidden: bool, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let e = e.unwrap();
+            if !hidden && e.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
+            let path = e.path();
+            if path.is_dir() {
+                walk(root, &path, hidden, out);
+            } else {
+                let rel = path
+                    .strip_prefix(root)
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned();
+                out.insert(rel, std::fs::read(&path).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, hidden, &mut out);
+    out
+}
+
+/// The dataset's visible files, with their bytes.
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    files(dir, false)
 }
 
 fn manifest(dir: &Path) -> Manifest {
@@ -123,7 +152,7 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     assert_eq!(report.added.len(), 1);
     assert!(report.skipped.is_empty());
 
-    let (schema, probes) = read_table(&out.join("probes.parquet"));
+    let (schema, probes) = read_table(&out, "probes");
     assert_eq!(schema.fields(), schemas::dataset::probes_schema().fields());
     assert_eq!(
         strings(&probes, "session"),
@@ -145,7 +174,7 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
         .value(0);
     assert!(stamp > 1_000_000_000);
 
-    let (schema, segments) = read_table(&out.join("segments.parquet"));
+    let (schema, segments) = read_table(&out, "segments");
     assert_eq!(
         schema.fields(),
         schemas::dataset::segments_schema().fields()
@@ -154,7 +183,7 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     assert_eq!(u32s(&segments, "n_probes"), [4, 6, 4]);
     assert!((f64s(&segments, "epsilon_final")[0] - eps[3]).abs() < 1e-12);
 
-    let (schema, trials) = read_table(&out.join("trials.parquet"));
+    let (schema, trials) = read_table(&out, "trials");
     assert_eq!(schema.fields(), schemas::dataset::trials_schema().fields());
     assert_eq!(
         strings(&trials, "end_reason"),
@@ -175,7 +204,12 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
     assert_eq!(m.row_counts.probes, 18);
     assert_eq!(m.sources.len(), 1);
     let s = &m.sources[0];
-    assert_eq!(s.path, bag.to_string_lossy());
+    // Issue 17.6: the path is relative to the dataset directory.
+    assert!(Path::new(&s.path).is_relative(), "{}", s.path);
+    assert_eq!(
+        out.join(&s.path).canonicalize().unwrap(),
+        bag.canonicalize().unwrap()
+    );
     assert_eq!(s.session, "native-s1-0000");
     assert!(!s.partial);
     let file = bag.join("native-s1-0000_0.mcap");
@@ -186,12 +220,21 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
         sha256_hex(format!("{}\n", sha256_hex(&bytes)).as_bytes())
     );
     assert_eq!(s.metadata.as_ref().unwrap()["controller"]["delta"], 0.01);
-    // no temporaries left
-    let names: Vec<String> = std::fs::read_dir(&out)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    assert_eq!(names.len(), 4, "{names:?}");
+    assert_eq!(s.files, [sha256_hex(&bytes)]);
+    assert_eq!(s.rows.probes, 18);
+    // The layout of docs/design.md §4, and no temporaries left.
+    let names: Vec<String> = files(&out, true).into_keys().collect();
+    let part = schemas::dataset::part_name("native-s1-0000", &s.sha256);
+    assert_eq!(
+        names,
+        [
+            ".lock".to_string(),
+            "manifest.json".into(),
+            format!("probes/{part}"),
+            format!("segments/{part}"),
+            format!("trials/{part}"),
+        ]
+    );
 }
 
 #[test]
@@ -203,16 +246,16 @@ fn reingest_is_a_noop_and_new_sources_merge_sorted() {
     simple_bag(&a, 0..3);
     let out = tmp.path().join("ds");
     ingest_one(&b, &out).unwrap();
-    let before = std::fs::read(out.join("probes.parquet")).unwrap();
+    let before = tree(&out);
     let again = ingest_one(&b, &out).unwrap();
     assert_eq!(again.skipped, std::slice::from_ref(&b));
     assert_eq!(again.rows_added.probes, 0);
-    assert_eq!(std::fs::read(out.join("probes.parquet")).unwrap(), before);
+    assert_eq!(tree(&out), before);
 
     let report = ingest::ingest(&[a.clone(), b.clone()], &out, &opts()).unwrap();
     assert_eq!(report.skipped, std::slice::from_ref(&b));
     assert_eq!(report.rows_added.trials, 3);
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     let sessions: Vec<_> = strings(&trials, "session").into_iter().flatten().collect();
     assert_eq!(sessions, ["a", "a", "a", "b", "b"]);
     assert_eq!(u32s(&trials, "trial_id"), [0, 1, 2, 0, 1]);
@@ -223,7 +266,8 @@ fn reingest_is_a_noop_and_new_sources_merge_sorted() {
             .iter()
             .map(|s| s.session.as_str())
             .collect::<Vec<_>>(),
-        ["b", "a"]
+        ["a", "b"],
+        "sources are sorted by session"
     );
 
     // The same dataset from one call, in either order: the same tables.
@@ -232,10 +276,10 @@ fn reingest_is_a_noop_and_new_sources_merge_sorted() {
             .path()
             .join(format!("ds-{}", order[0].display()).replace('/', "_"));
         ingest::ingest(&order, &out2, &opts()).unwrap();
-        for table in ["probes.parquet", "segments.parquet", "trials.parquet"] {
+        for table in ["probes", "segments", "trials"] {
             assert_eq!(
-                read_table(&out.join(table)).1,
-                read_table(&out2.join(table)).1,
+                read_table(&out, table).1,
+                read_table(&out2, table).1,
                 "{table}"
             );
         }
@@ -282,18 +326,18 @@ fn a_truncated_recording_keeps_its_complete_trials() {
 
     let out = tmp.path().join("ds");
     let report = ingest_one(&path, &out).unwrap();
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     let ids = u32s(&trials, "trial_id");
     assert!(!ids.is_empty() && ids.len() < 8, "{ids:?}");
     assert_eq!(ids, (0..ids.len() as u32).collect::<Vec<_>>());
     assert!(u32s(&trials, "n_probes").iter().all(|&n| n == 8));
     assert!(strings(&trials, "end_reason").iter().all(|r| r.is_some()));
     let s = &report.added[0];
-    assert!(s.partial);
+    assert!(s.entry.partial);
     assert!(
-        s.warnings.iter().any(|w| w.contains("dropped")),
+        s.entry.warnings.iter().any(|w| w.contains("dropped")),
         "{:?}",
-        s.warnings
+        s.entry.warnings
     );
     assert!(manifest(&out).sources[0].partial);
 
@@ -357,13 +401,13 @@ fn a_truncation_drops_exactly_the_trials_open_at_the_cut_chunk() {
                 }
                 Err(e) => panic!("cut at {cut}: {e}"),
             };
-            let (_, trials) = read_table(&out.join("trials.parquet"));
+            let (_, trials) = read_table(&out, "trials");
             assert_eq!(
                 u32s(&trials, "trial_id"),
                 expected,
                 "cut at {cut}, chunk {k}"
             );
-            assert!(report.added[0].partial, "cut at {cut}");
+            assert!(report.added[0].entry.partial, "cut at {cut}");
         }
     }
 }
@@ -388,7 +432,7 @@ fn a_damaged_chunk_drops_every_trial_it_overlaps() {
 
     let out = tmp.path().join("ds");
     let report = ingest_one(&path, &out).unwrap();
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     let kept = u32s(&trials, "trial_id");
     let overlaps =
         |&(a, b): &(u64, u64)| a <= chunk.message_end_time && chunk.message_start_time <= b;
@@ -399,12 +443,12 @@ fn a_damaged_chunk_drops_every_trial_it_overlaps() {
         .collect();
     assert!(expected.len() < 10);
     assert_eq!(kept, expected);
-    let (_, probes) = read_table(&out.join("probes.parquet"));
+    let (_, probes) = read_table(&out, "probes");
     assert_eq!(
         probes.iter().map(|b| b.num_rows()).sum::<usize>(),
         kept.len() * 8
     );
-    assert!(report.added[0].partial);
+    assert!(report.added[0].entry.partial);
 }
 
 #[test]
@@ -507,7 +551,7 @@ fn a_schema_with_extra_fields_decodes_with_one_warning_per_topic() {
     let warnings: Vec<String> = report.warnings().collect();
     assert_eq!(warnings.len(), 1, "{warnings:?}");
     assert!(warnings[0].contains("quality") && warnings[0].contains(PROBE));
-    let (_, probes) = read_table(&out.join("probes.parquet"));
+    let (_, probes) = read_table(&out, "probes");
     assert_eq!(u32s(&probes, "probe_index"), [0, 1, 2]);
 }
 
@@ -566,7 +610,7 @@ fn duplicates_out_of_order_times_and_reused_ids() {
     let report = ingest_one(&path, &out).unwrap();
     assert_eq!(report.rows_added.probes, 5);
     assert_eq!(report.rows_added.segments, 1);
-    let (_, probes) = read_table(&out.join("probes.parquet"));
+    let (_, probes) = read_table(&out, "probes");
     assert_eq!(u32s(&probes, "probe_index"), [0, 1, 2, 3, 4]);
     let dots = f64s(&probes, "epsilon_dot");
     assert!(dots[0].is_nan() && dots[1..].iter().all(|d| d.is_finite()));
@@ -601,7 +645,7 @@ fn the_same_trial_ids_in_two_recordings_are_told_apart_by_session() {
     let out = tmp.path().join("ds");
     let report = ingest::ingest(&[b, a], &out, &opts()).unwrap();
     assert_eq!(report.rows_added.trials, 4);
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     assert_eq!(u32s(&trials, "trial_id"), [0, 1, 0, 1]);
     assert_eq!(u32s(&trials, "n_probes"), [6, 6, 3, 3]);
 }
@@ -624,7 +668,7 @@ fn measured_mu0_when_the_log_has_none() {
     r.finish();
     let out = tmp.path().join("ds");
     ingest_one(&path, &out).unwrap();
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     assert_eq!(
         strings(&trials, "mu0_source"),
         [Some("measured".to_string()), Some("logged".to_string())]
@@ -675,7 +719,7 @@ fn bad_normals_keep_the_probe_with_nan_epsilon() {
     r.finish();
     let out = tmp.path().join("ds");
     ingest_one(&path, &out).unwrap();
-    let (_, probes) = read_table(&out.join("probes.parquet"));
+    let (_, probes) = read_table(&out, "probes");
     let eps = f64s(&probes, "epsilon");
     assert_eq!(eps.len(), 4);
     assert!(eps[..3].iter().all(|e| e.is_nan()));
@@ -699,7 +743,7 @@ fn the_rosbags_written_fixture_ingests() {
     let report = ingest_one(&bag, &out).unwrap();
     assert_eq!(report.warnings().count(), 0);
     assert_eq!(report.row_counts.trials, 5);
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     assert_eq!(
         strings(&trials, "object_label"),
         ["cylinder", "cube", "prism", "mesh", ""].map(|s| Some(s.to_string()))
@@ -712,7 +756,7 @@ fn the_rosbags_written_fixture_ingests() {
     assert_eq!(mu0[1], f64::INFINITY);
     assert!(mu0[3].is_nan() && mu0[4].is_finite());
     assert_eq!(u32s(&trials, "n_probes")[2], 50);
-    let (_, probes) = read_table(&out.join("probes.parquet"));
+    let (_, probes) = read_table(&out, "probes");
     assert_eq!(
         probes.iter().map(|b| b.num_rows()).sum::<usize>() as u64,
         report.row_counts.probes
@@ -757,12 +801,9 @@ fn kill_9_mid_write_leaves_the_previous_dataset() {
     let started = std::time::Instant::now();
     let mut killed = false;
     while started.elapsed() < std::time::Duration::from_secs(60) {
-        let temp_seen = std::fs::read_dir(&out).unwrap().any(|e| {
-            e.unwrap()
-                .file_name()
-                .to_string_lossy()
-                .starts_with(".graspbag-tmp-")
-        });
+        let temp_seen = files(&out, true)
+            .keys()
+            .any(|f| f.contains(".graspbag-tmp-"));
         if temp_seen {
             child.kill().unwrap(); // SIGKILL
             killed = true;
@@ -788,13 +829,11 @@ fn kill_9_mid_write_leaves_the_previous_dataset() {
     let m = manifest(&out);
     assert_eq!(m.row_counts.trials, 3002);
     assert_eq!(m.row_counts.probes, 12 + 150_000);
-    assert!(
-        std::fs::read_dir(&out).unwrap().all(|e| !e
-            .unwrap()
-            .file_name()
-            .to_string_lossy()
-            .starts_with('.'))
-    );
+    let hidden: Vec<String> = files(&out, true)
+        .into_keys()
+        .filter(|f| f != ".lock" && f.split('/').any(|c| c.starts_with('.')))
+        .collect();
+    assert!(hidden.is_empty(), "{hidden:?}");
 }
 
 #[test]
@@ -858,13 +897,13 @@ fn a_trial_spanning_two_files_of_a_split_bag_is_whole() {
     let out = tmp.path().join("ds");
     let report = ingest_one(&dir, &out).unwrap();
     assert_eq!(report.rows_added.trials, 3);
-    let (_, trials) = read_table(&out.join("trials.parquet"));
+    let (_, trials) = read_table(&out, "trials");
     assert_eq!(u32s(&trials, "n_probes"), [4, 6, 2]);
     assert_eq!(
         strings(&trials, "end_reason")[1].as_deref(),
         Some("probe_limit")
     );
-    let (_, segments) = read_table(&out.join("segments.parquet"));
+    let (_, segments) = read_table(&out, "segments");
     assert_eq!(u32s(&segments, "last_probe"), [2, 5, 1]);
     let s = &manifest(&out).sources[0];
     assert_eq!(s.session, "split");

@@ -20,8 +20,8 @@ pub enum Error {
 
     /// A source a dataset's manifest lists is not where the manifest says.
     #[error(
-        "{dataset}: the manifest lists the recording {path}, which is not there (looked for it as \
-         given and relative to the dataset directory); replay reads a dataset's recordings, not \
+        "{dataset}: the manifest lists the recording {path}, which is not there (the manifest's \
+         paths are relative to the dataset directory); replay reads a dataset's recordings, not \
          its tables",
         dataset = .dataset.display()
     )]
@@ -48,6 +48,20 @@ pub enum Error {
         expected: String,
         /// The recording's sha256 now.
         got: String,
+    },
+
+    /// Two recordings share some, but not all, of their files.
+    #[error(
+        "{second} shares some of its files with {first}, but not all: give each recording once, \
+         whole",
+        first = .first.display(),
+        second = .second.display()
+    )]
+    RecordingsOverlap {
+        /// The recording met first.
+        first: PathBuf,
+        /// The other.
+        second: PathBuf,
     },
 
     /// Two different recordings have one session name (the per-trial rows are keyed by it).

@@ -8,9 +8,9 @@
 //! tables. The world comes from the `graspbag` metadata record.
 //!
 //! Decisions made here:
-//! - A DATASET directory (it holds `manifest.json`) stands for the recordings its manifest lists:
-//!   each `path` as given, else relative to the dataset directory; each must still have the
-//!   sha256 the manifest has. Replay reads recordings, not tables: it needs the metadata record
+//! - A DATASET directory (it holds `manifest.json`) stands for the recordings its manifest lists,
+//!   where the manifest says they are (relative to the dataset directory); each must still have
+//!   the sha256 the manifest has. Replay reads recordings, not tables: it needs the metadata record
 //!   and the objects, and the contacts as recorded.
 
 use std::collections::BTreeMap;
@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use grasp::controller::ControllerSettings;
 use grasp::trial::{ReprobeError, Reprober};
 use ingest::{IngestOptions, RecordedTrial};
-use schemas::dataset::{Manifest, SourceEntry};
+use schemas::dataset::{Dataset, SourceEntry};
 use schemas::topics::Topics;
 use sim::SimSettings;
 
@@ -52,72 +52,82 @@ pub struct Input {
 }
 
 /// The recordings `inputs` stand for: each input itself, or a dataset's sources (with the
-/// topics they were ingested with), in order. A recording named twice (the same file) is read
-/// once.
+/// topics they were ingested with), in order. A recording is identified by its content (the
+/// sha256 of each of its files, as ingest identifies it): one named twice, under another name,
+/// or both alone and inside a bag directory or a dataset, is read once; one that shares only
+/// some of its files with another is an error.
 pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<Input>, Error> {
     let mut out: Vec<Input> = Vec::new();
-    let mut seen: BTreeMap<PathBuf, ()> = BTreeMap::new();
+    // File sha256 → the recording it was first met in.
+    let mut seen: BTreeMap<String, PathBuf> = BTreeMap::new();
     let mut sessions: BTreeMap<String, PathBuf> = BTreeMap::new();
-    let mut push = |path: PathBuf, topics: Option<Topics>| -> Result<(), Error> {
-        let canonical = std::fs::canonicalize(&path).map_err(|e| Error::io(&path, e))?;
-        if seen.insert(canonical, ()).is_some() {
-            return Ok(());
-        }
-        let session = ingest::session_name(&path);
-        if let Some(first) = sessions.get(&session) {
-            return Err(Error::SessionConflict {
-                session,
-                first: first.clone(),
-                second: path,
+    let mut push = |id: ingest::Identity, topics: Option<Topics>| -> Result<(), Error> {
+        let known: Vec<&PathBuf> = id.files.iter().filter_map(|f| seen.get(f)).collect();
+        if !known.is_empty() {
+            if known.len() == id.files.len() {
+                return Ok(());
+            }
+            return Err(Error::RecordingsOverlap {
+                first: known[0].clone(),
+                second: id.path,
             });
         }
-        sessions.insert(session, path.clone());
-        out.push(Input { path, topics });
+        if let Some(first) = sessions.get(&id.session) {
+            return Err(Error::SessionConflict {
+                session: id.session,
+                first: first.clone(),
+                second: id.path,
+            });
+        }
+        for f in &id.files {
+            seen.insert(f.clone(), id.path.clone());
+        }
+        sessions.insert(id.session, id.path.clone());
+        out.push(Input {
+            path: id.path,
+            topics,
+        });
         Ok(())
     };
     for input in inputs {
-        let manifest = if input.is_dir() {
-            Manifest::read(input)?
+        let dataset = if input.is_dir() {
+            Dataset::open_if_any(input)?
         } else {
             None
         };
-        match manifest {
-            Some(manifest) => {
-                for source in &manifest.sources {
-                    let path = source_path(input, source)?;
-                    push(path, Some(source.topics.clone()))?;
+        match dataset {
+            Some(dataset) => {
+                for source in &dataset.manifest().sources {
+                    let id = source_identity(&dataset, source)?;
+                    push(id, Some(source.topics.clone()))?;
                 }
             }
-            None => push(input.clone(), None)?,
+            None => push(ingest::identify(input)?, None)?,
         }
     }
     Ok(out)
 }
 
-/// Where a dataset's source is now: its path as given, else relative to the dataset
-/// directory; it must still have the sha256 the manifest has.
-fn source_path(dataset: &Path, source: &SourceEntry) -> Result<PathBuf, Error> {
-    let given = PathBuf::from(&source.path);
-    let path = if given.exists() {
-        given
-    } else if given.is_relative() && dataset.join(&given).exists() {
-        dataset.join(&given)
-    } else {
+/// A dataset's source where the manifest says it is (relative to the dataset directory), with
+/// its identity; it must still have the sha256 the manifest has.
+fn source_identity(dataset: &Dataset, source: &SourceEntry) -> Result<ingest::Identity, Error> {
+    let path = dataset.source_path(source);
+    if !path.exists() {
         return Err(Error::MissingSource {
-            dataset: dataset.to_owned(),
-            path: source.path.clone(),
+            dataset: dataset.dir().to_owned(),
+            path: path.display().to_string(),
         });
-    };
+    }
     let id = ingest::identify(&path)?;
     if id.sha256 != source.sha256 {
         return Err(Error::SourceChanged {
-            dataset: dataset.to_owned(),
+            dataset: dataset.dir().to_owned(),
             path,
             expected: source.sha256.clone(),
             got: id.sha256,
         });
     }
-    Ok(path)
+    Ok(id)
 }
 
 /// The re-prober of a recording's world: the simulator of `world`, with `controller` instead of

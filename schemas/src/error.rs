@@ -207,6 +207,16 @@ pub enum Error {
         source: Box<crate::ros2msg::SchemaError>,
     },
 
+    /// A dataset whose manifest and tables disagree, or of another layout (docs/design.md §4):
+    /// `path` is the file (or directory) at fault, `what` says what disagrees.
+    #[error("{path}: {what}", path = .path.display())]
+    Dataset {
+        /// The manifest, a table's directory or part, or the dataset directory.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+
     /// A dataset's manifest.json is not the JSON of docs/design.md §4.
     #[error("{path}: {source}", path = .path.display())]
     Manifest {

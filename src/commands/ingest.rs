@@ -21,12 +21,20 @@ pub fn run(args: &IngestArgs) -> anyhow::Result<Outcome> {
         eprintln!("graspbag: warning: {w}");
     }
     let mut stdout = std::io::stdout().lock();
+    for path in &report.recovered {
+        writeln!(
+            stdout,
+            "removed  {} (left by an interrupted ingest)",
+            path.display()
+        )?;
+    }
     for s in &report.added {
-        let partial = if s.partial { " (partial)" } else { "" };
+        let partial = if s.entry.partial { " (partial)" } else { "" };
         writeln!(
             stdout,
             "added    {} as session {}{partial}",
-            s.path, s.session
+            s.given.display(),
+            s.entry.session
         )?;
     }
     for s in &report.skipped {

@@ -292,7 +292,19 @@ fn simulate_then_ingest_and_reingest() {
     assert_eq!(manifest["row_counts"]["trials"], 12);
     assert_eq!(manifest["sources"].as_array().unwrap().len(), 2);
     let tables = ["probes", "segments", "trials"];
-    let read = || tables.map(|t| std::fs::read(ds.join(format!("{t}.parquet"))).unwrap());
+    let read = || {
+        tables.map(|t| {
+            let mut parts: Vec<_> = std::fs::read_dir(ds.join(t))
+                .unwrap()
+                .map(|e| {
+                    let e = e.unwrap();
+                    (e.file_name(), std::fs::read(e.path()).unwrap())
+                })
+                .collect();
+            parts.sort();
+            parts
+        })
+    };
     let before = read();
     let again = ingest(&sessions, &ds);
     assert!(stdout(ok(&again)).contains("skipped"));

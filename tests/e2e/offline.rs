@@ -109,7 +109,10 @@ fn fit_of_a_missing_dataset_names_the_file() {
     let out = fit(&dir.path().join("nothing"), &models, &[]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("trials.parquet"), "{err}");
+    assert!(
+        err.contains("nothing") && err.contains("not a dataset"),
+        "{err}"
+    );
     assert!(!models.exists());
 }
 

@@ -10,7 +10,7 @@ use grasp::contact::ContactSet;
 use grasp::epsilon::ELL;
 use grasp::trial::{Action, Observation};
 use schemas::bag::{RecordOptions, Recorder};
-use schemas::dataset::{PROBES_FILE, Table};
+use schemas::dataset::{Table, TableKind};
 use schemas::msgs::{
     ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage, TactileProbe,
     Time, TrialEvent,
@@ -123,11 +123,11 @@ fn write_k_minus_one_layout(path: &Path) {
     rec.finish().unwrap();
 }
 
-/// Each probe row of probes.parquet as an observation (`None` outside segments).
+/// Each probe row of the probes table as an observation (`None` outside segments).
 fn table_observations(dataset: &Path) -> Vec<Option<Observation>> {
     let mut table = Table::open(
         dataset,
-        PROBES_FILE,
+        TableKind::Probes,
         &[
             "probe_index",
             "contact_set",

@@ -9,7 +9,7 @@ use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Arr
 use grasp::contact::ContactSet;
 use grasp::log::{Segment, Timeline};
 use grasp::trial::{Action, EndReason, Observation};
-use schemas::dataset::{PROBES_FILE, Table};
+use schemas::dataset::{Table, TableKind};
 use serde::Serialize;
 
 use super::OfflineError;
@@ -49,7 +49,7 @@ pub(super) struct ProbeReading {
     pub(super) in_segment: Option<(i32, Observation)>,
 }
 
-/// The segments of a trial as probes.parquet materialises them: each segment's first and last
+/// The segments of a trial as the probes table materialises them: each segment's first and last
 /// probe row, its contact set, whether its last probe converged. `None` when a segment
 /// ordinal runs twice.
 fn segments_of(rows: &[ProbeReading]) -> Option<Vec<Segment>> {
@@ -104,7 +104,7 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
     let mut counts = LogCounts::default();
     let mut table = Table::open(
         dir,
-        PROBES_FILE,
+        TableKind::Probes,
         &[
             "session",
             "trial_id",

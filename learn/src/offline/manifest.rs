@@ -4,15 +4,17 @@
 
 use std::path::Path;
 
-use schemas::dataset::Manifest;
+use schemas::dataset::{Dataset, Manifest};
 
 use super::OfflineError;
 
-/// The dataset's manifest (an error when there is none).
+/// The dataset's manifest, checked against its tables (an error when there is none).
 pub fn manifest(dir: &Path) -> Result<Manifest, OfflineError> {
-    Manifest::read(dir)?.ok_or_else(|| OfflineError::NoManifest {
-        dir: dir.to_owned(),
-    })
+    Dataset::open_if_any(dir)?
+        .map(|d| d.manifest().clone())
+        .ok_or_else(|| OfflineError::NoManifest {
+            dir: dir.to_owned(),
+        })
 }
 
 /// The controller settings the dataset's sources were recorded with (their `graspbag` metadata

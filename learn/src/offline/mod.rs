@@ -2,9 +2,9 @@
 //! `graspbag ingest` writes.
 //!
 //! - [`read_segments`] / [`fit_dataset`] (`graspbag fit`): every **converged** segment of
-//!   segments.parquet becomes a [`SegmentObservations`] of its probes' (ε, ε̇) from
-//!   probes.parquet (pairs with a non-finite ε or ε̇ left out — ε̇ is NaN at a segment's first
-//!   probe), labelled with its trial's `object_label` from trials.parquet ("" and a missing or
+//!   the segments table becomes a [`SegmentObservations`] of its probes' (ε, ε̇) from
+//!   the probes table (pairs with a non-finite ε or ε̇ left out — ε̇ is NaN at a segment's first
+//!   probe), labelled with its trial's `object_label` from the trials table ("" and a missing or
 //!   null label are unknown); then [`ModelSet::build`].
 //! - [`for_each_logged_trial`] / [`learn_dataset`] (`graspbag learn`): every trial with an
 //!   ENDED event (a non-null `end_reason`, not "aborted") as its probes' (observation, action)

@@ -1,5 +1,5 @@
 //! The converged segments of a dataset for fitting (`graspbag fit`): each converged segment of
-//! segments.parquet with its probes' finite (ε, ε̇) from probes.parquet and its trial's object
+//! the segments table with its probes' finite (ε, ε̇) from the probes table and its trial's object
 //! label ([`read_segments`]), and the models fitted and merged from them ([`fit_dataset`]).
 
 use std::collections::{BTreeMap, HashMap};
@@ -7,7 +7,7 @@ use std::path::Path;
 
 use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
 use grasp::contact::ContactSet;
-use schemas::dataset::{PROBES_FILE, SEGMENTS_FILE, Table};
+use schemas::dataset::{Table, TableKind};
 use serde::Serialize;
 
 use super::OfflineError;
@@ -17,9 +17,9 @@ use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
 /// Counts of what [`read_segments`] found.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct SegmentCounts {
-    /// Rows of trials.parquet.
+    /// Rows of the trials table.
     pub trials: usize,
-    /// Rows of segments.parquet.
+    /// Rows of the segments table.
     pub segments: usize,
     /// Of those, the converged ones (each given to the model builder).
     pub converged: usize,
@@ -50,7 +50,7 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
     let mut segments = Vec::new();
     let mut table = Table::open(
         dir,
-        SEGMENTS_FILE,
+        TableKind::Segments,
         &["session", "trial_id", "segment", "contact_set", "converged"],
     )?;
     while let Some(batch) = table.next_batch() {
@@ -87,7 +87,7 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
 
     let mut table = Table::open(
         dir,
-        PROBES_FILE,
+        TableKind::Probes,
         &[
             "session",
             "trial_id",
@@ -117,7 +117,7 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
                     .error(
                         i,
                         format!(
-                            "{c}, but segments.parquet gives segment {seg} of this trial to {}",
+                            "{c}, but the segments table gives segment {seg} of this trial to {}",
                             segments[k].controller
                         ),
                     )

@@ -1,5 +1,7 @@
 //! Tests of offline learning's readers on small tables written here.
 
+#![allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
+
 use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
@@ -11,14 +13,15 @@ use arrow_schema::{Field, Schema};
 use grasp::contact::ContactSet;
 use grasp::trial::{Action, EndReason, Observation};
 use parquet::arrow::ArrowWriter;
-use schemas::dataset::{PROBES_FILE, SEGMENTS_FILE, TRIALS_FILE};
+use schemas::dataset::{MANIFEST_FILE, Manifest, RowCounts, SourceEntry, TableKind};
 
 use super::logged::{ProbeReading, steps_of};
 use super::*;
 use crate::model::{FitSettings, MergeSettings};
 
-/// Writes a table of the given columns (a subset of §4's: the reader needs no more).
-fn write(dir: &Path, file: &str, columns: Vec<(&str, ArrayRef)>) {
+/// Writes `table` of session "s" as the given columns (a subset of §4's: the reader needs no
+/// more), as the dataset's one part of it, and the manifest that names it.
+fn write(dir: &Path, table: TableKind, columns: Vec<(&str, ArrayRef)>) {
     let schema = Schema::new(
         columns
             .iter()
@@ -30,10 +33,41 @@ fn write(dir: &Path, file: &str, columns: Vec<(&str, ArrayRef)>) {
         columns.into_iter().map(|(_, a)| a).collect(),
     )
     .unwrap();
-    let f = File::create(dir.join(file)).unwrap();
+    let mut manifest = Manifest::read(dir).unwrap().unwrap_or_default();
+    if manifest.sources.is_empty() {
+        manifest.sources.push(SourceEntry {
+            path: "s.mcap".into(),
+            session: "s".into(),
+            size: 0,
+            sha256: "0".repeat(64),
+            files: vec!["0".repeat(64)],
+            topics: Default::default(),
+            partial: false,
+            warnings: Vec::new(),
+            metadata: None,
+            rows: RowCounts::default(),
+        });
+    }
+    let rows = batch.num_rows() as u64;
+    let counts = &mut manifest.sources[0].rows;
+    match table {
+        TableKind::Probes => counts.probes = rows,
+        TableKind::Segments => counts.segments = rows,
+        TableKind::Trials => counts.trials = rows,
+    }
+    manifest.row_counts = *counts;
+    std::fs::create_dir_all(dir.join(table.name())).unwrap();
+    let f = File::create(part(dir, table)).unwrap();
     let mut w = ArrowWriter::try_new(f, batch.schema(), None).unwrap();
     w.write(&batch).unwrap();
     w.close().unwrap();
+    std::fs::write(dir.join(MANIFEST_FILE), manifest.to_json()).unwrap();
+}
+
+/// The part of session "s" in `table`.
+fn part(dir: &Path, table: TableKind) -> std::path::PathBuf {
+    dir.join(table.name())
+        .join(schemas::dataset::part_name("s", &"0".repeat(64)))
 }
 
 fn strs(v: &[Option<&str>]) -> ArrayRef {
@@ -60,7 +94,7 @@ fn dataset() -> tempfile::TempDir {
     let d = dir.path();
     write(
         d,
-        TRIALS_FILE,
+        TableKind::Trials,
         vec![
             ("session", strs(&[Some("s"), Some("s"), Some("s")])),
             ("trial_id", u32s(&[0, 1, 2])),
@@ -74,7 +108,7 @@ fn dataset() -> tempfile::TempDir {
     );
     write(
         d,
-        SEGMENTS_FILE,
+        TableKind::Segments,
         vec![
             ("session", strs(&[Some("s"); 4])),
             ("trial_id", u32s(&[0, 0, 1, 2])),
@@ -89,7 +123,7 @@ fn dataset() -> tempfile::TempDir {
     let nan = f64::NAN;
     write(
         d,
-        PROBES_FILE,
+        TableKind::Probes,
         vec![
             ("session", strs(&[Some("s"); 10])),
             ("trial_id", u32s(&[0, 0, 0, 0, 0, 0, 1, 1, 1, 2])),
@@ -242,13 +276,13 @@ fn the_last_probe_asks_no_action() {
 fn errors_name_the_file_and_the_column() {
     let dir = dataset();
     // A missing table.
-    std::fs::remove_file(dir.path().join(SEGMENTS_FILE)).unwrap();
+    std::fs::remove_file(part(dir.path(), TableKind::Segments)).unwrap();
     let e = read_segments(dir.path()).unwrap_err().to_string();
-    assert!(e.contains("segments.parquet"), "{e}");
+    assert!(e.contains("segments/s-") && e.contains("missing"), "{e}");
     // A retyped column.
     write(
         dir.path(),
-        SEGMENTS_FILE,
+        TableKind::Segments,
         vec![
             ("session", strs(&[Some("s")])),
             ("trial_id", u32s(&[0])),
@@ -259,18 +293,18 @@ fn errors_name_the_file_and_the_column() {
     );
     let e = read_segments(dir.path()).unwrap_err().to_string();
     assert!(
-        e.contains("segments.parquet") && e.contains("column segment") && e.contains("int32"),
+        e.contains("segments/s-") && e.contains("column segment") && e.contains("int32"),
         "{e}"
     );
     // A missing column.
     write(
         dir.path(),
-        TRIALS_FILE,
+        TableKind::Trials,
         vec![("session", strs(&[Some("s")])), ("trial_id", u32s(&[0]))],
     );
     let e = read_segments(dir.path()).unwrap_err().to_string();
     assert!(
-        e.contains("trials.parquet") && e.contains("column object_label"),
+        e.contains("trials/s-") && e.contains("column object_label"),
         "{e}"
     );
 }
@@ -280,7 +314,7 @@ fn a_bad_value_names_its_row() {
     let dir = dataset();
     write(
         dir.path(),
-        SEGMENTS_FILE,
+        TableKind::Segments,
         vec![
             ("session", strs(&[Some("s"), Some("s")])),
             ("trial_id", u32s(&[0, 0])),

@@ -1,4 +1,4 @@
-//! trials.parquet as offline learning reads it: each trial's object label, end reason and score,
+//! the trials table as offline learning reads it: each trial's object label, end reason and score,
 //! by (session, trial id) — what both the fit's segments ([`super::read_segments`]) and the
 //! logged trials ([`super::for_each_logged_trial`]) need of a trial.
 
@@ -6,11 +6,11 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use arrow_array::{Float64Array, StringArray, UInt32Array};
-use schemas::dataset::{TRIALS_FILE, Table};
+use schemas::dataset::{Table, TableKind};
 
 use super::OfflineError;
 
-/// A trial's row of trials.parquet, as learning needs it.
+/// A trial's row of the trials table, as learning needs it.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct TrialOutcome {
     pub(super) label: Option<String>,
@@ -24,7 +24,7 @@ pub(super) type Trials = HashMap<String, HashMap<u32, TrialOutcome>>;
 pub(super) fn read_trials(dir: &Path) -> Result<Trials, OfflineError> {
     let mut table = Table::open(
         dir,
-        TRIALS_FILE,
+        TableKind::Trials,
         &["session", "trial_id", "object_label", "end_reason", "score"],
     )?;
     let mut trials: Trials = HashMap::new();

@@ -9,17 +9,20 @@ use arrow_array::{
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
+use super::TableKind;
 use crate::error::Error;
 
 /// Rows per record batch read.
 const BATCH_ROWS: usize = 8192;
 
-/// One table of a dataset opened for streaming, only the columns asked for read.
+/// One table of a dataset opened for streaming, only the columns asked for read: the parts
+/// of its sources one after the other, in manifest (session) order. A fault names the part and
+/// the row within it.
 ///
 /// ```no_run
 /// use arrow_array::UInt32Array;
-/// use schemas::dataset::{Table, TRIALS_FILE};
-/// let mut trials = Table::open("dataset".as_ref(), TRIALS_FILE, &["trial_id"])?;
+/// use schemas::dataset::{Table, TableKind};
+/// let mut trials = Table::open("dataset".as_ref(), TableKind::Trials, &["trial_id"])?;
 /// while let Some(batch) = trials.next_batch() {
 ///     let batch = batch?;
 ///     let id = batch.column::<UInt32Array>("trial_id", "uint32")?;
@@ -30,24 +33,54 @@ const BATCH_ROWS: usize = 8192;
 /// # Ok::<(), schemas::error::Error>(())
 /// ```
 pub struct Table {
+    /// The parts not opened yet, the next last.
+    parts: Vec<PathBuf>,
+    columns: Vec<&'static str>,
+    /// The part being read.
+    current: Option<Part>,
+}
+
+struct Part {
     path: PathBuf,
     reader: ParquetRecordBatchReader,
-    /// Rows read before the current batch.
+    /// Rows of the part read before the current batch.
     offset: u64,
 }
 
 impl Table {
-    /// Opens `dir/file` reading only `columns` (each must exist).
-    pub fn open(dir: &Path, file: &str, columns: &[&'static str]) -> Result<Table, Error> {
-        let path = dir.join(file);
+    /// Opens `table` of the dataset in `dir` ([`super::Dataset::open`]: the manifest and the
+    /// tables checked), reading only `columns` (each must exist in every part).
+    pub fn open(dir: &Path, table: TableKind, columns: &[&'static str]) -> Result<Table, Error> {
+        super::Dataset::open(dir)?.table(table, columns)
+    }
+
+    /// Streams the Parquet files `parts`, in order, as one table.
+    pub fn from_parts(parts: Vec<PathBuf>, columns: &[&'static str]) -> Result<Table, Error> {
+        let mut parts = parts;
+        parts.reverse();
+        let mut table = Table {
+            parts,
+            columns: columns.to_vec(),
+            current: None,
+        };
+        table.open_next()?;
+        Ok(table)
+    }
+
+    /// Opens the next part, if any, as the current one.
+    fn open_next(&mut self) -> Result<(), Error> {
+        self.current = None;
+        let Some(path) = self.parts.pop() else {
+            return Ok(());
+        };
         let f = File::open(&path).map_err(|e| Error::io(&path, e))?;
         let parquet = |source| Error::Parquet {
             path: path.clone(),
             source,
         };
         let builder = ParquetRecordBatchReaderBuilder::try_new(f).map_err(parquet)?;
-        let mut roots = Vec::with_capacity(columns.len());
-        for &column in columns {
+        let mut roots = Vec::with_capacity(self.columns.len());
+        for &column in &self.columns {
             let i = builder
                 .schema()
                 .index_of(column)
@@ -64,33 +97,40 @@ impl Table {
             .with_batch_size(BATCH_ROWS)
             .build()
             .map_err(parquet)?;
-        Ok(Table {
+        self.current = Some(Part {
             path,
             reader,
             offset: 0,
-        })
-    }
-
-    /// The table's file.
-    pub fn path(&self) -> &Path {
-        &self.path
+        });
+        Ok(())
     }
 
     /// The next batch, with typed access to its columns.
     pub fn next_batch(&mut self) -> Option<Result<Batch<'_>, Error>> {
-        let batch = self.reader.next()?;
-        let offset = self.offset;
+        let batch = loop {
+            let part = self.current.as_mut()?;
+            match part.reader.next() {
+                Some(batch) => break batch,
+                None => {
+                    if let Err(e) = self.open_next() {
+                        return Some(Err(e));
+                    }
+                }
+            }
+        };
+        let part = self.current.as_mut()?;
+        let offset = part.offset;
         Some(match batch {
             Ok(batch) => {
-                self.offset += batch.num_rows() as u64;
+                part.offset += batch.num_rows() as u64;
                 Ok(Batch {
-                    path: &self.path,
+                    path: &part.path,
                     batch,
                     offset,
                 })
             }
             Err(source) => Err(Error::TableBatch {
-                path: self.path.clone(),
+                path: part.path.clone(),
                 source,
             }),
         })

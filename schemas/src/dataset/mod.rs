@@ -1,28 +1,36 @@
 //! The dataset contract (docs/design.md §4), in one place: what `ingest` writes and `learn` and
 //! `replay` read.
 //!
-//! A dataset is a directory of three Parquet tables and a manifest:
+//! A dataset is a directory of three tables and a manifest (the layout is in `layout.rs`):
 //!
-//! - [`PROBES_FILE`], [`SEGMENTS_FILE`], [`TRIALS_FILE`]: their Arrow schemas
-//!   ([`probes_schema`], [`segments_schema`], [`trials_schema`]), spelled out exactly;
-//! - [`MANIFEST_FILE`]: the [`Manifest`] — the sources (path, session, size, sha256, the topics
-//!   they were read on, damage, warnings, their `graspbag` metadata record) and the row counts;
-//! - [`Table`]: a typed, streaming column reader of one table that names the file, the column
+//! - [`TableKind`]: probes, segments and trials, each a directory of one Parquet part per
+//!   source; their Arrow schemas ([`probes_schema`], [`segments_schema`], [`trials_schema`]),
+//!   spelled out exactly;
+//! - [`MANIFEST_FILE`]: the [`Manifest`] — the sources (path relative to the dataset, session,
+//!   size, sha256 and those of its files, the topics they were read on, damage, warnings, their
+//!   `graspbag` metadata record, their rows per table) and the row counts. It is the dataset's
+//!   one commit point: a change is a new manifest, replaced in one rename;
+//! - [`Dataset`]: a dataset opened for reading, its manifest checked against its tables;
+//! - [`Table`]: a typed, streaming column reader of one table that names the part, the column
 //!   and the row of every fault.
 //!
 //! ```
-//! use schemas::dataset::{Manifest, MANIFEST_FILE};
+//! use schemas::dataset::{Dataset, Manifest, MANIFEST_FILE};
 //! let dir = tempfile::tempdir().unwrap();
-//! assert!(Manifest::read(dir.path()).unwrap().is_none(), "no manifest: an empty dataset");
-//! std::fs::write(dir.path().join(MANIFEST_FILE), r#"{"graspbag_version": "0.1.0",
-//!     "sources": [], "row_counts": {"probes": 0, "segments": 0, "trials": 0}}"#).unwrap();
-//! assert_eq!(Manifest::read(dir.path()).unwrap().unwrap().sources.len(), 0);
+//! assert!(Dataset::open_if_any(dir.path()).unwrap().is_none(), "no manifest: no dataset");
+//! std::fs::write(dir.path().join(MANIFEST_FILE), Manifest::default().to_json()).unwrap();
+//! let dataset = Dataset::open(dir.path()).unwrap();
+//! assert_eq!(dataset.manifest().sources.len(), 0);
 //! ```
 
 mod columns;
+mod layout;
 mod manifest;
 mod tables;
 
 pub use columns::{Batch, Col, Table};
-pub use manifest::{Manifest, RowCounts, SourceEntry};
+pub use layout::{Dataset, LOCK_FILE, PENDING_FILE, Pending, TEMP_PREFIX};
+pub use manifest::{
+    MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, RowCounts, SourceEntry, part_name,
+};
 pub use tables::*;

@@ -36,14 +36,48 @@ use arrow_schema::{DataType, Field, Fields, Schema, SchemaRef};
 /// The child field name of list and fixed-size-list columns (arrow-rs and pyarrow default).
 pub const LIST_ITEM: &str = "item";
 
-/// File name of the probes table in a dataset directory.
-pub const PROBES_FILE: &str = "probes.parquet";
-/// File name of the segments table in a dataset directory.
-pub const SEGMENTS_FILE: &str = "segments.parquet";
-/// File name of the trials table in a dataset directory.
-pub const TRIALS_FILE: &str = "trials.parquet";
-/// File name of the manifest in a dataset directory.
+/// File name of the manifest in a dataset directory: the dataset's one commit point.
 pub const MANIFEST_FILE: &str = "manifest.json";
+
+/// One of the three tables of a dataset; each is a directory of one Parquet part per source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TableKind {
+    /// `probes/`: one row per probe.
+    Probes,
+    /// `segments/`: one row per controller segment.
+    Segments,
+    /// `trials/`: one row per trial.
+    Trials,
+}
+
+impl TableKind {
+    /// The three tables, in the order ingest writes them.
+    pub const ALL: [TableKind; 3] = [TableKind::Probes, TableKind::Segments, TableKind::Trials];
+
+    /// The table's name, which is also its directory in the dataset.
+    pub fn name(self) -> &'static str {
+        match self {
+            TableKind::Probes => "probes",
+            TableKind::Segments => "segments",
+            TableKind::Trials => "trials",
+        }
+    }
+
+    /// The table's Arrow schema.
+    pub fn schema(self) -> SchemaRef {
+        match self {
+            TableKind::Probes => probes_schema(),
+            TableKind::Segments => segments_schema(),
+            TableKind::Trials => trials_schema(),
+        }
+    }
+}
+
+impl std::fmt::Display for TableKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// `fixed_size_list<double, n>` with the default `item` child.
 pub fn fixed_doubles(n: i32) -> DataType {
@@ -77,7 +111,7 @@ pub fn dimensions_type() -> DataType {
     DataType::List(Arc::new(Field::new(LIST_ITEM, DataType::Float64, true)))
 }
 
-/// probes.parquet: one row per recorded probe, sorted by (session, trial_id, probe_index).
+/// The probes table: one row per recorded probe; a part's rows sorted by (trial_id, probe_index).
 pub fn probes_schema() -> SchemaRef {
     Arc::new(Schema::new(vec![
         Field::new("session", DataType::Utf8, false),
@@ -93,7 +127,7 @@ pub fn probes_schema() -> SchemaRef {
     ]))
 }
 
-/// segments.parquet: one row per controller segment, sorted by (session, trial_id, segment).
+/// The segments table: one row per controller segment; a part's rows sorted by (trial_id, segment).
 pub fn segments_schema() -> SchemaRef {
     Arc::new(Schema::new(vec![
         Field::new("session", DataType::Utf8, false),
@@ -108,7 +142,7 @@ pub fn segments_schema() -> SchemaRef {
     ]))
 }
 
-/// trials.parquet: one row per trial, sorted by (session, trial_id). `object_pose` is
+/// The trials table: one row per trial; a part's rows sorted by trial_id. `object_pose` is
 /// x y z qx qy qz qw (object frame in the hand frame, metres).
 pub fn trials_schema() -> SchemaRef {
     Arc::new(Schema::new(vec![
