@@ -92,7 +92,7 @@ pub struct SimulateArgs {
     /// Number of trials.
     #[arg(long)]
     pub trials: u32,
-    /// `native`, `explore`, or a policy.json file.
+    /// `native`, `explore` (or `builtin:native`, `builtin:explore`), or a policy.json file.
     #[arg(long, default_value = "native")]
     pub policy: String,
     /// Seed of the trial stream.

@@ -5,7 +5,8 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::{Point, Real, Vector};
+use crate::math::{Point, Real, Vector, length, well_scaled};
+use crate::mu0::MIN_NORMAL;
 
 /// A finger of the Stanford/JPL-like hand: the thumb T opposes fingers 1 and 2.
 ///
@@ -161,6 +162,11 @@ impl ContactPoint {
 /// The contact points of the fingers of `set` in `contacts` (chosen by `Contact::finger`, not
 /// list position), or `None` when an enlisted finger is missing, listed twice, not in contact, or has a
 /// non-finite position or normal, or a normal shorter than 1e-9 (docs/design.md §3).
+///
+/// A normal's length is measured robustly ([`crate::math::length`]), and a normal whose squares
+/// would overflow or underflow (a coordinate of 1e155, say) is replaced by its unit vector
+/// ([`crate::math::well_scaled`]), so that every consumer of the points (ε, the controllers, μ0)
+/// may divide by `normal.norm()`; an ordinary normal keeps its bits.
 pub fn enlisted_points(contacts: &[Contact], set: ContactSet) -> Option<Vec<ContactPoint>> {
     set.fingers()
         .iter()
@@ -173,8 +179,10 @@ pub fn enlisted_points(contacts: &[Contact], set: ContactSet) -> Option<Vec<Cont
             }
             let finite =
                 c.position.iter().all(|v| v.is_finite()) && c.normal.iter().all(|v| v.is_finite());
-            (c.in_contact && finite && c.normal.norm() >= 1e-9)
-                .then(|| ContactPoint::new(c.position, c.normal))
+            if !(c.in_contact && finite && length(&c.normal) >= MIN_NORMAL) {
+                return None;
+            }
+            Some(ContactPoint::new(c.position, well_scaled(&c.normal)?))
         })
         .collect()
 }
@@ -208,5 +216,41 @@ mod tests {
         off[0].in_contact = false;
         assert!(enlisted_points(&off, ContactSet::T2).is_none());
         assert!(enlisted_points(&off, ContactSet::T1).is_some());
+    }
+
+    #[test]
+    fn finding_9_a_huge_normal_is_enlisted_as_its_direction() {
+        let c = |finger, n: Vector| Contact {
+            finger,
+            in_contact: true,
+            position: Point::new(0.0, 0.0, 0.0),
+            normal: n,
+            normal_force: 0.07,
+        };
+        let contacts = [
+            c(Finger::T, Vector::new(1e155, 0.0, 0.0)),
+            c(Finger::F1, -Vector::x()),
+        ];
+        let pts = enlisted_points(&contacts, ContactSet::T1).unwrap();
+        assert_eq!(pts[0].normal, Vector::x());
+        assert_eq!(
+            pts[1].normal,
+            -Vector::x(),
+            "an ordinary normal keeps its bits"
+        );
+        // Tiny but not too short: 1e-8 along y, its squares far from underflow.
+        let small = [
+            c(Finger::T, Vector::y() * 1e-8),
+            c(Finger::F1, -Vector::x()),
+        ];
+        assert_eq!(
+            enlisted_points(&small, ContactSet::T1).unwrap()[0].normal,
+            Vector::y() * 1e-8
+        );
+        let short = [
+            c(Finger::T, Vector::y() * 1e-200),
+            c(Finger::F1, -Vector::x()),
+        ];
+        assert!(enlisted_points(&short, ContactSet::T1).is_none());
     }
 }

@@ -146,6 +146,47 @@ impl ControllerSettings {
         self
     }
 
+    /// Checks the settings, naming the first one out of range: δ, ℓ, the gain, the largest step
+    /// and the prior radius must be finite and positive (the gain at most 1), the damping, the
+    /// prior's weight and the largest curvature finite and non-negative. The one check of
+    /// controller settings: the simulator's (`sim::SimSettings::validate`) and every policy
+    /// file's (`learn::policy::PolicyFile`) go through it.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("delta", self.delta),
+            ("ell", self.ell),
+            ("gain", self.gain),
+            ("max_step", self.max_step),
+            ("curvature_prior", self.curvature_prior),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!(
+                    "controller.{name} = {v:e} must be finite and positive"
+                ));
+            }
+        }
+        if self.gain > 1.0 {
+            return Err(format!(
+                "controller.gain = {:e} must be at most 1 (a fraction of the step)",
+                self.gain
+            ));
+        }
+        let non_negative = [
+            ("damping", self.damping),
+            ("curvature_prior_weight", self.curvature_prior_weight),
+            ("max_curvature", self.max_curvature),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "controller.{name} = {v:e} must be finite and non-negative"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The prior curvature κ₀ (1/m); 0 for a non-positive or infinite prior radius.
     pub fn prior_curvature(&self) -> Real {
         if self.curvature_prior.is_finite() && self.curvature_prior > 0.0 {
@@ -405,6 +446,42 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn finding_12_controller_settings_are_validated_by_name() {
+        assert!(ControllerSettings::default().validate().is_ok());
+        let d = ControllerSettings::default();
+        for (bad, name) in [
+            (d.with_delta(0.0), "delta"),
+            (d.with_delta(Real::NAN), "delta"),
+            (d.with_gain(-5.0), "gain"),
+            (d.with_gain(2.0), "gain"),
+            (d.with_max_step(0.0), "max_step"),
+            (d.with_curvature_prior(-1.0), "curvature_prior"),
+            (
+                d.with_curvature_prior_weight(-1.0),
+                "curvature_prior_weight",
+            ),
+            (ControllerSettings { ell: 0.0, ..d }, "ell"),
+            (
+                ControllerSettings {
+                    damping: Real::INFINITY,
+                    ..d
+                },
+                "damping",
+            ),
+            (
+                ControllerSettings {
+                    max_curvature: -1.0,
+                    ..d
+                },
+                "max_curvature",
+            ),
+        ] {
+            let e = bad.validate().unwrap_err();
+            assert!(e.contains(&format!("controller.{name} =")), "{e}");
+        }
+    }
     use crate::epsilon::{epsilon_gradient_normals, epsilon_gradient_positions};
     use crate::math::Point;
 

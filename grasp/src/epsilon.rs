@@ -21,14 +21,16 @@
 //! ```
 
 use crate::contact::{Contact, ContactPoint, ContactSet, enlisted_points};
-use crate::math::{Point, Real, Vector, Wrench};
+use crate::math::{Point, Real, Vector, Wrench, unit};
 
 /// The hand's characteristic length ℓ (metres) that scales torques into ε.
 pub const ELL: Real = 0.05;
 
-/// The unit inward force of a contact: −n/‖n‖.
+/// The unit inward force of a contact: −n/‖n‖, normalised robustly ([`unit`]: a normal of
+/// 1e155 is the direction it points in, not zero); zero for a zero or non-finite normal, which
+/// the callers exclude.
 fn inward_force(c: &ContactPoint) -> Vector {
-    -c.normal / c.normal.norm()
+    -unit(&c.normal).unwrap_or_else(Vector::zeros)
 }
 
 /// The centroid r̄ of the contact positions.
@@ -228,6 +230,40 @@ mod tests {
             c(Finger::F1, -Vector::x()),
         ];
         assert!(epsilon_of(&inf, ContactSet::T1, ELL).is_nan());
+    }
+
+    #[test]
+    fn finding_9_a_huge_normal_gives_the_epsilon_of_its_direction() {
+        let plain_set = [
+            cp([-0.03, -0.01, 0.0], [-1.0, 0.2, 0.0]),
+            cp([0.03, 0.01, 0.0], [1.0, 0.0, 0.0]),
+            cp([0.0, 0.03, 0.01], [0.0, 1.0, 0.1]),
+        ];
+        let mut huge = plain_set;
+        huge[1].normal *= 1e155;
+        huge[2].normal *= 1e300;
+        let (a, b) = (epsilon(&plain_set, ELL), epsilon(&huge, ELL));
+        assert!(a > 0.1 && (a - b).abs() < 1e-12 * a, "{a} vs {b}");
+        let c = |finger, n: Vector| Contact {
+            finger,
+            in_contact: true,
+            position: Point::new(0.01 * finger.index() as f64, 0.0, 0.0),
+            normal: n,
+            normal_force: 0.07,
+        };
+        let probe = [
+            c(Finger::T, Vector::new(1e155, 0.0, 0.0)),
+            c(Finger::F1, Vector::new(0.0, 1.0, 0.0)),
+        ];
+        let plain = [c(Finger::T, Vector::x()), probe[1]];
+        assert_eq!(
+            epsilon_of(&probe, ContactSet::T1, ELL),
+            epsilon_of(&plain, ContactSet::T1, ELL)
+        );
+        assert!(
+            epsilon_of(&probe, ContactSet::T1, ELL) > 1.0,
+            "not a perfect grasp"
+        );
     }
 
     #[test]

@@ -114,6 +114,24 @@ pub const MIN_NORMAL: Real = 1e-9;
 const COINCIDENT: Real = 1e-12;
 /// Most margin solves one μ0 may take before it reports the bracket as a solver failure.
 const MAX_SOLVES: usize = 80;
+/// Most implicit-shift iterations an SVD of the equilibrium equations may take (a 6 × 3k matrix
+/// converges in a few dozen; nalgebra's own default is to iterate for ever, and on non-finite
+/// input it never converges).
+const MAX_SVD_ITERATIONS: usize = 10_000;
+
+/// The SVD of `m`, bounded: `None` when `m` is not finite or the iteration does not converge.
+fn bounded_svd(
+    m: DMatrix<Real>,
+    u: bool,
+    v: bool,
+) -> Option<nalgebra::linalg::SVD<Real, nalgebra::Dyn, nalgebra::Dyn>> {
+    if !m.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    // nalgebra's `svd` uses 5 ε as its convergence tolerance: the same, so that the answers are
+    // bit for bit those of the unbounded SVD whenever it converges.
+    m.try_svd(u, v, 5.0 * Real::EPSILON, MAX_SVD_ITERATIONS)
+}
 /// A margin z* above −zero_margin(θ) counts as none: clarabel's accuracy on the margin problem,
 /// whose data are of order 1 and θ.
 fn zero_margin(theta: Real) -> Real {
@@ -228,6 +246,16 @@ pub enum Mu0Error {
         /// clarabel's status.
         status: SolverStatus,
     },
+    /// The equilibrium equations of the contact set could not be decomposed: they are not finite
+    /// (positions so large that their differences overflow), or the SVD did not converge within
+    /// its iteration budget.
+    #[error("mu0 of {contacts} contacts: the equilibrium equations are degenerate ({what})")]
+    Degenerate {
+        /// Number of contacts.
+        contacts: usize,
+        /// What went wrong.
+        what: &'static str,
+    },
     /// The bracket did not close within the solve budget.
     #[error(
         "mu0 of {contacts} contacts not resolved after {solves} solves: bracket [{lower}, {upper}]"
@@ -265,7 +293,7 @@ pub fn mu0_with(contacts: &[ContactPoint], opts: &Mu0Options) -> Result<Option<R
     if contacts.len() < 2 || all_equal(&normals) {
         return Ok(None);
     }
-    let problem = Problem::new(contacts, &normals, opts.lambda_cap);
+    let problem = Problem::new(contacts, &normals, opts.lambda_cap)?;
     let value = match opts.method {
         Mu0Method::PaperHeuristic => problem.heuristic()?,
         Mu0Method::Bisection if contacts.len() == 2 => two_contacts(
@@ -320,11 +348,12 @@ fn unit_normals(contacts: &[ContactPoint]) -> Result<Vec<Vector>, Mu0Error> {
                     normal: [c.normal.x, c.normal.y, c.normal.z],
                 });
             }
-            let length = c.normal.norm();
+            // Robustly: a normal of 1e155 has a length (not +inf) and a direction (not zero).
+            let length = crate::math::length(&c.normal);
             if length < MIN_NORMAL {
                 return Err(Mu0Error::ShortNormal { index, length });
             }
-            Ok(c.normal / length)
+            crate::math::unit(&c.normal).ok_or(Mu0Error::ShortNormal { index, length })
         })
         .collect()
 }
@@ -488,7 +517,7 @@ struct Problem {
 }
 
 impl Problem {
-    fn new(contacts: &[ContactPoint], normals: &[Vector], cap: Real) -> Problem {
+    fn new(contacts: &[ContactPoint], normals: &[Vector], cap: Real) -> Result<Problem, Mu0Error> {
         let k = contacts.len();
         let centroid = contacts
             .iter()
@@ -512,8 +541,15 @@ impl Problem {
                 }
             }
         }
-        let svd = wrench.clone().svd(false, true);
-        let v_t = svd.v_t.expect("requested V^T");
+        let degenerate = |what| Mu0Error::Degenerate { contacts: k, what };
+        if !wrench.iter().all(|x| x.is_finite()) {
+            return Err(degenerate("not finite"));
+        }
+        let svd = bounded_svd(wrench.clone(), false, true)
+            .ok_or_else(|| degenerate("the SVD did not converge"))?;
+        let v_t = svd
+            .v_t
+            .ok_or_else(|| degenerate("no right singular vectors"))?;
         let s_max = svd.singular_values.max();
         let keep: Vec<usize> = (0..svd.singular_values.len())
             .filter(|&j| svd.singular_values[j] > 1e-10 * s_max)
@@ -522,7 +558,7 @@ impl Problem {
         for (row, &j) in keep.iter().enumerate() {
             eq.set_row(row, &v_t.row(j));
         }
-        Problem { k, eq, wrench, cap }
+        Ok(Problem { k, eq, wrench, cap })
     }
 
     /// Triplets of the equilibrium rows (zero cone, first).
@@ -669,10 +705,9 @@ impl Problem {
             DVector::from_iterator(3 * k, (0..3 * k).map(|j| x[3 * (j / 3)].max(1e-12).powi(2)));
         let wd = DMatrix::from_fn(6, 3 * k, |r, c| self.wrench[(r, c)] * d[c]);
         let gram = &wd * self.wrench.transpose();
-        let y = gram
-            .svd(true, true)
-            .solve(&(-&residual), 1e-14 * d.max())
-            .unwrap_or_else(|_| DVector::zeros(6));
+        let y = bounded_svd(gram, true, true)
+            .and_then(|svd| svd.solve(&(-&residual), 1e-14 * d.max()).ok())
+            .unwrap_or_else(|| DVector::zeros(6));
         let x = x + wd.transpose() * y;
         let lambda: Vec<Real> = (0..k).map(|i| x[3 * i]).collect();
         let least = lambda.iter().copied().fold(Real::INFINITY, Real::min);

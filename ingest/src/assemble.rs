@@ -20,6 +20,7 @@ use grasp::contact::{Contact, ContactPoint, ContactSet, Finger, enlisted_points}
 use grasp::epsilon::ELL;
 use grasp::log::{ControllerEvent, ControllerEventKind, LoggedTrial};
 use grasp::math::{Point, Real, Vector};
+use grasp::mu0::MU_INFINITE;
 use grasp::trial::EndReason;
 
 use crate::events::{
@@ -367,16 +368,17 @@ fn assemble_trial(
             mu0_source: None,
         },
         Some((_, ended)) => {
+            let (logged_mu0, logged_score) = logged_quality(trial_id, &ended, &mut out.warnings);
             let mut row = TrialRow {
                 trial_id,
                 object,
                 n_probes,
                 end_reason: Some(ended.end_reason.clone()),
-                mu0: ended.mu0,
-                score: ended.score,
+                mu0: logged_mu0,
+                score: logged_score,
                 mu0_source: Some("logged"),
             };
-            if ended.mu0.is_nan() && timeline.end() != Some(EndReason::Aborted) {
+            if logged_mu0.is_nan() && timeline.end() != Some(EndReason::Aborted) {
                 match final_grasp(&log) {
                     Err(why) => out.warnings.push(format!(
                         "trial {trial_id}: ENDED carries no μ0 and the final grasp cannot be scored ({why}); μ0 left NaN"
@@ -401,6 +403,43 @@ fn assemble_trial(
     if keep_logs {
         out.logs.push(log);
     }
+}
+
+/// ENDED's μ0 and score as the trial row takes them, checked against §3: μ0 is NaN (not
+/// computed), +inf (infinite), or in [0, 1e3]; the score is NaN or in [0, 1], and when μ0 is
+/// known it is max(0, 1 − μ0). A μ0 outside that is a warning naming the trial, and is taken as
+/// not computed (μ0 and score NaN, "unknown": the final grasp is then scored from its measured
+/// contacts, as for any ENDED without μ0); so is a score outside [0, 1]. A score that disagrees
+/// with a valid μ0 is replaced by max(0, 1 − μ0), with a warning.
+fn logged_quality(trial_id: u32, ended: &TrialMsg, warnings: &mut Vec<String>) -> (Real, Real) {
+    let (mu0, score) = (ended.mu0, ended.score);
+    let mu0_ok = mu0.is_nan() || mu0 == Real::INFINITY || (0.0..=MU_INFINITE).contains(&mu0);
+    let score_ok = score.is_nan() || (0.0..=1.0).contains(&score);
+    if !mu0_ok || !score_ok {
+        let what = if mu0_ok {
+            format!("a score of {score:e} outside [0, 1]")
+        } else {
+            format!("a μ0 of {mu0:e} outside [0, 1e3] ∪ {{+inf}}")
+        };
+        warnings.push(format!(
+            "trial {trial_id}: ENDED carries {what} (docs/design.md §3); μ0 and score taken as unknown"
+        ));
+        return (Real::NAN, Real::NAN);
+    }
+    if mu0.is_nan() {
+        return (mu0, score);
+    }
+    let derived = grasp::mu0::score((mu0 != Real::INFINITY).then_some(mu0));
+    // NaN (a score not computed beside a known μ0) is not close either.
+    let close = (score - derived).abs() <= 1e-12;
+    if !close {
+        warnings.push(format!(
+            "trial {trial_id}: ENDED's score {score} is not max(0, 1 − μ0) = {derived} for its μ0 \
+             {mu0}; the score is taken as {derived}"
+        ));
+        return (mu0, derived);
+    }
+    (mu0, score)
 }
 
 /// The final grasp (§2a): the contacts of the last ACTIVATED contact set at the trial's last probe.

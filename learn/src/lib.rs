@@ -165,6 +165,41 @@ pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
     std::fs::read_to_string(path).map_err(io)
 }
 
+/// `text`, the JSON of a `what` ("policy", "model set") that `validated` says is valid, when its
+/// readers will accept it: at most `max_bytes` long, and read back by `reread` (which parses and
+/// re-serialises it) as the same text. Otherwise an [`Error::Invalid`] that says why it would be
+/// refused, so that no writer leaves a file that its readers reject.
+pub(crate) fn checked_json(
+    what: &str,
+    validated: Result<(), String>,
+    text: String,
+    max_bytes: u64,
+    reread: impl FnOnce(&str) -> Result<String, Error>,
+) -> Result<String, Error> {
+    let invalid = |reason| Error::Invalid { path: None, reason };
+    if let Err(reason) = validated {
+        return Err(invalid(format!(
+            "the {what} is not valid ({reason}): not written"
+        )));
+    }
+    if text.len() as u64 > max_bytes {
+        return Err(invalid(format!(
+            "the {what} would be {} bytes, more than the {max_bytes} its readers accept: not \
+             written",
+            text.len()
+        )));
+    }
+    match reread(&text) {
+        Ok(again) if again == text => Ok(text),
+        Ok(_) => Err(invalid(format!(
+            "the {what} would not read back as written: not written"
+        ))),
+        Err(e) => Err(invalid(format!(
+            "its readers would refuse the {what} ({e}): not written"
+        ))),
+    }
+}
+
 /// Writes `bytes` to `path` through the one atomic writer, [`schemas::atomic`]: a temporary
 /// file beside it, synced, renamed into place; on failure `path` is left as it was. learn's files
 /// and the binary's go through it (policy.json, models.json, the study's summary.json and

@@ -36,7 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::Error;
-use crate::model::ModelSet;
+use crate::model::{ModelSet, UncheckedModelSet};
 use crate::qlearn::{QSettings, QTable};
 use crate::state::{DecisionKind, DecisionTracker, Estimator, EstimatorSettings};
 
@@ -141,7 +141,12 @@ pub fn dataset_sha256<'a>(sources: impl IntoIterator<Item = (&'a str, &'a str)>)
 }
 
 /// The content of policy.json.
+///
+/// Deserialising one validates it ([`PolicyFile::validate`]: format, version, controller
+/// settings, models, estimator, Q-table), so every reader of a policy — `simulate`, `replay`,
+/// the study, a library user's `serde_json::from_str` — refuses the same files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "UncheckedPolicyFile")]
 pub struct PolicyFile {
     /// Always [`POLICY_FORMAT`].
     pub format: String,
@@ -168,6 +173,46 @@ pub struct PolicyFile {
     /// Where it came from.
     #[serde(default)]
     pub provenance: Provenance,
+}
+
+/// A [`PolicyFile`] as serde reads it, before [`PolicyFile::validate`]: the fields of
+/// policy.json, with the models not yet validated either.
+#[derive(Debug, Clone, Deserialize)]
+struct UncheckedPolicyFile {
+    format: String,
+    version: u32,
+    first_controller: FirstController,
+    #[serde(default)]
+    models: Option<UncheckedModelSet>,
+    #[serde(default)]
+    estimator: EstimatorSettings,
+    #[serde(default)]
+    q_table: Option<QTable>,
+    #[serde(default)]
+    learning: Option<QSettings>,
+    #[serde(default)]
+    controller: Option<ControllerSettings>,
+    #[serde(default)]
+    provenance: Provenance,
+}
+
+impl TryFrom<UncheckedPolicyFile> for PolicyFile {
+    type Error = String;
+    fn try_from(raw: UncheckedPolicyFile) -> Result<PolicyFile, String> {
+        let file = PolicyFile {
+            format: raw.format,
+            version: raw.version,
+            first_controller: raw.first_controller,
+            models: raw.models.map(UncheckedModelSet::unchecked),
+            estimator: raw.estimator,
+            q_table: raw.q_table,
+            learning: raw.learning,
+            controller: raw.controller,
+            provenance: raw.provenance,
+        };
+        file.validate()?;
+        Ok(file)
+    }
 }
 
 impl PolicyFile {
@@ -224,8 +269,10 @@ impl PolicyFile {
         self
     }
 
-    /// Checks what serde cannot: format and version, the models, the threshold, and that every
-    /// model the Q-table names exists under the controller of its state.
+    /// Checks what serde cannot: format and version, the controller settings
+    /// ([`ControllerSettings::validate`]), the models ([`ModelSet::validate`]), the threshold, the
+    /// Q-table's values (finite), and that every model the Q-table names exists under the
+    /// controller of its state. The one validation of a policy: parsing runs it.
     pub fn validate(&self) -> Result<(), String> {
         if self.format != POLICY_FORMAT {
             return Err(format!(
@@ -239,6 +286,9 @@ impl PolicyFile {
                 self.version
             ));
         }
+        if let Some(controller) = &self.controller {
+            controller.validate()?;
+        }
         let tau = self.estimator.membership_threshold;
         if !(tau > 0.0 && tau <= 1.0) {
             return Err(format!("membership_threshold {tau} is not in (0, 1]"));
@@ -247,6 +297,16 @@ impl PolicyFile {
             models.validate().map_err(|e| format!("models: {e}"))?;
         }
         if let Some(table) = &self.q_table {
+            for (state, row) in table.rows() {
+                for (i, (&value, &visits)) in row.values.iter().zip(&row.visits).enumerate() {
+                    if visits > 0 && !value.is_finite() {
+                        return Err(format!(
+                            "q_table: state {state}, action {}: value {value} is not finite",
+                            crate::qlearn::action_of_slot(i)
+                        ));
+                    }
+                }
+            }
             let models = self.models.as_ref().map_or(&[][..], |m| &m.models[..]);
             for (controller, id) in table.referenced_models() {
                 match models.get(id as usize) {
@@ -271,11 +331,23 @@ impl PolicyFile {
 
     /// Parses and validates policy.json text.
     pub fn from_json(text: &str) -> Result<PolicyFile, Error> {
-        let file: PolicyFile =
+        let raw: UncheckedPolicyFile =
             serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
-        file.validate()
-            .map_err(|reason| Error::Invalid { path: None, reason })?;
-        Ok(file)
+        PolicyFile::try_from(raw).map_err(|reason| Error::Invalid { path: None, reason })
+    }
+
+    /// The JSON of the policy, checked to be a file its readers accept: no more than
+    /// `max_bytes` ([`crate::MAX_FILE_BYTES`] for [`PolicyFile::write`]), and reading back
+    /// through [`PolicyFile::from_json`] as exactly this policy (finite Q-values, valid models
+    /// and settings). An error says why, and nothing is written.
+    pub fn checked_json(&self, max_bytes: u64) -> Result<String, Error> {
+        crate::checked_json(
+            "policy",
+            self.validate(),
+            self.to_json(),
+            max_bytes,
+            |text| PolicyFile::from_json(text).map(|back| back.to_json()),
+        )
     }
 
     /// The pretty-printed JSON.
@@ -289,9 +361,13 @@ impl PolicyFile {
         PolicyFile::from_json(&text).map_err(|e| e.at(path))
     }
 
-    /// Writes the policy atomically (a temporary file in the same directory, then a rename).
+    /// Writes the policy atomically (a temporary file in the same directory, then a rename),
+    /// after checking that its readers will accept it ([`PolicyFile::checked_json`]).
     pub fn write(&self, path: &Path) -> Result<(), Error> {
-        crate::write_atomic(path, self.to_json().as_bytes())
+        let text = self
+            .checked_json(crate::MAX_FILE_BYTES)
+            .map_err(|e| e.at(path))?;
+        crate::write_atomic(path, text.as_bytes())
     }
 }
 
@@ -629,6 +705,58 @@ mod tests {
         assert_eq!(counter.fallbacks().total(), 12);
         run_t12_trial(&mut policy, 100, true);
         assert_eq!(counter.fallbacks().total(), 13);
+    }
+
+    #[test]
+    fn finding_12_a_policys_controller_settings_are_validated_when_parsed() {
+        for (setting, name) in [
+            (r#"{"delta": 0}"#, "controller.delta"),
+            (r#"{"gain": -5}"#, "controller.gain"),
+            (r#"{"max_step": 0}"#, "controller.max_step"),
+        ] {
+            let text = format!(
+                r#"{{"format": "graspbag-policy", "version": 1, "first_controller": "T12",
+                    "controller": {setting}}}"#
+            );
+            let e = PolicyFile::from_json(&text).unwrap_err();
+            assert!(matches!(e, Error::Invalid { .. }), "{e}");
+            assert!(e.to_string().contains(name), "{e} should name {name}");
+            // No reader skips it: plain serde refuses the file too.
+            let e = serde_json::from_str::<PolicyFile>(&text).unwrap_err();
+            assert!(e.to_string().contains(name), "{e}");
+        }
+    }
+
+    #[test]
+    fn finding_13_a_policy_its_readers_would_refuse_is_not_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("policy.json");
+        let state: crate::state::State = "T1:".parse().unwrap();
+        for value in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            let mut table = QTable::new();
+            table.set(&state, Action::Terminate, value, 3);
+            let mut file = PolicyFile::always(ContactSet::T1);
+            file.q_table = Some(table);
+            let e = file.write(&path).unwrap_err().to_string();
+            assert!(
+                e.contains("policy.json") && e.contains("not finite") && e.contains("not written"),
+                "{e}"
+            );
+            assert!(!path.exists());
+        }
+        // Over the readers' size cap (here a small one): refused before writing.
+        let mut table = QTable::new();
+        table.set(&state, Action::Terminate, 0.5, 3);
+        let mut file = PolicyFile::always(ContactSet::T1);
+        file.q_table = Some(table);
+        let text = file.checked_json(crate::MAX_FILE_BYTES).unwrap();
+        let e = file
+            .checked_json(text.len() as u64 - 1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bytes, more than the"), "{e}");
+        file.write(&path).unwrap();
+        assert_eq!(PolicyFile::read(&path).unwrap(), file);
     }
 
     #[test]

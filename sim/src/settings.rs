@@ -287,12 +287,7 @@ impl SimSettings {
                 ));
             }
         }
-        let c = &self.controller;
-        if !(c.delta > 0.0 && c.ell > 0.0 && c.gain > 0.0 && c.max_step > 0.0) {
-            return invalid(
-                "controller: delta, ell, gain and max_step must be positive".to_owned(),
-            );
-        }
+        self.controller.validate().or_else(invalid)?;
         let n = &self.noise;
         if !(n.position_sigma >= 0.0
             && n.normal_sigma_deg >= 0.0

@@ -52,7 +52,7 @@ fn parse(text: &str, source: &str) -> anyhow::Result<Vec<ContactPoint>> {
             if !normal.iter().all(|v| v.is_finite()) {
                 bail!("{source}: contacts[{i}] has a non-finite normal");
             }
-            if normal.norm() < 1e-9 {
+            if grasp::math::length(&normal) < grasp::mu0::MIN_NORMAL {
                 bail!("{source}: contacts[{i}] has a normal shorter than 1e-9");
             }
             Ok(ContactPoint::new(position, normal))

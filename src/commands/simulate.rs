@@ -3,8 +3,12 @@
 //! Trials 0 … N−1 of the seed's stream, run in parallel, written as rosbag2 directories
 //! `DIR/<policy>-s<S>-0000`, `-0001`, … of `--trials-per-session` trials each.
 //!
-//! `--policy` is `native`, `explore`, or a policy.json file, run by
-//! [`learn::policy::LearnedPolicy`] (one clone per trial) and named by the file's stem. Its
+//! `--policy` is `native`, `explore` (also spelled `builtin:native`, `builtin:explore`), or a
+//! policy.json file, run by [`learn::policy::LearnedPolicy`] (one clone per trial) and named by
+//! the file's stem — prefixed `file-` when the stem is a built-in's name or begins with one and
+//! `-`, so that a session named `native-…` or `explore-…` always comes from the built-in. A bare
+//! `native` or `explore` that is also a file in the working directory is an error asking for
+//! `builtin:NAME` or `./NAME`. Its
 //! fallbacks — states its Q-table lacks — are counted ([`learn::policy::FallbackCounter`]) and
 //! reported (`fallbacks` in `--json`).
 //! When the file states controller settings (δ, ℓ, gains, curvature prior) other than the
@@ -42,28 +46,71 @@ struct Learned {
     fallbacks: FallbackCounter,
 }
 
+/// The built-in behaviours, by name.
+const BUILTINS: [&str; 2] = ["native", "explore"];
+/// The spelling that names a built-in whatever files exist: `builtin:native`.
+const BUILTIN_PREFIX: &str = "builtin:";
+
+/// The session-name stem of a policy file with file stem `stem`: the stem itself, unless it is a
+/// built-in's name or begins with one followed by `-`; then `file-<stem>`. So a session named
+/// `native-…` or `explore-…` always comes from the built-in.
+fn file_session_stem(stem: &str) -> String {
+    let like_builtin = BUILTINS
+        .iter()
+        .any(|b| stem == *b || stem.starts_with(&format!("{b}-")));
+    if like_builtin {
+        format!("file-{stem}")
+    } else {
+        stem.to_owned()
+    }
+}
+
 impl Behaviour {
-    fn parse(policy: &str) -> anyhow::Result<Behaviour> {
-        match policy {
-            "native" => Ok(Behaviour::Native),
-            "explore" => Ok(Behaviour::Explore),
-            file => {
-                let path = Path::new(file);
-                let stem = path
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .filter(|s| !s.is_empty())
-                    .with_context(|| format!("--policy {file}: not a file name"))?;
-                let file = PolicyFile::read(path).with_context(|| format!("--policy {file}"))?;
-                let policy = LearnedPolicy::new(&file);
-                Ok(Behaviour::Learned(Box::new(Learned {
-                    stem,
-                    file,
-                    policy,
-                    fallbacks: FallbackCounter::new(),
-                })))
-            }
+    fn builtin(name: &str) -> Option<Behaviour> {
+        match name {
+            "native" => Some(Behaviour::Native),
+            "explore" => Some(Behaviour::Explore),
+            _ => None,
         }
+    }
+
+    /// `native`, `explore`, `builtin:NAME`, or a policy file. A bare built-in name that is also
+    /// a file (or directory) in the working directory is ambiguous: an error that asks for
+    /// `builtin:NAME` or `./NAME`.
+    fn parse(policy: &str) -> anyhow::Result<Behaviour> {
+        if let Some(name) = policy.strip_prefix(BUILTIN_PREFIX) {
+            return Behaviour::builtin(name).with_context(|| {
+                format!(
+                    "--policy {policy}: no built-in policy {name:?} (the built-ins are {})",
+                    BUILTINS.join(" and ")
+                )
+            });
+        }
+        if let Some(b) = Behaviour::builtin(policy) {
+            if Path::new(policy).symlink_metadata().is_ok() {
+                bail!(
+                    "--policy {policy}: names both the built-in policy and ./{policy} in the \
+                     working directory; write --policy {BUILTIN_PREFIX}{policy} for the built-in, \
+                     or --policy ./{policy} for the file"
+                );
+            }
+            return Ok(b);
+        }
+        let path = Path::new(policy);
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .filter(|s| !s.is_empty())
+            .map(|s| file_session_stem(&s))
+            .with_context(|| format!("--policy {policy}: not a file name"))?;
+        let file = PolicyFile::read(path).with_context(|| format!("--policy {policy}"))?;
+        let learned = LearnedPolicy::new(&file);
+        Ok(Behaviour::Learned(Box::new(Learned {
+            stem,
+            file,
+            policy: learned,
+            fallbacks: FallbackCounter::new(),
+        })))
     }
 
     fn name(&self) -> &str {
@@ -243,6 +290,25 @@ mod tests {
     fn sessions_are_named_by_policy_seed_and_index() {
         assert_eq!(session_name("native", 3, 0), "native-s3-0000");
         assert_eq!(session_name("policy", 0, 12), "policy-s0-0012");
+    }
+
+    #[test]
+    fn finding_16_policy_files_are_never_named_like_a_builtin() {
+        assert_eq!(file_session_stem("policy"), "policy");
+        assert_eq!(file_session_stem("explore"), "file-explore");
+        assert_eq!(file_session_stem("native"), "file-native");
+        assert_eq!(file_session_stem("native-s1"), "file-native-s1");
+        assert_eq!(file_session_stem("explorer"), "explorer");
+        assert!(matches!(
+            Behaviour::parse("builtin:native"),
+            Ok(Behaviour::Native)
+        ));
+        assert!(matches!(
+            Behaviour::parse("builtin:explore"),
+            Ok(Behaviour::Explore)
+        ));
+        let e = Behaviour::parse("builtin:nope").err().unwrap().to_string();
+        assert!(e.contains("native and explore"), "{e}");
     }
 
     #[test]

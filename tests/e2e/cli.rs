@@ -214,6 +214,28 @@ fn quality_of_one_face_is_infinite() {
 }
 
 #[test]
+fn finding_9_quality_of_a_huge_normal_is_that_of_its_direction() {
+    // A normal of 1e155 overflowed its length: its unit normal became 0, ε came out as a
+    // "perfect" grasp and μ0's SVD looped for ever. Three contacts take the SOCP path.
+    let input = |normal: &str| {
+        format!(
+            r#"{{"contacts":[{{"position":[-0.03,-0.01,0],"normal":{normal}}},{{"position":[0.03,0.01,0],"normal":[1,0,0]}},{{"position":[0,0.03,0],"normal":[0,1,0]}}]}}"#
+        )
+    };
+    let plain = json_of(&quality(&input("[-1,0.1,0]")));
+    let huge = json_of(&quality(&input("[-1e155,1e154,0]")));
+    assert!(plain["mu0"].as_f64().is_some(), "{plain}");
+    assert!(plain["epsilon"].as_f64().unwrap() > 0.01, "{plain}");
+    for k in ["mu0", "score", "epsilon"] {
+        let (a, b) = (plain[k].as_f64().unwrap(), huge[k].as_f64().unwrap());
+        assert!((a - b).abs() < 2e-6, "{k}: {plain} vs {huge}");
+    }
+    let exact = json_of(&quality(&input("[-1,0,0]")));
+    let huge_exact = json_of(&quality(&input("[-1e155,0,0]")));
+    assert_eq!(exact, huge_exact);
+}
+
+#[test]
 fn quality_names_a_bad_contact() {
     // A zero normal, and no normal at all.
     for (name, input) in [

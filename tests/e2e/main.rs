@@ -22,3 +22,4 @@ mod replay;
 mod study;
 mod support;
 mod trial_log;
+mod validate;

@@ -28,6 +28,7 @@ fn assert_close(got: Real, want: Real, what: &str) {
 fn socp(contacts: &[ContactPoint]) -> Option<Real> {
     let normals = unit_normals(contacts).unwrap();
     Problem::new(contacts, &normals, LAMBDA_CAP)
+        .unwrap()
         .exact(TOL, Real::INFINITY)
         .unwrap_or_else(|e| panic!("{e}: {contacts:?}"))
         .filter(|m| *m <= MU_INFINITE)
@@ -37,7 +38,7 @@ fn socp(contacts: &[ContactPoint]) -> Option<Real> {
 /// three-contact limit.
 fn plain_bisection(contacts: &[ContactPoint]) -> Option<Real> {
     let normals = unit_normals(contacts).unwrap();
-    let problem = Problem::new(contacts, &normals, LAMBDA_CAP);
+    let problem = Problem::new(contacts, &normals, LAMBDA_CAP).unwrap();
     let ones = vec![1.0; contacts.len()];
     let feasible = |theta: Real| match problem.margin(theta, &ones).unwrap() {
         Margin::NoEquilibrium => false,
@@ -613,4 +614,67 @@ fn stress_random_sets() {
         }
     }
     eprintln!("{finite_count} finite, worst difference {worst:e}");
+}
+
+/// Runs `f` on a thread and fails the test when it has not returned within `secs` (a loop
+/// for ever would otherwise hang the suite).
+fn within<T: Send + 'static>(secs: u64, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(secs))
+        .expect("did not return in time")
+}
+
+#[test]
+fn finding_9_a_normal_of_1e155_gives_the_mu0_of_its_direction() {
+    // Three fingers on a cylinder, 120° apart, and the same with huge normals.
+    let plain: Vec<ContactPoint> = (0..3)
+        .map(|i| {
+            let a = 2.0 * PI * i as Real / 3.0 + 0.1;
+            cp([R * a.cos(), R * a.sin(), 0.0], [a.cos(), a.sin(), 0.0])
+        })
+        .collect();
+    let mut huge = plain.clone();
+    huge[0].normal *= 1e155;
+    huge[2].normal *= 1e300;
+    let pair = vec![plain[0], cp([-R, 0.0, 0.0], [-1.0, 0.1, 0.0])];
+    let mut huge_pair = pair.clone();
+    huge_pair[0].normal *= 1e155;
+    let (a, b, c, d) = within(60, move || {
+        (mu0(&plain), mu0(&huge), mu0(&pair), mu0(&huge_pair))
+    });
+    let (a, b, c, d) = (a.unwrap(), b.unwrap(), c.unwrap(), d.unwrap());
+    assert!((a.unwrap() - b.unwrap()).abs() <= TOL, "{a:?} vs {b:?}");
+    assert!((c.unwrap() - d.unwrap()).abs() <= TOL, "{c:?} vs {d:?}");
+}
+
+#[test]
+fn finding_9_degenerate_input_is_an_error_quickly() {
+    // Finite positions whose centroid overflows: the equations are not finite.
+    let far = vec![
+        cp([1.7e308, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        cp([1.7e308, 0.01, 0.0], [-1.0, 0.0, 0.0]),
+        cp([1.7e308, 0.0, 0.01], [0.0, 1.0, 0.0]),
+    ];
+    let e = within(10, move || mu0(&far)).unwrap_err();
+    assert!(matches!(e, Mu0Error::Degenerate { contacts: 3, .. }), "{e}");
+    assert!(e.to_string().contains("degenerate"), "{e}");
+    // The SVD itself: a non-finite matrix is refused, not iterated on for ever.
+    let mut m = DMatrix::<Real>::identity(6, 9);
+    m[(2, 3)] = Real::NAN;
+    assert!(within(10, move || bounded_svd(m, false, true).is_none()));
+    // Zero and non-finite normals are named.
+    assert!(matches!(
+        mu0(&[cp([0.0; 3], [0.0; 3]), cp([R, 0.0, 0.0], [1.0, 0.0, 0.0])]),
+        Err(Mu0Error::ShortNormal { index: 0, .. })
+    ));
+    assert!(matches!(
+        mu0(&[
+            cp([0.0; 3], [1.0, 0.0, 0.0]),
+            cp([R, 0.0, 0.0], [Real::INFINITY, 0.0, 0.0])
+        ]),
+        Err(Mu0Error::NonFiniteNormal { index: 1, .. })
+    ));
 }

@@ -482,3 +482,60 @@ fn spans_without_started_or_ended_reach_the_neighbours() {
     assert_eq!(a.dropped_trials, [2]);
     assert_eq!(a.trials.len(), 1);
 }
+
+/// An ENDED with μ0 `mu0` and score `score`, whatever they are.
+fn ended_with(trial_id: u32, mu0: f64, score: f64) -> Event {
+    let mut e = ended(trial_id, f64::NAN, "terminated");
+    if let EventBody::Trial(m) = &mut e.body {
+        m.mu0 = mu0;
+        m.score = score;
+    }
+    e
+}
+
+#[test]
+fn finding_13_logged_scores_outside_the_definition_are_unknown() {
+    let one = |end: Event, mu0_fn: super::Mu0Fn| {
+        let ev = vec![started(1), act(1, 0, "T1"), probe(1, 0), end];
+        assemble(ev, &[], mu0_fn, false).unwrap()
+    };
+    fn unscorable(_: &[ContactPoint]) -> Result<Option<Real>, String> {
+        Err("no".into())
+    }
+    // A score of ±1e308 or +inf, a μ0 below 0 or of −inf, a finite μ0 above 1e3: a warning
+    // naming the trial, and μ0 and score unknown (here the final grasp cannot be scored either).
+    for (mu0, score) in [
+        (0.2, 1e308),
+        (0.2, -1e308),
+        (0.2, f64::INFINITY),
+        (f64::NAN, 5.0),
+        (-3.0, 1.0),
+        (f64::NEG_INFINITY, 0.0),
+        (2e3, 0.0),
+    ] {
+        let a = one(ended_with(1, mu0, score), unscorable);
+        let t = &a.trials[0];
+        assert!(t.mu0.is_nan() && t.score.is_nan(), "{mu0} {score}: {t:?}");
+        assert!(
+            a.warnings
+                .iter()
+                .any(|w| w.starts_with("trial 1: ENDED carries")),
+            "{mu0} {score}: {:?}",
+            a.warnings
+        );
+    }
+    // Taken as not computed, the final grasp is scored from its contacts.
+    let a = one(ended_with(1, 0.2, 5.0), fixed_mu0);
+    assert_eq!(a.trials[0].mu0_source, Some("measured"));
+    assert!((a.trials[0].score - 0.8).abs() < 1e-12, "{:?}", a.trials[0]);
+    // A score that disagrees with a valid μ0 is max(0, 1 − μ0).
+    let a = one(ended_with(1, 0.25, 0.5), unscorable);
+    assert_eq!((a.trials[0].mu0, a.trials[0].score), (0.25, 0.75));
+    assert!(a.warnings.iter().any(|w| w.contains("not max(0, 1 − μ0)")));
+    // Valid ones pass untouched and silently: +inf scores 0, NaN stays NaN.
+    for (mu0, score) in [(0.25, 0.75), (f64::INFINITY, 0.0), (1e3, 0.0), (0.0, 1.0)] {
+        let a = one(ended_with(1, mu0, score), unscorable);
+        assert_eq!((a.trials[0].mu0, a.trials[0].score), (mu0, score));
+        assert!(a.warnings.is_empty(), "{:?}", a.warnings);
+    }
+}

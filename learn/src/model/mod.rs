@@ -67,5 +67,9 @@ mod tests;
 pub use fit::{FitSettings, Theta};
 pub use merge::{CHI2_3_1E5, CHI2_3_999, MergeSettings};
 pub use segments::SegmentObservations;
-pub use set::{MODELS_FORMAT, MODELS_VERSION, Model, ModelCounts, ModelSet, ModelSettings};
+pub(crate) use set::UncheckedModelSet;
+pub use set::{
+    MAX_ABS_K, MAX_EPSILON_SCALE, MIN_SIGMA2, MODELS_FORMAT, MODELS_VERSION, Model, ModelCounts,
+    ModelSet, ModelSettings,
+};
 pub use stats::SufficientStats;

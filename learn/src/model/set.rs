@@ -72,7 +72,10 @@ pub const MODELS_FORMAT: &str = "graspbag-models";
 pub const MODELS_VERSION: u32 = 1;
 
 /// All the models of the control basis — the content of models.json.
+///
+/// Deserialising one validates it ([`ModelSet::validate`]): no reader can skip the check.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "UncheckedModelSet")]
 pub struct ModelSet {
     /// Always [`MODELS_FORMAT`].
     pub format: String,
@@ -86,6 +89,51 @@ pub struct ModelSet {
     /// `id` is its index here.
     pub models: Vec<Model>,
 }
+
+/// A [`ModelSet`] as serde reads it, before [`ModelSet::validate`]: the fields of models.json.
+#[derive(Debug, Clone, Deserialize)]
+pub(crate) struct UncheckedModelSet {
+    format: String,
+    version: u32,
+    settings: ModelSettings,
+    counts: ModelCounts,
+    models: Vec<Model>,
+}
+
+impl UncheckedModelSet {
+    /// The set, not yet validated (a policy file validates its models itself, naming them).
+    pub(crate) fn unchecked(self) -> ModelSet {
+        ModelSet {
+            format: self.format,
+            version: self.version,
+            settings: self.settings,
+            counts: self.counts,
+            models: self.models,
+        }
+    }
+}
+
+impl TryFrom<UncheckedModelSet> for ModelSet {
+    type Error = String;
+    fn try_from(raw: UncheckedModelSet) -> Result<ModelSet, String> {
+        let set = raw.unchecked();
+        set.validate()?;
+        Ok(set)
+    }
+}
+
+/// The smallest σ² a model may have: below it the Gaussian density of ε̇ overflows or loses all
+/// precision (r²/2σ² for residuals of order 1), and a model of σ² = 1e-320 matches nothing — the
+/// policy then runs every trial to the probe limit. The fit's own floor,
+/// [`FitSettings::sigma2_floor`], defaults to 1e-6, far above it.
+pub const MIN_SIGMA2: f64 = 1e-12;
+/// The largest |K| a model may have (per probe): ε̇ = −K(ε − ε0) with |K| above it predicts
+/// changes of ε beyond any recorded (a stable approach has 0 < K < 2), and K = 1e308 overflows
+/// the prediction.
+pub const MAX_ABS_K: f64 = 1e6;
+/// The largest |ε0| and L a model may have: ε of unit contacts is of order 1 to 100 for any hand
+/// the size of ℓ, far below it.
+pub const MAX_EPSILON_SCALE: f64 = 1e6;
 
 impl ModelSet {
     /// Fits a model to every segment with enough observations and merges the redundant ones.
@@ -182,7 +230,8 @@ impl ModelSet {
     }
 
     /// Checks what serde cannot: the format, the version, ids equal to positions, finite
-    /// parameters, σ² > 0, L > 0, support ≥ 1.
+    /// parameters, σ² ≥ [`MIN_SIGMA2`], |K| ≤ [`MAX_ABS_K`], |ε0| ≤ [`MAX_EPSILON_SCALE`],
+    /// 0 < L ≤ [`MAX_EPSILON_SCALE`], support ≥ 1.
     pub fn validate(&self) -> Result<(), String> {
         if self.format != MODELS_FORMAT {
             return Err(format!(
@@ -204,10 +253,28 @@ impl ModelSet {
             let finite = t.k.is_finite() && t.epsilon0.is_finite() && t.sigma2.is_finite();
             if !finite || t.sigma2 <= 0.0 || !(m.l.is_finite() && m.l > 0.0) || m.support == 0 {
                 return Err(format!(
-                    "model {i}: θ = [{}, {}, {}], L = {}, support {}: parameters must be finite, \
-                     σ² and L positive, support at least 1",
+                    "model {i}: θ = [{:e}, {:e}, {:e}], L = {:e}, support {}: parameters must be \
+                     finite, σ² and L positive, support at least 1",
                     t.sigma2, t.k, t.epsilon0, m.l, m.support
                 ));
+            }
+            let bound = |name: &str, value: f64, limit: &str| {
+                Err(format!(
+                    "model {i} (of {}): {name} = {value:e} is {limit}",
+                    m.controller
+                ))
+            };
+            if t.sigma2 < MIN_SIGMA2 {
+                return bound("σ²", t.sigma2, "below the floor of 1e-12");
+            }
+            if t.k.abs() > MAX_ABS_K {
+                return bound("K", t.k, "beyond the limit |K| ≤ 1e6");
+            }
+            if t.epsilon0.abs() > MAX_EPSILON_SCALE {
+                return bound("ε0", t.epsilon0, "beyond the limit |ε0| ≤ 1e6");
+            }
+            if m.l > MAX_EPSILON_SCALE {
+                return bound("L", m.l, "beyond the limit L ≤ 1e6");
             }
         }
         Ok(())
@@ -217,11 +284,9 @@ impl ModelSet {
 impl ModelSet {
     /// Parses and validates models.json text.
     pub fn from_json(text: &str) -> Result<ModelSet, Error> {
-        let set: ModelSet =
+        let raw: UncheckedModelSet =
             serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
-        set.validate()
-            .map_err(|reason| Error::Invalid { path: None, reason })?;
-        Ok(set)
+        ModelSet::try_from(raw).map_err(|reason| Error::Invalid { path: None, reason })
     }
 
     /// The pretty-printed JSON.
@@ -235,8 +300,24 @@ impl ModelSet {
         ModelSet::from_json(&text).map_err(|e| e.at(path))
     }
 
-    /// Writes models.json atomically.
+    /// The JSON of the set, checked to be a file its readers accept (at most `max_bytes`,
+    /// reading back as exactly this set); an error says why.
+    pub fn checked_json(&self, max_bytes: u64) -> Result<String, Error> {
+        crate::checked_json(
+            "model set",
+            self.validate(),
+            self.to_json(),
+            max_bytes,
+            |text| ModelSet::from_json(text).map(|back| back.to_json()),
+        )
+    }
+
+    /// Writes models.json atomically, after checking that its readers will accept it
+    /// ([`ModelSet::checked_json`]).
     pub fn write(&self, path: &Path) -> Result<(), Error> {
-        crate::write_atomic(path, self.to_json().as_bytes())
+        let text = self
+            .checked_json(crate::MAX_FILE_BYTES)
+            .map_err(|e| e.at(path))?;
+        crate::write_atomic(path, text.as_bytes())
     }
 }

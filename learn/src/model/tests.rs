@@ -384,3 +384,56 @@ fn models_json_round_trips() {
     let back: ModelSet = serde_json::from_str(&json).unwrap();
     assert_eq!(back, set);
 }
+
+#[test]
+fn finding_16_degenerate_models_are_refused() {
+    let segment = |k: f64| SegmentObservations {
+        controller: ContactSet::T12,
+        label: None,
+        observations: (0..10)
+            .map(|i| {
+                let e = 0.2 + 0.1 * i as f64;
+                (e, -k * (e - 0.1) + if i % 2 == 0 { 0.003 } else { -0.003 })
+            })
+            .collect(),
+    };
+    let set = ModelSet::build(
+        &[segment(0.5)],
+        &FitSettings::default(),
+        &MergeSettings::default(),
+    );
+    assert!(ModelSet::from_json(&set.to_json()).is_ok());
+    let with = |f: &dyn Fn(&mut Model)| {
+        let mut bad = set.clone();
+        f(&mut bad.models[0]);
+        bad
+    };
+    for (bad, needle) in [
+        (with(&|m| m.theta.sigma2 = 1e-320), "σ² = 1e-320"),
+        (with(&|m| m.theta.sigma2 = 1e-13), "below the floor"),
+        (with(&|m| m.theta.k = 1e308), "K = 1e308"),
+        (with(&|m| m.theta.k = -2e6), "|K| ≤ 1e6"),
+        (with(&|m| m.theta.epsilon0 = 1e300), "ε0"),
+        (with(&|m| m.l = 1e300), "L = 1e300"),
+    ] {
+        let e = bad.validate().unwrap_err();
+        assert!(
+            e.contains(needle) && e.contains("model 0"),
+            "{e} should name {needle}"
+        );
+        let e = ModelSet::from_json(&bad.to_json()).unwrap_err().to_string();
+        assert!(e.contains(needle), "{e}");
+        // Plain serde refuses it too, and so does a policy that carries it.
+        assert!(serde_json::from_str::<ModelSet>(&bad.to_json()).is_err());
+        let policy = crate::policy::PolicyFile {
+            models: Some(bad.clone()),
+            ..crate::policy::PolicyFile::always(ContactSet::T12)
+        };
+        let e = crate::policy::PolicyFile::from_json(&policy.to_json())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("models: ") && e.contains(needle), "{e}");
+        // And no writer leaves it on disk.
+        assert!(bad.checked_json(crate::MAX_FILE_BYTES).is_err());
+    }
+}

@@ -46,6 +46,12 @@ pub fn learn_dataset(
     reprobing: Option<Reprobing<'_>>,
 ) -> Result<OfflineRun, OfflineError> {
     let manifest = manifest(dir)?;
+    if models.models.is_empty() {
+        return Err(OfflineError::Empty {
+            dir: dir.to_owned(),
+            what: "nothing to learn with: the model set has no model".into(),
+        });
+    }
     let estimator = Estimator::new(models, settings.estimator);
     let mut transitions: Vec<Transition> = Vec::new();
     let mut reprobed: Vec<Transition> = Vec::new();
@@ -86,6 +92,16 @@ pub fn learn_dataset(
         ));
         Ok(())
     })?;
+    if log.trials == 0 {
+        return Err(OfflineError::Empty {
+            dir: dir.to_owned(),
+            what: format!(
+                "nothing to learn: no trial with an ENDED that was not aborted and a probe in a \
+                 segment ({} left out)",
+                log.skipped
+            ),
+        });
+    }
     let n_log = transitions.len();
     let n_reprobe = reprobed.len();
     transitions.extend(reprobed);

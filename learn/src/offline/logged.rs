@@ -13,7 +13,7 @@ use schemas::dataset::{PROBES_FILE, Table};
 use serde::Serialize;
 
 use super::OfflineError;
-use super::trials::read_trials;
+use super::trials::References;
 
 /// One logged trial as offline learning reads it.
 #[derive(Debug, Clone, PartialEq)]
@@ -100,7 +100,8 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
     dir: &Path,
     mut f: impl FnMut(LoggedSteps) -> Result<(), E>,
 ) -> Result<LogCounts, E> {
-    let trials = read_trials(dir)?;
+    let refs = References::read(dir, |_, _, _| None)?;
+    let trials = &refs.trials.trials;
     let mut counts = LogCounts::default();
     let mut table = Table::open(
         dir,
@@ -180,6 +181,11 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
                 }
                 flush(current.replace(key), std::mem::take(&mut rows), &mut counts)?;
             }
+            let seg = match segment.opt(i) {
+                Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
+                None => None,
+            };
+            refs.probe(&trial, i, (s, id), seg)?;
             let probe_index = probe.get(i)?;
             if rows.last().is_some_and(|r| r.probe_index >= probe_index) {
                 return Err(probe
@@ -205,6 +211,7 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
             });
         }
     }
+    refs.finish()?;
     flush(current.take(), rows, &mut counts)?;
     Ok(counts)
 }

@@ -81,6 +81,14 @@ pub enum OfflineError {
     /// (the error names the file, and the column and row where it applies).
     #[error(transparent)]
     Dataset(#[from] schemas::error::Error),
+    /// The dataset holds nothing to fit or learn from (or the models nothing to learn with).
+    #[error("{}: {what}", dir.display())]
+    Empty {
+        /// The dataset directory (or the models file).
+        dir: PathBuf,
+        /// What is missing.
+        what: String,
+    },
     /// The dataset has no manifest.json.
     #[error("{}: no {MANIFEST_FILE}: not a dataset", dir.display())]
     NoManifest {

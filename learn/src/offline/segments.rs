@@ -5,13 +5,13 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
+use arrow_array::{Float64Array, Int32Array, StringArray, UInt32Array};
 use grasp::contact::ContactSet;
-use schemas::dataset::{PROBES_FILE, SEGMENTS_FILE, Table};
+use schemas::dataset::{PROBES_FILE, Table};
 use serde::Serialize;
 
 use super::OfflineError;
-use super::trials::read_trials;
+use super::trials::References;
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
 
 /// Counts of what [`read_segments`] found.
@@ -37,53 +37,25 @@ pub struct DatasetSegments {
 }
 
 /// Reads the converged segments of the dataset in `dir` with their (ε, ε̇) observations
-/// (module docs).
+/// (module docs), checking that the three tables refer to each other ([`References`]).
 pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
-    let trials = read_trials(dir)?;
-    let mut counts = SegmentCounts {
-        trials: trials.values().map(HashMap::len).sum(),
-        ..SegmentCounts::default()
-    };
-
-    // (session → (trial_id, segment) → index into `segments`) of the converged segments.
-    let mut index: HashMap<String, HashMap<(u32, i32), usize>> = HashMap::new();
+    let mut counts = SegmentCounts::default();
     let mut segments = Vec::new();
-    let mut table = Table::open(
-        dir,
-        SEGMENTS_FILE,
-        &["session", "trial_id", "segment", "contact_set", "converged"],
-    )?;
-    while let Some(batch) = table.next_batch() {
-        let batch = batch?;
-        let session = batch.column::<StringArray>("session", "utf8")?;
-        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
-        let segment = batch.column::<Int32Array>("segment", "int32")?;
-        let set = batch.column::<StringArray>("contact_set", "utf8")?;
-        let converged = batch.column::<BooleanArray>("converged", "bool")?;
-        for i in 0..batch.rows() {
-            counts.segments += 1;
-            if !converged.get(i)? {
-                continue;
-            }
-            let s = session.str(i)?;
-            let id = trial.get(i)?;
-            let label = trials
-                .get(s)
-                .and_then(|m| m.get(&id))
-                .and_then(|t| t.label.clone());
-            counts.converged += 1;
-            counts.labelled += usize::from(label.is_some());
-            index
-                .entry(s.to_owned())
-                .or_default()
-                .insert((id, segment.get(i)?), segments.len());
-            segments.push(SegmentObservations {
-                controller: set.parse::<ContactSet>(i)?,
-                label,
-                observations: Vec::new(),
-            });
+    let refs = References::read(dir, |_, trial, entry| {
+        if !entry.converged {
+            return None;
         }
-    }
+        counts.converged += 1;
+        counts.labelled += usize::from(trial.label.is_some());
+        segments.push(SegmentObservations {
+            controller: entry.controller,
+            label: trial.label.clone(),
+            observations: Vec::new(),
+        });
+        Some(segments.len() - 1)
+    })?;
+    counts.trials = refs.trials.trials.values().map(HashMap::len).sum();
+    counts.segments = refs.segment_rows;
 
     let mut table = Table::open(
         dir,
@@ -106,29 +78,22 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
         let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
         let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
         for i in 0..batch.rows() {
-            let Some(seg) = segment.opt(i) else { continue };
-            let key = (trial.get(i)?, seg);
-            let Some(&k) = index.get(session.str(i)?).and_then(|m| m.get(&key)) else {
+            let seg = match segment.opt(i) {
+                Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
+                None => None,
+            };
+            let key = (session.str(i)?, trial.get(i)?);
+            let (_, entry) = refs.probe(&trial, i, key, seg)?;
+            let Some(k) = entry.and_then(|e| e.slot) else {
                 continue;
             };
-            let c = set.parse::<ContactSet>(i)?;
-            if c != segments[k].controller {
-                return Err(set
-                    .error(
-                        i,
-                        format!(
-                            "{c}, but segments.parquet gives segment {seg} of this trial to {}",
-                            segments[k].controller
-                        ),
-                    )
-                    .into());
-            }
             let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);
             if e.is_finite() && d.is_finite() {
                 segments[k].observations.push((e, d));
             }
         }
     }
+    refs.finish()?;
     Ok(DatasetSegments { segments, counts })
 }
 
@@ -159,7 +124,27 @@ pub fn fit_dataset(
     merge: &MergeSettings,
 ) -> Result<FitReport, OfflineError> {
     let data = read_segments(dir)?;
+    let c = &data.counts;
+    if c.converged == 0 {
+        return Err(OfflineError::Empty {
+            dir: dir.to_owned(),
+            what: format!(
+                "nothing to fit: no converged segment ({} trials, {} segments)",
+                c.trials, c.segments
+            ),
+        });
+    }
     let models = ModelSet::build(&data.segments, fit, merge);
+    if models.models.is_empty() {
+        return Err(OfflineError::Empty {
+            dir: dir.to_owned(),
+            what: format!(
+                "nothing to fit: none of the {} converged segments has {} finite (ε, ε̇) \
+                 observations",
+                c.converged, fit.min_observations
+            ),
+        });
+    }
     let per_controller = ContactSet::ALL
         .into_iter()
         .map(|c| {

@@ -65,6 +65,7 @@ fn dataset() -> tempfile::TempDir {
             ("session", strs(&[Some("s"), Some("s"), Some("s")])),
             ("trial_id", u32s(&[0, 1, 2])),
             ("object_label", strs(&[Some("cube"), Some(""), None])),
+            ("n_probes", u32s(&[6, 3, 1])),
             (
                 "end_reason",
                 strs(&[Some("terminated"), Some("aborted"), None]),
@@ -294,4 +295,262 @@ fn a_bad_value_names_its_row() {
         e.contains("row 1") && e.contains("contact_set") && e.contains("T3"),
         "{e}"
     );
+}
+
+/// Rewrites the dataset's trials.parquet with `scores` for trials 0, 1, 2.
+fn with_scores(dir: &Path, scores: [f64; 3]) {
+    write(
+        dir,
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 1, 2])),
+            ("object_label", strs(&[Some("cube"), Some(""), None])),
+            ("n_probes", u32s(&[6, 3, 1])),
+            (
+                "end_reason",
+                strs(&[Some("terminated"), Some("aborted"), None]),
+            ),
+            ("score", f64s(&scores)),
+        ],
+    );
+}
+
+#[test]
+fn finding_13_learning_refuses_scores_outside_0_1() {
+    let dir = dataset();
+    for bad in [5.0, -3.0, 1e308, f64::INFINITY] {
+        with_scores(dir.path(), [0.9, bad, f64::NAN]);
+        let e = for_each_logged_trial::<OfflineError>(dir.path(), |_| Ok(()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("trials.parquet") && e.contains("row 1") && e.contains("column score"),
+            "{e}"
+        );
+        assert!(
+            read_segments(dir.path()).is_err(),
+            "fit reads the trials too"
+        );
+    }
+    with_scores(dir.path(), [1.0, 0.0, f64::NAN]);
+    for_each_logged_trial::<OfflineError>(dir.path(), |_| Ok(())).unwrap();
+}
+
+#[test]
+fn finding_15_empty_datasets_are_nothing_to_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(
+        d,
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[])),
+            ("trial_id", u32s(&[])),
+            ("object_label", strs(&[])),
+            ("n_probes", u32s(&[])),
+            ("end_reason", strs(&[])),
+            ("score", f64s(&[])),
+        ],
+    );
+    write(
+        d,
+        SEGMENTS_FILE,
+        vec![
+            ("session", strs(&[])),
+            ("trial_id", u32s(&[])),
+            ("segment", i32s(&[])),
+            ("contact_set", strs(&[])),
+            ("converged", bools(&[])),
+        ],
+    );
+    write(
+        d,
+        PROBES_FILE,
+        vec![
+            ("session", strs(&[])),
+            ("trial_id", u32s(&[])),
+            ("probe_index", u32s(&[])),
+            ("segment", i32s(&[])),
+            ("contact_set", strs(&[])),
+            ("epsilon", f64s(&[])),
+            ("epsilon_dot", f64s(&[])),
+            ("converged", bools(&[])),
+        ],
+    );
+    let e = fit_dataset(d, &FitSettings::default(), &MergeSettings::default()).unwrap_err();
+    assert!(matches!(e, OfflineError::Empty { .. }), "{e}");
+    assert!(e.to_string().contains("nothing to fit"), "{e}");
+    // Converged segments, but none with enough observations.
+    let dir = dataset();
+    let fit = FitSettings::default().with_min_observations(50);
+    let e = fit_dataset(dir.path(), &fit, &MergeSettings::default()).unwrap_err();
+    assert!(
+        e.to_string().contains("nothing to fit: none of the 3"),
+        "{e}"
+    );
+}
+
+#[test]
+fn finding_15_tables_must_refer_to_each_other() {
+    let fit = |dir: &Path| read_segments(dir).map(|_| ()).unwrap_err().to_string();
+    let learn = |dir: &Path| {
+        for_each_logged_trial::<OfflineError>(dir, |_| Ok(()))
+            .unwrap_err()
+            .to_string()
+    };
+    // Probes of no trial: trials.parquet without trial 2.
+    let dir = dataset();
+    write(
+        dir.path(),
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 1])),
+            ("object_label", strs(&[Some("cube"), Some("")])),
+            ("n_probes", u32s(&[6, 3])),
+            ("end_reason", strs(&[Some("terminated"), Some("aborted")])),
+            ("score", f64s(&[0.9, f64::NAN])),
+        ],
+    );
+    for e in [fit(dir.path()), learn(dir.path())] {
+        assert!(
+            e.contains("segments.parquet: row 3") && e.contains("trial s/2 has no row"),
+            "{e}"
+        );
+    }
+    // A segment no probe names, and a probe in a segment segments.parquet lacks.
+    let dir = dataset();
+    write(
+        dir.path(),
+        SEGMENTS_FILE,
+        vec![
+            ("session", strs(&[Some("s"); 5])),
+            ("trial_id", u32s(&[0, 0, 0, 1, 2])),
+            (
+                "segment",
+                i32s(&[Some(0), Some(1), Some(2), Some(0), Some(0)]),
+            ),
+            (
+                "contact_set",
+                strs(&[Some("T1"), Some("T12"), Some("T2"), Some("12"), Some("T2")]),
+            ),
+            ("converged", bools(&[true, true, false, true, false])),
+        ],
+    );
+    for e in [fit(dir.path()), learn(dir.path())] {
+        assert!(
+            e.contains("segments.parquet: row 2")
+                && e.contains("segment 2 of trial s/0 has no probe row"),
+            "{e}"
+        );
+    }
+    write(
+        dir.path(),
+        SEGMENTS_FILE,
+        vec![
+            ("session", strs(&[Some("s"); 3])),
+            ("trial_id", u32s(&[0, 0, 1])),
+            ("segment", i32s(&[Some(0), Some(1), Some(0)])),
+            ("contact_set", strs(&[Some("T1"), Some("T12"), Some("12")])),
+            ("converged", bools(&[true, true, true])),
+        ],
+    );
+    for e in [fit(dir.path()), learn(dir.path())] {
+        assert!(
+            e.contains("probes.parquet: row 9") && e.contains("segment 0 of trial s/2 has no row"),
+            "{e}"
+        );
+    }
+    // A trial listed twice, and an n_probes that is not the trial's probe rows.
+    let dir = dataset();
+    write(
+        dir.path(),
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 1, 1])),
+            ("object_label", strs(&[Some("cube"), Some(""), None])),
+            ("n_probes", u32s(&[6, 3, 1])),
+            (
+                "end_reason",
+                strs(&[Some("terminated"), Some("aborted"), None]),
+            ),
+            ("score", f64s(&[0.9, f64::NAN, f64::NAN])),
+        ],
+    );
+    let e = fit(dir.path());
+    assert!(e.contains("row 2") && e.contains("trial s/1 again"), "{e}");
+    let dir = dataset();
+    write(
+        dir.path(),
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 1, 2])),
+            ("object_label", strs(&[Some("cube"), Some(""), None])),
+            ("n_probes", u32s(&[6, 4, 1])),
+            (
+                "end_reason",
+                strs(&[Some("terminated"), Some("aborted"), None]),
+            ),
+            ("score", f64s(&[0.9, f64::NAN, f64::NAN])),
+        ],
+    );
+    for e in [fit(dir.path()), learn(dir.path())] {
+        assert!(
+            e.contains("trials.parquet: row 1") && e.contains("n_probes 4 but 3 probe rows"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+#[allow(clippy::disallowed_methods)] // test set-up
+fn finding_15_learning_needs_models_and_logged_trials() {
+    use crate::qlearn::{BatchSettings, LearnSettings};
+    let dir = dataset();
+    std::fs::write(
+        dir.path().join(MANIFEST_FILE),
+        r#"{"graspbag_version": "0.1.0", "sources": [],
+            "row_counts": {"probes": 10, "segments": 4, "trials": 3}}"#,
+    )
+    .unwrap();
+    let learn = |models: &crate::model::ModelSet| {
+        learn_dataset(
+            dir.path(),
+            models,
+            &LearnSettings::default(),
+            &BatchSettings::default(),
+            0,
+            None,
+        )
+    };
+    let e = learn(&crate::model::ModelSet::empty())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("nothing to learn with: the model set has no model"),
+        "{e}"
+    );
+    let segments = read_segments(dir.path()).unwrap().segments;
+    let fit = FitSettings::default().with_min_observations(1);
+    let models = crate::model::ModelSet::build(&segments, &fit, &MergeSettings::default());
+    assert!(!models.models.is_empty());
+    learn(&models).unwrap();
+    // Only the aborted trial and those without ENDED: nothing to learn.
+    write(
+        dir.path(),
+        TRIALS_FILE,
+        vec![
+            ("session", strs(&[Some("s"), Some("s"), Some("s")])),
+            ("trial_id", u32s(&[0, 1, 2])),
+            ("object_label", strs(&[Some("cube"), Some(""), None])),
+            ("n_probes", u32s(&[6, 3, 1])),
+            ("end_reason", strs(&[None, Some("aborted"), None])),
+            ("score", f64s(&[f64::NAN, f64::NAN, f64::NAN])),
+        ],
+    );
+    let e = learn(&models).unwrap_err().to_string();
+    assert!(e.contains("nothing to learn: no trial"), "{e}");
 }

@@ -1,12 +1,22 @@
 //! trials.parquet as offline learning reads it: each trial's object label, end reason and score,
 //! by (session, trial id) — what both the fit's segments ([`super::read_segments`]) and the
-//! logged trials ([`super::for_each_logged_trial`]) need of a trial.
+//! logged trials ([`super::for_each_logged_trial`]) need of a trial — and the checks that the
+//! three tables refer to each other ([`References`]).
+//!
+//! A score outside [0, 1] (§3: max(0, 1 − μ0); NaN when unknown) is refused, naming its row, and
+//! so is a (session, trial id) listed twice. While the probes are streamed, [`References`]
+//! refuses a probe row whose trial has no row in trials.parquet, a probe in a segment that
+//! segments.parquet lacks or gives to another controller; at the end, a segment that no probe row
+//! names and a trial whose `n_probes` is not its number of probe rows. Each error names the file
+//! and the row.
 
+use std::cell::Cell;
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use arrow_array::{Float64Array, StringArray, UInt32Array};
-use schemas::dataset::{TRIALS_FILE, Table};
+use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
+use grasp::contact::ContactSet;
+use schemas::dataset::{Col, SEGMENTS_FILE, TRIALS_FILE, Table};
 
 use super::OfflineError;
 
@@ -16,42 +26,267 @@ pub(super) struct TrialOutcome {
     pub(super) label: Option<String>,
     pub(super) end_reason: Option<String>,
     pub(super) score: f64,
+    /// Its row in trials.parquet.
+    row: u64,
+    /// Its `n_probes`.
+    n_probes: u32,
+    /// The probe rows seen so far ([`References::probe`]).
+    seen: Cell<u32>,
 }
 
 /// (session, trial id) → what is known of the trial.
 pub(super) type Trials = HashMap<String, HashMap<u32, TrialOutcome>>;
 
-pub(super) fn read_trials(dir: &Path) -> Result<Trials, OfflineError> {
+pub(super) struct TrialsTable {
+    pub(super) trials: Trials,
+    pub(super) path: PathBuf,
+}
+
+pub(super) fn read_trials(dir: &Path) -> Result<TrialsTable, OfflineError> {
     let mut table = Table::open(
         dir,
         TRIALS_FILE,
-        &["session", "trial_id", "object_label", "end_reason", "score"],
+        &[
+            "session",
+            "trial_id",
+            "object_label",
+            "n_probes",
+            "end_reason",
+            "score",
+        ],
     )?;
     let mut trials: Trials = HashMap::new();
+    let mut row = 0u64;
     while let Some(batch) = table.next_batch() {
         let batch = batch?;
         let session = batch.column::<StringArray>("session", "utf8")?;
         let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
         let label = batch.column::<StringArray>("object_label", "utf8")?;
+        let n_probes = batch.column::<UInt32Array>("n_probes", "uint32")?;
         let end = batch.column::<StringArray>("end_reason", "utf8")?;
-        let score = batch.column::<Float64Array>("score", "double")?;
+        let score_col = batch.column::<Float64Array>("score", "double")?;
         for i in 0..batch.rows() {
             let s = session.str(i)?;
-            let row = TrialOutcome {
+            let score = score_col.get(i)?;
+            if !(score.is_nan() || (0.0..=1.0).contains(&score)) {
+                return Err(score_col
+                    .error(
+                        i,
+                        format!(
+                            "score {score:e} is outside [0, 1] (docs/design.md §3: \
+                             max(0, 1 − μ0), NaN when unknown)"
+                        ),
+                    )
+                    .into());
+            }
+            let outcome = TrialOutcome {
                 label: label.opt(i).filter(|l| !l.is_empty()).map(str::to_owned),
                 end_reason: end.opt(i).map(str::to_owned),
-                score: score.get(i)?,
+                score,
+                row,
+                n_probes: n_probes.get(i)?,
+                seen: Cell::new(0),
             };
+            row += 1;
             let id = trial.get(i)?;
-            match trials.get_mut(s) {
-                Some(m) => {
-                    m.insert(id, row);
-                }
-                None => {
-                    trials.insert(s.to_owned(), HashMap::from([(id, row)]));
-                }
+            let of_session = match trials.get_mut(s) {
+                Some(m) => m,
+                None => trials.entry(s.to_owned()).or_default(),
+            };
+            if let Some(first) = of_session.get(&id) {
+                return Err(trial
+                    .error(
+                        i,
+                        format!("trial {s}/{id} again (first at row {})", first.row),
+                    )
+                    .into());
             }
+            of_session.insert(id, outcome);
         }
     }
-    Ok(trials)
+    Ok(TrialsTable {
+        trials,
+        path: table.path().to_owned(),
+    })
+}
+
+/// A row of segments.parquet, as the cross-references need it.
+#[derive(Debug, Clone)]
+pub(super) struct SegmentEntry {
+    /// The controller.
+    pub(super) controller: ContactSet,
+    /// Whether it converged.
+    pub(super) converged: bool,
+    /// Whatever the reader attaches (the fit: the index of its observations).
+    pub(super) slot: Option<usize>,
+    row: u64,
+    probes: Cell<u32>,
+}
+
+/// The cross-references of a dataset's three tables (module docs): the trials, and the segments
+/// by (session, (trial id, segment)).
+pub(super) struct References {
+    pub(super) trials: TrialsTable,
+    segments: HashMap<String, HashMap<(u32, i32), SegmentEntry>>,
+    segments_path: PathBuf,
+    /// Rows of segments.parquet.
+    pub(super) segment_rows: usize,
+}
+
+impl References {
+    /// Reads trials.parquet and segments.parquet; `attach` gives each segment's
+    /// [`SegmentEntry::slot`] (it sees the session, the trial and the entry).
+    pub(super) fn read(
+        dir: &Path,
+        mut attach: impl FnMut(&str, &TrialOutcome, &SegmentEntry) -> Option<usize>,
+    ) -> Result<References, OfflineError> {
+        let trials = read_trials(dir)?;
+        let mut segments: HashMap<String, HashMap<(u32, i32), SegmentEntry>> = HashMap::new();
+        let mut table = Table::open(
+            dir,
+            SEGMENTS_FILE,
+            &["session", "trial_id", "segment", "contact_set", "converged"],
+        )?;
+        let mut row = 0u64;
+        while let Some(batch) = table.next_batch() {
+            let batch = batch?;
+            let session = batch.column::<StringArray>("session", "utf8")?;
+            let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+            let segment = batch.column::<Int32Array>("segment", "int32")?;
+            let set = batch.column::<StringArray>("contact_set", "utf8")?;
+            let converged = batch.column::<BooleanArray>("converged", "bool")?;
+            for i in 0..batch.rows() {
+                let (s, id, seg) = (session.str(i)?, trial.get(i)?, segment.get(i)?);
+                let mut entry = SegmentEntry {
+                    controller: set.parse::<ContactSet>(i)?,
+                    converged: converged.get(i)?,
+                    slot: None,
+                    row,
+                    probes: Cell::new(0),
+                };
+                row += 1;
+                let outcome = trials.trials.get(s).and_then(|m| m.get(&id));
+                let Some(outcome) = outcome else {
+                    return Err(no_trial(&trial, i, s, id, &trials.path));
+                };
+                let of_session = match segments.get_mut(s) {
+                    Some(m) => m,
+                    None => segments.entry(s.to_owned()).or_default(),
+                };
+                if let Some(first) = of_session.get(&(id, seg)) {
+                    return Err(segment
+                        .error(
+                            i,
+                            format!(
+                                "segment {seg} of trial {s}/{id} again (first at row {})",
+                                first.row
+                            ),
+                        )
+                        .into());
+                }
+                entry.slot = attach(s, outcome, &entry);
+                of_session.insert((id, seg), entry);
+            }
+        }
+        Ok(References {
+            trials,
+            segments,
+            segments_path: table.path().to_owned(),
+            segment_rows: row as usize,
+        })
+    }
+
+    /// The trial of a probe row (`trial`'s row `i`, of session `s`, trial `id`), and the segment
+    /// it names (`segment`, with the probe's `contact_set`), counted as seen; an error naming
+    /// the probe row when either is missing or the contact sets disagree.
+    pub(super) fn probe(
+        &self,
+        trial: &Col<'_, UInt32Array>,
+        i: usize,
+        (s, id): (&str, u32),
+        segment: Option<(i32, ContactSet, &Col<'_, StringArray>)>,
+    ) -> Result<(&TrialOutcome, Option<&SegmentEntry>), OfflineError> {
+        let Some(outcome) = self.trials.trials.get(s).and_then(|m| m.get(&id)) else {
+            return Err(no_trial(trial, i, s, id, &self.trials.path));
+        };
+        outcome.seen.set(outcome.seen.get().saturating_add(1));
+        let Some((seg, c, set)) = segment else {
+            return Ok((outcome, None));
+        };
+        let Some(entry) = self.segments.get(s).and_then(|m| m.get(&(id, seg))) else {
+            return Err(set
+                .error(
+                    i,
+                    format!(
+                        "segment {seg} of trial {s}/{id} has no row in {}",
+                        self.segments_path.display()
+                    ),
+                )
+                .into());
+        };
+        if c != entry.controller {
+            return Err(set
+                .error(
+                    i,
+                    format!(
+                        "{c}, but {} gives segment {seg} of this trial to {}",
+                        self.segments_path.display(),
+                        entry.controller
+                    ),
+                )
+                .into());
+        }
+        entry.probes.set(entry.probes.get().saturating_add(1));
+        Ok((outcome, Some(entry)))
+    }
+
+    /// After every probe row: a segment that no probe names, or a trial whose `n_probes` is not
+    /// its number of probe rows, is an error naming its row (the first such, by row).
+    pub(super) fn finish(&self) -> Result<(), OfflineError> {
+        let lonely = self
+            .segments
+            .iter()
+            .flat_map(|(s, m)| m.iter().map(move |(k, e)| (s, k, e)))
+            .filter(|(_, _, e)| e.probes.get() == 0)
+            .min_by_key(|(_, _, e)| e.row);
+        if let Some((s, (id, seg), e)) = lonely {
+            return Err(schemas::error::Error::Value {
+                path: self.segments_path.clone(),
+                row: e.row,
+                column: "segment",
+                what: format!("segment {seg} of trial {s}/{id} has no probe row"),
+            }
+            .into());
+        }
+        let miscounted = self
+            .trials
+            .trials
+            .iter()
+            .flat_map(|(s, m)| m.iter().map(move |(id, t)| (s, id, t)))
+            .filter(|(_, _, t)| t.seen.get() != t.n_probes)
+            .min_by_key(|(_, _, t)| t.row);
+        if let Some((s, id, t)) = miscounted {
+            return Err(schemas::error::Error::Value {
+                path: self.trials.path.clone(),
+                row: t.row,
+                column: "n_probes",
+                what: format!(
+                    "trial {s}/{id} has n_probes {} but {} probe rows",
+                    t.n_probes,
+                    t.seen.get()
+                ),
+            }
+            .into());
+        }
+        Ok(())
+    }
+}
+
+/// A row naming a trial that trials.parquet lacks.
+fn no_trial(col: &Col<'_, UInt32Array>, i: usize, s: &str, id: u32, trials: &Path) -> OfflineError {
+    col.error(
+        i,
+        format!("trial {s}/{id} has no row in {}", trials.display()),
+    )
+    .into()
 }
