@@ -150,6 +150,16 @@ impl Batch<'_> {
         self.batch.num_rows()
     }
 
+    /// The part the batch is of.
+    pub fn path(&self) -> &Path {
+        self.path
+    }
+
+    /// The row within its part of the batch's row `i`.
+    pub fn row(&self, i: usize) -> u64 {
+        self.offset + i as u64
+    }
+
     /// Column `column` as an array of type `T` (`expected` names the type for the error).
     pub fn column<T: Array + 'static>(
         &self,
