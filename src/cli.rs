@@ -15,6 +15,16 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// The most trials a count on the command line may ask for (`simulate --trials`, `experiment
+/// --trials`, `--eval-trials`): larger counts are refused at parsing (exit 2), before anything is
+/// sized by them (issue 17.11).
+pub const MAX_TRIALS: u32 = 10_000_000;
+/// The most trials of one session (`simulate --trials-per-session`): a session's trials are
+/// simulated and recorded as one batch held in memory.
+pub const MAX_TRIALS_PER_SESSION: u32 = 100_000;
+/// The most `experiment --model-trials` (per family per controller: twelve times as many trials).
+pub const MAX_MODEL_TRIALS: u32 = 100_000;
+
 /// Topic names of the recording protocol (docs/design.md §2); the defaults are ours.
 #[derive(Debug, Clone, Args)]
 pub struct TopicArgs {
@@ -66,14 +76,14 @@ pub enum Command {
 /// The arguments of `graspbag experiment`.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// Online learning trials.
-    #[arg(long, default_value_t = 1600)]
+    /// Online learning trials (at most 10,000,000).
+    #[arg(long, default_value_t = 1600, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_TRIALS)))]
     pub trials: u32,
-    /// Native trials per family per controller used to build the models.
-    #[arg(long, default_value_t = 35)]
+    /// Native trials per family per controller used to build the models (at most 100,000).
+    #[arg(long, default_value_t = 35, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_MODEL_TRIALS)))]
     pub model_trials: u32,
-    /// Fresh evaluation objects shared by every policy.
-    #[arg(long, default_value_t = 600)]
+    /// Fresh evaluation objects shared by every policy (1 to 10,000,000).
+    #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TRIALS)))]
     pub eval_trials: u32,
     /// Seed S: learning from S, evaluation from S + 1, models from S + 2.
     #[arg(long, default_value_t = 0)]
@@ -89,8 +99,8 @@ pub struct ExperimentArgs {
 /// The arguments of `graspbag simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// Number of trials.
-    #[arg(long)]
+    /// Number of trials (at most 10,000,000).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_TRIALS)))]
     pub trials: u32,
     /// `native`, `explore`, or a policy.json file.
     #[arg(long, default_value = "native")]
@@ -98,8 +108,8 @@ pub struct SimulateArgs {
     /// Seed of the trial stream.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Trials per rosbag2 directory.
-    #[arg(long, default_value_t = 100)]
+    /// Trials per rosbag2 directory (1 to 100,000).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TRIALS_PER_SESSION)))]
     pub trials_per_session: u32,
     /// Output directory (absent or empty).
     #[arg(long)]
@@ -309,6 +319,35 @@ mod tests {
         assert_eq!(cap(&[]), Some(12));
         assert_eq!(cap(&["--max-reprobes", "3"]), Some(3));
         assert_eq!(cap(&["--no-reprobe"]), None);
+    }
+
+    #[test]
+    fn finding_11_counts_past_their_limits_are_refused_at_parsing() {
+        let refused = |args: &[&str]| {
+            let e = Cli::try_parse_from(args).unwrap_err();
+            assert_eq!(e.kind(), clap::error::ErrorKind::ValueValidation, "{e}");
+            assert_eq!(e.exit_code(), 2);
+            e.to_string()
+        };
+        let sim = |extra: &[&'static str]| {
+            let mut args: Vec<&'static str> = vec!["graspbag", "simulate", "--out", "x"];
+            args.extend(extra);
+            args
+        };
+        let e = refused(&sim(&["--trials", "4294967295"]));
+        assert!(e.contains("10000000"), "the limit is stated: {e}");
+        refused(&sim(&["--trials", "3", "--trials-per-session", "100001"]));
+        refused(&sim(&["--trials", "3", "--trials-per-session", "0"]));
+        for flag in ["--trials", "--eval-trials"] {
+            let e = refused(&["graspbag", "experiment", flag, "10000001"]);
+            assert!(e.contains("10000000"), "{e}");
+        }
+        refused(&["graspbag", "experiment", "--model-trials", "100001"]);
+        refused(&["graspbag", "experiment", "--eval-trials", "0"]);
+        assert!(Cli::try_parse_from(sim(&["--trials", "10000000"])).is_ok());
+        assert!(
+            Cli::try_parse_from(["graspbag", "experiment", "--model-trials", "100000"]).is_ok()
+        );
     }
 
     #[test]

@@ -218,14 +218,28 @@ pub struct TrialsSummary {
 impl TrialsSummary {
     /// The summary of `records`' scores, overall and by object label.
     pub fn of(records: &[TrialRecord]) -> TrialsSummary {
-        let scores: Vec<Real> = records.iter().map(|r| r.outcome.score).collect();
+        TrialsSummary::of_scores(
+            records
+                .iter()
+                .map(|r| (r.object.label.as_str(), r.outcome.score)),
+        )
+    }
+
+    /// The summary of (object label, score) pairs, overall and by label: what [`Self::of`]
+    /// needs of each record, for a caller that does not keep its records.
+    pub fn of_scores<'a>(scores: impl IntoIterator<Item = (&'a str, Real)>) -> TrialsSummary {
+        let mut all = Vec::new();
         let mut by_label: BTreeMap<String, Vec<Real>> = BTreeMap::new();
-        for r in records {
-            by_label
-                .entry(r.object.label.clone())
-                .or_default()
-                .push(r.outcome.score);
+        for (label, score) in scores {
+            all.push(score);
+            match by_label.get_mut(label) {
+                Some(v) => v.push(score),
+                None => {
+                    by_label.insert(label.to_owned(), vec![score]);
+                }
+            }
         }
+        let scores = all;
         TrialsSummary {
             overall: ScoreSummary::of(&scores),
             per_family: by_label

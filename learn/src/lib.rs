@@ -149,20 +149,21 @@ impl Error {
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 
 pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
-    let io = |source| Error::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let len = std::fs::metadata(path).map_err(io)?.len();
-    if len > MAX_FILE_BYTES {
-        return Err(Error::Invalid {
-            path: Some(path.to_owned()),
-            reason: format!(
-                "{len} bytes, more than the {MAX_FILE_BYTES} a policy or model file may have"
-            ),
-        });
-    }
-    std::fs::read_to_string(path).map_err(io)
+    // A FIFO or a device is refused by kind; the bytes are counted as they are read, so that
+    // /dev/zero or a file growing under us stops at the cap (issue 17.10).
+    schemas::input::read_to_string_capped(path, MAX_FILE_BYTES).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::FileTooLarge {
+            Error::Invalid {
+                path: Some(path.to_owned()),
+                reason: format!("{source} (the most a policy or model file may have)"),
+            }
+        } else {
+            Error::Io {
+                path: path.to_owned(),
+                source,
+            }
+        }
+    })
 }
 
 /// Writes `bytes` to `path` through the one atomic writer, [`schemas::atomic`]: a temporary
@@ -193,6 +194,26 @@ mod tests {
             .collect();
         names.sort();
         names
+    }
+
+    #[test]
+    fn finding_10_policies_and_models_from_special_files_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("policy.json");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        for path in [Path::new("/dev/zero"), fifo.as_path()] {
+            let e = crate::policy::PolicyFile::read(path)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("not a regular file"), "{e}");
+            assert!(e.contains(&path.display().to_string()), "{e}");
+            let e = crate::model::ModelSet::read(path).unwrap_err().to_string();
+            assert!(e.contains("not a regular file"), "{e}");
+        }
     }
 
     #[test]

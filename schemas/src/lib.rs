@@ -13,6 +13,8 @@
 //!   [`dynamic`] values, or straight to Arrow arrays ([`arrow`]); [`rihs01`]: its type hash.
 //! - [`bag`]: the [`bag::Recorder`] (rosbag2 directory or bare .mcap, atomic) and the streaming
 //!   [`bag::BagReader`] (split bags, damage reported and skipped); [`inspect`] summarises one.
+//! - [`atomic`]: the atomic writers of outputs (a file, a directory written whole); [`input`]:
+//!   bounded reading of text inputs, refusing special files by kind.
 //! - [`dataset`]: the dataset contract — the Arrow schemas of the tables, manifest.json and a
 //!   typed column reader (docs/design.md §4); [`topics`]: the default
 //!   topic names.
@@ -46,6 +48,7 @@ pub mod cdr;
 pub mod dataset;
 pub mod dynamic;
 pub mod error;
+pub mod input;
 pub mod inspect;
 pub mod interop;
 pub mod msgs;

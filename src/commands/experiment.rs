@@ -1,9 +1,15 @@
 //! `graspbag experiment`: the paper's study in the simulator (docs/design.md §5, §7).
 //!
-//! Writes DIR/summary.json and DIR/policy.json and prints the headline table.
+//! Writes DIR/summary.json, DIR/policy.json and the three figures, and prints the headline
+//! table. DIR is written whole: the files go into a temporary directory beside it, switched into
+//! place in one step ([`schemas::atomic::AtomicDir`]), so that a killed run leaves the old DIR
+//! as it was, never new files beside old ones (issue 17.8). An existing DIR may hold only what
+//! experiment writes (it is replaced whole).
 
 use std::io::Write;
 use std::path::Path;
+
+use anyhow::bail;
 
 use anyhow::Context;
 use grasp::stats::ScoreSummary;
@@ -25,8 +31,7 @@ fn simulator(seed: u64) -> Box<dyn Environment> {
 /// Runs the verb.
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
     let out = args.out.as_path();
-    anyhow::ensure!(args.eval_trials > 0, "--eval-trials must be at least 1");
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    check_replaceable(out)?;
     let settings = StudySettings {
         trials: args.trials,
         model_trials: args.model_trials,
@@ -37,11 +42,14 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
     let result = run_study(&simulator, &settings);
     let summary = result.summary();
     let summary_json = serde_json::to_string_pretty(&summary)?;
-    learn::write_atomic(&out.join("summary.json"), summary_json.as_bytes())?;
-    crate::figures::write_all(&result, out)?;
     let controller = SimSettings::default().controller;
     let policy = result.policy.clone().with_controller(controller);
-    policy.write(&out.join("policy.json"))?;
+    write_whole(out, |dir| {
+        learn::write_atomic(&dir.join("summary.json"), summary_json.as_bytes())?;
+        crate::figures::write_all(&result, dir)?;
+        policy.write(&dir.join("policy.json"))?;
+        Ok(())
+    })?;
 
     let mut stdout = std::io::stdout().lock();
     if args.json {
@@ -50,6 +58,66 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
         write_headline(&mut stdout, &summary, out)?;
     }
     Ok(Outcome::Success)
+}
+
+/// The files experiment writes into DIR.
+const FILES: [&str; 5] = [
+    "summary.json",
+    "policy.json",
+    "learning_curves.png",
+    "histograms.png",
+    "phase_portraits.png",
+];
+
+/// Whether an entry of an existing DIR is experiment's: one of [`FILES`], or a temporary file
+/// of one of them (a killed run's).
+fn is_ours(name: &str) -> bool {
+    FILES
+        .iter()
+        .any(|f| name == *f || name.starts_with(&format!(".{f}.")))
+}
+
+/// DIR may be absent, or a directory holding only what experiment writes (the switch replaces
+/// it whole, so anything else in it would be lost): checked before the study runs.
+fn check_replaceable(out: &Path) -> anyhow::Result<()> {
+    if std::fs::symlink_metadata(out).is_err() {
+        return Ok(());
+    }
+    let entries = std::fs::read_dir(out)
+        .with_context(|| format!("--out {}: not a directory", out.display()))?;
+    for entry in entries {
+        let name = entry
+            .with_context(|| format!("--out {}: not a readable directory", out.display()))?
+            .file_name();
+        let name = name.to_string_lossy();
+        if !is_ours(&name) && !schemas::atomic::is_stale_temporary(&name) {
+            bail!(
+                "--out {}: holds {name}, which experiment does not write; the directory is \
+                 replaced whole, so give a new directory or one of experiment's",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Writes DIR whole: `write` fills a temporary directory beside it, which then replaces DIR in
+/// one step; if `write` fails, DIR is as it was and the temporary directory is removed.
+fn write_whole(out: &Path, write: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    check_replaceable(out)?;
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let dir = schemas::atomic::AtomicDir::create(out)
+        .with_context(|| format!("--out {}", out.display()))?;
+    write(dir.path())?;
+    dir.commit().with_context(|| {
+        format!(
+            "--out {}: switching the new files into place",
+            out.display()
+        )
+    })
 }
 
 fn pct(s: &ScoreSummary) -> String {
@@ -115,4 +183,59 @@ fn write_headline(out: &mut impl Write, s: &StudySummary, dir: &Path) -> std::io
         s.wall_s,
         dir.display()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// Issue 17.8, by fault injection: a run that fails (or is killed) after writing some of
+    /// its files leaves the old DIR byte for byte, and nothing beside it; a run that completes
+    /// replaces all five files at once.
+    #[test]
+    fn finding_8_experiment_out_is_replaced_whole_or_not_at_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("experiment");
+        let write = |dir: &Path, text: &str, fail_after: Option<usize>| -> anyhow::Result<()> {
+            for (k, f) in FILES.iter().enumerate() {
+                if fail_after == Some(k) {
+                    bail!("injected fault after {k} files");
+                }
+                schemas::atomic::write(&dir.join(f), text.as_bytes())?;
+            }
+            Ok(())
+        };
+        write_whole(&out, |d| write(d, "old", None)).unwrap();
+        for k in 0..FILES.len() {
+            let e = write_whole(&out, |d| write(d, "new", Some(k))).unwrap_err();
+            assert!(e.to_string().contains("injected"), "{e}");
+            for f in FILES {
+                assert_eq!(std::fs::read(out.join(f)).unwrap(), b"old", "{f} after {k}");
+            }
+            assert_eq!(names(dir.path()), ["experiment"]);
+        }
+        write_whole(&out, |d| write(d, "new", None)).unwrap();
+        for f in FILES {
+            assert_eq!(std::fs::read(out.join(f)).unwrap(), b"new");
+        }
+        assert_eq!(names(&out), {
+            let mut v: Vec<String> = FILES.iter().map(|f| f.to_string()).collect();
+            v.sort();
+            v
+        });
+        assert_eq!(names(dir.path()), ["experiment"]);
+        // A directory holding anything else is refused before the study runs.
+        schemas::atomic::write(&out.join("notes.txt"), b"mine").unwrap();
+        let e = check_replaceable(&out).unwrap_err().to_string();
+        assert!(e.contains("notes.txt"), "{e}");
+    }
 }

@@ -12,6 +12,8 @@ use crate::cli::IngestArgs;
 
 /// Runs the verb.
 pub fn run(args: &IngestArgs) -> anyhow::Result<Outcome> {
+    let recordings: Vec<&std::path::Path> = args.recordings.iter().map(|p| p.as_path()).collect();
+    super::refuse_out_over_inputs(&args.out, &recordings)?;
     let topics = Topics::from(&args.topics);
     let options = IngestOptions::default()
         .with_topics(topics)

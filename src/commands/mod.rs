@@ -1,6 +1,7 @@
 //! One handler per verb, `<verb>::run(&<Verb>Args)`; each is a thin call into a library crate.
 
 use std::io;
+use std::path::{Path, PathBuf};
 
 use crate::cli::Command;
 
@@ -48,4 +49,100 @@ pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
             .and_then(serde_json::Error::io_error_kind);
         io_kind.or(json_kind) == Some(io::ErrorKind::BrokenPipe)
     })
+}
+
+/// `path` made absolute with every link resolved, as far as it exists: its longest existing
+/// ancestor canonicalised, the rest appended (an output often does not exist yet).
+fn resolved(path: &Path) -> Option<PathBuf> {
+    let absolute = std::path::absolute(path).ok()?;
+    let mut rest = Vec::new();
+    let mut at = absolute.as_path();
+    loop {
+        if let Ok(base) = at.canonicalize() {
+            return Some(rest.iter().rev().fold(base, |p, name| p.join(name)));
+        }
+        rest.push(at.file_name()?.to_owned());
+        at = at.parent()?;
+    }
+}
+
+/// Refuses an `--out` that would overwrite one of the command's inputs (issue 17.2): the same
+/// file (after resolving links, or another hard link to it), or a path inside an input
+/// directory (a dataset, a rosbag2 directory). Inputs that do not exist are left to the verb to
+/// report.
+pub fn refuse_out_over_inputs(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let Some(out_resolved) = resolved(out) else {
+        return Ok(());
+    };
+    let out_id = std::fs::metadata(out).ok().map(|m| (m.dev(), m.ino()));
+    for input in inputs {
+        let Ok(meta) = std::fs::metadata(input) else {
+            continue;
+        };
+        let Ok(input_resolved) = input.canonicalize() else {
+            continue;
+        };
+        let same = out_id == Some((meta.dev(), meta.ino()));
+        let inside = meta.is_dir() && out_resolved.starts_with(&input_resolved);
+        if same || inside {
+            let relation = if same { "is" } else { "is inside" };
+            anyhow::bail!(
+                "--out {} {relation} the input {}: an output never overwrites an input",
+                out.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[allow(clippy::disallowed_methods)] // test set-up
+    fn finding_2_an_out_over_an_input_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("D");
+        std::fs::create_dir(&d).unwrap();
+        std::fs::write(d.join("probes.parquet"), "").unwrap();
+        let models = dir.path().join("m.json");
+        std::fs::write(&models, "{}").unwrap();
+        let link = dir.path().join("link.json");
+        std::os::unix::fs::symlink(&models, &link).unwrap();
+        let hard = dir.path().join("hard.json");
+        std::fs::hard_link(&models, &hard).unwrap();
+        let inputs = [d.as_path(), models.as_path()];
+        let refused = |out: &Path| {
+            refuse_out_over_inputs(out, &inputs)
+                .unwrap_err()
+                .to_string()
+        };
+        let e = refused(&d.join("probes.parquet"));
+        assert!(e.contains("is inside the input"), "{e}");
+        assert!(refused(&d.join("manifest.json")).contains("is inside"));
+        assert!(refused(&d.join("new/deeper.json")).contains("is inside"));
+        assert!(refused(&d.join("../D/x.json")).contains("is inside"));
+        assert!(refused(&d).contains("is the input"));
+        assert!(refused(&models).contains("is the input"));
+        assert!(refused(&link).contains("is the input"));
+        assert!(refused(&hard).contains("is the input"));
+        for fine in ["policy.json", "D2/x.json"] {
+            refuse_out_over_inputs(&dir.path().join(fine), &inputs).unwrap();
+        }
+        // Relative paths resolve like absolute ones.
+        let cwd = std::env::current_dir().unwrap();
+        let rel = pathdiff(&d.join("probes.parquet"), &cwd);
+        assert!(refuse_out_over_inputs(&rel, &inputs).is_err());
+    }
+
+    /// `to` relative to `from`, through `..` (test helper).
+    fn pathdiff(to: &Path, from: &Path) -> PathBuf {
+        let ups = from.components().count() - 1;
+        let mut p: PathBuf = std::iter::repeat_n("..", ups).collect();
+        p.push(to.strip_prefix("/").unwrap());
+        p
+    }
 }

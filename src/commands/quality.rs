@@ -3,7 +3,7 @@
 //! Input: `{"contacts":[{"position":[x,y,z],"normal":[x,y,z]},…]}`, every contact enlisted,
 //! ℓ = 0.05 m. Output: `{"mu0":…, "score":…, "epsilon":…}` with `mu0` null when infinite.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, bail};
@@ -26,6 +26,9 @@ struct InputContact {
     position: Option<[f64; 3]>,
     normal: Option<[f64; 3]>,
 }
+
+/// The most bytes a contact set may have (a file or stdin).
+pub const MAX_INPUT_BYTES: u64 = 256 << 20;
 
 /// Parses and validates the input, naming the contact at fault.
 fn parse(text: &str, source: &str) -> anyhow::Result<Vec<ContactPoint>> {
@@ -63,15 +66,15 @@ fn parse(text: &str, source: &str) -> anyhow::Result<Vec<ContactPoint>> {
 /// Runs the verb.
 pub fn run(args: &QualityArgs) -> anyhow::Result<Outcome> {
     let file = args.file.as_path();
+    // Bytes are counted as they are read, from stdin too; a FIFO or a device given by name is
+    // refused by kind (issue 17.10).
     let (text, source) = if file == Path::new("-") {
-        let mut text = String::new();
-        std::io::stdin()
-            .read_to_string(&mut text)
+        let text = schemas::input::read_capped(std::io::stdin().lock(), MAX_INPUT_BYTES)
             .context("reading stdin")?;
         (text, "stdin".to_owned())
     } else {
-        let text =
-            std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+        let text = schemas::input::read_to_string_capped(file, MAX_INPUT_BYTES)
+            .with_context(|| format!("reading {}", file.display()))?;
         (text, file.display().to_string())
     };
     let contacts = parse(&text, &source)?;

@@ -24,6 +24,11 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
         .iter()
         .map(|e| Requirement::parse(e))
         .collect::<Result<Vec<_>, _>>()?;
+    if let Some(out) = &args.out {
+        let mut inputs: Vec<&std::path::Path> = args.inputs.iter().map(|p| p.as_path()).collect();
+        inputs.push(policy);
+        super::refuse_out_over_inputs(out, &inputs)?;
+    }
     let file =
         PolicyFile::read(policy).with_context(|| format!("--policy {}", policy.display()))?;
     let options = ReplayOptions::default()

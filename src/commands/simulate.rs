@@ -17,7 +17,7 @@ use std::path::Path;
 use anyhow::{Context, bail};
 use grasp::policies::{Explore, Native};
 use grasp::stats::TrialsSummary;
-use grasp::trial::{Policy, TrialRecord, TrialSpec};
+use grasp::trial::{Policy, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
 use learn::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
 use serde::Serialize;
@@ -117,16 +117,33 @@ struct Summary<'a> {
     fallbacks: Option<u64>,
 }
 
-/// `DIR` must be absent or an empty directory; it exists afterwards.
-fn prepare_out(out: &Path) -> anyhow::Result<()> {
-    if out.exists() {
-        let mut entries = std::fs::read_dir(out)
+/// `DIR` must be absent or an empty directory (the temporary files of a killed run do not
+/// count: they go with it); its parent is created. The sessions are written into a temporary
+/// directory beside it, switched into place whole at the end ([`schemas::atomic::AtomicDir`]):
+/// an interrupted run leaves DIR as it was, and what it wrote is removed by the next writer of
+/// DIR (issue 17.8).
+fn prepare_out(out: &Path) -> anyhow::Result<schemas::atomic::AtomicDir> {
+    if std::fs::symlink_metadata(out).is_ok() {
+        let entries = std::fs::read_dir(out)
             .with_context(|| format!("--out {}: not a readable directory", out.display()))?;
-        if entries.next().is_some() {
-            bail!("--out {}: the directory is not empty", out.display());
+        for entry in entries {
+            let name = entry
+                .with_context(|| format!("--out {}: not a readable directory", out.display()))?
+                .file_name();
+            if !schemas::atomic::is_stale_temporary(&name.to_string_lossy()) {
+                bail!(
+                    "--out {}: the directory is not empty (it holds {})",
+                    out.display(),
+                    name.to_string_lossy()
+                );
+            }
         }
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    schemas::atomic::AtomicDir::create(out).with_context(|| format!("--out {}", out.display()))
 }
 
 /// The session directory name of session `k`.
@@ -144,10 +161,10 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
         ref out,
         json,
     } = *args;
-    if trials_per_session == 0 {
-        bail!("--trials-per-session must be at least 1");
-    }
     let behaviour = Behaviour::parse(policy)?;
+    if let Behaviour::Learned(_) = behaviour {
+        super::refuse_out_over_inputs(out, &[Path::new(policy)])?;
+    }
     let (settings, controller_changed) = behaviour.settings(seed);
     if controller_changed {
         eprintln!(
@@ -156,7 +173,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
             serde_json::to_string(&settings.controller)?
         );
     }
-    prepare_out(out)?;
+    let written = prepare_out(out)?;
     let simulator = Simulator::new(settings)
         .with_context(|| format!("building the simulator (--policy {policy})"))?;
     let metadata = simulator.settings().to_metadata_record();
@@ -166,7 +183,10 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}")
             .expect("a valid template"),
     );
-    let mut records: Vec<TrialRecord> = Vec::with_capacity(trials as usize);
+    // Each trial's object label (as an index into `labels`) and score: the summary needs no
+    // more, and nothing is sized by the requested count (issue 17.11).
+    let mut labels: Vec<String> = Vec::new();
+    let mut scores: Vec<(usize, f64)> = Vec::new();
     let mut session = 0;
     let mut start = 0;
     while start < trials {
@@ -178,17 +198,31 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
             })
             .collect();
         let batch = sim::run_trials(&simulator, &specs, |_| behaviour.make());
-        let dir = out.join(session_name(behaviour.name(), seed, session));
-        sim::record::record_session(&dir, &batch, metadata.clone())
-            .with_context(|| format!("recording {}", dir.display()))?;
+        let name = session_name(behaviour.name(), seed, session);
+        sim::record::record_session(&written.path().join(&name), &batch, metadata.clone())
+            .with_context(|| format!("recording {}", out.join(&name).display()))?;
         bar.inc(batch.len() as u64);
-        records.extend(batch);
+        for record in &batch {
+            let label = &record.object.label;
+            let index = match labels.iter().position(|l| l == label) {
+                Some(i) => i,
+                None => {
+                    labels.push(label.clone());
+                    labels.len() - 1
+                }
+            };
+            scores.push((index, record.outcome.score));
+        }
         session += 1;
         start = end;
     }
+    written
+        .commit()
+        .with_context(|| format!("--out {}: switching the sessions into place", out.display()))?;
     bar.finish_and_clear();
 
-    let summary = TrialsSummary::of(&records);
+    let summary =
+        TrialsSummary::of_scores(scores.iter().map(|&(i, score)| (labels[i].as_str(), score)));
     let fallbacks = behaviour.fallbacks();
     let mut stdout = std::io::stdout().lock();
     if json {
@@ -252,5 +286,44 @@ mod tests {
         std::fs::write(dir.path().join("x"), "").unwrap();
         assert!(prepare_out(dir.path()).is_err());
         assert!(prepare_out(&dir.path().join("fresh")).is_ok());
+    }
+
+    #[test]
+    #[allow(clippy::disallowed_methods)] // test set-up
+    fn finding_8_a_killed_runs_temporaries_do_not_make_out_non_empty_and_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("S");
+        std::fs::create_dir(&out).unwrap();
+        // What a killed run of the old layout left inside DIR, and of the new one beside it
+        // (pid 4194304 is never a running process on Linux).
+        let inside = out.join(".native-s0-0000.tmp-4194304-0");
+        std::fs::create_dir(&inside).unwrap();
+        std::fs::write(inside.join("native-s0-0000_0.mcap"), "").unwrap();
+        let beside = dir.path().join(".S.tmp-4194304-3");
+        std::fs::create_dir(&beside).unwrap();
+        std::fs::write(beside.join("x"), "").unwrap();
+        let written = prepare_out(&out).unwrap();
+        assert!(
+            !beside.exists(),
+            "a killed run's directory beside DIR is removed"
+        );
+        std::fs::create_dir(written.path().join("native-s0-0000")).unwrap();
+        written.commit().unwrap();
+        let names = |d: &Path| {
+            let mut v: Vec<String> = std::fs::read_dir(d)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(names(&out), ["native-s0-0000"]);
+        assert_eq!(names(dir.path()), ["S"]);
+        // A hidden file of another kind still counts.
+        let other = dir.path().join("T");
+        std::fs::create_dir(&other).unwrap();
+        std::fs::write(other.join(".notes"), "").unwrap();
+        let e = prepare_out(&other).unwrap_err().to_string();
+        assert!(e.contains("not empty"), "{e}");
     }
 }

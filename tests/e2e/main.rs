@@ -13,6 +13,7 @@ mod export;
 mod figures;
 mod foreign;
 mod offline;
+mod outputs;
 mod policy;
 /// ingest's test recordings (the three protocol topics written by hand).
 #[path = "../../ingest/tests/support/mod.rs"]

@@ -30,7 +30,7 @@ pub(super) struct FileState {
 
 impl FileState {
     pub(super) fn open(path: &Path, index: usize) -> Result<Self, Error> {
-        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let file = crate::input::open_regular(path).map_err(|e| Error::io(path, e))?;
         let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
         Ok(FileState {
             path: Arc::from(path),

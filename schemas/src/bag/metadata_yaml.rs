@@ -164,20 +164,17 @@ impl BagMetadata {
 
     /// Reads and parses `path` (a metadata.yaml).
     pub fn read(path: &Path) -> Result<Self, Error> {
-        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-        let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
-        if len > MAX_METADATA_BYTES {
-            return Err(Error::Metadata {
-                path: path.to_path_buf(),
-                what: format!("{len} bytes: larger than the {MAX_METADATA_BYTES} bytes allowed"),
-            });
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-            std::io::ErrorKind::InvalidData => Error::Metadata {
-                path: path.to_path_buf(),
-                what: "not UTF-8 text".to_string(),
-            },
-            _ => Error::io(path, e),
+        // A special file is refused by kind, and bytes are counted as read (issue 17.10).
+        let text = crate::input::read_to_string_capped(path, MAX_METADATA_BYTES).map_err(|e| {
+            match e.kind() {
+                std::io::ErrorKind::InvalidData | std::io::ErrorKind::FileTooLarge => {
+                    Error::Metadata {
+                        path: path.to_path_buf(),
+                        what: e.to_string(),
+                    }
+                }
+                _ => Error::io(path, e),
+            }
         })?;
         Self::parse(&text).map_err(|what| Error::Metadata {
             path: path.to_path_buf(),

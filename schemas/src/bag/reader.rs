@@ -162,14 +162,20 @@ pub struct RecordingFiles {
 /// [`BagReader::open`] reads them: the one rule for what a recording is, for anything else that
 /// reads its files (ingest hashes them).
 ///
-/// Errors: the path is not there ([`Error::NotFound`]); a directory without metadata.yaml
+/// Errors: the path is not there ([`Error::NotFound`]) or is neither a directory nor a regular
+/// file (a FIFO, a device: refused by kind, never opened); a directory without metadata.yaml
 /// ([`Error::NotABag`]); a metadata.yaml that does not parse, names another storage plugin or
-/// per-file/per-message compression, or names files that are not there. Each file of a
-/// directory is looked for by its file name, in the directory (as rosbag2 and rosbags do: old
-/// bags wrote "bag/bag_0.mcap").
+/// per-file/per-message compression, or names files that are not there or are not regular
+/// files. Each file of a directory is looked for by its file name, in the directory (as rosbag2
+/// and rosbags do: old bags wrote "bag/bag_0.mcap").
 pub fn recording_files(path: &Path) -> Result<RecordingFiles, Error> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if !meta.is_dir() {
+        // A FIFO would block the open, a device never end (issue 17.10).
+        if !meta.is_file() {
+            let kind = crate::input::kind_of(&meta.file_type());
+            return Err(Error::io(path, crate::input::not_regular(kind)));
+        }
         return Ok(RecordingFiles {
             files: vec![path.to_path_buf()],
             metadata: None,
@@ -202,10 +208,20 @@ pub fn recording_files(path: &Path) -> Result<RecordingFiles, Error> {
     let mut paths = Vec::new();
     let mut missing = Vec::new();
     for rel in &md.relative_file_paths {
-        let name = Path::new(rel).file_name().map(Path::new);
-        match name {
-            Some(name) if path.join(name).is_file() => paths.push(path.join(name)),
-            _ => missing.push(path.join(rel)),
+        let Some(name) = Path::new(rel).file_name().map(Path::new) else {
+            missing.push(path.join(rel));
+            continue;
+        };
+        let file = path.join(name);
+        match std::fs::metadata(&file) {
+            Ok(m) if m.is_file() => paths.push(file),
+            // Listed, there, but a FIFO, a device or a directory: named for what it is, not
+            // "missing" (issue 17.10).
+            Ok(m) => {
+                let kind = crate::input::kind_of(&m.file_type());
+                return Err(Error::io(file, crate::input::not_regular(kind)));
+            }
+            Err(_) => missing.push(path.join(rel)),
         }
     }
     if !missing.is_empty() {

@@ -625,6 +625,85 @@ fn bad_input_is_an_error_naming_the_file() {
     assert!(err.to_string().contains("sqlite3"), "{err}");
 }
 
+fn mkfifo(path: &Path) {
+    let made = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .unwrap();
+    assert!(made.success());
+}
+
+/// Issue 17.10: a FIFO or a device, given as the recording, listed by metadata.yaml, or as
+/// metadata.yaml itself, is refused by what it is (never opened, never read without end), and a
+/// listed one is not called "missing". Before, each of these blocked or read forever, or said
+/// "names files that are missing".
+#[test]
+fn finding_10_special_files_in_a_recording_are_refused_by_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let message = |e: &Error| {
+        let mut text = e.to_string();
+        let mut source = std::error::Error::source(e);
+        while let Some(s) = source {
+            text.push_str(&format!(": {s}"));
+            source = s.source();
+        }
+        text
+    };
+    // The recording itself.
+    let fifo = dir.path().join("fifo.mcap");
+    mkfifo(&fifo);
+    let e = recording_files(&fifo).unwrap_err();
+    assert!(
+        message(&e).ends_with("fifo.mcap: a FIFO, not a regular file"),
+        "{}",
+        message(&e)
+    );
+    let e = open_err(Path::new("/dev/zero"));
+    assert_eq!(
+        message(&e),
+        "/dev/zero: a character device, not a regular file"
+    );
+    // Listed by metadata.yaml: a FIFO, and a link to /dev/zero.
+    let bag = split_bag(dir.path(), "b", &[many("/a", 10, 3)]);
+    let mut md = BagMetadata::read(&bag.join("metadata.yaml")).unwrap();
+    md.relative_file_paths.push("b_1.mcap".into());
+    std::fs::write(bag.join("metadata.yaml"), md.to_yaml()).unwrap();
+    mkfifo(&bag.join("b_1.mcap"));
+    let e = open_err(&bag);
+    assert!(matches!(e, Error::Io { .. }), "{e}");
+    assert!(
+        message(&e).ends_with("b_1.mcap: a FIFO, not a regular file"),
+        "{}",
+        message(&e)
+    );
+    std::fs::remove_file(bag.join("b_1.mcap")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", bag.join("b_1.mcap")).unwrap();
+    let e = recording_files(&bag).unwrap_err();
+    assert!(
+        message(&e).ends_with("b_1.mcap: a character device, not a regular file"),
+        "{}",
+        message(&e)
+    );
+    // metadata.yaml itself.
+    let yaml = bag.join("metadata.yaml");
+    std::fs::remove_file(&yaml).unwrap();
+    mkfifo(&yaml);
+    let e = open_err(&bag);
+    assert!(
+        message(&e).ends_with("metadata.yaml: a FIFO, not a regular file"),
+        "{}",
+        message(&e)
+    );
+    std::fs::remove_file(&yaml).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &yaml).unwrap();
+    let e = open_err(&bag);
+    assert!(
+        message(&e).ends_with("a character device, not a regular file"),
+        "{}",
+        message(&e)
+    );
+}
+
 /// MCAP magic, a header record, then `rest`.
 fn hand_made(rest: &[u8]) -> Vec<u8> {
     let mut v = mcap::MAGIC.to_vec();

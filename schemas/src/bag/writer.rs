@@ -4,7 +4,6 @@ use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -133,16 +132,11 @@ pub struct Recorder {
     sequence: u32,
 }
 
-static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
+/// A temporary name beside `dest` (crate::atomic's pattern), after removing those that killed
+/// writers of `dest` left.
 fn tmp_name(dest: &Path) -> Result<PathBuf, Error> {
-    let name = dest.file_name().ok_or_else(|| Error::Io {
-        path: dest.to_path_buf(),
-        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, "no file name"),
-    })?;
-    let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    let tmp = format!(".{}.tmp-{}-{n}", name.to_string_lossy(), std::process::id());
-    Ok(dest.with_file_name(tmp))
+    crate::atomic::remove_stale_temporaries(dest);
+    crate::atomic::temporary_name(dest).map_err(|e| Error::io(dest, e))
 }
 
 impl Recorder {
