@@ -260,6 +260,14 @@ impl AtomicDir {
     /// Starts writing the directory `path` (whose parent must exist): removes what killed
     /// writers of it left ([`remove_stale_temporaries`]) and creates the temporary directory.
     pub fn create(path: &Path) -> io::Result<AtomicDir> {
+        // `.` or `..` has no name of its own: the directory it names has.
+        let named;
+        let path = if path.file_name().is_none() {
+            named = std::fs::canonicalize(path)?;
+            named.as_path()
+        } else {
+            path
+        };
         file_name_of(path)?;
         let dest = match std::fs::symlink_metadata(path) {
             Err(e) if e.kind() == io::ErrorKind::NotFound => path.to_owned(),

@@ -66,16 +66,27 @@ fn resolved(path: &Path) -> Option<PathBuf> {
     }
 }
 
+/// A file's (device, inode): the same for every link to it.
+#[cfg(unix)]
+fn file_id(meta: &std::fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((meta.dev(), meta.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
+}
+
 /// Refuses an `--out` that would overwrite one of the command's inputs (issue 17.2): the same
 /// file (after resolving links, or another hard link to it), or a path inside an input
 /// directory (a dataset, a rosbag2 directory). Inputs that do not exist are left to the verb to
 /// report.
 pub fn refuse_out_over_inputs(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
-    use std::os::unix::fs::MetadataExt;
     let Some(out_resolved) = resolved(out) else {
         return Ok(());
     };
-    let out_id = std::fs::metadata(out).ok().map(|m| (m.dev(), m.ino()));
+    let out_id = std::fs::metadata(out).ok().and_then(|m| file_id(&m));
     for input in inputs {
         let Ok(meta) = std::fs::metadata(input) else {
             continue;
@@ -83,7 +94,7 @@ pub fn refuse_out_over_inputs(out: &Path, inputs: &[&Path]) -> anyhow::Result<()
         let Ok(input_resolved) = input.canonicalize() else {
             continue;
         };
-        let same = out_id == Some((meta.dev(), meta.ino()));
+        let same = (out_id.is_some() && out_id == file_id(&meta)) || out_resolved == input_resolved;
         let inside = meta.is_dir() && out_resolved.starts_with(&input_resolved);
         if same || inside {
             let relation = if same { "is" } else { "is inside" };

@@ -204,7 +204,8 @@ fn learn_names_a_bad_models_file() {
     let models = dir.path().join("models.json");
     std::fs::write(&models, "{}").unwrap();
     let policy = dir.path().join("p.json");
-    let out = learn(dir.path(), &models, &policy, &[]);
+    // The dataset is not the directory of the outputs: an output inside it is refused first.
+    let out = learn(&dir.path().join("dataset"), &models, &policy, &[]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("models.json"));
     assert!(!policy.exists());
