@@ -9,7 +9,7 @@ use super::Outcome;
 
 /// Runs the verb.
 pub fn run(args: &ExportArgs) -> anyhow::Result<Outcome> {
-    super::refuse_out_over_inputs(&args.out, &[args.recording.as_path()])?;
+    super::refuse_out_file(&args.out, &[args.recording.as_path()])?;
     let report = ingest::export_topic(&args.recording, &args.topic, &args.out)?;
     writeln!(
         std::io::stdout().lock(),

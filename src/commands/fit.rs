@@ -34,7 +34,7 @@ struct FitSummary<'a> {
 /// Runs the verb.
 pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
     let (dataset, out) = (args.dataset.as_path(), args.out.as_path());
-    super::refuse_out_over_inputs(out, &[dataset])?;
+    super::refuse_out_file(out, &[dataset])?;
     let fit = FitSettings::default();
     let mut merge = MergeSettings::default();
     if let Some(n) = args.target_models {

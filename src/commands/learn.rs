@@ -61,7 +61,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
         args.out.as_path(),
     );
     let (max_reprobes, seed, json) = (args.max_reprobes_per_trial(), args.seed, args.json);
-    super::refuse_out_over_inputs(out, &[dataset, models])?;
+    super::refuse_out_file(out, &[dataset, models])?;
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
     let reprobers = match max_reprobes {

@@ -66,6 +66,15 @@ fn resolved(path: &Path) -> Option<PathBuf> {
     }
 }
 
+/// [`refuse_out_over_inputs`] for an output file, which must also be one that
+/// [`schemas::atomic::AtomicFile`] may replace (absent, a regular file, a link to one): checked
+/// before the work, not only when its result is written.
+pub fn refuse_out_file(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    schemas::atomic::file_destination(out)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    refuse_out_over_inputs(out, inputs)
+}
+
 /// A file's (device, inode): the same for every link to it.
 #[cfg(unix)]
 fn file_id(meta: &std::fs::Metadata) -> Option<(u64, u64)> {

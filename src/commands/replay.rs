@@ -27,7 +27,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
     if let Some(out) = &args.out {
         let mut inputs: Vec<&std::path::Path> = args.inputs.iter().map(|p| p.as_path()).collect();
         inputs.push(policy);
-        super::refuse_out_over_inputs(out, &inputs)?;
+        super::refuse_out_file(out, &inputs)?;
     }
     let file =
         PolicyFile::read(policy).with_context(|| format!("--policy {}", policy.display()))?;

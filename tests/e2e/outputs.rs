@@ -106,7 +106,12 @@ fn finding_1_out_never_replaces_a_special_file_and_writes_through_a_link() {
         "a FIFO, not a regular file",
     );
     assert!(is_fifo(&fifo));
-    // A link to /dev/null (checked only for refusal: nothing is written to it).
+    // /dev/null itself, and a link to it (checked only for refusal: nothing is written to it),
+    // refused before the work.
+    refused(
+        &run(&["fit", "/nonexistent", "--out", "/dev/null"]),
+        "/dev/null: a character device, not a regular file",
+    );
     let to_null = dir.path().join("null.json");
     std::os::unix::fs::symlink("/dev/null", &to_null).unwrap();
     refused(
