@@ -1,6 +1,7 @@
 //! One handler per verb, `<verb>::run(&<Verb>Args)`; each is a thin call into a library crate.
 
 use std::io;
+use std::path::{Path, PathBuf};
 
 use crate::cli::Command;
 
@@ -48,4 +49,120 @@ pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
             .and_then(serde_json::Error::io_error_kind);
         io_kind.or(json_kind) == Some(io::ErrorKind::BrokenPipe)
     })
+}
+
+/// `path` made absolute with every link resolved, as far as it exists: its longest existing
+/// ancestor canonicalised, the rest appended (an output often does not exist yet).
+fn resolved(path: &Path) -> Option<PathBuf> {
+    let absolute = std::path::absolute(path).ok()?;
+    let mut rest = Vec::new();
+    let mut at = absolute.as_path();
+    loop {
+        if let Ok(base) = at.canonicalize() {
+            return Some(rest.iter().rev().fold(base, |p, name| p.join(name)));
+        }
+        rest.push(at.file_name()?.to_owned());
+        at = at.parent()?;
+    }
+}
+
+/// [`refuse_out_over_inputs`] for an output file, which must also be one that
+/// [`schemas::atomic::AtomicFile`] may replace (absent, a regular file, a link to one): checked
+/// before the work, not only when its result is written.
+pub fn refuse_out_file(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    schemas::atomic::file_destination(out)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    refuse_out_over_inputs(out, inputs)
+}
+
+/// A file's (device, inode): the same for every link to it.
+#[cfg(unix)]
+fn file_id(meta: &std::fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((meta.dev(), meta.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
+}
+
+/// Refuses an `--out` that would overwrite one of the command's inputs (issue 17.2): the same
+/// file (after resolving links, or another hard link to it), or a path inside an input
+/// directory (a dataset, a rosbag2 directory). Inputs that do not exist are left to the verb to
+/// report.
+pub fn refuse_out_over_inputs(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    let Some(out_resolved) = resolved(out) else {
+        return Ok(());
+    };
+    let out_id = std::fs::metadata(out).ok().and_then(|m| file_id(&m));
+    for input in inputs {
+        let Ok(meta) = std::fs::metadata(input) else {
+            continue;
+        };
+        let Ok(input_resolved) = input.canonicalize() else {
+            continue;
+        };
+        let same = (out_id.is_some() && out_id == file_id(&meta)) || out_resolved == input_resolved;
+        let inside = meta.is_dir() && out_resolved.starts_with(&input_resolved);
+        if same || inside {
+            let relation = if same { "is" } else { "is inside" };
+            anyhow::bail!(
+                "--out {} {relation} the input {}: an output never overwrites an input",
+                out.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[allow(clippy::disallowed_methods)] // test set-up
+    fn finding_2_an_out_over_an_input_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("D");
+        std::fs::create_dir(&d).unwrap();
+        std::fs::write(d.join("probes.parquet"), "").unwrap();
+        let models = dir.path().join("m.json");
+        std::fs::write(&models, "{}").unwrap();
+        let link = dir.path().join("link.json");
+        std::os::unix::fs::symlink(&models, &link).unwrap();
+        let hard = dir.path().join("hard.json");
+        std::fs::hard_link(&models, &hard).unwrap();
+        let inputs = [d.as_path(), models.as_path()];
+        let refused = |out: &Path| {
+            refuse_out_over_inputs(out, &inputs)
+                .unwrap_err()
+                .to_string()
+        };
+        let e = refused(&d.join("probes.parquet"));
+        assert!(e.contains("is inside the input"), "{e}");
+        assert!(refused(&d.join("manifest.json")).contains("is inside"));
+        assert!(refused(&d.join("new/deeper.json")).contains("is inside"));
+        assert!(refused(&d.join("../D/x.json")).contains("is inside"));
+        assert!(refused(&d).contains("is the input"));
+        assert!(refused(&models).contains("is the input"));
+        assert!(refused(&link).contains("is the input"));
+        assert!(refused(&hard).contains("is the input"));
+        for fine in ["policy.json", "D2/x.json"] {
+            refuse_out_over_inputs(&dir.path().join(fine), &inputs).unwrap();
+        }
+        // Relative paths resolve like absolute ones.
+        let cwd = std::env::current_dir().unwrap();
+        let rel = pathdiff(&d.join("probes.parquet"), &cwd);
+        assert!(refuse_out_over_inputs(&rel, &inputs).is_err());
+    }
+
+    /// `to` relative to `from`, through `..` (test helper).
+    fn pathdiff(to: &Path, from: &Path) -> PathBuf {
+        let ups = from.components().count() - 1;
+        let mut p: PathBuf = std::iter::repeat_n("..", ups).collect();
+        p.push(to.strip_prefix("/").unwrap());
+        p
+    }
 }
