@@ -157,8 +157,13 @@ pub enum Error {
         what: String,
     },
 
-    /// `export`: the recording has no such topic.
-    #[error("{path}: no topic {topic:?}; the recording has: {}", found.join(", "), path = .path.display())]
+    /// The recording has no such topic: `export`'s topic, or a topic ingest was told to read
+    /// (other than the protocol's default) that the recording lacks.
+    #[error(
+        "{path}: no topic {topic:?}; the recording has: {}",
+        if found.is_empty() { "no topics".to_string() } else { found.join(", ") },
+        path = .path.display()
+    )]
     NoSuchTopic {
         /// The recording.
         path: PathBuf,

@@ -451,6 +451,38 @@ fn topics_are_configurable() {
     assert_eq!(report.rows_added.trials, 1);
 }
 
+/// Issue 17.14: `--topic-controller /nope` (even with `--strict`) ingested with exit 0 and an
+/// empty segments table, and the corrected command was then refused as "already in the
+/// dataset". A named topic the recording lacks is an error naming it and listing the
+/// recording's topics, and nothing is written, so the corrected command ingests.
+#[test]
+fn finding_14_a_named_topic_the_recording_lacks_is_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("run.mcap");
+    simple_bag(&path, 0..2);
+    let out = tmp.path().join("ds");
+    for strict in [false, true] {
+        let typo = opts()
+            .with_strict(strict)
+            .with_topics(schemas::topics::Topics {
+                controller: "/nope".into(),
+                ..schemas::topics::Topics::default()
+            });
+        let err = ingest::ingest(std::slice::from_ref(&path), &out, &typo).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            matches!(&err, Error::NoSuchTopic { topic, .. } if topic == "/nope"),
+            "{msg}"
+        );
+        for needle in ["run.mcap", "\"/nope\"", PROBE, CONTROLLER, TRIAL] {
+            assert!(msg.contains(needle), "{needle} not in {msg}");
+        }
+        assert!(!out.join("manifest.json").exists(), "nothing written");
+    }
+    let report = ingest_one(&path, &out).unwrap();
+    assert_eq!(report.rows_added.trials, 2);
+}
+
 /// TactileProbe as an older robot recorded it: no `probe_index`.
 fn probe_without_index() -> String {
     let own = "std_msgs/Header header\nuint32 trial_id\ngraspbag_msgs/Contact[] contacts\n";

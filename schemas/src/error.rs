@@ -248,6 +248,18 @@ pub enum Error {
         what: String,
     },
 
+    /// A dataset table's schema is not docs/design.md §4's (up to what
+    /// [`crate::dataset::check_schema`] accepts): the first column that differs.
+    #[error("{path}: column {column}: {what}", path = .path.display())]
+    TableSchema {
+        /// The table.
+        path: PathBuf,
+        /// The column (a dotted path for a field inside it).
+        column: String,
+        /// What differs.
+        what: String,
+    },
+
     /// A value of a dataset table is unusable (a null in a non-null column, an unknown name…).
     #[error("{path}: row {row}, column {column}: {what}", path = .path.display())]
     Value {
@@ -259,6 +271,21 @@ pub enum Error {
         column: &'static str,
         /// What is wrong.
         what: String,
+    },
+
+    /// A topic the caller named (other than the protocol's default) is not in the recording.
+    #[error(
+        "{path}: no topic {topic:?}; the recording has: {}",
+        if found.is_empty() { "no topics".to_string() } else { found.join(", ") },
+        path = .path.display()
+    )]
+    NoSuchTopic {
+        /// The recording.
+        path: PathBuf,
+        /// The topic asked for.
+        topic: String,
+        /// The topics it has, with their types.
+        found: Vec<String>,
     },
 
     /// An earlier operation on this recorder failed; it stays failed and writes nothing more.

@@ -62,10 +62,30 @@ pub struct InspectReport {
 /// Inspects the recording at `path` (a bare .mcap or a rosbag2 directory).
 ///
 /// Errors are for recordings that cannot be opened at all (no such path, bad magic, a broken
-/// metadata.yaml); damage inside is reported in [`InspectReport::problems`].
+/// metadata.yaml) and for a topic named in `topics`, other than the protocol's default, that
+/// the recording lacks ([`Error::NoSuchTopic`]: a typo is not "no problems"); damage inside is
+/// reported in [`InspectReport::problems`].
 pub fn inspect(path: &Path, topics: &Topics) -> Result<InspectReport, Error> {
     let reader = BagReader::open(path, ReadOptions::default())?;
     let info = reader.info().clone();
+    let defaults = Topics::default();
+    for (topic, default) in [
+        (&topics.probe, &defaults.probe),
+        (&topics.controller, &defaults.controller),
+        (&topics.trial, &defaults.trial),
+    ] {
+        if topic != default && !info.topics.iter().any(|t| t.name == *topic) {
+            return Err(Error::NoSuchTopic {
+                path: path.to_owned(),
+                topic: topic.clone(),
+                found: info
+                    .topics
+                    .iter()
+                    .map(|t| format!("{} ({})", t.name, t.type_name))
+                    .collect(),
+            });
+        }
+    }
     let mut problems: Vec<String> = info.problems.iter().map(ToString::to_string).collect();
     let mut seen_problems: BTreeSet<String> = problems.iter().cloned().collect();
     let mut schema_checked: HashMap<(String, String), Option<TypedDecoder<TrialEvent>>> =
@@ -199,6 +219,51 @@ mod tests {
                 .unwrap();
         }
         rec.finish().unwrap();
+    }
+
+    /// Issue 17.14: `inspect --topic-trial /nope` read no trial and said "problems none"; a
+    /// topic named other than the default that the recording lacks is an error naming it and
+    /// listing the recording's topics. A named topic that is there is read as before.
+    #[test]
+    fn finding_14_a_named_topic_the_recording_lacks_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.mcap");
+        three_trials(
+            &path,
+            TrialEvent::TYPE_NAME,
+            ("/count", "std_msgs/msg/UInt32", "uint32 data\n"),
+        );
+        let typo = Topics {
+            trial: "/nope".into(),
+            ..Topics::default()
+        };
+        let e = inspect(&path, &typo).unwrap_err();
+        assert!(
+            matches!(&e, Error::NoSuchTopic { topic, .. } if topic == "/nope"),
+            "{e}"
+        );
+        let msg = e.to_string();
+        for needle in [
+            "s.mcap",
+            "\"/nope\"",
+            TrialEvent::DEFAULT_TOPIC,
+            "/count (std_msgs/msg/UInt32)",
+        ] {
+            assert!(msg.contains(needle), "{needle} not in {msg}");
+        }
+        let renamed = Topics {
+            trial: "/count".into(),
+            ..Topics::default()
+        };
+        assert!(inspect(&path, &renamed).is_ok());
+        let probe_typo = Topics {
+            probe: "/nope".into(),
+            ..Topics::default()
+        };
+        assert!(matches!(
+            inspect(&path, &probe_typo),
+            Err(Error::NoSuchTopic { .. })
+        ));
     }
 
     /// Bug: inspect matched the trial topic's type by the exact string

@@ -20,6 +20,8 @@
 //! ```
 
 mod columns;
+mod compat;
+pub use compat::{check_schema, conform};
 mod manifest;
 mod tables;
 
