@@ -21,7 +21,7 @@ fn main() -> ExitCode {
         Ok(Outcome::CheckFailed) => ExitCode::from(1),
         Err(e) if commands::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("graspbag: error: {e:#}");
+            eprintln!("graspbag: error: {}", commands::message(&e));
             ExitCode::from(2)
         }
     }

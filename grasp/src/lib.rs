@@ -21,5 +21,6 @@ pub mod log;
 pub mod math;
 pub mod mu0;
 pub mod policies;
+pub mod show;
 pub mod stats;
 pub mod trial;

@@ -151,10 +151,11 @@ pub fn bootstrap_percentile(
     (stats[lo - 1], stats[hi - 1])
 }
 
-/// Fraction of `scores` above `threshold` (0 for none).
+/// Fraction of `scores` above `threshold` (NaN for none: a fraction of nothing is undefined,
+/// `null` in JSON, not 0).
 pub fn frac_above(scores: &[Real], threshold: Real) -> Real {
     if scores.is_empty() {
-        return 0.0;
+        return Real::NAN;
     }
     scores.iter().filter(|&&s| s > threshold).count() as Real / scores.len() as Real
 }
@@ -193,7 +194,11 @@ impl ScoreSummary {
         let good = scores.iter().filter(|&&s| s > GOOD_SCORE).count() as u64;
         ScoreSummary {
             frac_above: frac_above(&scores, GOOD_SCORE),
-            frac_above_ci: wilson(good, n, Z95),
+            frac_above_ci: if n == 0 {
+                (Real::NAN, Real::NAN)
+            } else {
+                wilson(good, n, Z95)
+            },
             ci_method: WILSON.to_owned(),
             mean_score: if scores.is_empty() {
                 Real::NAN
@@ -352,6 +357,17 @@ mod tests {
     #[test]
     fn fractions_count_strictly_above() {
         assert_eq!(frac_above(&[0.8, 0.81, 0.5, 1.0], 0.8), 0.5);
-        assert_eq!(frac_above(&[], 0.8), 0.0);
+    }
+
+    /// Issue 17.18: `simulate --trials 0` printed `frac_above_0.8: 0.0`; a fraction (and its
+    /// interval) of no trials is undefined: `null` in the JSON, like the mean.
+    #[test]
+    fn finding_18_a_fraction_of_no_trials_is_null() {
+        assert!(frac_above(&[], 0.8).is_nan());
+        let v = serde_json::to_value(ScoreSummary::of(&[])).unwrap();
+        assert!(v["frac_above_0.8"].is_null(), "{v}");
+        assert!(v["frac_above_0.8_ci"][0].is_null(), "{v}");
+        assert!(v["mean_score"].is_null(), "{v}");
+        assert_eq!(v["trials"], 0);
     }
 }

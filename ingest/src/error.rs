@@ -1,6 +1,6 @@
 //! The crate's error type: every variant says where (file, topic, trial).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Everything that can make an ingest fail. The previous dataset is left intact whatever fails.
 #[derive(Debug, thiserror::Error)]
@@ -113,11 +113,9 @@ pub enum Error {
         event: &'static str,
     },
 
-    /// Two different recordings have the same session name.
-    #[error(
-        "{first} and {second} are different recordings with the same session name {session:?}",
-        first = .first.display(), second = .second.display()
-    )]
+    /// Two different recordings have the same session name (or one path, the dataset's
+    /// source, changed since it was ingested: the message says so).
+    #[error("{}", session_conflict(session, first, second))]
     SessionConflict {
         /// The session name.
         session: String,
@@ -244,6 +242,25 @@ pub enum Error {
         /// The temporary file left behind.
         path: PathBuf,
     },
+}
+
+/// [`Error::SessionConflict`]'s message: "A and B are different recordings…", or, when A and
+/// B are one path, that its content changed since it was ingested.
+fn session_conflict(session: &str, first: &Path, second: &Path) -> String {
+    if first == second {
+        format!(
+            "{}: its content differs from the recording of that path already in the dataset \
+             (session {session:?}; its sha256 changed since it was ingested): a changed \
+             recording is a new one; ingest it under another name or into a new dataset",
+            first.display()
+        )
+    } else {
+        format!(
+            "{} and {} are different recordings with the same session name {session:?}",
+            first.display(),
+            second.display()
+        )
+    }
 }
 
 impl Error {

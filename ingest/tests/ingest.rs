@@ -265,6 +265,27 @@ fn two_recordings_with_one_session_name_are_an_error_naming_both() {
     assert!(matches!(err, Error::SessionConflict { .. }), "{err}");
 }
 
+/// Issue 17.18: a recording changed in place and ingested again was refused as "S/x and S/x
+/// are different recordings"; the message says that the recording of that path changed.
+#[test]
+fn finding_18_a_recording_changed_since_ingest_is_named_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("run.mcap");
+    simple_bag(&path, 0..1);
+    let out = tmp.path().join("ds");
+    ingest_one(&path, &out).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    simple_bag(&path, 0..2);
+    let err = ingest_one(&path, &out).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::SessionConflict { .. }), "{msg}");
+    assert_eq!(msg.matches("run.mcap").count(), 1, "{msg}");
+    assert!(
+        msg.contains("sha256 changed since it was ingested"),
+        "{msg}"
+    );
+}
+
 #[test]
 fn a_truncated_recording_keeps_its_complete_trials() {
     let tmp = tempfile::tempdir().unwrap();

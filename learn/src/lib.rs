@@ -83,9 +83,12 @@ pub mod figures;
 pub mod model;
 pub mod offline;
 pub mod policy;
+mod progress;
 pub mod qlearn;
 pub mod state;
 pub mod study;
+
+pub use progress::{Progress, Report, silent};
 
 static_assertions::assert_impl_all!(policy::LearnedPolicy: Send, Sync);
 static_assertions::assert_impl_all!(policy::FallbackCounter: Send, Sync);
@@ -163,6 +166,83 @@ pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
         });
     }
     std::fs::read_to_string(path).map_err(io)
+}
+
+/// The files learn reads, by the `format` field they start with: what a person calls them.
+const KINDS: [(&str, &str); 2] = [
+    (policy::POLICY_FORMAT, "policy"),
+    (model::MODELS_FORMAT, "models file"),
+];
+
+fn kind_name(format: &str) -> &'static str {
+    KINDS
+        .iter()
+        .find(|(f, _)| *f == format)
+        .map_or("file", |(_, name)| name)
+}
+
+/// Parses `text` as the file of format `format` (one of [`KINDS`]): first its `format` field,
+/// so that another kind of file is named as such ("a models file, not a policy") rather than
+/// reported by the first field the parser trips on; then the whole document, a failure naming
+/// the field ("invalid policy: q_table[3].state: …"). Text that is not JSON at all is
+/// [`Error::Json`].
+pub(crate) fn from_json<T: serde::de::DeserializeOwned>(
+    text: &str,
+    format: &str,
+) -> Result<T, Error> {
+    #[derive(serde::Deserialize)]
+    struct Head {
+        #[serde(default)]
+        format: Option<serde_json::Value>,
+    }
+    let kind = kind_name(format);
+    let invalid = |reason: String| Error::Invalid { path: None, reason };
+    let head: Head = match serde_json::from_str(text) {
+        Ok(head) => head,
+        Err(e) if e.is_syntax() || e.is_eof() || e.is_io() => {
+            return Err(Error::Json {
+                path: None,
+                source: e,
+            });
+        }
+        Err(e) => return Err(invalid(format!("not a {kind}: {e}"))),
+    };
+    match head.format {
+        Some(serde_json::Value::String(f)) if f == format => {}
+        Some(serde_json::Value::String(f)) if KINDS.iter().any(|(k, _)| *k == f) => {
+            return Err(invalid(format!(
+                "a {} (format {f:?}), not a {kind}",
+                kind_name(&f)
+            )));
+        }
+        Some(other) => {
+            return Err(invalid(format!(
+                "not a {kind}: format is {}, expected {format:?}",
+                grasp::show::echo(&other.to_string())
+            )));
+        }
+        None => {
+            return Err(invalid(format!(
+                "not a {kind}: no \"format\" field (a {kind} has \"format\": {format:?})"
+            )));
+        }
+    }
+    let mut de = serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let at = e.path().to_string();
+        let inner = e.into_inner();
+        if inner.is_syntax() || inner.is_eof() || inner.is_io() {
+            Error::Json {
+                path: None,
+                source: inner,
+            }
+        } else if at == "." || inner.to_string().starts_with(&format!("{at} ")) {
+            // at the root, or the message names the field itself
+            invalid(format!("invalid {kind}: {inner}"))
+        } else {
+            invalid(format!("invalid {kind}: {at}: {inner}"))
+        }
+    })
 }
 
 /// Writes `bytes` to `path` through the one atomic writer, [`schemas::atomic`]: a temporary

@@ -241,7 +241,10 @@ impl PolicyFile {
         }
         let tau = self.estimator.membership_threshold;
         if !(tau > 0.0 && tau <= 1.0) {
-            return Err(format!("membership_threshold {tau} is not in (0, 1]"));
+            return Err(format!(
+                "membership_threshold {} is not in (0, 1]",
+                grasp::show::real(tau)
+            ));
         }
         if let Some(models) = &self.models {
             models.validate().map_err(|e| format!("models: {e}"))?;
@@ -271,10 +274,11 @@ impl PolicyFile {
 
     /// Parses and validates policy.json text.
     pub fn from_json(text: &str) -> Result<PolicyFile, Error> {
-        let file: PolicyFile =
-            serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
-        file.validate()
-            .map_err(|reason| Error::Invalid { path: None, reason })?;
+        let file: PolicyFile = crate::from_json(text, POLICY_FORMAT)?;
+        file.validate().map_err(|reason| Error::Invalid {
+            path: None,
+            reason: format!("invalid policy: {reason}"),
+        })?;
         Ok(file)
     }
 
@@ -629,6 +633,53 @@ mod tests {
         assert_eq!(counter.fallbacks().total(), 12);
         run_t12_trial(&mut policy, 100, true);
         assert_eq!(counter.fallbacks().total(), 13);
+    }
+
+    /// Issue 17.18: `replay --policy models.json` said "invalid JSON: invalid type: map…";
+    /// the `format` field is read first and names the kind of file. Valid JSON that is not a
+    /// valid policy is "invalid policy" naming the field, never "invalid JSON".
+    #[test]
+    fn finding_18_a_wrong_kind_of_file_is_named_by_its_format() {
+        let models = crate::model::ModelSet::empty().to_json();
+        let e = PolicyFile::from_json(&models).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "a models file (format \"graspbag-models\"), not a policy"
+        );
+        let policy = PolicyFile::always(ContactSet::T12).to_json();
+        let e = crate::model::ModelSet::from_json(&policy)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "a policy (format \"graspbag-policy\"), not a models file"
+        );
+        let e = PolicyFile::from_json(r#"{"sources": []}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("not a policy: no \"format\" field"), "{e}");
+
+        let e = PolicyFile::from_json(
+            r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T12",
+                "q_table": {"T1:": 3}}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("invalid policy: q_table: invalid type: map"),
+            "{e}"
+        );
+        assert!(!e.contains("JSON"), "{e}");
+        let e = PolicyFile::from_json(
+            r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T4"}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("invalid policy: first_controller: "), "{e}");
+        let e = PolicyFile::from_json(r#"{"format": "graspbag-policy", "#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("invalid JSON: "), "{e}");
     }
 
     #[test]

@@ -96,22 +96,47 @@ impl fmt::Display for State {
 
 /// A string that is not a state "C:id,id,…".
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("not a state {0:?} (expected a contact set, ':', and model ids separated by commas)")]
-pub struct BadState(pub String);
+pub enum BadState {
+    /// Not a contact set, ':', and model ids separated by commas.
+    #[error(
+        "not a state {:?} (expected a contact set, ':', and model ids separated by commas)",
+        grasp::show::echo(.0)
+    )]
+    Syntax(String),
+    /// A model id named twice ("T1:0,0"): a state's models are a set, each named once.
+    #[error(
+        "not a state {:?}: model {id} is named twice (a state names each of its models once)",
+        grasp::show::echo(.text)
+    )]
+    Repeated {
+        /// The text.
+        text: String,
+        /// The repeated id.
+        id: u32,
+    },
+}
 
 impl FromStr for State {
     type Err = BadState;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let bad = || BadState(s.to_owned());
+        let bad = || BadState::Syntax(s.to_owned());
         let (c, ids) = s.split_once(':').ok_or_else(bad)?;
         let controller = c.parse().map_err(|_| bad())?;
-        let ids = if ids.is_empty() {
+        let ids: Vec<u32> = if ids.is_empty() {
             Vec::new()
         } else {
             ids.split(',')
                 .map(|id| id.parse::<u32>().map_err(|_| bad()))
                 .collect::<Result<_, _>>()?
         };
+        let mut sorted = ids.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(BadState::Repeated {
+                text: s.to_owned(),
+                id: w[0],
+            });
+        }
         Ok(State {
             controller,
             pattern: Pattern::new(ids),
@@ -468,6 +493,30 @@ mod tests {
         let json = serde_json::to_string(&s).unwrap();
         assert_eq!(json, "\"12:3,7\"");
         assert_eq!(serde_json::from_str::<State>(&json).unwrap(), s);
+    }
+
+    /// Issue 17.18: a policy's state "T1:0,0" was read as T1:0 and then reported as "T1:0
+    /// appears twice" (beside a real T1:0); a repeated model id is refused by name.
+    #[test]
+    fn finding_18_a_state_naming_a_model_twice_is_refused_by_name() {
+        let e = "T1:0,0".parse::<State>().unwrap_err();
+        assert_eq!(
+            e,
+            BadState::Repeated {
+                text: "T1:0,0".into(),
+                id: 0
+            }
+        );
+        assert!(e.to_string().contains("model 0 is named twice"), "{e}");
+        assert!("T1:3,1,3".parse::<State>().is_err());
+        let text = r#"{"format": "graspbag-policy", "version": 1, "first_controller": "T1",
+            "q_table": [{"state": "T1:0", "actions": {"keep": {"value": 0.5, "visits": 1}}},
+                        {"state": "T1:0,0", "actions": {"keep": {"value": 0.5, "visits": 1}}}]}"#;
+        let e = crate::policy::PolicyFile::from_json(text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"T1:0,0\": model 0 is named twice"), "{e}");
+        assert!(!e.contains("appears twice"), "{e}");
     }
 
     fn obs(probe: u32, c: ContactSet, e: f64, d: f64, converged: bool) -> Observation {

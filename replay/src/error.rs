@@ -118,7 +118,8 @@ impl Error {
 pub enum RequireError {
     /// The expression is not `PATH OP NUMBER`.
     #[error(
-        "--require {expr:?}: {reason} (expected PATH OP NUMBER, OP one of >= > <= < ==, e.g. frac_above_0.8>=0.85)"
+        "--require {expr:?}: {reason} (expected PATH OP NUMBER, OP one of >= > <= < ==, e.g. frac_above_0.8>=0.85)",
+        expr = grasp::show::echo(.expr)
     )]
     Syntax {
         /// The expression as given.
@@ -127,7 +128,11 @@ pub enum RequireError {
         reason: String,
     },
     /// PATH names nothing in the summary.
-    #[error("--require {expr:?}: {path:?} is not in the summary (known: {known})")]
+    #[error(
+        "--require {expr:?}: {path:?} is not in the summary (known: {known})",
+        expr = grasp::show::echo(.expr),
+        path = grasp::show::echo(.path)
+    )]
     UnknownPath {
         /// The expression as given.
         expr: String,
@@ -137,7 +142,12 @@ pub enum RequireError {
         known: String,
     },
     /// PATH names an object or a list, not a figure.
-    #[error("--require {expr:?}: {path} is not a number but {what}")]
+    #[error(
+        "--require {expr:?}: {path} is not a number but {what}",
+        expr = grasp::show::echo(.expr),
+        path = grasp::show::echo(.path),
+        what = grasp::show::echo(.what)
+    )]
     NotAFigure {
         /// The expression as given.
         expr: String,

@@ -61,6 +61,7 @@ mod walk;
 use std::path::PathBuf;
 
 use grasp::controller::ControllerSettings;
+use grasp::show::real;
 use rayon::prelude::*;
 use schemas::topics::Topics;
 
@@ -164,10 +165,10 @@ fn controller_note(
              ℓ = {}: observations use the policy's ℓ, re-probing the policy's controllers, the \
              logged convergences stand",
             path.display(),
-            recorded.delta,
-            recorded.ell,
-            policy.delta,
-            policy.ell
+            real(recorded.delta),
+            real(recorded.ell),
+            real(policy.delta),
+            real(policy.ell)
         )
     })
 }
@@ -236,3 +237,18 @@ pub fn replay<P: ReplayPolicy>(
 
 static_assertions::assert_impl_all!(TrialResult: Send, Sync);
 static_assertions::assert_impl_all!(learn::policy::LearnedPolicy: ReplayPolicy);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 17.18: a policy assuming δ = 1e300 got a note with δ written in 301 digits.
+    #[test]
+    fn finding_18_huge_settings_are_noted_in_short_form() {
+        let recorded = ControllerSettings::default();
+        let policy = ControllerSettings::default().with_delta(1e300);
+        let note = controller_note(std::path::Path::new("S/x"), &recorded, &policy).unwrap();
+        assert!(note.contains("δ = 1e300"), "{note}");
+        assert!(note.len() < 300, "{note}");
+    }
+}

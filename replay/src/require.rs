@@ -13,6 +13,7 @@
 use std::fmt;
 
 use grasp::math::Real;
+use grasp::show::{echo, real};
 use serde_json::Value;
 
 use crate::error::RequireError;
@@ -89,17 +90,17 @@ impl fmt::Display for Checked {
         write!(
             f,
             "requirement {} {} {}: {verdict}: {} = ",
-            r.path,
+            echo(&r.path),
             r.op.as_str(),
-            r.number,
-            self.resolved
+            real(r.number),
+            echo(&self.resolved)
         )?;
         match self.value {
-            Some(v) => write!(f, "{v}")?,
+            Some(v) => write!(f, "{}", real(v))?,
             None => write!(f, "undefined (no trials to compute it from)")?,
         }
         if let Some(((lo, hi), method)) = &self.interval {
-            write!(f, " (95% interval {lo}–{hi}, {method})")?;
+            write!(f, " (95% interval {}–{}, {method})", real(*lo), real(*hi))?;
         }
         Ok(())
     }
@@ -138,13 +139,21 @@ impl Requirement {
             return Err(syntax(expr, "no PATH before the operator"));
         }
         if path.split('.').any(str::is_empty) || path.contains(char::is_whitespace) {
-            return Err(syntax(expr, format!("{path:?} is not a dotted path")));
+            return Err(syntax(
+                expr,
+                format!("{:?} is not a dotted path", echo(path)),
+            ));
         }
         let number: Real = number_text
             .parse()
             .ok()
             .filter(|n: &Real| n.is_finite())
-            .ok_or_else(|| syntax(expr, format!("{number_text:?} is not a finite number")))?;
+            .ok_or_else(|| {
+                syntax(
+                    expr,
+                    format!("{:?} is not a finite number", echo(number_text)),
+                )
+            })?;
         Ok(Requirement {
             expr: expr.to_owned(),
             path: path.to_owned(),
@@ -293,6 +302,25 @@ mod tests {
 
     fn check(expr: &str) -> Result<Checked, RequireError> {
         Requirement::parse(expr)?.check(&summary())
+    }
+
+    /// Issue 17.18: a 100 KB `--require` was echoed whole in its error (and a 1e300 bound
+    /// printed with 301 digits): user input is echoed at most 200 characters, figures in their
+    /// shortest form.
+    #[test]
+    fn finding_18_a_long_require_is_echoed_cut_and_numbers_short() {
+        let long = format!("{}>=0.5", "x".repeat(100_000));
+        let e = check(&long).unwrap_err().to_string();
+        assert!(e.len() < 1000, "{} bytes", e.len());
+        assert!(e.contains("…"), "{e}");
+        let e = Requirement::parse(&format!("mean_score>=1{}x", "0".repeat(100_000)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.len() < 1000, "{} bytes", e.len());
+        let c = check("mean_score<=1e300").unwrap();
+        let text = c.to_string();
+        assert!(text.contains("<= 1e300"), "{text}");
+        assert!(text.len() < 200, "{text}");
     }
 
     #[test]

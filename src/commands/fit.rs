@@ -9,7 +9,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use learn::model::{FitSettings, MergeSettings};
-use learn::offline::{ControllerModels, SegmentCounts, fit_dataset};
+use learn::offline::{ControllerModels, SegmentCounts, fit_dataset_with_progress};
 use serde::Serialize;
 
 use super::Outcome;
@@ -40,8 +40,10 @@ pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
         anyhow::ensure!(n > 0, "--target-models must be at least 1");
         merge = merge.with_target_models(n);
     }
-    let report = fit_dataset(dataset, &fit, &merge)
+    let bar = super::ProgressLine::new();
+    let report = fit_dataset_with_progress(dataset, &fit, &merge, &|p| bar.report(p))
         .with_context(|| format!("fitting the models of {}", dataset.display()))?;
+    drop(bar);
     report.models.write(out)?;
 
     let counts = report.models.counts;

@@ -17,7 +17,9 @@ use std::path::Path;
 
 use anyhow::Context;
 use learn::model::ModelSet;
-use learn::offline::{LogCounts, ReprobeCounts, Reprobing, learn_dataset, manifest_controller};
+use learn::offline::{
+    LogCounts, ReprobeCounts, Reprobing, learn_dataset_with_progress, manifest_controller,
+};
 use learn::qlearn::{BatchSettings, LearnSettings};
 use serde::Serialize;
 
@@ -72,7 +74,8 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
             )
         })?),
     };
-    let run = learn_dataset(
+    let bar = super::ProgressLine::new();
+    let run = learn_dataset_with_progress(
         dataset,
         &model_set,
         &settings,
@@ -85,8 +88,10 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
                 sessions,
                 max_per_trial,
             }),
+        &|p| bar.report(p),
     )
     .with_context(|| format!("learning from {}", dataset.display()))?;
+    drop(bar);
     let mut policy = run.policy.clone();
     if let Some(controller) = manifest_controller(dataset)? {
         policy = policy.with_controller(controller);

@@ -256,3 +256,49 @@ fn learn_caps_reprobes_per_trial() {
             < three["transitions"]["reprobe"].as_u64().unwrap()
     );
 }
+
+/// Issue 17.19: `fit` and `learn` were silent for minutes on a terminal. Their libraries report
+/// progress (the binary draws it with indicatif, on a terminal only): fit through fitting,
+/// comparing and merging, to the end of each stage; learn through every trial it learns from,
+/// then its sweeps.
+#[test]
+fn finding_19_fit_and_learn_report_their_progress() {
+    use learn::Progress;
+    use std::sync::Mutex;
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = explore_dataset(dir.path(), 40, 3);
+    let seen: Mutex<Vec<Progress>> = Mutex::new(Vec::new());
+    let record = |p: Progress| seen.lock().unwrap().push(p);
+    let report = learn::offline::fit_dataset_with_progress(
+        &dataset,
+        &learn::model::FitSettings::default(),
+        &learn::model::MergeSettings::default(),
+        &record,
+    )
+    .unwrap();
+    let fitted = report.models.counts.before as u64;
+    let last = |what: &str, seen: &[Progress]| seen.iter().rev().find(|p| p.what == what).copied();
+    {
+        let seen = seen.lock().unwrap();
+        let compared = last("models compared pairwise", &seen).expect("pairs reported");
+        assert_eq!((compared.done, compared.total), (fitted, Some(fitted)));
+        let merged = last("models merged", &seen).expect("merges reported");
+        assert_eq!(merged.done, fitted - report.models.counts.after as u64);
+        assert!(last("segments fitted", &seen).is_some());
+    }
+    seen.lock().unwrap().clear();
+    let run = learn::offline::learn_dataset_with_progress(
+        &dataset,
+        &report.models,
+        &learn::qlearn::LearnSettings::default(),
+        &learn::qlearn::BatchSettings::default(),
+        0,
+        None,
+        &record,
+    )
+    .unwrap();
+    let seen = seen.lock().unwrap();
+    let trials = last("trials learned from", &seen).expect("trials reported");
+    assert_eq!(trials.done, run.log.trials as u64);
+    assert!(seen.last().unwrap().what.contains("sweeps"));
+}

@@ -117,7 +117,9 @@ pub(super) fn merge_candidates(
     mut models: Vec<Candidate>,
     fit: &FitSettings,
     merge: &MergeSettings,
+    progress: crate::Report<'_>,
 ) -> Vec<Candidate> {
+    use crate::Progress;
     use std::collections::BinaryHeap;
     let n = models.len();
     let mut alive = vec![true; n];
@@ -132,12 +134,24 @@ pub(super) fn merge_candidates(
     };
     let mut heap = BinaryHeap::new();
     for i in 0..n {
+        progress(Progress::of(
+            "models compared pairwise",
+            i as u64,
+            Some(n as u64),
+        ));
         for j in i + 1..n {
             if models[i].controller == models[j].controller {
                 heap.push(entry(&models, &version, i, j));
             }
         }
     }
+    progress(Progress::of(
+        "models compared pairwise",
+        n as u64,
+        Some(n as u64),
+    ));
+    let most_merges = merge.target_models.map(|t| n.saturating_sub(t) as u64);
+    progress(Progress::of("models merged", 0, most_merges));
     while let Some(best) = heap.pop() {
         if merge.target_models.is_some_and(|t| count <= t) {
             break;
@@ -155,6 +169,11 @@ pub(super) fn merge_candidates(
         alive[j] = false;
         version[i] += 1;
         count -= 1;
+        progress(Progress::of(
+            "models merged",
+            (n - count) as u64,
+            most_merges,
+        ));
         for k in (0..n).filter(|&k| alive[k] && k != i) {
             if models[k].controller == models[i].controller {
                 heap.push(entry(&models, &version, k.min(i), k.max(i)));

@@ -94,10 +94,26 @@ impl ModelSet {
         fit: &FitSettings,
         merge: &MergeSettings,
     ) -> ModelSet {
+        ModelSet::build_with_progress(segments, fit, merge, &crate::silent)
+    }
+
+    /// [`ModelSet::build`], reporting its progress (segments fitted, pairs compared, merges)
+    /// to `progress`.
+    pub fn build_with_progress(
+        segments: &[SegmentObservations],
+        fit: &FitSettings,
+        merge: &MergeSettings,
+        progress: crate::Report<'_>,
+    ) -> ModelSet {
+        let total = Some(segments.len() as u64);
+        progress(crate::Progress::of("segments fitted", 0, total));
         // One model per segment.
         let mut candidates: Vec<Candidate> = Vec::new();
         let mut skipped = 0;
-        for segment in segments {
+        for (k, segment) in segments.iter().enumerate() {
+            if k % 1024 == 0 {
+                progress(crate::Progress::of("segments fitted", k as u64, total));
+            }
             let stats = SufficientStats::from_observations(&segment.observations);
             match stats.and_then(|s| fit.fit(&s).map(|theta| (s, theta))) {
                 Some((stats, theta)) => {
@@ -129,7 +145,7 @@ impl ModelSet {
             .map(|(c, (lo, hi))| (c, (hi - lo).max(fit.l_floor)))
             .collect();
 
-        let merged = merge_candidates(candidates, fit, merge);
+        let merged = merge_candidates(candidates, fit, merge, progress);
 
         let mut models: Vec<Model> = merged
             .into_iter()
@@ -184,6 +200,7 @@ impl ModelSet {
     /// Checks what serde cannot: the format, the version, ids equal to positions, finite
     /// parameters, σ² > 0, L > 0, support ≥ 1.
     pub fn validate(&self) -> Result<(), String> {
+        use grasp::show::real;
         if self.format != MODELS_FORMAT {
             return Err(format!(
                 "format is {:?}, expected {MODELS_FORMAT:?}",
@@ -206,7 +223,11 @@ impl ModelSet {
                 return Err(format!(
                     "model {i}: θ = [{}, {}, {}], L = {}, support {}: parameters must be finite, \
                      σ² and L positive, support at least 1",
-                    t.sigma2, t.k, t.epsilon0, m.l, m.support
+                    real(t.sigma2),
+                    real(t.k),
+                    real(t.epsilon0),
+                    real(m.l),
+                    m.support
                 ));
             }
         }
@@ -217,10 +238,11 @@ impl ModelSet {
 impl ModelSet {
     /// Parses and validates models.json text.
     pub fn from_json(text: &str) -> Result<ModelSet, Error> {
-        let set: ModelSet =
-            serde_json::from_str(text).map_err(|source| Error::Json { path: None, source })?;
-        set.validate()
-            .map_err(|reason| Error::Invalid { path: None, reason })?;
+        let set: ModelSet = crate::from_json(text, MODELS_FORMAT)?;
+        set.validate().map_err(|reason| Error::Invalid {
+            path: None,
+            reason: format!("invalid models file: {reason}"),
+        })?;
         Ok(set)
     }
 

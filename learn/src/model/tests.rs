@@ -101,7 +101,7 @@ fn heap_merging_agrees_with_the_plain_search() {
         MergeSettings::default().with_lr_threshold(1e9),
         MergeSettings::default().with_target_models(7),
     ] {
-        let fast = merge_candidates(candidates(), &fit, &merge);
+        let fast = merge_candidates(candidates(), &fit, &merge, &crate::silent);
         let slow = merge_candidates_brute(candidates(), &fit, &merge);
         assert_eq!(fast.len(), slow.len(), "{merge:?}");
         for (a, b) in fast.iter().zip(&slow) {

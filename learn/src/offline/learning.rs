@@ -45,7 +45,32 @@ pub fn learn_dataset(
     seed: u64,
     reprobing: Option<Reprobing<'_>>,
 ) -> Result<OfflineRun, OfflineError> {
+    learn_dataset_with_progress(
+        dir,
+        models,
+        settings,
+        batch,
+        seed,
+        reprobing,
+        &crate::silent,
+    )
+}
+
+/// [`learn_dataset`], reporting its progress (trials learned from, then the batch sweeps) to
+/// `progress` (`graspbag learn`'s progress bar).
+pub fn learn_dataset_with_progress(
+    dir: &Path,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    batch: &BatchSettings,
+    seed: u64,
+    reprobing: Option<Reprobing<'_>>,
+    progress: crate::Report<'_>,
+) -> Result<OfflineRun, OfflineError> {
+    use crate::Progress;
     let manifest = manifest(dir)?;
+    let mut done = 0u64;
+    progress(Progress::of("trials learned from", 0, None));
     let estimator = Estimator::new(models, settings.estimator);
     let mut transitions: Vec<Transition> = Vec::new();
     let mut reprobed: Vec<Transition> = Vec::new();
@@ -84,8 +109,11 @@ pub fn learn_dataset(
             Source::Log,
             0,
         ));
+        done += 1;
+        progress(Progress::of("trials learned from", done, None));
         Ok(())
     })?;
+    progress(Progress::of("Q-table sweeps (batch learning)", 0, None));
     let n_log = transitions.len();
     let n_reprobe = reprobed.len();
     transitions.extend(reprobed);

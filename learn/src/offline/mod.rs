@@ -64,14 +64,15 @@ mod trials;
 #[cfg(test)]
 mod tests;
 
-pub use learning::{OfflineRun, learn_dataset};
+pub use learning::{OfflineRun, learn_dataset, learn_dataset_with_progress};
 pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial};
 pub use manifest::{manifest, manifest_controller};
 pub use reprobe::{
     DEFAULT_MAX_REPROBES_PER_TRIAL, ReprobeCounts, Reprobers, Reprobing, SessionReprober,
 };
 pub use segments::{
-    ControllerModels, DatasetSegments, FitReport, SegmentCounts, fit_dataset, read_segments,
+    ControllerModels, DatasetSegments, FitReport, SegmentCounts, fit_dataset,
+    fit_dataset_with_progress, read_segments,
 };
 
 /// What can go wrong reading a dataset; every variant names the file.

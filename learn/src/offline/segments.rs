@@ -158,8 +158,19 @@ pub fn fit_dataset(
     fit: &FitSettings,
     merge: &MergeSettings,
 ) -> Result<FitReport, OfflineError> {
+    fit_dataset_with_progress(dir, fit, merge, &crate::silent)
+}
+
+/// [`fit_dataset`], reporting its progress to `progress` (`graspbag fit`'s progress bar).
+pub fn fit_dataset_with_progress(
+    dir: &Path,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+    progress: crate::Report<'_>,
+) -> Result<FitReport, OfflineError> {
+    progress(crate::Progress::of("reading the dataset", 0, None));
     let data = read_segments(dir)?;
-    let models = ModelSet::build(&data.segments, fit, merge);
+    let models = ModelSet::build_with_progress(&data.segments, fit, merge, progress);
     let per_controller = ContactSet::ALL
         .into_iter()
         .map(|c| {

@@ -102,10 +102,8 @@ fn difference(got: &DataType, expected: &DataType) -> Option<(String, String)> {
                     _ => return Some((ef.name().to_owned(), "missing".to_owned())),
                 }
             }
-            match g.get(e.len()) {
-                Some(extra) => Some((extra.name().to_owned(), "not a field here".to_owned())),
-                None => None,
-            }
+            g.get(e.len())
+                .map(|extra| (extra.name().to_owned(), "not a field here".to_owned()))
         }
         _ => differs(),
     }
