@@ -675,7 +675,10 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.starts_with("invalid policy: first_controller: "), "{e}");
+        assert!(
+            e.starts_with("invalid policy: first_controller \"T4\""),
+            "{e}"
+        );
         let e = PolicyFile::from_json(r#"{"format": "graspbag-policy", "#)
             .unwrap_err()
             .to_string();
