@@ -327,14 +327,13 @@ fn ingest_locked(
     let mut listed: HashMap<PathBuf, u64> = HashMap::new();
     for s in &manifest.sources {
         let path = base.join(&s.path);
+        let path = std::fs::canonicalize(&path).unwrap_or(path);
         by_sha.insert(s.sha256.clone(), path.clone());
         for f in &s.files {
             by_file.insert(f.clone(), (s.session.clone(), path.clone()));
         }
         by_session.insert(s.session.clone(), (s.sha256.clone(), path.clone()));
-        if let Ok(canonical) = std::fs::canonicalize(&path) {
-            listed.insert(canonical, s.size);
-        }
+        listed.insert(path, s.size);
     }
     let known = |id: &Identity| {
         by_sha.contains_key(&id.sha256) || id.files.iter().all(|f| by_file.contains_key(f))
@@ -397,10 +396,15 @@ fn ingest_locked(
             .get(&id.session)
             .filter(|(sha, _)| *sha != id.sha256)
         {
+            // The same place, changed since: the message says so (it compares the paths).
+            let second = match std::fs::canonicalize(&id.path) {
+                Ok(c) if c == *first => c,
+                _ => id.path.clone(),
+            };
             return Err(Error::SessionConflict {
                 session: id.session.clone(),
                 first: first.clone(),
-                second: id.path.clone(),
+                second,
             });
         }
         by_sha.insert(id.sha256.clone(), id.path.clone());

@@ -309,6 +309,27 @@ fn two_recordings_with_one_session_name_are_an_error_naming_both() {
     assert!(matches!(err, Error::SessionConflict { .. }), "{err}");
 }
 
+/// Issue 17.18: a recording changed in place and ingested again was refused as "S/x and S/x
+/// are different recordings"; the message says that the recording of that path changed.
+#[test]
+fn finding_18_a_recording_changed_since_ingest_is_named_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("run.mcap");
+    simple_bag(&path, 0..1);
+    let out = tmp.path().join("ds");
+    ingest_one(&path, &out).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    simple_bag(&path, 0..2);
+    let err = ingest_one(&path, &out).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::SessionConflict { .. }), "{msg}");
+    assert_eq!(msg.matches("run.mcap").count(), 1, "{msg}");
+    assert!(
+        msg.contains("sha256 changed since it was ingested"),
+        "{msg}"
+    );
+}
+
 #[test]
 fn a_truncated_recording_keeps_its_complete_trials() {
     let tmp = tempfile::tempdir().unwrap();
@@ -493,6 +514,38 @@ fn topics_are_configurable() {
     .unwrap();
     assert_eq!(report.rows_added.probes, 1);
     assert_eq!(report.rows_added.trials, 1);
+}
+
+/// Issue 17.14: `--topic-controller /nope` (even with `--strict`) ingested with exit 0 and an
+/// empty segments table, and the corrected command was then refused as "already in the
+/// dataset". A named topic the recording lacks is an error naming it and listing the
+/// recording's topics, and nothing is written, so the corrected command ingests.
+#[test]
+fn finding_14_a_named_topic_the_recording_lacks_is_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("run.mcap");
+    simple_bag(&path, 0..2);
+    let out = tmp.path().join("ds");
+    for strict in [false, true] {
+        let typo = opts()
+            .with_strict(strict)
+            .with_topics(schemas::topics::Topics {
+                controller: "/nope".into(),
+                ..schemas::topics::Topics::default()
+            });
+        let err = ingest::ingest(std::slice::from_ref(&path), &out, &typo).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            matches!(&err, Error::NoSuchTopic { topic, .. } if topic == "/nope"),
+            "{msg}"
+        );
+        for needle in ["run.mcap", "\"/nope\"", PROBE, CONTROLLER, TRIAL] {
+            assert!(msg.contains(needle), "{needle} not in {msg}");
+        }
+        assert!(!out.join("manifest.json").exists(), "nothing written");
+    }
+    let report = ingest_one(&path, &out).unwrap();
+    assert_eq!(report.rows_added.trials, 2);
 }
 
 /// TactileProbe as an older robot recorded it: no `probe_index`.

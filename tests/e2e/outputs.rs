@@ -154,9 +154,13 @@ fn finding_1_out_never_replaces_a_special_file_and_writes_through_a_link() {
 fn finding_2_no_verb_writes_its_out_over_its_input() {
     let dir = tempfile::tempdir().unwrap();
     let (sessions, d) = dataset(dir.path());
-    let probes = d.join("probes.parquet");
+    let probes = std::fs::read_dir(d.join("probes"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .unwrap();
     let before = std::fs::read(&probes).unwrap();
-    // fit D --out D/probes.parquet.
+    // fit D --out D/probes/<part>.parquet.
     refused(
         &run(&["fit", path(&d), "--out", path(&probes)]),
         "is inside the input",

@@ -37,7 +37,7 @@ pub struct DatasetSegments {
 }
 
 /// Reads the converged segments of the dataset in `dir` with their (ε, ε̇) observations
-/// (module docs), checking that the three tables refer to each other ([`References`]).
+/// (module docs), checking that the three tables refer to each other (`References` in `trials.rs`).
 pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
     let mut counts = SegmentCounts::default();
     let mut segments = Vec::new();
@@ -123,6 +123,17 @@ pub fn fit_dataset(
     fit: &FitSettings,
     merge: &MergeSettings,
 ) -> Result<FitReport, OfflineError> {
+    fit_dataset_with_progress(dir, fit, merge, &crate::silent)
+}
+
+/// [`fit_dataset`], reporting its progress to `progress` (`graspbag fit`'s progress bar).
+pub fn fit_dataset_with_progress(
+    dir: &Path,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+    progress: crate::Report<'_>,
+) -> Result<FitReport, OfflineError> {
+    progress(crate::Progress::of("reading the dataset", 0, None));
     let data = read_segments(dir)?;
     let c = &data.counts;
     if c.converged == 0 {
@@ -134,7 +145,7 @@ pub fn fit_dataset(
             ),
         });
     }
-    let models = ModelSet::build(&data.segments, fit, merge);
+    let models = ModelSet::build_with_progress(&data.segments, fit, merge, progress);
     if models.models.is_empty() {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),

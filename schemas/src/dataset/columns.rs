@@ -2,12 +2,15 @@
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use arrow_array::{
     Array, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
 };
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+
+use arrow_schema::{Schema, SchemaRef};
 
 use super::TableKind;
 use crate::error::Error;
@@ -33,6 +36,7 @@ const BATCH_ROWS: usize = 8192;
 /// # Ok::<(), schemas::error::Error>(())
 /// ```
 pub struct Table {
+    kind: TableKind,
     /// The parts not opened yet, the next last.
     parts: Vec<PathBuf>,
     columns: Vec<&'static str>,
@@ -43,6 +47,8 @@ pub struct Table {
 struct Part {
     path: PathBuf,
     reader: ParquetRecordBatchReader,
+    /// The contract's types of the columns read, in the part's order ([`super::conform`]).
+    expected: SchemaRef,
     /// Rows of the part read before the current batch.
     offset: u64,
 }
@@ -54,11 +60,18 @@ impl Table {
         super::Dataset::open(dir)?.table(table, columns)
     }
 
-    /// Streams the Parquet files `parts`, in order, as one table.
-    pub fn from_parts(parts: Vec<PathBuf>, columns: &[&'static str]) -> Result<Table, Error> {
+    /// Streams the Parquet files `parts` of table `kind`, in order, as one table. A part may be
+    /// one that pyarrow or polars wrote back: the columns read must hold the contract's types
+    /// ([`super::check_schema`]), and are read in them ([`super::conform`]).
+    pub fn from_parts(
+        kind: TableKind,
+        parts: Vec<PathBuf>,
+        columns: &[&'static str],
+    ) -> Result<Table, Error> {
         let mut parts = parts;
         parts.reverse();
         let mut table = Table {
+            kind,
             parts,
             columns: columns.to_vec(),
             current: None,
@@ -91,6 +104,30 @@ impl Table {
                 })?;
             roots.push(i);
         }
+        // The columns in the part's order, as the projection reads them.
+        roots.sort_unstable();
+        let contract = self.kind.schema();
+        let mut got = Vec::with_capacity(roots.len());
+        let mut expected = Vec::with_capacity(roots.len());
+        for &i in &roots {
+            let field = builder.schema().field(i);
+            got.push(field.clone());
+            let Ok(want) = contract.field_with_name(field.name()) else {
+                return Err(Error::Column {
+                    path: path.clone(),
+                    column: self
+                        .columns
+                        .iter()
+                        .copied()
+                        .find(|c| c == field.name())
+                        .unwrap_or(""),
+                    what: format!("not a column of the {} table", self.kind),
+                });
+            };
+            expected.push(want.clone());
+        }
+        let expected: SchemaRef = Arc::new(Schema::new(expected));
+        super::check_schema(&path, &Schema::new(got), &expected)?;
         let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
         let reader = builder
             .with_projection(mask)
@@ -100,6 +137,7 @@ impl Table {
         self.current = Some(Part {
             path,
             reader,
+            expected,
             offset: 0,
         });
         Ok(())
@@ -120,8 +158,10 @@ impl Table {
         };
         let part = self.current.as_mut()?;
         let offset = part.offset;
+        let batch = batch.map(|b| super::conform(&part.path, &b, &part.expected));
         Some(match batch {
-            Ok(batch) => {
+            Ok(Err(e)) => Err(e),
+            Ok(Ok(batch)) => {
                 part.offset += batch.num_rows() as u64;
                 Ok(Batch {
                     path: &part.path,

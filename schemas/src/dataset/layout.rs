@@ -175,7 +175,7 @@ impl Dataset {
 
     /// `table` opened for streaming, only `columns` read (see [`Table`]).
     pub fn table(&self, table: TableKind, columns: &[&'static str]) -> Result<Table, Error> {
-        Table::from_parts(self.parts(table), columns)
+        Table::from_parts(table, self.parts(table), columns)
     }
 
     fn error(&self, what: String) -> Error {

@@ -53,7 +53,7 @@ impl Manifest {
     /// agreement with the tables are checked by [`super::Dataset::open`].
     pub fn read(dir: &Path) -> Result<Option<Manifest>, Error> {
         let path = dir.join(MANIFEST_FILE);
-        let text = match read_capped(&path) {
+        let text = match crate::input::read_to_string_capped(&path, MANIFEST_CAP) {
             Ok(text) => text,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(Error::io(path, e)),
@@ -112,27 +112,6 @@ impl Manifest {
         json.push('\n');
         json
     }
-}
-
-/// `path` as text, refusing what is not a regular file and more than [`MANIFEST_CAP`] bytes.
-fn read_capped(path: &Path) -> std::io::Result<String> {
-    use std::io::Read;
-    let file = std::fs::File::open(path)?;
-    if !file.metadata()?.is_file() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "not a regular file",
-        ));
-    }
-    let mut text = String::new();
-    file.take(MANIFEST_CAP + 1).read_to_string(&mut text)?;
-    if text.len() as u64 > MANIFEST_CAP {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            format!("larger than {MANIFEST_CAP} bytes"),
-        ));
-    }
-    Ok(text)
 }
 
 /// One recording in the manifest.

@@ -24,11 +24,13 @@
 //! ```
 
 mod columns;
+mod compat;
 mod layout;
 mod manifest;
 mod tables;
 
 pub use columns::{Batch, Col, Table};
+pub use compat::{check_schema, conform};
 pub use layout::{Dataset, LOCK_FILE, PENDING_FILE, Pending, TEMP_PREFIX};
 pub use manifest::{
     MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, RowCounts, SourceEntry, part_name,
