@@ -13,7 +13,7 @@
 //! them.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use learn::model::ModelSet;
@@ -63,7 +63,11 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
         args.out.as_path(),
     );
     let (max_reprobes, seed, json) = (args.max_reprobes_per_trial(), args.seed, args.json);
-    super::refuse_out_file(out, &[dataset, models])?;
+    let inputs = super::with_dataset_sources(&[dataset, models]);
+    super::refuse_out_file(
+        out,
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
     let reprobers = match max_reprobes {

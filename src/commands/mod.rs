@@ -118,6 +118,26 @@ fn resolved(path: &Path) -> Option<PathBuf> {
     }
 }
 
+/// `inputs` and, for each that is a dataset, the recordings its manifest names: what learn and
+/// replay read (re-probing reads a dataset's recordings), so what an `--out` must not replace.
+/// A dataset that cannot be opened adds nothing here; the verb reports it.
+pub fn with_dataset_sources(inputs: &[&Path]) -> Vec<PathBuf> {
+    let mut all: Vec<PathBuf> = inputs.iter().map(|p| p.to_path_buf()).collect();
+    for input in inputs.iter().filter(|p| p.is_dir()) {
+        if let Ok(Some(dataset)) = schemas::dataset::Dataset::open_if_any(input) {
+            all.extend(
+                dataset
+                    .manifest()
+                    .sources
+                    .iter()
+                    .map(|s| dataset.source_path(s))
+                    .map(|p| p.canonicalize().unwrap_or(p)),
+            );
+        }
+    }
+    all
+}
+
 /// [`refuse_out_over_inputs`] for an output file, which must also be one that
 /// [`schemas::atomic::AtomicFile`] may replace (absent, a regular file, a link to one): checked
 /// before the work, not only when its result is written.

@@ -25,8 +25,10 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
         .map(|e| Requirement::parse(e))
         .collect::<Result<Vec<_>, _>>()?;
     if let Some(out) = &args.out {
-        let mut inputs: Vec<&std::path::Path> = args.inputs.iter().map(|p| p.as_path()).collect();
-        inputs.push(policy);
+        let mut given: Vec<&std::path::Path> = args.inputs.iter().map(|p| p.as_path()).collect();
+        given.push(policy);
+        let inputs = super::with_dataset_sources(&given);
+        let inputs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
         super::refuse_out_file(out, &inputs)?;
     }
     let file =

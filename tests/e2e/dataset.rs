@@ -220,3 +220,39 @@ fn finding_07_a_recording_is_counted_once_whatever_it_is_called() {
         6
     );
 }
+
+/// Issue 17.2, for what learn and replay read through a dataset: the recordings its manifest
+/// names (re-probing reads them) are inputs too, and an `--out` over one is refused.
+#[test]
+fn finding_02_an_out_over_a_recording_of_the_dataset_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let [first, _, ds] = two_sessions(dir.path());
+    let file = first.join("explore-s0-0000_0.mcap");
+    let before = std::fs::read(&file).unwrap();
+    let policy = fixture("replay/policy.json");
+    let out = run([
+        "replay",
+        "--policy",
+        path(&policy),
+        path(&ds),
+        "--out",
+        path(&file),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("is inside the input")
+            && stderr(&out).contains("sim/explore-s0-0000"),
+        "{}",
+        stderr(&out)
+    );
+    let models = dir.path().join("m.json");
+    ok(&fit(&ds, &models, &[]));
+    let out = learn(&ds, &models, &first.join("metadata.yaml"), &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("is inside the input"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), before);
+}
