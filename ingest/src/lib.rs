@@ -335,9 +335,12 @@ fn ingest_locked(
         by_session.insert(s.session.clone(), (s.sha256.clone(), path.clone()));
         listed.insert(path, s.size);
     }
-    let known = |id: &Identity| {
-        by_sha.contains_key(&id.sha256) || id.files.iter().all(|f| by_file.contains_key(f))
+    // Every file already there (a recording of no file is never "known": it is read, and
+    // refused for what it is).
+    let all_files_in = |id: &Identity, by_file: &HashMap<String, (String, PathBuf)>| {
+        !id.files.is_empty() && id.files.iter().all(|f| by_file.contains_key(f))
     };
+    let known = |id: &Identity| by_sha.contains_key(&id.sha256) || all_files_in(id, &by_file);
 
     // Each recording: hashed, and unless the dataset has it, read, assembled and staged as it
     // goes (recordings in parallel; one recording's rows in memory at a time per thread). One
@@ -379,7 +382,7 @@ fn ingest_locked(
     let mut added = Vec::new();
     for (id, stage) in outcomes {
         let overlap = id.files.iter().find_map(|f| by_file.get(f).map(|o| (f, o)));
-        let whole = id.files.iter().all(|f| by_file.contains_key(f));
+        let whole = all_files_in(&id, &by_file);
         let (Some(stage), false, false) = (stage, by_sha.contains_key(&id.sha256), whole) else {
             skipped.push(id.path.clone());
             continue;

@@ -438,23 +438,12 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     // A topic named other than the protocol's default is one the user asked for: it must be
     // in the recording (a typo must not read as a recording without that topic). A topic that
     // is there with no message on it is no error.
-    let defaults = schemas::topics::Topics::default();
-    for (topic, default) in [
-        (&options.topics.probe, &defaults.probe),
-        (&options.topics.controller, &defaults.controller),
-        (&options.topics.trial, &defaults.trial),
-    ] {
-        if topic != default && !info.topics.iter().any(|t| t.name == *topic) {
-            return Err(Error::NoSuchTopic {
-                path: path.to_owned(),
-                topic: topic.clone(),
-                found: info
-                    .topics
-                    .iter()
-                    .map(|t| format!("{} ({})", t.name, t.type_name))
-                    .collect(),
-            });
-        }
+    if let Some((topic, found)) = options.topics.first_missing(&info.topics) {
+        return Err(Error::NoSuchTopic {
+            path: path.to_owned(),
+            topic,
+            found,
+        });
     }
     let mut rec = Recording {
         metadata: info.graspbag_metadata().map(metadata_json),

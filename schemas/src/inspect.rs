@@ -68,23 +68,12 @@ pub struct InspectReport {
 pub fn inspect(path: &Path, topics: &Topics) -> Result<InspectReport, Error> {
     let reader = BagReader::open(path, ReadOptions::default())?;
     let info = reader.info().clone();
-    let defaults = Topics::default();
-    for (topic, default) in [
-        (&topics.probe, &defaults.probe),
-        (&topics.controller, &defaults.controller),
-        (&topics.trial, &defaults.trial),
-    ] {
-        if topic != default && !info.topics.iter().any(|t| t.name == *topic) {
-            return Err(Error::NoSuchTopic {
-                path: path.to_owned(),
-                topic: topic.clone(),
-                found: info
-                    .topics
-                    .iter()
-                    .map(|t| format!("{} ({})", t.name, t.type_name))
-                    .collect(),
-            });
-        }
+    if let Some((topic, found)) = topics.first_missing(&info.topics) {
+        return Err(Error::NoSuchTopic {
+            path: path.to_owned(),
+            topic,
+            found,
+        });
     }
     let mut problems: Vec<String> = info.problems.iter().map(ToString::to_string).collect();
     let mut seen_problems: BTreeSet<String> = problems.iter().cloned().collect();

@@ -34,6 +34,28 @@ impl Default for Topics {
 }
 
 impl Topics {
+    /// The first topic set to something other than its default that the recording (its
+    /// `topics`) does not have, with the topics it has as "name (type)" (issue 17.14: a typo'd
+    /// topic is an error, not an empty table). A default topic that is absent is not this error:
+    /// foreign and truncated recordings often lack one.
+    pub fn first_missing(&self, topics: &[crate::bag::TopicInfo]) -> Option<(String, Vec<String>)> {
+        let defaults = Topics::default();
+        [
+            (&self.probe, &defaults.probe),
+            (&self.controller, &defaults.controller),
+            (&self.trial, &defaults.trial),
+        ]
+        .into_iter()
+        .find(|(topic, default)| topic != default && !topics.iter().any(|t| t.name == **topic))
+        .map(|(topic, _)| {
+            let found = topics
+                .iter()
+                .map(|t| format!("{} ({})", t.name, t.type_name))
+                .collect();
+            (topic.clone(), found)
+        })
+    }
+
     /// Adds the three topics to `rec`, each with its message type and our schema text, in the
     /// order trial, controller, probe (the order of the simulator's recordings).
     ///

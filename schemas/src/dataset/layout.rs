@@ -33,6 +33,9 @@ pub const TEMP_PREFIX: &str = ".graspbag-tmp-";
 /// The files of the single-file layout (version 1), which this graspbag refuses by name.
 const OLD_LAYOUT_FILES: [&str; 3] = ["probes.parquet", "segments.parquet", "trials.parquet"];
 
+/// The largest journal read (a commit of a million sources names fewer bytes).
+const JOURNAL_CAP: u64 = 1 << 28;
+
 /// The journal of a commit: the parts (relative to the dataset directory) it renames in.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -45,7 +48,7 @@ impl Pending {
     /// Reads `dir/.pending.json`; an absent journal is an empty one.
     pub fn read(dir: &Path) -> Result<Pending, Error> {
         let path = dir.join(PENDING_FILE);
-        match std::fs::read_to_string(&path) {
+        match crate::input::read_to_string_capped(&path, JOURNAL_CAP) {
             Ok(text) => {
                 serde_json::from_str(&text).map_err(|source| Error::Manifest { path, source })
             }
