@@ -73,6 +73,19 @@ impl ContactSet {
         ContactSet::T12,
     ];
 
+    /// The three other sets of the basis, in [`ContactSet::ALL`]'s order.
+    pub fn others(self) -> [ContactSet; 3] {
+        let mut others = [ContactSet::T1; 3];
+        let mut n = 0;
+        for c in ContactSet::ALL {
+            if c != self {
+                others[n] = c;
+                n += 1;
+            }
+        }
+        others
+    }
+
     /// The enlisted fingers, in the order T, 1, 2.
     pub fn fingers(self) -> &'static [Finger] {
         match self {
@@ -168,23 +181,46 @@ impl ContactPoint {
 /// ([`crate::math::well_scaled`]), so that every consumer of the points (ε, the controllers, μ0)
 /// may divide by `normal.norm()`; an ordinary normal keeps its bits.
 pub fn enlisted_points(contacts: &[Contact], set: ContactSet) -> Option<Vec<ContactPoint>> {
-    set.fingers()
-        .iter()
-        .map(|&finger| {
-            let mut listed = contacts.iter().filter(|c| c.finger == finger);
-            let c = listed.next()?;
-            // A finger listed twice is ambiguous: ε is undefined.
-            if listed.next().is_some() {
-                return None;
-            }
-            let finite =
-                c.position.iter().all(|v| v.is_finite()) && c.normal.iter().all(|v| v.is_finite());
-            if !(c.in_contact && finite && length(&c.normal) >= MIN_NORMAL) {
-                return None;
-            }
-            Some(ContactPoint::new(c.position, well_scaled(&c.normal)?))
-        })
-        .collect()
+    enlisted(contacts, set).map(|points| points.to_vec())
+}
+
+/// [`enlisted_points`] without allocating: at most three points, in the set's finger order (the
+/// form the controllers use at every probe).
+pub fn enlisted(contacts: &[Contact], set: ContactSet) -> Option<Enlisted> {
+    let mut points = Enlisted {
+        points: [ContactPoint::new(Point::origin(), Vector::zeros()); 3],
+        len: 0,
+    };
+    for &finger in set.fingers() {
+        let mut listed = contacts.iter().filter(|c| c.finger == finger);
+        let c = listed.next()?;
+        // A finger listed twice is ambiguous: ε is undefined.
+        if listed.next().is_some() {
+            return None;
+        }
+        let finite =
+            c.position.iter().all(|v| v.is_finite()) && c.normal.iter().all(|v| v.is_finite());
+        if !(c.in_contact && finite && length(&c.normal) >= MIN_NORMAL) {
+            return None;
+        }
+        points.points[points.len] = ContactPoint::new(c.position, well_scaled(&c.normal)?);
+        points.len += 1;
+    }
+    Some(points)
+}
+
+/// The enlisted contact points of one probe, held inline ([`enlisted`]); a slice by deref.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Enlisted {
+    points: [ContactPoint; 3],
+    len: usize,
+}
+
+impl std::ops::Deref for Enlisted {
+    type Target = [ContactPoint];
+    fn deref(&self) -> &[ContactPoint] {
+        &self.points[..self.len]
+    }
 }
 
 #[cfg(test)]

@@ -72,10 +72,9 @@
 //! assert_eq!(command.len(), 2); // one displacement per enlisted finger
 //! ```
 
-use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{Contact, ContactPoint, ContactSet, Finger, enlisted_points};
+use crate::contact::{Contact, ContactPoint, ContactSet, Finger, enlisted};
 use crate::epsilon::{ELL, epsilon, wrench_residual};
 use crate::math::{Real, Vector};
 
@@ -218,34 +217,90 @@ pub struct Displacement {
     pub displacement: Vector,
 }
 
+/// The displacements a controller commands for one probe, one per enlisted finger in the set's
+/// order (none when an enlisted contact is undefined), held inline: a slice by deref.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    displacements: [Displacement; 3],
+    len: usize,
+}
+
+impl Command {
+    /// No displacement.
+    pub const NONE: Command = Command {
+        displacements: [Displacement {
+            finger: Finger::T,
+            displacement: Vector::new(0.0, 0.0, 0.0),
+        }; 3],
+        len: 0,
+    };
+}
+
+impl std::ops::Deref for Command {
+    type Target = [Displacement];
+    fn deref(&self) -> &[Displacement] {
+        &self.displacements[..self.len]
+    }
+}
+
+/// The curvature estimate of one contact (module docs) as its successive measured points
+/// arrive: the sums of the least-squares fit, regularised towards the prior.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurvatureEstimate {
+    num: Real,
+    den: Real,
+    last: Option<ContactPoint>,
+}
+
+impl CurvatureEstimate {
+    /// No history: the prior alone.
+    pub fn new(settings: &ControllerSettings) -> Self {
+        let w = settings.curvature_prior_weight.max(0.0);
+        CurvatureEstimate {
+            num: w * settings.prior_curvature(),
+            den: w,
+            last: None,
+        }
+    }
+
+    /// Takes in the contact's next measured point. A pair whose normals cancel, or whose
+    /// differences are not finite, is skipped.
+    pub fn push(&mut self, b: ContactPoint) {
+        if let Some(a) = self.last {
+            let (na, nb) = (a.normal.normalize(), b.normal.normalize());
+            let mid = na + nb;
+            if mid.norm() >= 1e-9 {
+                let mid = mid.normalize();
+                let dr = b.position - a.position;
+                let dr_t = dr - mid * mid.dot(&dr);
+                let dn = nb - na;
+                if dr_t.iter().chain(dn.iter()).all(|v| v.is_finite()) {
+                    self.num += dn.dot(&dr_t);
+                    self.den += dr_t.norm_squared();
+                }
+            }
+        }
+        self.last = Some(b);
+    }
+
+    /// κ (1/m), clamped to [0, max_curvature]; the prior when there is nothing to fit.
+    pub fn value(&self, settings: &ControllerSettings) -> Real {
+        if self.den <= 0.0 {
+            return settings.prior_curvature();
+        }
+        (self.num / self.den).clamp(0.0, settings.max_curvature)
+    }
+}
+
 /// The curvature of the surface at one contact, estimated from its successive measured
 /// contacts within a segment (`history`, oldest first), regularised towards the prior
 /// (module docs). Non-finite entries are skipped.
 pub fn estimate_curvature(settings: &ControllerSettings, history: &[ContactPoint]) -> Real {
-    let kappa0 = settings.prior_curvature();
-    let w = settings.curvature_prior_weight.max(0.0);
-    let mut num = w * kappa0;
-    let mut den = w;
-    for pair in history.windows(2) {
-        let (a, b) = (&pair[0], &pair[1]);
-        let (na, nb) = (a.normal.normalize(), b.normal.normalize());
-        let mid = na + nb;
-        if mid.norm() < 1e-9 {
-            continue;
-        }
-        let mid = mid.normalize();
-        let dr = b.position - a.position;
-        let dr_t = dr - mid * mid.dot(&dr);
-        let dn = nb - na;
-        if dr_t.iter().chain(dn.iter()).all(|v| v.is_finite()) {
-            num += dn.dot(&dr_t);
-            den += dr_t.norm_squared();
-        }
+    let mut estimate = CurvatureEstimate::new(settings);
+    for &point in history {
+        estimate.push(point);
     }
-    if den <= 0.0 {
-        return kappa0;
-    }
-    (num / den).clamp(0.0, settings.max_curvature)
+    estimate.value(settings)
 }
 
 /// An orthonormal basis of the tangent plane of unit normal `n`; the first vector is horizontal
@@ -262,25 +317,24 @@ pub fn tangent_basis(n: &Vector) -> [Vector; 2] {
 }
 
 /// The Jacobian of the residual ρ with respect to the tangential coordinates of the contacts
-/// (6 × 2n; columns per contact: its two [`tangent_basis`] directions), under the constant
-/// curvature model with curvature `curvatures[i]` at contact i.
-pub fn residual_jacobian(
-    contacts: &[ContactPoint],
-    curvatures: &[Real],
-    ell: Real,
-) -> DMatrix<Real> {
-    let n = contacts.len();
-    let mut jac = DMatrix::zeros(6, 2 * n);
+/// (columns per contact: its two [`tangent_basis`] directions; columns 2n.. are zero), under the
+/// constant curvature model with curvature `curvatures[i]` at contact i. At most three contacts.
+pub fn residual_jacobian(contacts: &[ContactPoint], curvatures: &[Real], ell: Real) -> Jacobian {
+    let n = contacts.len().min(3);
+    let mut jac = Jacobian::zeros();
     if n == 0 {
         return jac;
     }
-    let forces: Vec<Vector> = contacts.iter().map(|c| -c.normal.normalize()).collect();
-    let total: Vector = forces.iter().sum();
-    let centroid = contacts
+    let mut forces = [Vector::zeros(); 3];
+    for (f, c) in forces.iter_mut().zip(contacts) {
+        *f = -c.normal.normalize();
+    }
+    let total: Vector = forces[..n].iter().sum();
+    let centroid = contacts[..n]
         .iter()
         .fold(Vector::zeros(), |acc, c| acc + c.position.coords)
         / n as Real;
-    for (i, c) in contacts.iter().enumerate() {
+    for (i, c) in contacts[..n].iter().enumerate() {
         let kappa = curvatures[i];
         let arm = c.position.coords - centroid;
         for (k, t) in tangent_basis(&c.normal.normalize()).iter().enumerate() {
@@ -296,24 +350,30 @@ pub fn residual_jacobian(
     jac
 }
 
-/// One controller step, a pure function: the tangential displacements of `contacts` that
-/// descend ε under the constant curvature model with `curvatures` (1/m per contact), in the
-/// order of `contacts`. Zero displacements when ε is already zero or the system is degenerate.
+/// The residual's Jacobian with respect to the tangential coordinates of up to three contacts
+/// (6 × 6; [`residual_jacobian`]).
+pub type Jacobian = nalgebra::SMatrix<Real, 6, 6>;
+
+/// One controller step, a pure function that allocates nothing: the tangential displacements of
+/// `contacts` (at most three) that descend ε under the constant curvature model with
+/// `curvatures` (1/m per contact), in the order of `contacts`. Zero displacements when ε is
+/// already zero or the system is degenerate.
 pub fn descent_step(
     settings: &ControllerSettings,
     contacts: &[ContactPoint],
     curvatures: &[Real],
-) -> Vec<Vector> {
-    let n = contacts.len();
-    let zero = vec![Vector::zeros(); n];
+) -> [Vector; 3] {
+    let n = contacts.len().min(3);
+    let zero = [Vector::zeros(); 3];
     if n == 0 {
         return zero;
     }
-    let rho = wrench_residual(contacts, settings.ell);
-    let jac = residual_jacobian(contacts, curvatures, settings.ell);
-    let rho = DVector::from_column_slice(rho.as_slice());
-    let mut normal = jac.transpose() * &jac;
-    for d in 0..2 * n {
+    let rho = wrench_residual(&contacts[..n], settings.ell);
+    let jac = residual_jacobian(&contacts[..n], curvatures, settings.ell);
+    // Columns 2n.. of J are zero: with the damping on the whole diagonal their coordinates
+    // solve to zero, and the first 2n are those of the n-contact system.
+    let mut normal = jac.transpose() * jac;
+    for d in 0..6 {
         normal[(d, d)] += settings.damping.max(1e-12);
     }
     let rhs = -(jac.transpose() * rho) * settings.gain;
@@ -321,14 +381,11 @@ pub fn descent_step(
         return zero;
     };
     let s = chol.solve(&rhs);
-    let mut steps: Vec<Vector> = contacts
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let [t1, t2] = tangent_basis(&c.normal.normalize());
-            t1 * s[2 * i] + t2 * s[2 * i + 1]
-        })
-        .collect();
+    let mut steps = zero;
+    for (i, c) in contacts[..n].iter().enumerate() {
+        let [t1, t2] = tangent_basis(&c.normal.normalize());
+        steps[i] = t1 * s[2 * i] + t2 * s[2 * i + 1];
+    }
     let longest = steps.iter().map(|d| d.norm()).fold(0.0, Real::max);
     if !longest.is_finite() {
         return zero;
@@ -342,7 +399,9 @@ pub fn descent_step(
     steps
 }
 
-/// A grasp controller π_c with its memory of the probes of the current segment.
+/// A grasp controller π_c with its memory of the probes of the current segment: the last ε and
+/// each enlisted contact's curvature estimate over the trailing run of probes in which every
+/// enlisted contact was defined. It allocates nothing after it is made.
 ///
 /// Use: at each probe of its segment, [`Controller::observe`] the measured contacts (ε, ε̇,
 /// convergence); before the next probe, [`Controller::command`] the displacements from the
@@ -351,8 +410,8 @@ pub fn descent_step(
 pub struct Controller {
     set: ContactSet,
     settings: ControllerSettings,
-    /// Per probe of the segment: the enlisted contact points (`None` when ε was undefined).
-    memory: Vec<Option<Vec<ContactPoint>>>,
+    probes: usize,
+    curvature: [CurvatureEstimate; 3],
     last_epsilon: Option<Real>,
 }
 
@@ -362,7 +421,8 @@ impl Controller {
         Controller {
             set,
             settings,
-            memory: Vec::new(),
+            probes: 0,
+            curvature: [CurvatureEstimate::new(&settings); 3],
             last_epsilon: None,
         }
     }
@@ -379,13 +439,13 @@ impl Controller {
 
     /// Probes observed in this segment.
     pub fn probes_in_segment(&self) -> usize {
-        self.memory.len()
+        self.probes
     }
 
     /// Takes in one probe's measured contacts (every finger; the enlisted ones are chosen by
     /// `Contact::finger`), remembers them, and reports ε, ε̇ and convergence.
     pub fn observe(&mut self, contacts: &[Contact]) -> ProbeReport {
-        let points = enlisted_points(contacts, self.set);
+        let points = enlisted(contacts, self.set);
         let eps = points
             .as_deref()
             .map_or(Real::NAN, |p| epsilon(p, self.settings.ell));
@@ -394,7 +454,16 @@ impl Controller {
             _ => Real::NAN,
         };
         self.last_epsilon = eps.is_finite().then_some(eps);
-        self.memory.push(points);
+        self.probes += 1;
+        match &points {
+            Some(points) => {
+                for (estimate, &point) in self.curvature.iter_mut().zip(points.iter()) {
+                    estimate.push(point);
+                }
+            }
+            // The trailing run of defined probes starts again.
+            None => self.curvature = [CurvatureEstimate::new(&self.settings); 3],
+        }
         ProbeReport {
             epsilon: eps,
             epsilon_dot: eps_dot,
@@ -402,44 +471,32 @@ impl Controller {
         }
     }
 
-    /// The curvature estimate at each enlisted finger (1/m, in the set's finger order), from
-    /// the trailing run of this segment's probes in which the finger was measured.
-    pub fn curvatures(&self) -> Vec<Real> {
-        let fingers = self.set.fingers();
-        (0..fingers.len())
-            .map(|i| {
-                let history: Vec<ContactPoint> = self
-                    .memory
-                    .iter()
-                    .rev()
-                    .map_while(|probe| probe.as_ref().map(|p| p[i]))
-                    .collect::<Vec<_>>()
-                    .into_iter()
-                    .rev()
-                    .collect();
-                estimate_curvature(&self.settings, &history)
-            })
-            .collect()
+    /// The curvature estimate at each enlisted finger (1/m, in the set's finger order; entries
+    /// past the set's fingers are the prior), from the trailing run of this segment's probes in
+    /// which every enlisted finger was measured.
+    pub fn curvatures(&self) -> [Real; 3] {
+        self.curvature
+            .map(|estimate| estimate.value(&self.settings))
     }
 
     /// The displacements the controller commands for the next probe, computed from the latest
     /// measured contacts (`latest`: every finger; at a segment's first command this is the
     /// previous segment's last probe) and the curvature it estimated from its memory. Empty
     /// when an enlisted contact is undefined (nothing to descend).
-    pub fn command(&self, latest: &[Contact]) -> Vec<Displacement> {
-        let Some(points) = enlisted_points(latest, self.set) else {
-            return Vec::new();
+    pub fn command(&self, latest: &[Contact]) -> Command {
+        let Some(points) = enlisted(latest, self.set) else {
+            return Command::NONE;
         };
         let steps = descent_step(&self.settings, &points, &self.curvatures());
-        self.set
-            .fingers()
-            .iter()
-            .zip(steps)
-            .map(|(&finger, displacement)| Displacement {
+        let mut command = Command::NONE;
+        for (&finger, displacement) in self.set.fingers().iter().zip(steps) {
+            command.displacements[command.len] = Displacement {
                 finger,
                 displacement,
-            })
-            .collect()
+            };
+            command.len += 1;
+        }
+        command
     }
 }
 
@@ -504,7 +561,7 @@ mod tests {
         let kappa = [20.0, 0.0, 35.0];
         let jac = residual_jacobian(&contacts, &kappa, ELL);
         let rho = wrench_residual(&contacts, ELL);
-        let grad = jac.transpose() * DVector::from_column_slice(rho.as_slice()) * 2.0;
+        let grad = jac.transpose() * rho * 2.0;
         let gp = epsilon_gradient_positions(&contacts, ELL);
         let gn = epsilon_gradient_normals(&contacts, ELL);
         for (i, c) in contacts.iter().enumerate() {

@@ -26,10 +26,7 @@ fn random_set(rng: &mut ChaCha8Rng) -> ContactSet {
 
 /// One of the three contact sets other than `current`, uniformly.
 fn other_set(rng: &mut ChaCha8Rng, current: ContactSet) -> ContactSet {
-    let others: Vec<ContactSet> = ContactSet::ALL
-        .into_iter()
-        .filter(|&c| c != current)
-        .collect();
+    let others = current.others();
     others[rng.random_range(0..others.len())]
 }
 

@@ -190,6 +190,35 @@ pub struct TrialContext {
     pub seed: u64,
 }
 
+impl TrialContext {
+    /// The context of trial `trial_id` of a session seeded `seed`, derived as the simulator
+    /// derives it (its policy stream, [`stream_seed`]), so that a policy run on the hand with a
+    /// session's seed chooses what it chose in `graspbag simulate --seed` with that seed.
+    pub fn in_session(seed: u64, trial_id: u32) -> TrialContext {
+        TrialContext {
+            trial_id,
+            seed: stream_seed(seed, trial_id, POLICY_STREAM),
+        }
+    }
+}
+
+/// The stream of a trial's policy seed in [`stream_seed`].
+pub const POLICY_STREAM: u64 = 4;
+
+fn splitmix(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+/// The seed of stream `stream` of trial `trial` of the stream seeded `seed`: a hash of the
+/// three, so that each trial's draws are a pure function of (seed, trial), independent of the
+/// order in which trials run and of the thread that runs them.
+pub fn stream_seed(seed: u64, trial: u32, stream: u64) -> u64 {
+    splitmix(splitmix(splitmix(seed) ^ u64::from(trial)) ^ stream)
+}
+
 /// How a trial came out.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
@@ -253,6 +282,19 @@ pub trait Policy {
 
 /// A boxed policy is a policy (so runners generic over `P: Policy` take `Box<dyn Policy>`).
 impl<P: Policy + ?Sized> Policy for Box<P> {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        (**self).begin_trial(context)
+    }
+    fn act(&mut self, observation: &Observation) -> Action {
+        (**self).act(observation)
+    }
+    fn end_trial(&mut self, outcome: &Outcome) {
+        (**self).end_trial(outcome)
+    }
+}
+
+/// A policy borrowed mutably is a policy (so the run time can drive one it does not own).
+impl<P: Policy + ?Sized> Policy for &mut P {
     fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
         (**self).begin_trial(context)
     }

@@ -470,7 +470,7 @@ mod tests {
     use grasp::math::Pose;
     use grasp::trial::{EndReason, ObjectInfo, Observation, Outcome, Step};
 
-    use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
+    use crate::model::{FitSettings, MergeSettings, SegmentObservations};
 
     /// A trial of `family` that scored `score`, run by `controller` through `observations`
     /// (ε, ε̇, converged).
@@ -631,7 +631,7 @@ mod tests {
                 })
                 .collect(),
         };
-        let models = ModelSet::build(
+        let models = crate::model::build(
             &[
                 segment("cube", 0.5, 0.1),
                 segment("prism", 0.5, 0.1),
@@ -691,7 +691,7 @@ mod tests {
 
     #[test]
     fn a_models_family_is_its_most_frequent_label_ties_to_the_first() {
-        let models = ModelSet::build(
+        let models = crate::model::build(
             &[SegmentObservations {
                 controller: ContactSet::T1,
                 label: Some("cube".into()),

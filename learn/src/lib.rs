@@ -54,7 +54,7 @@
 //!         })
 //!         .collect(),
 //! };
-//! let models = ModelSet::build(
+//! let models = learn::model::build(
 //!     &[segment(0.5, 0.1), segment(0.5, 0.1), segment(0.1, 0.9)],
 //!     &FitSettings::default(),
 //!     &MergeSettings::default(),
@@ -77,208 +77,56 @@
 
 #![deny(missing_docs)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub mod figures;
 pub mod model;
 pub mod offline;
-pub mod policy;
 mod progress;
 pub mod qlearn;
-pub mod state;
 pub mod study;
 
 pub use progress::{Progress, Report, silent};
 
-static_assertions::assert_impl_all!(policy::LearnedPolicy: Send, Sync);
-static_assertions::assert_impl_all!(policy::FallbackCounter: Send, Sync);
-static_assertions::assert_impl_all!(policy::CountingPolicy<'static>: Send);
-static_assertions::assert_impl_all!(model::ModelSet: Send, Sync);
-static_assertions::assert_impl_all!(qlearn::QTable: Send, Sync);
+pub use runtime::{Error, MAX_FILE_BYTES, policy, state};
 
-/// What can go wrong reading or writing learn's files.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
-    },
-    /// The text is not the JSON expected.
-    #[error("{}invalid JSON: {source}", at(path))]
-    Json {
-        /// The file, when known.
-        path: Option<PathBuf>,
-        /// Where and why serde_json gave up.
-        source: serde_json::Error,
-    },
-    /// The JSON parsed but does not make a usable file.
-    #[error("{}{reason}", at(path))]
-    Invalid {
-        /// The file, when known.
-        path: Option<PathBuf>,
-        /// What is wrong.
-        reason: String,
-    },
-}
-
-fn at(path: &Option<PathBuf>) -> String {
-    path.as_ref()
-        .map(|p| format!("{}: ", p.display()))
-        .unwrap_or_default()
-}
-
-impl Error {
-    /// The error, naming `path` when it did not name a file yet.
-    pub fn at(self, path: &Path) -> Error {
-        match self {
-            Error::Json { path: None, source } => Error::Json {
-                path: Some(path.to_owned()),
-                source,
-            },
-            Error::Invalid { path: None, reason } => Error::Invalid {
-                path: Some(path.to_owned()),
-                reason,
-            },
-            e => e,
-        }
+/// The `dataset_sha256` of [`policy::Provenance`]: the lowercase hex sha256 of the dataset's sources as
+/// `session`, a tab, the source's sha256 (as the manifest has it), and a newline each, sorted by
+/// (session, sha256).
+pub fn dataset_sha256<'a>(sources: impl IntoIterator<Item = (&'a str, &'a str)>) -> String {
+    use sha2::{Digest, Sha256};
+    let mut pairs: Vec<(&str, &str)> = sources.into_iter().collect();
+    pairs.sort_unstable();
+    let mut hasher = Sha256::new();
+    for (session, sha) in pairs {
+        hasher.update(session.as_bytes());
+        hasher.update(b"\t");
+        hasher.update(sha.as_bytes());
+        hasher.update(b"\n");
     }
-}
-
-/// The most bytes a models.json or policy.json may have (a guard against reading anything huge).
-pub const MAX_FILE_BYTES: u64 = 256 << 20;
-
-pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
-    // A FIFO or a device is refused by kind; the bytes are counted as they are read, so that
-    // /dev/zero or a file growing under us stops at the cap (issue 17.10).
-    schemas::input::read_to_string_capped(path, MAX_FILE_BYTES).map_err(|source| {
-        if source.kind() == std::io::ErrorKind::FileTooLarge {
-            Error::Invalid {
-                path: Some(path.to_owned()),
-                reason: format!("{source} (the most a policy or model file may have)"),
-            }
-        } else {
-            Error::Io {
-                path: path.to_owned(),
-                source,
-            }
-        }
-    })
-}
-
-/// `text`, the JSON of a `what` ("policy", "model set") that `validated` says is valid, when its
-/// readers will accept it: at most `max_bytes` long, and read back by `reread` (which parses and
-/// re-serialises it) as the same text. Otherwise an [`Error::Invalid`] that says why it would be
-/// refused, so that no writer leaves a file that its readers reject.
-pub(crate) fn checked_json(
-    what: &str,
-    validated: Result<(), String>,
-    text: String,
-    max_bytes: u64,
-    reread: impl FnOnce(&str) -> Result<String, Error>,
-) -> Result<String, Error> {
-    let invalid = |reason| Error::Invalid { path: None, reason };
-    if let Err(reason) = validated {
-        return Err(invalid(format!(
-            "the {what} is not valid ({reason}): not written"
-        )));
-    }
-    if text.len() as u64 > max_bytes {
-        return Err(invalid(format!(
-            "the {what} would be {} bytes, more than the {max_bytes} its readers accept: not \
-             written",
-            text.len()
-        )));
-    }
-    match reread(&text) {
-        Ok(again) if again == text => Ok(text),
-        Ok(_) => Err(invalid(format!(
-            "the {what} would not read back as written: not written"
-        ))),
-        Err(e) => Err(invalid(format!(
-            "its readers would refuse the {what} ({e}): not written"
-        ))),
-    }
-}
-
-/// The files learn reads, by the `format` field they start with: what a person calls them.
-const KINDS: [(&str, &str); 2] = [
-    (policy::POLICY_FORMAT, "policy"),
-    (model::MODELS_FORMAT, "models file"),
-];
-
-fn kind_name(format: &str) -> &'static str {
-    KINDS
+    hasher
+        .finalize()
         .iter()
-        .find(|(f, _)| *f == format)
-        .map_or("file", |(_, name)| name)
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
-/// Parses `text` as the file of format `format` (one of [`KINDS`]): first its `format` field,
-/// so that another kind of file is named as such ("a models file, not a policy") rather than
-/// reported by the first field the parser trips on; then the whole document, a failure naming
-/// the field ("invalid policy: q_table[3].state: …"). Text that is not JSON at all is
-/// [`Error::Json`].
-pub(crate) fn from_json<T: serde::de::DeserializeOwned>(
-    text: &str,
-    format: &str,
-) -> Result<T, Error> {
-    #[derive(serde::Deserialize)]
-    struct Head {
-        #[serde(default)]
-        format: Option<serde_json::Value>,
-    }
-    let kind = kind_name(format);
-    let invalid = |reason: String| Error::Invalid { path: None, reason };
-    let head: Head = match serde_json::from_str(text) {
-        Ok(head) => head,
-        Err(e) if e.is_syntax() || e.is_eof() || e.is_io() => {
-            return Err(Error::Json {
-                path: None,
-                source: e,
-            });
-        }
-        Err(e) => return Err(invalid(format!("not a {kind}: {e}"))),
-    };
-    match head.format {
-        Some(serde_json::Value::String(f)) if f == format => {}
-        Some(serde_json::Value::String(f)) if KINDS.iter().any(|(k, _)| *k == f) => {
-            return Err(invalid(format!(
-                "a {} (format {f:?}), not a {kind}",
-                kind_name(&f)
-            )));
-        }
-        Some(other) => {
-            return Err(invalid(format!(
-                "not a {kind}: format is {}, expected {format:?}",
-                grasp::show::echo(&other.to_string())
-            )));
-        }
-        None => {
-            return Err(invalid(format!(
-                "not a {kind}: no \"format\" field (a {kind} has \"format\": {format:?})"
-            )));
-        }
-    }
-    let mut de = serde_json::Deserializer::from_str(text);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let at = e.path().to_string();
-        let inner = e.into_inner();
-        if inner.is_syntax() || inner.is_eof() || inner.is_io() {
-            Error::Json {
-                path: None,
-                source: inner,
-            }
-        } else if at == "." || inner.to_string().starts_with(&format!("{at} ")) {
-            // at the root, or the message names the field itself
-            invalid(format!("invalid {kind}: {inner}"))
-        } else {
-            invalid(format!("invalid {kind}: {at}: {inner}"))
-        }
-    })
+/// Writes policy.json atomically ([`write_atomic`]), after checking that its readers will accept
+/// it ([`policy::PolicyFile::checked_json`]).
+pub fn write_policy(policy: &policy::PolicyFile, path: &Path) -> Result<(), Error> {
+    let text = policy
+        .checked_json(MAX_FILE_BYTES)
+        .map_err(|e| e.at(path))?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Writes models.json atomically ([`write_atomic`]), after checking that its readers will
+/// accept it ([`model::ModelSet::checked_json`]).
+pub fn write_models(models: &model::ModelSet, path: &Path) -> Result<(), Error> {
+    let text = models
+        .checked_json(MAX_FILE_BYTES)
+        .map_err(|e| e.at(path))?;
+    write_atomic(path, text.as_bytes())
 }
 
 /// Writes `bytes` to `path` through the one atomic writer, [`schemas::atomic`]: a temporary
@@ -301,6 +149,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use grasp::contact::ContactSet;
+    use grasp::trial::Action;
+    use policy::PolicyFile;
+    use qlearn::QTable;
 
     fn names(dir: &Path) -> Vec<String> {
         let mut names: Vec<String> = std::fs::read_dir(dir)
@@ -353,5 +205,58 @@ mod tests {
             write_atomic(Path::new("/"), b"x").is_err(),
             "not a file name"
         );
+    }
+
+    #[test]
+    fn the_dataset_hash_is_the_sha256_of_the_sorted_pairs() {
+        let a = dataset_sha256([("s1", "aa"), ("s0", "bb")]);
+        assert_eq!(
+            a,
+            dataset_sha256([("s0", "bb"), ("s1", "aa")]),
+            "order does not matter"
+        );
+        assert_ne!(a, dataset_sha256([("s0", "bb")]));
+        // sha256("") for no sources.
+        assert_eq!(
+            dataset_sha256([]),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        // sha256("s0\tbb\n") computed independently (`printf 's0\tbb\n' | sha256sum`).
+        assert_eq!(
+            dataset_sha256([("s0", "bb")]),
+            "0f20da853edc89f90db54cf281e333a327109cfe71bcb6f75c03cbba6869403b"
+        );
+    }
+
+    #[test]
+    fn finding_13_a_policy_its_readers_would_refuse_is_not_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("policy.json");
+        let state: crate::state::State = "T1:".parse().unwrap();
+        for value in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            let mut table = QTable::new();
+            table.set(&state, Action::Terminate, value, 3);
+            let mut file = PolicyFile::always(ContactSet::T1);
+            file.q_table = Some(table);
+            let e = write_policy(&file, &path).unwrap_err().to_string();
+            assert!(
+                e.contains("policy.json") && e.contains("not finite") && e.contains("not written"),
+                "{e}"
+            );
+            assert!(!path.exists());
+        }
+        // Over the readers' size cap (here a small one): refused before writing.
+        let mut table = QTable::new();
+        table.set(&state, Action::Terminate, 0.5, 3);
+        let mut file = PolicyFile::always(ContactSet::T1);
+        file.q_table = Some(table);
+        let text = file.checked_json(MAX_FILE_BYTES).unwrap();
+        let e = file
+            .checked_json(text.len() as u64 - 1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bytes, more than the"), "{e}");
+        write_policy(&file, &path).unwrap();
+        assert_eq!(PolicyFile::read(&path).unwrap(), file);
     }
 }

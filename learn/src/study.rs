@@ -5,7 +5,7 @@
 //! 1. **Models** from `model_trials` trials per family per controller, each run by π_c alone to
 //!    convergence ([`grasp::policies::Always`]), from the stream of seed S + 2 (trial indices
 //!    laid out family by family, controller by controller), in parallel; every converged
-//!    segment gives a model; redundant ones are merged ([`crate::model::ModelSet::build`]).
+//!    segment gives a model; redundant ones are merged ([`crate::model::build`]).
 //! 2. **Online learning** over trials 0 … `trials` − 1 of seed S, in order
 //!    ([`crate::qlearn::learn_online`]).
 //! 3. **Evaluation** on trials 0 … `eval_trials` − 1 of seed S + 1 — the objects that
@@ -239,7 +239,7 @@ pub fn run_study(
         .iter()
         .flat_map(SegmentObservations::from_record)
         .collect();
-    let models = ModelSet::build(&segments, &settings.fit, &settings.merge);
+    let models = crate::model::build(&segments, &settings.fit, &settings.merge);
 
     let learn_env = env_for_seed(s);
     let online = learn_online(

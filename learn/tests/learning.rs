@@ -181,7 +181,7 @@ fn model_segments(seed: u64, per: u32) -> Vec<SegmentObservations> {
 }
 
 fn models() -> ModelSet {
-    ModelSet::build(
+    learn::model::build(
         &model_segments(2, 35),
         &FitSettings::default(),
         &MergeSettings::default(),
@@ -230,7 +230,7 @@ fn models_from_fixed_controller_trials_recover_the_families() {
     // models.json round-trips through a file.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("models.json");
-    set.write(&path).unwrap();
+    learn::write_models(&set, &path).unwrap();
     assert_eq!(ModelSet::read(&path).unwrap(), set);
 }
 
@@ -306,7 +306,7 @@ fn online_q_learning_beats_natives_and_the_best_single_controller() {
     // policy.json round-trips and runs the same.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("policy.json");
-    file.write(&path).unwrap();
+    learn::write_policy(&file, &path).unwrap();
     let back = PolicyFile::read(&path).unwrap();
     assert_eq!(back, file);
     let again = evaluate(&mut LearnedPolicy::new(&back), 1, n);

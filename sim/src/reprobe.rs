@@ -28,6 +28,8 @@ use grasp::trial::{
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use runtime::trial::Runtime;
+
 use crate::object::Object;
 use crate::simulator::{Scene, Simulator, Stream, stream_seed};
 
@@ -127,16 +129,22 @@ impl Reprober for Simulator {
             if let Action::Switch(next) = action {
                 controller = Controller::new(next, self.settings().controller);
             }
-            self.run_from(
-                &mut scene,
-                controller,
-                at_probe + 1,
-                Some(latest),
-                &mut noise,
-                policy,
-                &mut steps,
+            let command = controller.command(&latest);
+            let mut runtime = Runtime::with_settings(&mut *policy, self.settings().controller);
+            runtime.resume(trial_id, controller, at_probe + 1);
+            return Ok(TrialRecord {
                 trial_id,
-            )
+                family: Some(scene.object.family),
+                object: info.clone(),
+                outcome: self.run_from(
+                    &mut scene,
+                    &mut runtime,
+                    Some(command),
+                    &mut noise,
+                    &mut steps,
+                ),
+                steps,
+            });
         };
         policy.end_trial(&outcome);
         Ok(TrialRecord {

@@ -2,16 +2,16 @@
 //! §2a.
 
 use grasp::contact::{Contact, ContactPoint, ContactSet, Finger};
-use grasp::controller::{Controller, Displacement};
-use grasp::log::legal;
+use grasp::controller::{Command, Displacement};
 use grasp::math::{Real, Vector};
 use grasp::trial::{
-    Action, EndReason, Environment, MAX_PROBES, ObjectFamily, Observation, Outcome, Policy, Step,
-    TrialContext, TrialRecord, TrialSpec,
+    Environment, MAX_PROBES, ObjectFamily, Outcome, Policy, Step, TrialContext, TrialRecord,
+    TrialSpec,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use runtime::trial::Runtime;
 
 use crate::error::SimError;
 use crate::object::Object;
@@ -28,23 +28,15 @@ pub enum Stream {
     /// Tactile noise and the supervisor's settled loads.
     Noise = 3,
     /// The policy's seed ([`TrialContext::seed`]).
-    Policy = 4,
+    Policy = grasp::trial::POLICY_STREAM,
     /// The noise of re-probed continuations (mixed with the probe and the action).
     Reprobe = 5,
 }
 
-fn splitmix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
-}
-
-/// The seed of stream `stream` of trial `trial` of the stream seeded `seed`: a hash of the
-/// three, so that each trial's draws are a pure function of (seed, trial), independent of the
-/// order in which trials run and of the thread that runs them.
+/// The seed of stream `stream` of trial `trial` of the stream seeded `seed`
+/// ([`grasp::trial::stream_seed`]).
 pub fn stream_seed(seed: u64, trial: u32, stream: Stream) -> u64 {
-    splitmix(splitmix(splitmix(seed) ^ u64::from(trial)) ^ stream as u64)
+    grasp::trial::stream_seed(seed, trial, stream as u64)
 }
 
 /// The state of the world during a trial: the object and each fingertip's direction (radians,
@@ -98,10 +90,7 @@ impl Simulator {
 
     /// The context handed to the policy in trial `index`.
     pub fn trial_context(&self, index: u32) -> TrialContext {
-        TrialContext {
-            trial_id: index,
-            seed: stream_seed(self.seed(), index, Stream::Policy),
-        }
+        TrialContext::in_session(self.seed(), index)
     }
 
     /// The family of trial `spec`: the spec's, or drawn uniformly from the trial's family stream.
@@ -212,80 +201,40 @@ impl Simulator {
         }
     }
 
-    /// Runs a trial from `scene` under `policy` (docs/design.md §2a), starting at probe `first_probe` with `controller` (a fresh one or one whose memory was
-    /// rebuilt) and the latest measurement `latest` (None at a trial's start), appending to
-    /// `steps`. Returns the outcome; the caller calls `end_trial`.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn run_from(
+    /// Runs a trial from `scene` through `runtime` (docs/design.md §2a: the hand's run time, the
+    /// simulator standing in for the hand), from its next probe on: `command` is what the
+    /// controller commanded after the previous probe (`None` at a trial's start). Appends to
+    /// `steps`; finishes the trial with the score of the true contacts and returns its outcome.
+    pub(crate) fn run_from<P: Policy>(
         &self,
         scene: &mut Scene,
-        mut controller: Controller,
-        first_probe: u32,
-        mut latest: Option<Vec<Contact>>,
+        runtime: &mut Runtime<P>,
+        mut command: Option<Command>,
         noise: &mut ChaCha8Rng,
-        policy: &mut dyn Policy,
         steps: &mut Vec<Step>,
-        trial_id: u32,
     ) -> Outcome {
-        let mut end_reason = EndReason::ProbeLimit;
-        let mut probes = first_probe;
-        for k in first_probe..MAX_PROBES {
-            if let Some(latest) = &latest {
-                let command = controller.command(latest);
-                self.apply(scene, &command);
+        loop {
+            if let Some(command) = &command {
+                self.apply(scene, command);
             }
             let contacts = self.measure(scene, noise);
-            let report = controller.observe(&contacts);
-            let set = controller.contact_set();
-            let observation = Observation {
-                probe_index: k,
-                contact_set: set,
-                epsilon: report.epsilon,
-                epsilon_dot: report.epsilon_dot,
-                converged: report.converged,
-            };
-            probes = k + 1;
-            let action = if k + 1 == MAX_PROBES {
-                None
-            } else {
-                // An illegal Terminate (not at a converged probe) is taken as Keep, and
-                // recorded as what happened.
-                Some(legal(policy.act(&observation), &observation))
-            };
+            let out = runtime
+                .step(&contacts)
+                .expect("the loop steps a running trial until it ends");
             steps.push(Step {
-                contacts: contacts.clone(),
-                observation,
-                action,
+                contacts,
+                observation: out.observation,
+                action: out.action,
             });
-            match action {
-                None => {
-                    if report.converged {
-                        end_reason = EndReason::Terminated;
-                    }
-                    break;
-                }
-                Some(Action::Terminate) => {
-                    end_reason = EndReason::Terminated;
-                    break;
-                }
-                Some(Action::Switch(next)) => {
-                    controller = Controller::new(next, self.settings.controller);
-                }
-                Some(Action::Keep) => {}
+            if out.end.is_some() {
+                break;
             }
-            latest = Some(contacts);
+            command = Some(out.commands);
         }
-        let set = steps
-            .last()
-            .map_or(controller.contact_set(), |s| s.observation.contact_set);
-        let (mu0, score) = self.score(scene, set);
-        Outcome {
-            trial_id,
-            end_reason,
-            mu0,
-            score,
-            n_probes: probes,
-        }
+        let set = steps.last().expect("a step").observation.contact_set;
+        runtime
+            .finish(Some(self.score(scene, set)))
+            .expect("the trial ended")
     }
 }
 
@@ -293,15 +242,12 @@ impl Environment for Simulator {
     fn run_trial(&self, spec: TrialSpec, policy: &mut dyn Policy) -> TrialRecord {
         let mut scene = self.initial_scene(spec);
         let context = self.trial_context(spec.index);
-        let first = policy.begin_trial(&context);
+        let mut runtime = Runtime::with_settings(policy, self.settings.controller);
+        runtime.begin(context.trial_id, context.seed, None);
         let mut noise =
             ChaCha8Rng::seed_from_u64(stream_seed(self.seed(), spec.index, Stream::Noise));
         let mut steps = Vec::with_capacity(MAX_PROBES as usize);
-        let controller = Controller::new(first, self.settings.controller);
-        let outcome = self.run_from(
-            &mut scene, controller, 0, None, &mut noise, policy, &mut steps, spec.index,
-        );
-        policy.end_trial(&outcome);
+        let outcome = self.run_from(&mut scene, &mut runtime, None, &mut noise, &mut steps);
         TrialRecord {
             trial_id: spec.index,
             family: Some(scene.object.family),

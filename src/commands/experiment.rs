@@ -47,7 +47,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
     write_whole(out, |dir| {
         learn::write_atomic(&dir.join("summary.json"), summary_json.as_bytes())?;
         crate::figures::write_all(&result, dir)?;
-        policy.write(&dir.join("policy.json"))?;
+        learn::write_policy(&policy, &dir.join("policy.json"))?;
         Ok(())
     })?;
 

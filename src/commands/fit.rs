@@ -45,7 +45,7 @@ pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
     let report = fit_dataset_with_progress(dataset, &fit, &merge, &|p| bar.report(p))
         .with_context(|| format!("fitting the models of {}", dataset.display()))?;
     drop(bar);
-    report.models.write(out)?;
+    learn::write_models(&report.models, out)?;
 
     let counts = report.models.counts;
     let per_controller: BTreeMap<String, ControllerModels> = report

@@ -101,7 +101,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
     if let Some(controller) = manifest_controller(dataset)? {
         policy = policy.with_controller(controller);
     }
-    policy.write(out)?;
+    learn::write_policy(&policy, out)?;
 
     let mut stdout = std::io::stdout().lock();
     if json {

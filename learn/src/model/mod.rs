@@ -55,21 +55,13 @@
 //! [`MergeSettings::lr_threshold`], or, when [`MergeSettings::target_models`] is set, when that
 //! many models are left (the threshold is then ignored). See [`MergeSettings`] for the defaults.
 
-mod fit;
+mod build;
 mod merge;
 mod segments;
-mod set;
-mod stats;
 
 #[cfg(test)]
 mod tests;
 
-pub use fit::{FitSettings, Theta};
-pub use merge::{CHI2_3_1E5, CHI2_3_999, MergeSettings};
+pub use build::{build, build_with_progress};
+pub use runtime::model::*;
 pub use segments::SegmentObservations;
-pub(crate) use set::UncheckedModelSet;
-pub use set::{
-    MAX_ABS_K, MAX_EPSILON_SCALE, MIN_SIGMA2, MODELS_FORMAT, MODELS_VERSION, Model, ModelCounts,
-    ModelSet, ModelSettings,
-};
-pub use stats::SufficientStats;

@@ -256,7 +256,7 @@ fn merging_joins_one_generator_and_keeps_two_apart() {
     });
     // The strict test: one model per generator.
     let strict = MergeSettings::default().with_lr_threshold(CHI2_3_1E5);
-    let set = ModelSet::build(&segments, &FitSettings::default(), &strict);
+    let set = crate::model::build(&segments, &FitSettings::default(), &strict);
     set.validate().unwrap();
     assert_eq!(set.counts.segments, 46);
     assert_eq!(set.counts.skipped, 1);
@@ -276,7 +276,7 @@ fn merging_joins_one_generator_and_keeps_two_apart() {
     assert_eq!(t1[0].support, 5);
     assert_eq!(t1[0].labels["slow"], 5);
     // The default test: never a model that mixes the generators, at most two of each.
-    let set = ModelSet::build(
+    let set = crate::model::build(
         &segments,
         &FitSettings::default(),
         &MergeSettings::default(),
@@ -296,7 +296,7 @@ fn merging_joins_one_generator_and_keeps_two_apart() {
         );
     }
     // A target count overrides the test.
-    let set = ModelSet::build(
+    let set = crate::model::build(
         &segments,
         &FitSettings::default(),
         &MergeSettings::default().with_target_models(2),
@@ -374,7 +374,7 @@ fn models_json_round_trips() {
     let segments: Vec<_> = (0..4)
         .map(|_| synthetic(&mut rng, ContactSet::F12, theta, 8, (0.2, 1.0)))
         .collect();
-    let set = ModelSet::build(
+    let set = crate::model::build(
         &segments,
         &FitSettings::default(),
         &MergeSettings::default(),
@@ -397,7 +397,7 @@ fn finding_16_degenerate_models_are_refused() {
             })
             .collect(),
     };
-    let set = ModelSet::build(
+    let set = crate::model::build(
         &[segment(0.5)],
         &FitSettings::default(),
         &MergeSettings::default(),

@@ -7,8 +7,9 @@ use std::path::Path;
 
 use super::reprobe::reprobe_trial;
 use super::{LogCounts, OfflineError, ReprobeCounts, Reprobing, for_each_logged_trial, manifest};
+use crate::dataset_sha256;
 use crate::model::ModelSet;
-use crate::policy::{FirstController, PolicyFile, Provenance, dataset_sha256};
+use crate::policy::{FirstController, PolicyFile, Provenance};
 use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
 use crate::qlearn::{Transition, transitions_from_steps};
 use crate::state::Estimator;

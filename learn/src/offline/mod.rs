@@ -5,7 +5,7 @@
 //!   the segments table becomes a [`SegmentObservations`] of its probes' (ε, ε̇) from
 //!   the probes table (pairs with a non-finite ε or ε̇ left out — ε̇ is NaN at a segment's first
 //!   probe), labelled with its trial's `object_label` from the trials table ("" and a missing or
-//!   null label are unknown); then [`ModelSet::build`].
+//!   null label are unknown); then [`build`].
 //! - [`for_each_logged_trial`] / [`learn_dataset`] (`graspbag learn`): every trial with an
 //!   ENDED event (a non-null `end_reason`, not "aborted") as its probes' (observation, action)
 //!   pairs, the log's choices read back by docs/design.md §2a — after probe k the choice is
@@ -41,7 +41,7 @@
 //! gap were not there.
 //!
 //! [`SegmentObservations`]: crate::model::SegmentObservations
-//! [`ModelSet::build`]: crate::model::ModelSet::build
+//! [`build`]: crate::model::build
 //! [`transitions_from_steps`]: crate::qlearn::transitions_from_steps
 //! [`learn_batch`]: crate::qlearn::learn_batch
 //! [`Reprober`]: grasp::trial::Reprober

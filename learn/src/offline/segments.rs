@@ -145,7 +145,7 @@ pub fn fit_dataset_with_progress(
             ),
         });
     }
-    let models = ModelSet::build_with_progress(&data.segments, fit, merge, progress);
+    let models = crate::model::build_with_progress(&data.segments, fit, merge, progress);
     if models.models.is_empty() {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),

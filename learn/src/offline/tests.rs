@@ -565,7 +565,7 @@ fn finding_15_learning_needs_models_and_logged_trials() {
     );
     let segments = read_segments(dir.path()).unwrap().segments;
     let fit = FitSettings::default().with_min_observations(1);
-    let models = crate::model::ModelSet::build(&segments, &fit, &MergeSettings::default());
+    let models = crate::model::build(&segments, &fit, &MergeSettings::default());
     assert!(!models.models.is_empty());
     learn(&models).unwrap();
     // Only the aborted trial and those without ENDED: nothing to learn.

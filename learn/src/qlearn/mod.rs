@@ -36,8 +36,6 @@
 
 mod batch;
 mod online;
-mod settings;
-mod table;
 mod transitions;
 
 #[cfg(test)]
@@ -45,8 +43,9 @@ mod tests;
 
 pub use batch::{BatchReport, BatchSettings, learn_batch};
 pub use online::{LearnCounts, OnlineRun, QLearner, learn_online};
-pub use settings::{LearnSettings, QSettings, Temperature};
-pub use table::{ACTION_SLOTS, QTable, Row, action_of_slot, slot};
+pub use runtime::qlearn::{
+    ACTION_SLOTS, LearnSettings, QSettings, QTable, Row, Temperature, action_of_slot, slot,
+};
 pub use transitions::{
     Source, Transition, TransitionBuilder, transitions_from_record, transitions_from_reprobe,
     transitions_from_steps,

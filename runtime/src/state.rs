@@ -72,12 +72,58 @@ impl Pattern {
 }
 
 /// The discrete state (π_c, q).
-#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 pub struct State {
     /// The active controller.
     pub controller: ContactSet,
     /// The membership pattern.
     pub pattern: Pattern,
+}
+
+/// A state seen as (controller, model ids), so that a table keyed by [`State`] can be looked up
+/// with a borrowed pattern, without making a `State` ([`crate::qlearn::QTable::row_of`]).
+pub(crate) trait StateKey {
+    /// The controller and the sorted model ids.
+    fn key(&self) -> (ContactSet, &[u32]);
+}
+
+impl StateKey for State {
+    fn key(&self) -> (ContactSet, &[u32]) {
+        (self.controller, self.pattern.ids())
+    }
+}
+
+impl StateKey for (ContactSet, &[u32]) {
+    fn key(&self) -> (ContactSet, &[u32]) {
+        (self.0, self.1)
+    }
+}
+
+impl<'a> std::borrow::Borrow<dyn StateKey + 'a> for State {
+    fn borrow(&self) -> &(dyn StateKey + 'a) {
+        self
+    }
+}
+
+impl std::hash::Hash for dyn StateKey + '_ {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.key().hash(h)
+    }
+}
+
+impl PartialEq for dyn StateKey + '_ {
+    fn eq(&self, other: &Self) -> bool {
+        self.key() == other.key()
+    }
+}
+
+impl Eq for dyn StateKey + '_ {}
+
+impl std::hash::Hash for State {
+    /// As its [`StateKey`], so that both find the same entry.
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.key().hash(h)
+    }
 }
 
 impl fmt::Display for State {
@@ -209,6 +255,11 @@ impl Estimator {
         self.by_controller[c.index()].len()
     }
 
+    /// The most models any controller has (the capacity the in-place methods need).
+    pub fn max_models(&self) -> usize {
+        self.by_controller.iter().map(Vec::len).max().unwrap_or(0)
+    }
+
     /// P(M_k | o) for each model k of `controller`, as (model id, posterior) in id order; `None`
     /// when ε or ε̇ is not finite. Empty when the controller has no models.
     pub fn posterior(
@@ -217,27 +268,41 @@ impl Estimator {
         epsilon: f64,
         epsilon_dot: f64,
     ) -> Option<Vec<(u32, f64)>> {
+        let mut posterior = Vec::new();
+        self.posterior_into(controller, epsilon, epsilon_dot, &mut posterior)
+            .then_some(posterior)
+    }
+
+    /// [`Estimator::posterior`] into `out` (cleared first), allocating nothing when `out` has
+    /// room for [`Estimator::max_models`]; false when ε or ε̇ is not finite.
+    pub fn posterior_into(
+        &self,
+        controller: ContactSet,
+        epsilon: f64,
+        epsilon_dot: f64,
+        out: &mut Vec<(u32, f64)>,
+    ) -> bool {
+        out.clear();
         if !(epsilon.is_finite() && epsilon_dot.is_finite()) {
-            return None;
+            return false;
         }
         let components = &self.by_controller[controller.index()];
-        let logs: Vec<f64> = components
-            .iter()
-            .map(|m| {
-                let r = epsilon_dot + m.k * (epsilon - m.epsilon0);
-                m.log_weight - r * r / (2.0 * m.sigma2)
-            })
-            .collect();
-        let max = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let weights: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
-        let total: f64 = weights.iter().sum();
-        Some(
-            components
-                .iter()
-                .zip(weights)
-                .map(|(m, w)| (m.id, w / total))
-                .collect(),
-        )
+        let mut max = f64::NEG_INFINITY;
+        for m in components {
+            let r = epsilon_dot + m.k * (epsilon - m.epsilon0);
+            let log = m.log_weight - r * r / (2.0 * m.sigma2);
+            max = max.max(log);
+            out.push((m.id, log));
+        }
+        let mut total = 0.0;
+        for (_, p) in out.iter_mut() {
+            *p = (*p - max).exp();
+            total += *p;
+        }
+        for (_, p) in out.iter_mut() {
+            *p /= total;
+        }
+        true
     }
 
     /// The membership pattern q of `o` under `controller`; `None` when q is undefined.
@@ -247,19 +312,40 @@ impl Estimator {
         epsilon: f64,
         epsilon_dot: f64,
     ) -> Option<Pattern> {
-        let posterior = self.posterior(controller, epsilon, epsilon_dot)?;
+        let (mut posterior, mut ids) = (Vec::new(), Vec::new());
+        self.pattern_into(controller, epsilon, epsilon_dot, &mut posterior, &mut ids)
+            .then(|| Pattern::new(ids))
+    }
+
+    /// [`Estimator::pattern`] into `out` (sorted model ids; cleared first), with `posterior` as
+    /// scratch: allocates nothing when both have room for [`Estimator::max_models`]. False
+    /// (and `out` empty) when q is undefined.
+    pub fn pattern_into(
+        &self,
+        controller: ContactSet,
+        epsilon: f64,
+        epsilon_dot: f64,
+        posterior: &mut Vec<(u32, f64)>,
+        out: &mut Vec<u32>,
+    ) -> bool {
+        out.clear();
+        if !self.posterior_into(controller, epsilon, epsilon_dot, posterior) {
+            return false;
+        }
         let argmax = posterior
             .iter()
             .copied()
             .reduce(|best, x| if x.1 > best.1 { x } else { best })
             .map(|(id, _)| id);
         let tau = self.settings.membership_threshold;
-        let ids = posterior
-            .iter()
-            .filter(|&&(id, p)| p >= tau || Some(id) == argmax)
-            .map(|&(id, _)| id)
-            .collect();
-        Some(Pattern::new(ids))
+        out.extend(
+            posterior
+                .iter()
+                .filter(|&&(id, p)| p >= tau || Some(id) == argmax)
+                .map(|&(id, _)| id),
+        );
+        out.sort_unstable();
+        true
     }
 }
 
@@ -287,15 +373,7 @@ impl Decision {
     /// Switch(12), Switch(T12) (the current controller left out), then Keep (at a q change) or
     /// Terminate (at convergence).
     pub fn legal_actions(&self) -> impl Iterator<Item = Action> + '_ {
-        let stay = match self.kind {
-            DecisionKind::Converged => Action::Terminate,
-            DecisionKind::PatternChanged => Action::Keep,
-        };
-        ContactSet::ALL
-            .into_iter()
-            .filter(|&c| c != self.state.controller)
-            .map(Action::Switch)
-            .chain(std::iter::once(stay))
+        legal_actions(self.state.controller, self.kind)
     }
 
     /// Whether `action` is legal here.
@@ -304,11 +382,36 @@ impl Decision {
     }
 }
 
+/// The actions legal at a decision point of `kind` under `controller`, in the order greedy ties
+/// are broken in ([`Decision::legal_actions`]).
+pub fn legal_actions(controller: ContactSet, kind: DecisionKind) -> impl Iterator<Item = Action> {
+    let stay = match kind {
+        DecisionKind::Converged => Action::Terminate,
+        DecisionKind::PatternChanged => Action::Keep,
+    };
+    controller
+        .others()
+        .into_iter()
+        .map(Action::Switch)
+        .chain(std::iter::once(stay))
+}
+
 /// Follows one trial's observations and says where the decision points are.
+///
+/// It keeps q of the last probe and of the one before in buffers of its own, so that, made
+/// [`DecisionTracker::with_capacity`] of the estimator's [`Estimator::max_models`],
+/// [`DecisionTracker::step`] allocates nothing.
 #[derive(Debug, Clone, Default)]
 pub struct DecisionTracker {
-    /// The controller and q of the previous probe, `None` before the first.
-    last: Option<(ContactSet, Option<Pattern>)>,
+    /// The controller of the previous probe and whether its q was defined; `None` before the
+    /// first probe and after a switch.
+    last: Option<(ContactSet, bool)>,
+    /// q at the last probe (empty when undefined).
+    now: Vec<u32>,
+    /// q at the probe before it.
+    before: Vec<u32>,
+    /// Scratch for the posterior.
+    posterior: Vec<(u32, f64)>,
 }
 
 impl DecisionTracker {
@@ -317,36 +420,63 @@ impl DecisionTracker {
         DecisionTracker::default()
     }
 
+    /// A tracker whose steps allocate nothing for patterns of up to `models` models.
+    pub fn with_capacity(models: usize) -> DecisionTracker {
+        DecisionTracker {
+            last: None,
+            now: Vec::with_capacity(models),
+            before: Vec::with_capacity(models),
+            posterior: Vec::with_capacity(models),
+        }
+    }
+
     /// Forgets the previous probe (call at the start of every trial).
     pub fn reset(&mut self) {
         self.last = None;
     }
 
-    /// The decision point at this probe, if any (module docs).
-    pub fn observe(&mut self, estimator: &Estimator, obs: &Observation) -> Option<Decision> {
-        let q = estimator.pattern(obs.contact_set, obs.epsilon, obs.epsilon_dot);
+    /// The kind of decision point at this probe, if any (module docs); q is then
+    /// [`DecisionTracker::pattern`].
+    pub fn step(&mut self, estimator: &Estimator, obs: &Observation) -> Option<DecisionKind> {
+        std::mem::swap(&mut self.now, &mut self.before);
+        let defined = estimator.pattern_into(
+            obs.contact_set,
+            obs.epsilon,
+            obs.epsilon_dot,
+            &mut self.posterior,
+            &mut self.now,
+        );
         let previous = match self.last.take() {
-            Some((c, q)) if c == obs.contact_set => q,
-            _ => None,
+            Some((c, defined)) if c == obs.contact_set => defined,
+            _ => false,
         };
-        self.last = Some((obs.contact_set, q.clone()));
-        let state = |pattern: Pattern| State {
-            controller: obs.contact_set,
-            pattern,
-        };
+        self.last = Some((obs.contact_set, defined));
         if obs.converged {
-            return Some(Decision {
-                state: state(q.unwrap_or_default()),
-                kind: DecisionKind::Converged,
-            });
+            Some(DecisionKind::Converged)
+        } else if previous && defined && self.before != self.now {
+            Some(DecisionKind::PatternChanged)
+        } else {
+            None
         }
-        match (previous, q) {
-            (Some(before), Some(now)) if before != now => Some(Decision {
-                state: state(now),
-                kind: DecisionKind::PatternChanged,
-            }),
-            _ => None,
-        }
+    }
+
+    /// q at the last probe stepped ([`DecisionTracker::step`]): the sorted model ids; empty
+    /// when undefined.
+    pub fn pattern(&self) -> &[u32] {
+        &self.now
+    }
+
+    /// The decision point at this probe, if any (module docs): [`DecisionTracker::step`] with
+    /// its state.
+    pub fn observe(&mut self, estimator: &Estimator, obs: &Observation) -> Option<Decision> {
+        let kind = self.step(estimator, obs)?;
+        Some(Decision {
+            state: State {
+                controller: obs.contact_set,
+                pattern: Pattern::new(self.now.clone()),
+            },
+            kind,
+        })
     }
 
     /// Tells the tracker the agent switched controllers after the last probe: the next probe
@@ -359,9 +489,10 @@ impl DecisionTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{FitSettings, MergeSettings, SegmentObservations};
+    use crate::model::{FitSettings, Model, SufficientStats};
 
-    /// Two well-separated models under T12 (support 3 and 1) and one under T1.
+    /// Two well-separated models under T12 (support 3 and 1) and one under T1, each fitted to
+    /// the pooled observations of its segments (what merging would make of them).
     fn models() -> ModelSet {
         let line = |k: f64, e0: f64, jitter: f64| -> Vec<(f64, f64)> {
             (0..12)
@@ -374,23 +505,36 @@ mod tests {
                 })
                 .collect()
         };
-        let seg = |c, obs| SegmentObservations {
-            controller: c,
-            label: None,
-            observations: obs,
-        };
-        let segments = vec![
-            seg(ContactSet::T12, line(0.5, 0.1, 0.004)),
-            seg(ContactSet::T12, line(0.5, 0.1, 0.005)),
-            seg(ContactSet::T12, line(0.5, 0.1, 0.003)),
-            seg(ContactSet::T12, line(0.1, 0.9, 0.004)),
-            seg(ContactSet::T1, line(0.3, 0.3, 0.004)),
+        let groups = [
+            (
+                ContactSet::T12,
+                [
+                    line(0.5, 0.1, 0.004),
+                    line(0.5, 0.1, 0.005),
+                    line(0.5, 0.1, 0.003),
+                ]
+                .concat(),
+                3,
+            ),
+            (ContactSet::T12, line(0.1, 0.9, 0.004), 1),
+            (ContactSet::T1, line(0.3, 0.3, 0.004), 1),
         ];
-        ModelSet::build(
-            &segments,
-            &FitSettings::default(),
-            &MergeSettings::default(),
-        )
+        let mut set = ModelSet::empty();
+        for (id, (controller, observations, support)) in groups.into_iter().enumerate() {
+            let stats = SufficientStats::from_observations(&observations).unwrap();
+            let theta = FitSettings::default().fit(&stats).unwrap();
+            set.models.push(Model {
+                id: id as u32,
+                controller,
+                theta,
+                l: 1.1,
+                support,
+                labels: Default::default(),
+                stats,
+            });
+        }
+        set.validate().unwrap();
+        set
     }
 
     #[test]

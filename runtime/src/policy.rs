@@ -119,27 +119,6 @@ pub struct Provenance {
     pub counts: BTreeMap<String, u64>,
 }
 
-/// The `dataset_sha256` of [`Provenance`]: the lowercase hex sha256 of the dataset's sources as
-/// `session`, a tab, the source's sha256 (as the manifest has it), and a newline each, sorted by
-/// (session, sha256).
-pub fn dataset_sha256<'a>(sources: impl IntoIterator<Item = (&'a str, &'a str)>) -> String {
-    use sha2::{Digest, Sha256};
-    let mut pairs: Vec<(&str, &str)> = sources.into_iter().collect();
-    pairs.sort_unstable();
-    let mut hasher = Sha256::new();
-    for (session, sha) in pairs {
-        hasher.update(session.as_bytes());
-        hasher.update(b"\t");
-        hasher.update(sha.as_bytes());
-        hasher.update(b"\n");
-    }
-    hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
 /// The content of policy.json.
 ///
 /// Deserialising one validates it ([`PolicyFile::validate`]: format, version, controller
@@ -342,7 +321,7 @@ impl PolicyFile {
     }
 
     /// The JSON of the policy, checked to be a file its readers accept: no more than
-    /// `max_bytes` ([`crate::MAX_FILE_BYTES`] for [`PolicyFile::write`]), and reading back
+    /// `max_bytes` ([`crate::MAX_FILE_BYTES`] for `learn::write_policy`), and reading back
     /// through [`PolicyFile::from_json`] as exactly this policy (finite Q-values, valid models
     /// and settings). An error says why, and nothing is written.
     pub fn checked_json(&self, max_bytes: u64) -> Result<String, Error> {
@@ -364,15 +343,6 @@ impl PolicyFile {
     pub fn read(path: &Path) -> Result<PolicyFile, Error> {
         let text = crate::read_text(path)?;
         PolicyFile::from_json(&text).map_err(|e| e.at(path))
-    }
-
-    /// Writes the policy atomically (a temporary file in the same directory, then a rename),
-    /// after checking that its readers will accept it ([`PolicyFile::checked_json`]).
-    pub fn write(&self, path: &Path) -> Result<(), Error> {
-        let text = self
-            .checked_json(crate::MAX_FILE_BYTES)
-            .map_err(|e| e.at(path))?;
-        crate::write_atomic(path, text.as_bytes())
     }
 }
 
@@ -415,11 +385,12 @@ impl LearnedPolicy {
                 &empty
             }
         };
+        let estimator = Estimator::new(models, file.estimator);
         LearnedPolicy {
             first: file.first_controller,
-            estimator: Estimator::new(models, file.estimator),
+            tracker: DecisionTracker::with_capacity(estimator.max_models()),
+            estimator,
             table: file.q_table.clone().map(Arc::new),
-            tracker: DecisionTracker::new(),
             fallbacks: Fallbacks::default(),
             decisions: 0,
         }
@@ -454,13 +425,19 @@ impl Policy for LearnedPolicy {
     }
 
     fn act(&mut self, observation: &Observation) -> Action {
-        let Some(decision) = self.tracker.observe(&self.estimator, observation) else {
+        let Some(kind) = self.tracker.step(&self.estimator, observation) else {
             return Action::Keep;
         };
         self.decisions += 1;
-        let action = match self.table.as_deref().and_then(|t| t.greedy(&decision)) {
+        let controller = observation.contact_set;
+        let greedy = self
+            .table
+            .as_deref()
+            .and_then(|t| t.row_of(controller, self.tracker.pattern()))
+            .and_then(|row| row.greedy(controller, kind));
+        let action = match greedy {
             Some(a) => a,
-            None => match decision.kind {
+            None => match kind {
                 DecisionKind::PatternChanged => {
                     self.fallbacks.at_pattern_change += 1;
                     Action::Keep
@@ -486,7 +463,7 @@ impl Policy for LearnedPolicy {
 ///
 /// ```
 /// use grasp::contact::ContactSet;
-/// use learn::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
+/// use runtime::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
 ///
 /// let policy = LearnedPolicy::new(&PolicyFile::always(ContactSet::T12));
 /// let counter = FallbackCounter::new();
@@ -558,27 +535,6 @@ impl Policy for CountingPolicy<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_dataset_hash_is_the_sha256_of_the_sorted_pairs() {
-        let a = dataset_sha256([("s1", "aa"), ("s0", "bb")]);
-        assert_eq!(
-            a,
-            dataset_sha256([("s0", "bb"), ("s1", "aa")]),
-            "order does not matter"
-        );
-        assert_ne!(a, dataset_sha256([("s0", "bb")]));
-        // sha256("") for no sources.
-        assert_eq!(
-            dataset_sha256([]),
-            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
-        );
-        // sha256("s0\tbb\n") computed independently (`printf 's0\tbb\n' | sha256sum`).
-        assert_eq!(
-            dataset_sha256([("s0", "bb")]),
-            "0f20da853edc89f90db54cf281e333a327109cfe71bcb6f75c03cbba6869403b"
-        );
-    }
 
     #[test]
     fn first_controller_names_round_trip() {
@@ -780,38 +736,6 @@ mod tests {
             let e = serde_json::from_str::<PolicyFile>(&text).unwrap_err();
             assert!(e.to_string().contains(name), "{e}");
         }
-    }
-
-    #[test]
-    fn finding_13_a_policy_its_readers_would_refuse_is_not_written() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("policy.json");
-        let state: crate::state::State = "T1:".parse().unwrap();
-        for value in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
-            let mut table = QTable::new();
-            table.set(&state, Action::Terminate, value, 3);
-            let mut file = PolicyFile::always(ContactSet::T1);
-            file.q_table = Some(table);
-            let e = file.write(&path).unwrap_err().to_string();
-            assert!(
-                e.contains("policy.json") && e.contains("not finite") && e.contains("not written"),
-                "{e}"
-            );
-            assert!(!path.exists());
-        }
-        // Over the readers' size cap (here a small one): refused before writing.
-        let mut table = QTable::new();
-        table.set(&state, Action::Terminate, 0.5, 3);
-        let mut file = PolicyFile::always(ContactSet::T1);
-        file.q_table = Some(table);
-        let text = file.checked_json(crate::MAX_FILE_BYTES).unwrap();
-        let e = file
-            .checked_json(text.len() as u64 - 1)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("bytes, more than the"), "{e}");
-        file.write(&path).unwrap();
-        assert_eq!(PolicyFile::read(&path).unwrap(), file);
     }
 
     #[test]

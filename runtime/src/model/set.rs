@@ -1,7 +1,6 @@
 //! The model set — models.json: every model of the control basis with its θ, L, support and
-//! labels ([`Model`]), how it was built ([`ModelSettings`], [`ModelCounts`]), building it from
-//! segments ([`ModelSet::build`]: one fit per segment, one L per controller, merging, ids in
-//! order), and its file format (format name and version, validation, JSON, atomic writing).
+//! labels ([`Model`]), how it was built ([`ModelSettings`], [`ModelCounts`]; the building is
+//! `learn::model::build`), and its file format (format name and version, validation, JSON).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -9,8 +8,7 @@ use std::path::Path;
 use grasp::contact::ContactSet;
 use serde::{Deserialize, Serialize};
 
-use super::merge::{Candidate, merge_candidates};
-use super::{FitSettings, MergeSettings, SegmentObservations, SufficientStats, Theta};
+use super::{FitSettings, MergeSettings, SufficientStats, Theta};
 use crate::Error;
 
 /// One generative model M_πc(θ, o).
@@ -136,108 +134,19 @@ pub const MAX_ABS_K: f64 = 1e6;
 pub const MAX_EPSILON_SCALE: f64 = 1e6;
 
 impl ModelSet {
-    /// Fits a model to every segment with enough observations and merges the redundant ones.
-    pub fn build(
-        segments: &[SegmentObservations],
-        fit: &FitSettings,
-        merge: &MergeSettings,
-    ) -> ModelSet {
-        ModelSet::build_with_progress(segments, fit, merge, &crate::silent)
-    }
-
-    /// [`ModelSet::build`], reporting its progress (segments fitted, pairs compared, merges)
-    /// to `progress`.
-    pub fn build_with_progress(
-        segments: &[SegmentObservations],
-        fit: &FitSettings,
-        merge: &MergeSettings,
-        progress: crate::Report<'_>,
-    ) -> ModelSet {
-        let total = Some(segments.len() as u64);
-        progress(crate::Progress::of("segments fitted", 0, total));
-        // One model per segment.
-        let mut candidates: Vec<Candidate> = Vec::new();
-        let mut skipped = 0;
-        for (k, segment) in segments.iter().enumerate() {
-            if k % 1024 == 0 {
-                progress(crate::Progress::of("segments fitted", k as u64, total));
-            }
-            let stats = SufficientStats::from_observations(&segment.observations);
-            match stats.and_then(|s| fit.fit(&s).map(|theta| (s, theta))) {
-                Some((stats, theta)) => {
-                    let mut labels = BTreeMap::new();
-                    labels.insert(segment.label.clone().unwrap_or_default(), 1);
-                    candidates.push(Candidate {
-                        controller: segment.controller,
-                        stats,
-                        theta,
-                        support: 1,
-                        labels,
-                    });
-                }
-                None => skipped += 1,
-            }
-        }
-        let before = candidates.len();
-
-        let mut l = BTreeMap::new();
-        for c in &candidates {
-            let (lo, hi) = l
-                .entry(c.controller)
-                .or_insert((f64::INFINITY, f64::NEG_INFINITY));
-            *lo = f64::min(*lo, c.stats.epsilon_min);
-            *hi = f64::max(*hi, c.stats.epsilon_max);
-        }
-        let l: BTreeMap<ContactSet, f64> = l
-            .into_iter()
-            .map(|(c, (lo, hi))| (c, (hi - lo).max(fit.l_floor)))
-            .collect();
-
-        let merged = merge_candidates(candidates, fit, merge, progress);
-
-        let mut models: Vec<Model> = merged
-            .into_iter()
-            .map(|c| Model {
-                id: 0,
-                controller: c.controller,
-                theta: c.theta,
-                l: l[&c.controller],
-                support: c.support,
-                labels: c.labels,
-                stats: c.stats,
-            })
-            .collect();
-        models.sort_by(|a, b| {
-            a.controller
-                .cmp(&b.controller)
-                .then(b.support.cmp(&a.support))
-                .then(a.theta.epsilon0.total_cmp(&b.theta.epsilon0))
-                .then(a.theta.k.total_cmp(&b.theta.k))
-        });
-        for (i, m) in models.iter_mut().enumerate() {
-            m.id = i as u32;
-        }
+    /// A model set with no models (for policies that need none, such as "always π_T12").
+    pub fn empty() -> ModelSet {
         ModelSet {
             format: MODELS_FORMAT.to_owned(),
             version: MODELS_VERSION,
             settings: ModelSettings {
-                fit: *fit,
-                merge: *merge,
-                l,
+                fit: FitSettings::default(),
+                merge: MergeSettings::default(),
+                l: BTreeMap::new(),
             },
-            counts: ModelCounts {
-                segments: segments.len(),
-                skipped,
-                before,
-                after: models.len(),
-            },
-            models,
+            counts: ModelCounts::default(),
+            models: Vec::new(),
         }
-    }
-
-    /// A model set with no models (for policies that need none, such as "always π_T12").
-    pub fn empty() -> ModelSet {
-        ModelSet::build(&[], &FitSettings::default(), &MergeSettings::default())
     }
 
     /// The models of controller `c`.
@@ -333,14 +242,5 @@ impl ModelSet {
             max_bytes,
             |text| ModelSet::from_json(text).map(|back| back.to_json()),
         )
-    }
-
-    /// Writes models.json atomically, after checking that its readers will accept it
-    /// ([`ModelSet::checked_json`]).
-    pub fn write(&self, path: &Path) -> Result<(), Error> {
-        let text = self
-            .checked_json(crate::MAX_FILE_BYTES)
-            .map_err(|e| e.at(path))?;
-        crate::write_atomic(path, text.as_bytes())
     }
 }

@@ -9,7 +9,7 @@ use grasp::contact::ContactSet;
 use grasp::trial::Action;
 use serde::{Deserialize, Serialize};
 
-use crate::state::{Decision, State};
+use crate::state::{Decision, DecisionKind, State, StateKey, legal_actions};
 
 /// The number of action slots of a Q-table row.
 pub const ACTION_SLOTS: usize = 6;
@@ -48,6 +48,21 @@ impl Row {
     pub fn value(&self, action: Action) -> Option<f64> {
         let i = slot(action);
         (self.visits[i] > 0).then_some(self.values[i])
+    }
+
+    /// The greedy action of this row at a decision point of `kind` under `controller`, among
+    /// the legal actions that were tried, ties broken in the order of [`legal_actions`]; `None`
+    /// when no legal action was tried.
+    pub fn greedy(&self, controller: ContactSet, kind: DecisionKind) -> Option<Action> {
+        let mut best: Option<(Action, f64)> = None;
+        for a in legal_actions(controller, kind) {
+            if let Some(v) = self.value(a)
+                && best.is_none_or(|(_, b)| v > b)
+            {
+                best = Some((a, v));
+            }
+        }
+        best.map(|(a, _)| a)
     }
 }
 
@@ -110,16 +125,14 @@ impl QTable {
     /// the order of [`Decision::legal_actions`]; `None` when no legal action was tried (the state
     /// is unknown to the table).
     pub fn greedy(&self, decision: &Decision) -> Option<Action> {
-        let row = self.row(&decision.state)?;
-        let mut best: Option<(Action, f64)> = None;
-        for a in decision.legal_actions() {
-            if let Some(v) = row.value(a)
-                && best.is_none_or(|(_, b)| v > b)
-            {
-                best = Some((a, v));
-            }
-        }
-        best.map(|(a, _)| a)
+        self.row(&decision.state)?
+            .greedy(decision.state.controller, decision.kind)
+    }
+
+    /// The row of the state (`controller`, `pattern`), found without making a [`State`] (so
+    /// that a policy's step allocates nothing).
+    pub fn row_of(&self, controller: ContactSet, pattern: &[u32]) -> Option<&Row> {
+        self.rows.get(&(controller, pattern) as &dyn StateKey)
     }
 
     /// Moves Q(s, a) towards `target` with the rate n^(−ω); returns the new value.
