@@ -47,6 +47,7 @@ pub mod policy;
 pub mod qlearn;
 pub mod state;
 pub mod trial;
+pub mod wire;
 
 static_assertions::assert_impl_all!(policy::LearnedPolicy: Send, Sync);
 static_assertions::assert_impl_all!(policy::FallbackCounter: Send, Sync);
