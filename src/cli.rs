@@ -71,6 +71,21 @@ pub enum Command {
     Replay(ReplayArgs),
     /// μ0, score and ε of a contact set given as JSON (a file, or `-` for stdin).
     Quality(QualityArgs),
+    /// Run a policy on a hand over JSON lines: begin and probe lines on stdin, one answer line
+    /// each on stdout (the decision, the commands and the events to record).
+    Drive(DriveArgs),
+}
+
+/// The arguments of `graspbag drive`.
+#[derive(Debug, Args)]
+pub struct DriveArgs {
+    /// `native`, `explore`, `always:T1` … `always:T12` (or `builtin:NAME`), or a policy.json.
+    #[arg(long)]
+    pub policy: String,
+    /// The session's seed, as `simulate --seed`: each trial's random choices derive from it and
+    /// the trial id (a begin line may give its own).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// The arguments of `graspbag experiment`.

@@ -322,6 +322,17 @@ impl Driver {
         }
     }
 
+    /// An error line for the next input line, which could not be read as text (`what`): it
+    /// abandons the running trial like any other refusal.
+    pub fn refuse(&mut self, what: String) -> Reply {
+        self.lines += 1;
+        self.running = None;
+        Reply::Error(ErrorReply {
+            error: what,
+            line: self.lines,
+        })
+    }
+
     /// The answer to the next input line.
     pub fn handle(&mut self, line: &str) -> Reply {
         self.lines += 1;

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::Command;
 
+mod drive;
 mod experiment;
 mod export;
 mod fit;
@@ -36,6 +37,7 @@ pub fn run(command: &Command) -> anyhow::Result<Outcome> {
         Command::Learn(args) => learn::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Quality(args) => quality::run(args),
+        Command::Drive(args) => drive::run(args),
     }
 }
 

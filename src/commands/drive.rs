@@ -1,0 +1,134 @@
+//! `graspbag drive --policy P [--seed S]`: the hand's run time over JSON lines on stdin and
+//! stdout, one answer line per input line, flushed (docs/design.md §7; the protocol is
+//! `runtime::wire`'s). For a robot program in any language, and for tests.
+//!
+//! Exit 0 when every line was answered without an error line, 1 when some were refused (each
+//! refusal is an error line naming its line number; a summary goes to stderr), 2 when the
+//! policy cannot be loaded or stdin cannot be read.
+
+use std::io::{BufRead, Read, Write};
+
+use anyhow::Context;
+use runtime::trial::{Runtime, RuntimePolicy};
+use runtime::wire::{Driver, ErrorReply, Reply};
+
+use super::Outcome;
+use crate::cli::DriveArgs;
+
+/// The longest input line (bytes): a probe of three contacts is about 400.
+pub const MAX_LINE_BYTES: u64 = 1 << 20;
+
+/// The policy `spec` names: a built-in ("native", "explore", "always:T12", or any of them as
+/// "builtin:NAME") or a policy.json, with the controller settings it assumes.
+pub fn load_policy(spec: &str) -> anyhow::Result<Runtime<RuntimePolicy>> {
+    let name = spec.strip_prefix("builtin:").unwrap_or(spec);
+    if let Some(policy) = RuntimePolicy::by_name(name) {
+        return Ok(Runtime::new(policy));
+    }
+    if spec.starts_with("builtin:") {
+        anyhow::bail!(
+            "--policy {spec}: no such built-in policy (native, explore, always:T1, always:T2, \
+             always:12, always:T12)"
+        );
+    }
+    let file = ::learn::policy::PolicyFile::read(spec.as_ref())
+        .with_context(|| format!("--policy {spec}"))?;
+    let settings = file.controller.unwrap_or_default();
+    Ok(Runtime::with_settings(
+        RuntimePolicy::from_file(&file),
+        settings,
+    ))
+}
+
+pub fn run(args: &DriveArgs) -> anyhow::Result<Outcome> {
+    let mut driver = Driver::new(load_policy(&args.policy)?, args.seed);
+    let stdin = std::io::stdin().lock();
+    let mut stdout = std::io::stdout().lock();
+    let refused = drive(&mut driver, stdin, &mut stdout)?;
+    if refused.0 > 0 {
+        eprintln!(
+            "graspbag drive: {} of {} lines were refused (see their error lines)",
+            refused.0, refused.1
+        );
+        return Ok(Outcome::CheckFailed);
+    }
+    Ok(Outcome::Success)
+}
+
+/// Answers every line of `input` on `output`, flushing each; returns (lines refused, lines).
+fn drive(
+    driver: &mut Driver,
+    mut input: impl BufRead,
+    output: &mut impl Write,
+) -> anyhow::Result<(u64, u64)> {
+    let (mut refused, mut lines) = (0, 0);
+    let mut buf = Vec::new();
+    loop {
+        buf.clear();
+        let n = (&mut input)
+            .take(MAX_LINE_BYTES + 1)
+            .read_until(b'\n', &mut buf)
+            .context("reading stdin")?;
+        if n == 0 {
+            break;
+        }
+        lines += 1;
+        let reply = if buf.len() as u64 > MAX_LINE_BYTES && buf.last() != Some(&b'\n') {
+            // Skip the rest of the line without holding it.
+            loop {
+                let chunk = input.fill_buf().context("reading stdin")?;
+                if chunk.is_empty() {
+                    break;
+                }
+                match chunk.iter().position(|&b| b == b'\n') {
+                    Some(i) => {
+                        input.consume(i + 1);
+                        break;
+                    }
+                    None => {
+                        let len = chunk.len();
+                        input.consume(len);
+                    }
+                }
+            }
+            driver.refuse(format!("a line longer than {MAX_LINE_BYTES} bytes"))
+        } else {
+            match std::str::from_utf8(&buf) {
+                Ok(text) => driver.handle(text.trim_end_matches(['\n', '\r'])),
+                Err(_) => driver.refuse("a line that is not UTF-8".into()),
+            }
+        };
+        if matches!(reply, Reply::Error(ErrorReply { .. })) {
+            refused += 1;
+        }
+        serde_json::to_writer(&mut *output, &reply).context("writing stdout")?;
+        output.write_all(b"\n").context("writing stdout")?;
+        output.flush().context("writing stdout")?;
+    }
+    Ok((refused, lines))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_and_binary_lines_are_refused_by_number_and_the_next_line_is_read() {
+        let mut driver = Driver::new(load_policy("native").unwrap(), 0);
+        let mut input = vec![b'x'; MAX_LINE_BYTES as usize + 10];
+        input.extend_from_slice(b"\n\xff\xfe\n{\"begin\": {\"trial_id\": 1}}\n");
+        let mut out = Vec::new();
+        let (refused, lines) = drive(&mut driver, &input[..], &mut out).unwrap();
+        assert_eq!((refused, lines), (2, 3));
+        let text = String::from_utf8(out).unwrap();
+        let answers: Vec<&str> = text.lines().collect();
+        assert_eq!(answers.len(), 3);
+        assert!(answers[0].contains("longer than") && answers[0].contains("\"line\":1"));
+        assert!(answers[1].contains("not UTF-8") && answers[1].contains("\"line\":2"));
+        assert!(
+            answers[2].contains("\"first_controller\""),
+            "{}",
+            answers[2]
+        );
+    }
+}
