@@ -21,6 +21,7 @@ mod policy;
 #[allow(dead_code)]
 mod recordings;
 mod replay;
+mod runtime;
 mod study;
 mod support;
 mod trial_log;
