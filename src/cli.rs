@@ -71,6 +71,12 @@ pub enum Command {
     Replay(ReplayArgs),
     /// μ0, score and ε of a contact set given as JSON (a file, or `-` for stdin).
     Quality(QualityArgs),
+    /// Check that recordings follow the messages and the recording protocol (docs/design.md §2,
+    /// §2a): event order, probe indices, every finger, unit outward normals, monotonic stamps,
+    /// the metadata record, CONVERGED only where |ε̇| < δ, ENDED's fields. Lists each violation
+    /// with its trial and probe, what was expected and what was found; exit 1 when there is
+    /// any, 2 when a recording cannot be read.
+    Conform(ConformArgs),
 }
 
 /// The arguments of `graspbag experiment`.
@@ -158,6 +164,33 @@ pub struct IngestArgs {
     pub strict: bool,
     #[command(flatten)]
     pub topics: TopicArgs,
+}
+
+/// The arguments of `graspbag conform`.
+#[derive(Debug, Args)]
+pub struct ConformArgs {
+    /// Bare .mcap files or rosbag2 directories.
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// δ of the convergence check (default: the metadata record's controller.delta, else 1e-2).
+    #[arg(long, value_parser = positive_real)]
+    pub delta: Option<f64>,
+    /// Violations listed per kind and recording (the counts are always complete).
+    #[arg(long, default_value_t = 20)]
+    pub max_per_kind: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+}
+
+/// A finite positive number.
+fn positive_real(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("{s:?} is not a finite positive number")),
+    }
 }
 
 /// The arguments of `graspbag fit`.

@@ -255,7 +255,7 @@ pub fn to_contact(c: &ContactMsg) -> Option<Contact> {
 /// The trial's controller events as the log's rules take them (docs/design.md §4, through
 /// [`grasp::log`]): sorted by (probe_index, log time); one with an unknown event code or contact
 /// set is dropped with a warning.
-fn controller_events(
+pub(crate) fn controller_events(
     trial_id: u32,
     controller: &mut [(u64, ControllerMsg)],
     warnings: &mut Vec<String>,
@@ -405,41 +405,64 @@ fn assemble_trial(
     }
 }
 
-/// ENDED's μ0 and score as the trial row takes them, checked against §3: μ0 is NaN (not
-/// computed), +inf (infinite), or in [0, 1e3]; the score is NaN or in [0, 1], and when μ0 is
-/// known it is max(0, 1 − μ0). A μ0 outside that is a warning naming the trial, and is taken as
-/// not computed (μ0 and score NaN, "unknown": the final grasp is then scored from its measured
-/// contacts, as for any ENDED without μ0); so is a score outside [0, 1]. A score that disagrees
-/// with a valid μ0 is replaced by max(0, 1 − μ0), with a warning.
-fn logged_quality(trial_id: u32, ended: &TrialMsg, warnings: &mut Vec<String>) -> (Real, Real) {
-    let (mu0, score) = (ended.mu0, ended.score);
+/// What is wrong with an ENDED event's μ0 and score against §3 ([`quality_problem`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum QualityProblem {
+    /// μ0 is neither NaN (not computed), +inf (infinite), nor in [0, 1e3].
+    Mu0Out,
+    /// The score is neither NaN nor in [0, 1].
+    ScoreOut,
+    /// μ0 is known and the score is not max(0, 1 − μ0) (within 1e-12): the score it should be.
+    ScoreMismatch {
+        /// max(0, 1 − μ0).
+        derived: Real,
+    },
+}
+
+/// Checks an ENDED event's μ0 and score against §3 (the one check, for ingest and conform):
+/// μ0 is NaN (not computed), +inf (infinite), or in [0, 1e3]; the score is NaN or in [0, 1];
+/// when μ0 is known the score is max(0, 1 − μ0) within 1e-12. A NaN μ0 beside a score passes
+/// (ingest then measures μ0 from the final grasp).
+pub fn quality_problem(mu0: Real, score: Real) -> Option<QualityProblem> {
     let mu0_ok = mu0.is_nan() || mu0 == Real::INFINITY || (0.0..=MU_INFINITE).contains(&mu0);
-    let score_ok = score.is_nan() || (0.0..=1.0).contains(&score);
-    if !mu0_ok || !score_ok {
-        let what = if mu0_ok {
-            format!("a score of {score:e} outside [0, 1]")
-        } else {
-            format!("a μ0 of {mu0:e} outside [0, 1e3] ∪ {{+inf}}")
-        };
-        warnings.push(format!(
-            "trial {trial_id}: ENDED carries {what} (docs/design.md §3); μ0 and score taken as unknown"
-        ));
-        return (Real::NAN, Real::NAN);
+    if !mu0_ok {
+        return Some(QualityProblem::Mu0Out);
+    }
+    if !(score.is_nan() || (0.0..=1.0).contains(&score)) {
+        return Some(QualityProblem::ScoreOut);
     }
     if mu0.is_nan() {
-        return (mu0, score);
+        return None;
     }
     let derived = grasp::mu0::score((mu0 != Real::INFINITY).then_some(mu0));
     // NaN (a score not computed beside a known μ0) is not close either.
     let close = (score - derived).abs() <= 1e-12;
-    if !close {
-        warnings.push(format!(
-            "trial {trial_id}: ENDED's score {score} is not max(0, 1 − μ0) = {derived} for its μ0 \
-             {mu0}; the score is taken as {derived}"
-        ));
-        return (mu0, derived);
-    }
-    (mu0, score)
+    (!close).then_some(QualityProblem::ScoreMismatch { derived })
+}
+
+/// ENDED's μ0 and score as the trial row takes them, checked by [`quality_problem`]. A μ0 or
+/// a score out of range is a warning naming the trial, and both are taken as not computed (μ0
+/// and score NaN, "unknown": the final grasp is then scored from its measured contacts, as for
+/// any ENDED without μ0). A score that disagrees with a valid μ0 is replaced by
+/// max(0, 1 − μ0), with a warning.
+fn logged_quality(trial_id: u32, ended: &TrialMsg, warnings: &mut Vec<String>) -> (Real, Real) {
+    let (mu0, score) = (ended.mu0, ended.score);
+    let what = match quality_problem(mu0, score) {
+        None => return (mu0, score),
+        Some(QualityProblem::ScoreMismatch { derived }) => {
+            warnings.push(format!(
+                "trial {trial_id}: ENDED's score {score} is not max(0, 1 − μ0) = {derived} for its μ0 \
+                 {mu0}; the score is taken as {derived}"
+            ));
+            return (mu0, derived);
+        }
+        Some(QualityProblem::Mu0Out) => format!("a μ0 of {mu0:e} outside [0, 1e3] ∪ {{+inf}}"),
+        Some(QualityProblem::ScoreOut) => format!("a score of {score:e} outside [0, 1]"),
+    };
+    warnings.push(format!(
+        "trial {trial_id}: ENDED carries {what} (docs/design.md §3); μ0 and score taken as unknown"
+    ));
+    (Real::NAN, Real::NAN)
 }
 
 /// The final grasp (§2a): the contacts of the last ACTIVATED contact set at the trial's last probe.

@@ -49,6 +49,7 @@
 #![deny(missing_docs)]
 
 mod assemble;
+pub mod conform;
 mod dataset;
 mod error;
 mod events;

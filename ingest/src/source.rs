@@ -151,10 +151,14 @@ pub struct Recording {
     pub payload_bytes: u64,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
-enum Topic {
+/// One of the three topics of the recording protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub(crate) enum Topic {
+    /// TactileProbe.
     Probe,
+    /// ControllerEvent.
     Controller,
+    /// TrialEvent.
     Trial,
 }
 
@@ -337,7 +341,7 @@ fn metadata_json(record: &BTreeMap<String, String>) -> serde_json::Value {
 
 /// A 64-bit hash of a payload (FNV-1a over 8-byte words, then a final mix): only to bucket
 /// payloads for the exact comparison of [`Seen`], so it needs to be fast, not strong.
-fn payload_hash(topic: Topic, data: &[u8]) -> u64 {
+pub(crate) fn payload_hash(topic: Topic, data: &[u8]) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64 ^ topic as u64;
     let mut words = data.chunks_exact(8);
     for w in &mut words {
@@ -375,7 +379,7 @@ impl std::hash::Hasher for PassThrough {
 /// their [`payload_hash`] and compared byte for byte. The topic is part of the hash, so equal
 /// payloads on two topics are not repeats.
 #[derive(Default)]
-struct Seen {
+pub(crate) struct Seen {
     arena: Vec<u8>,
     /// hash → (offset, length) of the first payload with that hash.
     first: HashMap<u64, (usize, usize), std::hash::BuildHasherDefault<PassThrough>>,
@@ -384,13 +388,13 @@ struct Seen {
 }
 
 impl Seen {
-    fn contains(&self, hash: u64, data: &[u8]) -> bool {
+    pub(crate) fn contains(&self, hash: u64, data: &[u8]) -> bool {
         let is = |&(at, len): &(usize, usize)| &self.arena[at..at + len] == data;
         self.first.get(&hash).is_some_and(is)
             || self.more.get(&hash).is_some_and(|v| v.iter().any(is))
     }
 
-    fn insert(&mut self, hash: u64, data: &[u8]) {
+    pub(crate) fn insert(&mut self, hash: u64, data: &[u8]) {
         let span = (self.arena.len(), data.len());
         self.arena.extend_from_slice(data);
         match self.first.entry(hash) {
@@ -404,131 +408,237 @@ impl Seen {
     }
 }
 
+/// One item of a recording's protocol topics, in the reader's order (log time).
+pub(crate) enum Item {
+    /// A message of one of the three topics, not yet decoded.
+    Message(RawMessage),
+    /// Damage, as a stretch of log time.
+    Damage(Damage),
+    /// A warning that is not damage (a summary the reader could not use, extra schema fields).
+    Warning(String),
+}
+
+/// A message of one of the three topics as read: its payload and how to decode it.
+pub(crate) struct RawMessage {
+    /// Which of the three topics.
+    pub topic: Topic,
+    /// MCAP log time (ns).
+    pub log_time: u64,
+    /// The CDR payload.
+    pub data: Vec<u8>,
+    decoder: Arc<Decoder>,
+    channel: Arc<bag::ChannelInfo>,
+    file: Arc<Path>,
+    offset: u64,
+}
+
+impl RawMessage {
+    /// The message decoded, or the damage (at its log time) that it does not decode, naming
+    /// where it is within the recording `path`.
+    pub fn decode(&self, path: &Path) -> Result<EventBody, Damage> {
+        self.decoder.decode(&self.data).map_err(|e| Damage {
+            start: self.log_time,
+            end: self.log_time,
+            what: format!(
+                "{}at byte {}: topic {} (type {}): message at log time {} does not decode: {e}",
+                file_within(path, &self.file),
+                self.offset,
+                self.channel.topic,
+                self.channel.type_name,
+                self.log_time,
+            ),
+        })
+    }
+}
+
+/// The three topics of a recording, read one message at a time (the one reader of ingest and
+/// conform): the topics checked, decoders planned once per channel, damage turned into
+/// stretches of log time (module docs).
+pub(crate) struct Messages {
+    path: PathBuf,
+    reader: BagReader,
+    wanted: [(String, Topic); 3],
+    decoders: HashMap<(usize, u16), Arc<Decoder>>,
+    warned_extra: HashSet<String>,
+    last_time: Option<u64>,
+    /// A message held back while the warning its channel raised is handed out first.
+    pending: Option<RawMessage>,
+}
+
+impl Messages {
+    /// Opens the recording and checks its topics.
+    pub fn open(path: &Path, options: &IngestOptions) -> Result<Messages, Error> {
+        let wanted = [
+            (options.topics.probe.clone(), Topic::Probe),
+            (options.topics.controller.clone(), Topic::Controller),
+            (options.topics.trial.clone(), Topic::Trial),
+        ];
+        let reader = BagReader::open(
+            path,
+            ReadOptions::default().with_topics(wanted.iter().map(|(t, _)| t.clone())),
+        )
+        .map_err(|source| Error::Read { source })?;
+        let info = reader.info();
+        if !info
+            .topics
+            .iter()
+            .any(|t| wanted.iter().any(|(w, _)| *w == t.name))
+        {
+            return Err(Error::NoTopics {
+                path: path.to_owned(),
+                probe: options.topics.probe.clone(),
+                controller: options.topics.controller.clone(),
+                trial: options.topics.trial.clone(),
+                found: info
+                    .topics
+                    .iter()
+                    .map(|t| format!("{} ({})", t.name, t.type_name))
+                    .collect(),
+            });
+        }
+        // A topic named other than the protocol's default is one the user asked for: it must be
+        // in the recording (a typo must not read as a recording without that topic). A topic
+        // that is there with no message on it is no error.
+        if let Some((topic, found)) = options.topics.first_missing(&info.topics) {
+            return Err(Error::NoSuchTopic {
+                path: path.to_owned(),
+                topic,
+                found,
+            });
+        }
+        Ok(Messages {
+            path: path.to_owned(),
+            reader,
+            wanted,
+            decoders: HashMap::new(),
+            warned_extra: HashSet::new(),
+            last_time: None,
+            pending: None,
+        })
+    }
+
+    /// The recording's `graspbag` Metadata record, as stored (each value JSON text).
+    pub fn metadata_record(&self) -> Option<&BTreeMap<String, String>> {
+        self.reader.info().graspbag_metadata()
+    }
+
+    /// The three topics' names, in the order probe, controller, trial.
+    pub fn topic_names(&self) -> Vec<String> {
+        self.wanted.iter().map(|(t, _)| t.clone()).collect()
+    }
+
+    /// The next item; `None` at the end.
+    pub fn next_item(&mut self) -> Result<Option<Item>, Error> {
+        if let Some(m) = self.pending.take() {
+            return Ok(Some(Item::Message(m)));
+        }
+        loop {
+            let Some(item) = self.reader.next() else {
+                return Ok(None);
+            };
+            match item.map_err(|source| Error::Read { source })? {
+                bag::Event::Message(m) => {
+                    let Some(&(_, topic)) = self.wanted.iter().find(|(w, _)| *w == m.topic())
+                    else {
+                        continue;
+                    };
+                    self.last_time = Some(self.last_time.map_or(m.log_time, |t| t.max(m.log_time)));
+                    let key = (m.channel.file_index, m.channel.channel_id);
+                    let mut warning = None;
+                    let decoder = match self.decoders.get(&key) {
+                        Some(d) => d.clone(),
+                        None => {
+                            let d = Arc::new(plan(&self.path, topic, &m.channel)?);
+                            if !d.extra_fields().is_empty()
+                                && self.warned_extra.insert(m.topic().to_owned())
+                            {
+                                warning = Some(format!(
+                                    "topic {} (type {}): the schema has fields ingest does not use, ignored: {}",
+                                    m.topic(),
+                                    m.type_name(),
+                                    d.extra_fields().join(", ")
+                                ));
+                            }
+                            self.decoders.insert(key, d.clone());
+                            d
+                        }
+                    };
+                    let bag::BagMessage {
+                        channel,
+                        log_time,
+                        data,
+                        file,
+                        offset,
+                        ..
+                    } = m;
+                    let raw = RawMessage {
+                        topic,
+                        log_time,
+                        data,
+                        decoder,
+                        channel,
+                        file,
+                        offset,
+                    };
+                    // The warning goes first: the message comes back at the next call.
+                    if let Some(w) = warning {
+                        self.pending = Some(raw);
+                        return Ok(Some(Item::Warning(w)));
+                    }
+                    return Ok(Some(Item::Message(raw)));
+                }
+                bag::Event::Problem(p) => {
+                    let what = p.within(&self.path).to_string();
+                    let range = match p.kind {
+                        ProblemKind::BadSummary { .. } | ProblemKind::SummaryCut => {
+                            return Ok(Some(Item::Warning(what)));
+                        }
+                        ProblemKind::Truncated { .. } | ProblemKind::NoFooter => {
+                            p.time_range.unwrap_or((
+                                self.last_time.map_or(0, |t| t.saturating_add(1)),
+                                u64::MAX,
+                            ))
+                        }
+                        _ => p.time_range.unwrap_or((0, u64::MAX)),
+                    };
+                    return Ok(Some(Item::Damage(Damage {
+                        start: range.0,
+                        end: range.1,
+                        what,
+                    })));
+                }
+            }
+        }
+    }
+}
+
 /// Reads the three topics of a recording.
 pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
-    let wanted = [
-        (options.topics.probe.as_str(), Topic::Probe),
-        (options.topics.controller.as_str(), Topic::Controller),
-        (options.topics.trial.as_str(), Topic::Trial),
-    ];
-    let read_err = |source| Error::Read { source };
-    let reader = BagReader::open(
-        path,
-        ReadOptions::default().with_topics(wanted.iter().map(|(t, _)| t.to_string())),
-    )
-    .map_err(read_err)?;
-    let info = reader.info();
-    if !info
-        .topics
-        .iter()
-        .any(|t| wanted.iter().any(|(w, _)| *w == t.name))
-    {
-        return Err(Error::NoTopics {
-            path: path.to_owned(),
-            probe: options.topics.probe.clone(),
-            controller: options.topics.controller.clone(),
-            trial: options.topics.trial.clone(),
-            found: info
-                .topics
-                .iter()
-                .map(|t| format!("{} ({})", t.name, t.type_name))
-                .collect(),
-        });
-    }
-    // A topic named other than the protocol's default is one the user asked for: it must be
-    // in the recording (a typo must not read as a recording without that topic). A topic that
-    // is there with no message on it is no error.
-    if let Some((topic, found)) = options.topics.first_missing(&info.topics) {
-        return Err(Error::NoSuchTopic {
-            path: path.to_owned(),
-            topic,
-            found,
-        });
-    }
+    let mut messages = Messages::open(path, options)?;
     let mut rec = Recording {
-        metadata: info.graspbag_metadata().map(metadata_json),
+        metadata: messages.metadata_record().map(metadata_json),
         ..Recording::default()
     };
-
-    let mut decoders: HashMap<(usize, u16), Arc<Decoder>> = HashMap::new();
-    let mut warned_extra: HashSet<String> = HashSet::new();
     let mut seen = Seen::default();
-    let mut last_time: Option<u64> = None;
-    for item in reader {
-        match item.map_err(read_err)? {
-            bag::Event::Message(m) => {
-                let Some(&(_, topic)) = wanted.iter().find(|(w, _)| *w == m.topic()) else {
-                    continue;
-                };
-                last_time = Some(last_time.map_or(m.log_time, |t| t.max(m.log_time)));
+    while let Some(item) = messages.next_item()? {
+        match item {
+            Item::Message(m) => {
                 rec.payload_bytes += m.data.len() as u64;
-                let key = (m.channel.file_index, m.channel.channel_id);
-                let decoder = match decoders.get(&key) {
-                    Some(d) => d.clone(),
-                    None => {
-                        let d = Arc::new(plan(path, topic, &m.channel)?);
-                        if !d.extra_fields().is_empty() && warned_extra.insert(m.topic().to_owned())
-                        {
-                            rec.warnings.push(format!(
-                                "topic {} (type {}): the schema has fields ingest does not use, ignored: {}",
-                                m.topic(),
-                                m.type_name(),
-                                d.extra_fields().join(", ")
-                            ));
-                        }
-                        decoders.insert(key, d.clone());
-                        d
-                    }
-                };
-                let hash = payload_hash(topic, &m.data);
+                let hash = payload_hash(m.topic, &m.data);
                 if seen.contains(hash, &m.data) {
                     continue;
                 }
-                let decoded = decoder.decode(&m.data);
-                let bag::BagMessage {
-                    channel,
-                    log_time,
-                    data,
-                    file,
-                    offset,
-                    ..
-                } = m;
-                seen.insert(hash, &data);
-                match decoded {
-                    Ok(body) => rec.events.push(Event { log_time, body }),
-                    Err(e) => {
-                        let what = format!(
-                            "{}at byte {offset}: topic {} (type {}): message at log time {log_time} does not decode: {e}",
-                            file_within(path, &file),
-                            channel.topic,
-                            channel.type_name,
-                        );
-                        rec.damage.push(Damage {
-                            start: log_time,
-                            end: log_time,
-                            what,
-                        });
-                    }
+                seen.insert(hash, &m.data);
+                match m.decode(path) {
+                    Ok(body) => rec.events.push(Event {
+                        log_time: m.log_time,
+                        body,
+                    }),
+                    Err(d) => rec.damage.push(d),
                 }
             }
-            bag::Event::Problem(p) => {
-                let what = p.within(path).to_string();
-                let range = match p.kind {
-                    ProblemKind::BadSummary { .. } | ProblemKind::SummaryCut => {
-                        rec.warnings.push(what);
-                        continue;
-                    }
-                    ProblemKind::Truncated { .. } | ProblemKind::NoFooter => p
-                        .time_range
-                        .unwrap_or((last_time.map_or(0, |t| t.saturating_add(1)), u64::MAX)),
-                    _ => p.time_range.unwrap_or((0, u64::MAX)),
-                };
-                rec.damage.push(Damage {
-                    start: range.0,
-                    end: range.1,
-                    what,
-                });
-            }
+            Item::Damage(d) => rec.damage.push(d),
+            Item::Warning(w) => rec.warnings.push(w),
         }
     }
     for d in &rec.damage {
@@ -537,7 +647,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     if rec.events.is_empty() {
         return Err(Error::NothingDecoded {
             path: path.to_owned(),
-            topics: wanted.iter().map(|(t, _)| t.to_string()).collect(),
+            topics: messages.topic_names(),
             first_problem: rec.warnings.first().cloned(),
         });
     }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::Command;
 
+mod conform;
 mod experiment;
 mod export;
 mod fit;
@@ -20,7 +21,7 @@ mod simulate;
 pub enum Outcome {
     /// Everything ran and every check held.
     Success,
-    /// A check failed (`replay --require`): exit 1.
+    /// A check failed (`replay --require`, `conform`): exit 1.
     CheckFailed,
 }
 
@@ -36,6 +37,7 @@ pub fn run(command: &Command) -> anyhow::Result<Outcome> {
         Command::Learn(args) => learn::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Quality(args) => quality::run(args),
+        Command::Conform(args) => conform::run(args),
     }
 }
 
