@@ -476,6 +476,8 @@ struct TrialRun {
     seen: Seen,
     repeats: u64,
     cut: u64,
+    /// An ENDED has been taken in.
+    ended: bool,
 }
 
 /// What the stream is in the middle of.
@@ -530,15 +532,20 @@ impl Checker {
     /// Takes in the next message (its topic, log time and payload, for dropping exact repeats).
     pub(crate) fn push(&mut self, topic: Topic, log_time: u64, data: &[u8], body: EventBody) {
         let id = body.trial_id();
-        if self.run.as_ref().is_some_and(|r| r.trial_id() != id) {
+        let is_started = matches!(&body, EventBody::Trial(t) if t.kind == Ok(TrialKind::Started));
+        // Another trial's message ends the run; so does a STARTED after an ENDED (an id used
+        // again).
+        let ends_run = |r: &Run| match r {
+            Run::Trial(t) if t.trial_id == id => is_started && t.ended,
+            r => r.trial_id() != id,
+        };
+        if self.run.as_ref().is_some_and(ends_run) {
             self.close(Some(format!(
                 "trial {id}'s {} at log time {log_time}",
                 describe(&body)
             )));
         }
         if self.run.is_none() {
-            let is_started =
-                matches!(&body, EventBody::Trial(t) if t.kind == Ok(TrialKind::Started));
             match self.closed.get(&id) {
                 Some(&ended) if !is_started => {
                     let (kind, expected) = if ended {
@@ -594,6 +601,7 @@ impl Checker {
             return;
         }
         run.seen.insert(hash, data);
+        run.ended |= matches!(&body, EventBody::Trial(t) if t.kind == Ok(TrialKind::Ended));
         if let EventBody::Probe(p) = &body {
             self.probes += 1;
             if let Some((stamp, trial, probe)) = self.last_stamp

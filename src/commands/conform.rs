@@ -129,14 +129,14 @@ fn write_table(
             }
         }
     }
+    let recordings = match reports.len() {
+        1 => "1 recording".to_owned(),
+        n => format!("{n} recordings"),
+    };
     if total == 0 {
-        writeln!(
-            out,
-            "conforms: no violations in {} recordings",
-            reports.len()
-        )?;
+        writeln!(out, "conforms: no violations in {recordings}")?;
     } else {
-        writeln!(out, "{total} violations in {} recordings:", reports.len())?;
+        writeln!(out, "{total} violations in {recordings}:")?;
         for (k, n) in counts {
             writeln!(out, "  {:<25}  {n:>8}  {}", k.name(), k.what())?;
         }

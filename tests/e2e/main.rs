@@ -9,6 +9,7 @@
 #![allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
 
 mod cli;
+mod conform;
 mod dataset;
 mod export;
 mod figures;
