@@ -71,11 +71,12 @@ pub enum Command {
     Replay(ReplayArgs),
     /// μ0, score and ε of a contact set given as JSON (a file, or `-` for stdin).
     Quality(QualityArgs),
-    /// Check that recordings follow the messages and the recording protocol (docs/design.md §2,
-    /// §2a): event order, probe indices, every finger, unit outward normals, monotonic stamps,
-    /// the metadata record, CONVERGED only where |ε̇| < δ, ENDED's fields. Lists each violation
-    /// with its trial and probe, what was expected and what was found; exit 1 when there is
-    /// any, 2 when a recording cannot be read.
+    /// Check that recordings follow the messages and the recording protocol, naming each violation.
+    ///
+    /// The checks of docs/design.md §2 and §2a: event order, probe indices, every finger, unit
+    /// outward normals, monotonic stamps, the metadata record, CONVERGED only where |ε̇| < δ,
+    /// ENDED's fields. Lists each violation with its trial and probe, what was expected and what
+    /// was found; exit 1 when there is any, 2 when a recording cannot be read.
     Conform(ConformArgs),
 }
 
