@@ -63,6 +63,7 @@
 //! - **Reading**: damage the reader reports (`damage`) and messages that do not decode
 //!   (`undecodable`); a summary the reader could not use is a note.
 
+use std::collections::btree_map::Entry;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -818,14 +819,7 @@ pub(crate) fn check_trial(
                 n_probes += 1;
                 let k = p.probe_index;
                 let next_probe = last_probe.map_or(0, |p| p + 1);
-                if probes.contains_key(&k) {
-                    v(
-                        Kind::ProbeTwice,
-                        Some(k),
-                        "one probe per probe_index (§2a, §4)".into(),
-                        format!("a second, different probe {k} at log time {log_time}"),
-                    );
-                } else {
+                if let Entry::Vacant(slot) = probes.entry(k) {
                     if k > next_probe {
                         v(
                             Kind::ProbeIndexGap,
@@ -841,7 +835,14 @@ pub(crate) fn check_trial(
                             format!("probe {k}"),
                         );
                     }
-                    probes.insert(k, p);
+                    slot.insert(p);
+                } else {
+                    v(
+                        Kind::ProbeTwice,
+                        Some(k),
+                        "one probe per probe_index (§2a, §4)".into(),
+                        format!("a second, different probe {k} at log time {log_time}"),
+                    );
                 }
                 for (kind, found) in probe_problems(p, object) {
                     v(kind, Some(k), kind_expectation(kind), found);
@@ -922,7 +923,9 @@ pub(crate) fn check_trial(
         let Some(o) = observations.get(&k) else {
             continue;
         };
-        if !(o.epsilon_dot.abs() < settings.delta) {
+        // NaN is not below δ either.
+        let below = o.epsilon_dot.abs() < settings.delta;
+        if !below {
             v(
                 Kind::ConvergedAboveDelta,
                 Some(k),
@@ -1113,7 +1116,7 @@ pub(crate) fn probe_problems(p: &ProbeMsg, object: Option<&ObjectMsg>) -> Vec<(K
         if c.in_contact {
             if !n.iter().all(|x| x.is_finite()) {
                 out.push((Kind::NormalNotFinite, format!("{name}: normal {n:?}")));
-            } else if !((length - 1.0).abs() <= NORMAL_TOLERANCE) {
+            } else if (length - 1.0).abs() > NORMAL_TOLERANCE {
                 out.push((
                     Kind::NormalNotUnit,
                     format!("{name}: normal {n:?} of length {length}"),
@@ -1122,7 +1125,7 @@ pub(crate) fn probe_problems(p: &ProbeMsg, object: Option<&ObjectMsg>) -> Vec<(K
                 && c.position.iter().all(|x| x.is_finite())
             {
                 let outward: Real = (0..3).map(|i| n[i] * (c.position[i] - centre[i])).sum();
-                if !(outward > 0.0) {
+                if outward <= 0.0 {
                     out.push((
                         Kind::NormalInward,
                         format!(

@@ -75,7 +75,7 @@ fn what_the_project_writes_conforms() {
         assert_eq!(r["notes"], serde_json::json!([]), "{r:#}");
     }
     // The table says so too.
-    let out = run(["conform", &args[0]]);
+    let out = run(["conform", args[0]]);
     assert_eq!(out.status.code(), Some(0));
     assert!(
         stdout(&out).contains("conforms: no violations in 1 recording\n"),
