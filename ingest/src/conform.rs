@@ -24,7 +24,7 @@
 //!
 //! Which controller is active where, and the observation at a converged probe, come from the
 //! one readback of §2a, [`grasp::log`]; μ0 and score are held to ingest's check
-//! ([`crate::assemble::quality_problem`]). The checks, by [`Kind`]:
+//! (`assemble.rs`'s `quality_problem`). The checks, by [`Kind`]:
 //!
 //! - **Order** (§2a, in log-time order within a trial): STARTED first (`no_started`,
 //!   `before_started`), once (`started_twice`: also across the recording, ids being unique);

@@ -44,6 +44,8 @@
 //! damaged chunk, a §2 message that does not decode) into an error; other warnings (a dropped
 //! event, extra schema fields) stay warnings.
 //!
+//! [`conform`] checks a recording against §2 and §2a as it streams (`graspbag conform`).
+//!
 //! Throughput: `cargo bench -p ingest --bench ingest`; the figures are in docs/results.md.
 
 #![deny(missing_docs)]

@@ -1,5 +1,8 @@
 //! One recording: its identity (session, size, sha256) and its decoded events.
 //!
+//! [`Messages`] is the one reader of the three topics, one message at a time: [`read`] collects
+//! a recording's events for ingest, and `conform` checks them as they stream.
+//!
 //! Reading asks the reader for the three topics only: other topics are never decoded, and a
 //! chunk whose message indexes show none of them is not even decompressed. Decoding is planned
 //! once per channel from its schema (a schema with extra fields decodes, with one warning per
