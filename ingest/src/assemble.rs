@@ -255,7 +255,7 @@ pub fn to_contact(c: &ContactMsg) -> Option<Contact> {
 /// The trial's controller events as the log's rules take them (docs/design.md §4, through
 /// [`grasp::log`]): sorted by (probe_index, log time); one with an unknown event code or contact
 /// set is dropped with a warning.
-pub(crate) fn controller_events(
+fn controller_events(
     trial_id: u32,
     controller: &mut [(u64, ControllerMsg)],
     warnings: &mut Vec<String>,

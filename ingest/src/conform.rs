@@ -264,7 +264,8 @@ impl ConformReport {
 
 /// Checks one recording (a rosbag2 directory or a bare .mcap file). An error only when it
 /// cannot be read at all (not a recording, none of the topics, a schema that lacks a field
-/// the protocol needs): exit 2; everything else is a violation in the report.
+/// the protocol needs, not one protocol message that decodes): exit 2; everything else is a
+/// violation in the report.
 pub fn conform(path: &Path, options: &ConformOptions) -> Result<ConformReport, Error> {
     let ingest_options = IngestOptions::default().with_topics(options.topics.clone());
     let mut messages = Messages::open(path, &ingest_options)?;
@@ -278,27 +279,46 @@ pub fn conform(path: &Path, options: &ConformOptions) -> Result<ConformReport, E
     let ell = meta.ell.unwrap_or(ELL);
     let mut checker = Checker::new(Settings { delta, ell }, sink);
     checker.notes.extend(meta.notes);
+    let mut decoded = 0u64;
+    let mut first_problem = None;
     while let Some(item) = messages.next_item()? {
         match item {
             Item::Message(m) => match m.decode(path) {
-                Ok(body) => checker.push(m.topic, m.log_time, &m.data, body),
-                Err(d) => checker.sink.push(Violation::new(
-                    Kind::Undecodable,
-                    None,
-                    None,
-                    "a message that decodes",
-                    d.what,
-                )),
+                Ok(body) => {
+                    decoded += 1;
+                    checker.push(m.topic, m.log_time, &m.data, body);
+                }
+                Err(d) => {
+                    first_problem.get_or_insert_with(|| d.what.clone());
+                    checker.sink.push(Violation::new(
+                        Kind::Undecodable,
+                        None,
+                        None,
+                        "a message that decodes",
+                        d.what,
+                    ));
+                }
             },
-            Item::Damage(d) => checker.sink.push(Violation::new(
-                Kind::Damage,
-                None,
-                None,
-                "a whole recording",
-                d.what,
-            )),
+            Item::Damage(d) => {
+                first_problem.get_or_insert_with(|| d.what.clone());
+                checker.sink.push(Violation::new(
+                    Kind::Damage,
+                    None,
+                    None,
+                    "a whole recording",
+                    d.what,
+                ));
+            }
             Item::Warning(w) => checker.notes.push(w),
         }
+    }
+    // As for ingest (§2): never a verdict on nothing read.
+    if decoded == 0 {
+        return Err(Error::NothingDecoded {
+            path: path.to_owned(),
+            topics: messages.topic_names(),
+            first_problem,
+        });
     }
     let checker = checker.finish();
     Ok(ConformReport {

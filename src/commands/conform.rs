@@ -5,7 +5,6 @@
 use std::collections::BTreeMap;
 use std::io::Write;
 
-use anyhow::Context;
 use ingest::conform::{ConformOptions, ConformReport, Kind, conform};
 use schemas::topics::Topics;
 use serde_json::json;
@@ -21,9 +20,9 @@ pub fn run(args: &ConformArgs) -> anyhow::Result<Outcome> {
         listed_per_kind: args.max_per_kind,
     };
     let mut reports = Vec::with_capacity(args.recordings.len());
+    // ingest's errors name the file (and where).
     for path in &args.recordings {
-        reports
-            .push(conform(path, &options).with_context(|| format!("conform {}", path.display()))?);
+        reports.push(conform(path, &options)?);
     }
     let mut counts: BTreeMap<Kind, u64> = BTreeMap::new();
     for r in &reports {

@@ -132,7 +132,16 @@ fn good_trials() -> Vec<TrialRecord> {
 /// Writes the trials' messages as a bare .mcap with the project's writer, log time = the
 /// `stamp_ns` of each (headers as the messages say), with `metadata` as the record.
 fn write(path: &Path, trials: &[Vec<TrialMessage>], metadata: BTreeMap<String, String>) {
-    let mut rec = Recorder::create(path, RecordOptions::default()).unwrap();
+    write_with(path, trials, metadata, RecordOptions::default());
+}
+
+fn write_with(
+    path: &Path,
+    trials: &[Vec<TrialMessage>],
+    metadata: BTreeMap<String, String>,
+    options: RecordOptions,
+) {
+    let mut rec = Recorder::create(path, options).unwrap();
     let ch = Topics::default().add_channels(&mut rec).unwrap();
     rec.set_metadata("graspbag", metadata).unwrap();
     let mut all: Vec<&TrialMessage> = trials.iter().flatten().collect();
@@ -465,7 +474,7 @@ fn the_listing_is_capped_and_the_counts_are_complete() {
 }
 
 #[test]
-fn an_unreadable_recording_is_exit_2_naming_it() {
+fn an_unreadable_recording_is_exit_2_naming_it_and_a_cut_one_a_violation() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("notes.mcap");
     std::fs::write(&file, "not a recording").unwrap();
@@ -473,6 +482,31 @@ fn an_unreadable_recording_is_exit_2_naming_it() {
     let out = run(["conform", path(&good), path(&file)]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains(path(&file)), "{}", stderr(&out));
+    // A recording of the three topics with no message on them: nothing to judge.
+    let empty = tmp.path().join("empty.mcap");
+    write(
+        &empty,
+        &[],
+        sim::SimSettings::default().to_metadata_record(),
+    );
+    let out = run(["conform", path(&empty)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains(path(&empty)), "{}", stderr(&out));
+    // A recording cut short is read as far as it goes, and the cut is a violation.
+    let trials = good_trials();
+    let whole = tmp.path().join("whole.mcap");
+    write_with(
+        &whole,
+        &[trial_messages(&trials[0]), trial_messages(&trials[1])],
+        sim::SimSettings::default().to_metadata_record(),
+        RecordOptions::default().with_chunk_size(2048),
+    );
+    let bytes = std::fs::read(&whole).unwrap();
+    let cut = tmp.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+    let (code, json) = conform(&[path(&cut)]);
+    assert_eq!(code, Some(1), "{json:#}");
+    assert!(kinds(&json).contains(&"damage".to_owned()), "{json:#}");
     let out = run(["conform", path(&good), "--delta", "-1"]);
     assert_eq!(out.status.code(), Some(2));
 }
