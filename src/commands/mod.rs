@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::Command;
 
+mod conform;
 mod drive;
 mod experiment;
 mod export;
@@ -21,7 +22,7 @@ mod simulate;
 pub enum Outcome {
     /// Everything ran and every check held.
     Success,
-    /// A check failed (`replay --require`): exit 1.
+    /// A check failed (`replay --require`, `conform`): exit 1.
     CheckFailed,
 }
 
@@ -37,6 +38,7 @@ pub fn run(command: &Command) -> anyhow::Result<Outcome> {
         Command::Learn(args) => learn::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Quality(args) => quality::run(args),
+        Command::Conform(args) => conform::run(args),
         Command::Drive(args) => drive::run(args),
     }
 }
