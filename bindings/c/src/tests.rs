@@ -1,9 +1,49 @@
 //! C-style misuse through the exported functions: each returns its documented status and
 //! leaves a message for `gb_last_error`.
 
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::ptr::{null, null_mut};
 
 use super::*;
+
+/// The system allocator, counting this thread's allocations (the test threads run at once).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+// SAFETY: the system allocator's calls, passed through.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: the caller's contract, passed on.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller's contract, passed on.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: the caller's contract, passed on.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static COUNTING: Counting = Counting;
 
 fn last_error() -> String {
     // SAFETY: gb_last_error returns a valid NUL-terminated string.
@@ -46,6 +86,64 @@ fn probe() -> [GbContact; 3] {
         contact(GbFinger::F1, 70.0),
         contact(GbFinger::F2, 115.0),
     ]
+}
+
+#[test]
+fn begin_and_step_allocate_nothing_for_every_policy_kind() {
+    let learned = CString::new(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/replay/policy.json"
+        )
+        .as_bytes(),
+    )
+    .unwrap();
+    for policy in [c"native", c"explore", c"always:T1", learned.as_c_str()] {
+        let made = allocations();
+        let hand = new(policy);
+        assert!(
+            allocations() > made,
+            "the counter counts (making a run time allocates)"
+        );
+        let mut begun = GbBegun::default();
+        let mut step = GbStep::default();
+        let mut ended = GbEvent::default();
+        for trial in 0..3 {
+            let before = allocations();
+            // SAFETY: valid pointers.
+            unsafe {
+                assert_eq!(
+                    gb_runtime_begin(hand, trial, 5, 0, &mut begun),
+                    GbStatus::Ok
+                );
+                for k in 0..GB_MAX_PROBES {
+                    // The hand creeps along the surface: ε changes, converges, or not.
+                    let mut contacts = probe();
+                    for (i, c) in contacts.iter_mut().enumerate() {
+                        let a = 0.3 * f64::from(i as u32 + 1) / f64::from(k + 1);
+                        c.position[0] += 1e-3 * a.cos();
+                        c.normal = [c.normal[0] + 0.05 * a.sin(), c.normal[1], 0.0];
+                    }
+                    assert_eq!(
+                        gb_runtime_step(hand, contacts.as_ptr(), 3, &mut step),
+                        GbStatus::Ok
+                    );
+                    if step.end_reason != GbEndReason::None {
+                        break;
+                    }
+                }
+            }
+            assert_eq!(
+                allocations(),
+                before,
+                "{policy:?} trial {trial}: begin and step allocated"
+            );
+            // SAFETY: valid pointers.
+            assert_eq!(unsafe { gb_runtime_finish(hand, &mut ended) }, GbStatus::Ok);
+        }
+        // SAFETY: a live handle.
+        unsafe { gb_runtime_free(hand) };
+    }
 }
 
 #[test]

@@ -1,13 +1,15 @@
 //! The C API reproduces recorded trials: recordings made by the simulator under native, explore
 //! and a learned policy (fixtures/replay/policy.json) are read back through ingest, their probes
-//! written in the text format of tests/drive_recorded.c, which is compiled with `cc` against the
-//! committed header and the cdylib cargo built, and run. Every logged decision
+//! written in the text format of tests/drive_recorded.c, which is built twice against the
+//! committed header — as C11 by `cc` against the cdylib, as C++17 by `c++` against the
+//! staticlib (what an rclcpp node links) — and run. Every logged decision
 //! (`Timeline::choice_after`), every logged ACTIVATED and CONVERGED (probe and contact set), ε
 //! and ε̇ of every probe, and the ENDED event's end reason and last probe must come out exactly;
 //! μ0 and score are those of the recorded final probe's enlisted contacts (the recording's own
 //! are the true contacts').
 //!
-//! Needs a C compiler (`cc`, or `$CC`): without one the test fails, it does not skip.
+//! Needs a C and a C++ compiler (`cc` and `c++`, or `$CC` and `$CXX`): without them the test
+//! fails, it does not skip.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -275,36 +277,55 @@ fn library_dir() -> PathBuf {
     dir
 }
 
-/// Compiles tests/drive_recorded.c into `dir` against the committed header and the cdylib.
-fn compile(dir: &Path) -> PathBuf {
-    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
+/// How drive_recorded.c is built: by `cc` as C11 against the cdylib, or by `c++` as C++17
+/// (what an rclcpp node is) against the staticlib.
+#[derive(Debug, Clone, Copy)]
+enum Build {
+    CSharedLibrary,
+    CxxStaticLibrary,
+}
+
+/// Builds tests/drive_recorded.c into `dir` against the committed header and the library
+/// cargo built.
+fn compile(dir: &Path, build: Build) -> PathBuf {
+    let (variable, default, name) = match build {
+        Build::CSharedLibrary => ("CC", "cc", "drive_recorded"),
+        Build::CxxStaticLibrary => ("CXX", "c++", "drive_recorded_cxx"),
+    };
+    let compiler = std::env::var(variable).unwrap_or_else(|_| default.to_owned());
     let lib = library_dir();
-    let exe = dir.join("drive_recorded");
-    let out = Command::new(&cc)
-        .args([
-            "-std=c11",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-            "-O1",
-        ])
+    let exe = dir.join(name);
+    let mut command = Command::new(&compiler);
+    command.args(["-Wall", "-Wextra", "-Werror", "-pedantic", "-O1"]);
+    match build {
+        Build::CSharedLibrary => command.args(["-std=c11"]),
+        Build::CxxStaticLibrary => command.args(["-std=c++17", "-x", "c++"]),
+    };
+    command
         .arg("-I")
         .arg(crate_dir().join("include"))
-        .arg(crate_dir().join("tests/drive_recorded.c"))
-        .arg("-L")
-        .arg(&lib)
-        .arg(format!("-Wl,-rpath,{}", lib.display()))
-        .arg("-lgraspbag_runtime")
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("{cc}: {e}: the C test needs a C compiler (install gcc, or set CC)")
-        });
+        .arg(crate_dir().join("tests/drive_recorded.c"));
+    match build {
+        Build::CSharedLibrary => command
+            .arg("-L")
+            .arg(&lib)
+            .arg(format!("-Wl,-rpath,{}", lib.display()))
+            .arg("-lgraspbag_runtime"),
+        // The archive by its path, and the system libraries Rust's std needs on Linux.
+        Build::CxxStaticLibrary => command
+            .args(["-x", "none"])
+            .arg(lib.join("libgraspbag_runtime.a"))
+            .args(["-lpthread", "-ldl", "-lm"]),
+    };
+    let out = command.arg("-o").arg(&exe).output().unwrap_or_else(|e| {
+        panic!(
+            "{compiler}: {e}: the C test needs a C and a C++ compiler (install gcc and g++, or \
+             set {variable})"
+        )
+    });
     assert!(
         out.status.success(),
-        "{cc} failed to build tests/drive_recorded.c:\n{}",
+        "{compiler} failed to build tests/drive_recorded.c ({build:?}):\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     exe
@@ -313,7 +334,10 @@ fn compile(dir: &Path) -> PathBuf {
 #[test]
 fn the_c_program_reproduces_recorded_trials_of_each_policy() {
     let tmp = tempfile::tempdir().unwrap();
-    let exe = compile(tmp.path());
+    let programs = [
+        compile(tmp.path(), Build::CSharedLibrary),
+        compile(tmp.path(), Build::CxxStaticLibrary),
+    ];
     let file = PolicyFile::read(&learned_policy_path()).expect("the fixture policy reads");
     let learned_settings = file.controller.unwrap_or_default();
     let learned = LearnedPolicy::new(&file);
@@ -343,39 +367,45 @@ fn the_c_program_reproduces_recorded_trials_of_each_policy() {
         let input_path = tmp.path().join("probes.txt");
         #[allow(clippy::disallowed_methods)] // test set-up
         std::fs::write(&input_path, input(policy, logs)).unwrap();
-        // Not cargo's LD_LIBRARY_PATH: it names the profile directory first, where a stale
-        // copy of the library from an earlier `cargo build` may lie; the rpath names deps.
-        let out = Command::new(&exe)
-            .arg(&input_path)
-            .env_remove("LD_LIBRARY_PATH")
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "--policy {policy}: drive_recorded exited {:?}: {}\n{stdout}",
-            out.status.code(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let printed = printed(&stdout);
-        assert_eq!(
-            printed.len(),
-            logs.len(),
-            "--policy {policy}: trials printed"
-        );
-        for log in logs {
-            let want = expected(log, settings);
+        let wanted: Vec<Trial> = logs.iter().map(|log| expected(log, settings)).collect();
+        for want in &wanted {
             for step in &want.steps {
                 *decisions.entry(step.5.clone()).or_default() += 1;
             }
-            assert_eq!(
-                printed.get(&log.trial_id),
-                Some(&want),
-                "--policy {policy}: trial {} differs from its log",
-                log.trial_id
+        }
+        for program in &programs {
+            // Not cargo's LD_LIBRARY_PATH: it names the profile directory first, where a stale
+            // copy of the library from an earlier `cargo build` may lie; the rpath names deps.
+            let out = Command::new(program)
+                .arg(&input_path)
+                .env_remove("LD_LIBRARY_PATH")
+                .output()
+                .unwrap();
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            let name = program.file_name().unwrap().to_string_lossy();
+            assert!(
+                out.status.success(),
+                "{name} --policy {policy}: exited {:?}: {}\n{stdout}",
+                out.status.code(),
+                String::from_utf8_lossy(&out.stderr)
             );
+            let printed = printed(&stdout);
+            assert_eq!(
+                printed.len(),
+                logs.len(),
+                "{name} --policy {policy}: trials printed"
+            );
+            for (log, want) in logs.iter().zip(&wanted) {
+                assert_eq!(
+                    printed.get(&log.trial_id),
+                    Some(want),
+                    "{name} --policy {policy}: trial {} differs from its log",
+                    log.trial_id
+                );
+            }
         }
     }
+    println!("decisions reproduced, by kind: {decisions:?}");
     // The recordings exercise every kind of decision.
     for action in ["keep", "switch", "terminate", "none"] {
         assert!(
