@@ -120,7 +120,7 @@ impl PartialEq for dyn StateKey + '_ {
 impl Eq for dyn StateKey + '_ {}
 
 impl std::hash::Hash for State {
-    /// As its [`StateKey`], so that both find the same entry.
+    /// As its (controller, model ids) key, so that a borrowed key finds the same entry.
     fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
         self.key().hash(h)
     }

@@ -262,6 +262,34 @@ pub struct Runtime<P: Policy = RuntimePolicy> {
     trial: Option<Trial>,
 }
 
+impl Runtime<RuntimePolicy> {
+    /// The run time of the policy `spec` names: a built-in by name ([`RuntimePolicy::by_name`],
+    /// also spelled "builtin:NAME", which names the built-in whatever files exist), else a
+    /// policy.json with the controller settings it states (the defaults when it states none).
+    /// The one reading of a policy spec: `graspbag drive` and the bindings go through it.
+    pub fn load(spec: &str) -> Result<Runtime<RuntimePolicy>, crate::Error> {
+        let name = spec.strip_prefix("builtin:").unwrap_or(spec);
+        if let Some(policy) = RuntimePolicy::by_name(name) {
+            return Ok(Runtime::new(policy));
+        }
+        if spec.starts_with("builtin:") || spec.starts_with("always:") {
+            return Err(crate::Error::Invalid {
+                path: None,
+                reason: format!(
+                    "policy {spec:?}: no such built-in (native, explore, always:T1, always:T2, \
+                     always:12, always:T12)"
+                ),
+            });
+        }
+        let file = PolicyFile::read(spec.as_ref())?;
+        let settings = file.controller.unwrap_or_default();
+        Ok(Runtime::with_settings(
+            RuntimePolicy::from_file(&file),
+            settings,
+        ))
+    }
+}
+
 impl<P: Policy> Runtime<P> {
     /// A run time with the default controller settings.
     pub fn new(policy: P) -> Runtime<P> {

@@ -46,7 +46,7 @@ pub const CONTROLLER_TOPIC: &str = "/grasp/controller";
 /// by count, not by allocation).
 pub const MAX_CONTACTS: usize = 16;
 
-/// A finger's name on the wire: "T", "1", "2".
+/// A finger's name on the wire (and in the C API's messages): "T", "1", "2".
 pub fn finger_name(finger: Finger) -> &'static str {
     match finger {
         Finger::T => "T",

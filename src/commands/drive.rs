@@ -9,7 +9,7 @@
 use std::io::{BufRead, Read, Write};
 
 use anyhow::Context;
-use runtime::trial::{Runtime, RuntimePolicy};
+use runtime::trial::Runtime;
 use runtime::wire::{Driver, ErrorReply, Reply};
 
 use super::Outcome;
@@ -18,30 +18,10 @@ use crate::cli::DriveArgs;
 /// The longest input line (bytes): a probe of three contacts is about 400.
 pub const MAX_LINE_BYTES: u64 = 1 << 20;
 
-/// The policy `spec` names: a built-in ("native", "explore", "always:T12", or any of them as
-/// "builtin:NAME") or a policy.json, with the controller settings it assumes.
-pub fn load_policy(spec: &str) -> anyhow::Result<Runtime<RuntimePolicy>> {
-    let name = spec.strip_prefix("builtin:").unwrap_or(spec);
-    if let Some(policy) = RuntimePolicy::by_name(name) {
-        return Ok(Runtime::new(policy));
-    }
-    if spec.starts_with("builtin:") {
-        anyhow::bail!(
-            "--policy {spec}: no such built-in policy (native, explore, always:T1, always:T2, \
-             always:12, always:T12)"
-        );
-    }
-    let file = ::learn::policy::PolicyFile::read(spec.as_ref())
-        .with_context(|| format!("--policy {spec}"))?;
-    let settings = file.controller.unwrap_or_default();
-    Ok(Runtime::with_settings(
-        RuntimePolicy::from_file(&file),
-        settings,
-    ))
-}
-
 pub fn run(args: &DriveArgs) -> anyhow::Result<Outcome> {
-    let mut driver = Driver::new(load_policy(&args.policy)?, args.seed);
+    let runtime =
+        Runtime::load(&args.policy).with_context(|| format!("--policy {}", args.policy))?;
+    let mut driver = Driver::new(runtime, args.seed);
     let stdin = std::io::stdin().lock();
     let mut stdout = std::io::stdout().lock();
     let refused = drive(&mut driver, stdin, &mut stdout)?;
@@ -114,7 +94,7 @@ mod tests {
 
     #[test]
     fn long_and_binary_lines_are_refused_by_number_and_the_next_line_is_read() {
-        let mut driver = Driver::new(load_policy("native").unwrap(), 0);
+        let mut driver = Driver::new(Runtime::load("native").unwrap(), 0);
         let mut input = vec![b'x'; MAX_LINE_BYTES as usize + 10];
         input.extend_from_slice(b"\n\xff\xfe\n{\"begin\": {\"trial_id\": 1}}\n");
         let mut out = Vec::new();

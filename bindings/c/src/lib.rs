@@ -50,12 +50,10 @@
 use std::cell::RefCell;
 use std::ffi::{CStr, CString, c_char};
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
 
 use grasp::contact::{Contact, ContactSet, Finger};
 use grasp::math::{Point, Vector};
 use grasp::trial::{Action, EndReason, TrialContext};
-use runtime::policy::PolicyFile;
 use runtime::trial::{Event, Runtime, RuntimePolicy, StepError};
 
 /// The number of fingers, and so of contacts in a probe (T, 1, 2).
@@ -513,18 +511,7 @@ fn runtime_for(policy: &CStr) -> Result<Runtime, Failure> {
             format!("policy {policy:?}: not UTF-8"),
         ));
     };
-    if let Some(builtin) = RuntimePolicy::by_name(name) {
-        return Ok(Runtime::new(builtin));
-    }
-    if name.starts_with("always:") {
-        return Err(fail(
-            GbStatus::ErrorPolicy,
-            format!(
-                "policy {name:?}: no such built-in (always:T1, always:T2, always:12, always:T12)"
-            ),
-        ));
-    }
-    let file = PolicyFile::read(&PathBuf::from(name)).map_err(|e| {
+    Runtime::load(name).map_err(|e| {
         fail(
             GbStatus::ErrorPolicy,
             format!(
@@ -532,12 +519,7 @@ fn runtime_for(policy: &CStr) -> Result<Runtime, Failure> {
                  nor a policy file: {e}"
             ),
         )
-    })?;
-    let settings = file.controller.unwrap_or_default();
-    Ok(Runtime::with_settings(
-        RuntimePolicy::from_file(&file),
-        settings,
-    ))
+    })
 }
 
 /// One probe's contacts from C: one for each finger, in any order, held inline.
@@ -566,7 +548,7 @@ fn contacts_of(contacts: &[GbContact; GB_FINGERS]) -> Result<[Contact; GB_FINGER
             return Err(bad(format!(
                 "contacts[{i}]: finger {} is listed twice (a probe has one contact for each \
                  finger T, 1, 2)",
-                finger_name(finger)
+                runtime::wire::finger_name(finger)
             )));
         }
         let [x, y, z] = c.position;
@@ -580,14 +562,6 @@ fn contacts_of(contacts: &[GbContact; GB_FINGERS]) -> Result<[Contact; GB_FINGER
         };
     }
     Ok(out)
-}
-
-fn finger_name(finger: Finger) -> &'static str {
-    match finger {
-        Finger::T => "T",
-        Finger::F1 => "1",
-        Finger::F2 => "2",
-    }
 }
 
 /// Makes a run time for `policy` and stores it in `*out` (NULL there on failure); free it with
