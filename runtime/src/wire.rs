@@ -30,13 +30,15 @@
 //! the driver goes on with the next begin. Nothing panics.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
 use grasp::contact::{Contact, ContactSet, Finger};
 use grasp::math::{Point, Real, Vector};
 use grasp::trial::{Action, TrialContext};
 use serde::{Deserialize, Serialize};
 
-use crate::trial::{Event, Runtime, RuntimePolicy};
+use crate::policy::PolicyFile;
+use crate::trial::{Event, Runtime, RuntimePolicy, StepError};
 
 /// The topic of TrialEvent messages (docs/design.md §2's default).
 pub const TRIAL_TOPIC: &str = "/grasp/trial";
@@ -53,6 +55,32 @@ pub fn finger_name(finger: Finger) -> &'static str {
         Finger::F1 => "1",
         Finger::F2 => "2",
     }
+}
+
+/// The built-in policies a policy spec may name.
+pub const BUILTINS: &str = "native, explore, always:T1, always:T2, always:12, always:T12";
+
+/// The run time of policy `spec`, as `graspbag drive --policy` and the bindings take it: a
+/// built-in by name ("native", "explore", "always:T12"; or "builtin:NAME", which never reads a
+/// file) or the path of a policy.json, run with the controller settings the file assumes (the
+/// defaults when it states none).
+pub fn load_runtime(spec: &str) -> Result<Runtime<RuntimePolicy>, crate::Error> {
+    let name = spec.strip_prefix("builtin:");
+    if let Some(policy) = RuntimePolicy::by_name(name.unwrap_or(spec)) {
+        return Ok(Runtime::new(policy));
+    }
+    if name.is_some() {
+        return Err(crate::Error::Invalid {
+            path: None,
+            reason: format!("{spec}: no such built-in policy ({BUILTINS})"),
+        });
+    }
+    let file = PolicyFile::read(Path::new(spec))?;
+    let settings = file.controller.unwrap_or_default();
+    Ok(Runtime::with_settings(
+        RuntimePolicy::from_file(&file),
+        settings,
+    ))
 }
 
 /// One input line.
@@ -339,19 +367,10 @@ impl Driver {
         let input: Input = serde_json::from_str(line).map_err(|e| e.to_string())?;
         match input {
             Input::Begin(begin) => {
-                let seed = begin.seed.unwrap_or(self.seed);
-                let context = TrialContext::in_session(seed, begin.trial_id);
-                let begun =
-                    self.runtime
-                        .begin(begin.trial_id, context.seed, begin.first_controller);
-                self.running = Some((begin.trial_id, 0));
-                let mut events: Vec<WireEvent> = begun.events.iter().map(WireEvent::of).collect();
-                events[0].object = begin.object;
-                Ok(Reply::Begun(BeginReply {
-                    trial_id: begin.trial_id,
-                    first_controller: begun.contact_set,
-                    events,
-                }))
+                let trial_id = begin.trial_id;
+                let reply = self::begin(&mut self.runtime, begin, self.seed);
+                self.running = Some((trial_id, 0));
+                Ok(Reply::Begun(reply))
             }
             Input::Probe(probe) => {
                 let Some((trial_id, next)) = self.running else {
@@ -373,43 +392,72 @@ impl Driver {
                     ));
                 }
                 let contacts: Vec<Contact> = probe.contacts.iter().map(|&c| c.into()).collect();
-                let out = self.runtime.step(&contacts).map_err(|e| e.to_string())?;
-                let mut events: Vec<WireEvent> = out.events.iter().map(WireEvent::of).collect();
-                if out.end.is_some() {
-                    let outcome = self.runtime.finish(None).map_err(|e| e.to_string())?;
-                    events.push(WireEvent::of(&Runtime::<RuntimePolicy>::ended(&outcome)));
-                    self.running = None;
-                } else {
-                    self.running = Some((trial_id, next + 1));
-                }
-                let o = &out.observation;
-                Ok(Reply::Step(StepReply {
-                    trial_id,
-                    probe_index: o.probe_index,
-                    epsilon: finite(o.epsilon),
-                    epsilon_dot: finite(o.epsilon_dot),
-                    converged: o.converged,
-                    action: out.action.map(|a| match a {
-                        Action::Keep => "keep",
-                        Action::Switch(_) => "switch",
-                        Action::Terminate => "terminate",
-                    }),
-                    switch_to: match out.action {
-                        Some(Action::Switch(c)) => Some(c),
-                        _ => None,
-                    },
-                    contact_set: out.contact_set,
-                    commands: out
-                        .commands
-                        .iter()
-                        .map(|d| (finger_name(d.finger), d.displacement.into()))
-                        .collect(),
-                    events,
-                    fallbacks: self.runtime.policy().fallbacks().total(),
-                }))
+                let reply =
+                    step(&mut self.runtime, trial_id, &contacts).map_err(|e| e.to_string())?;
+                let ended = reply.events.iter().any(|e| e.event == "ENDED");
+                self.running = (!ended).then_some((trial_id, next + 1));
+                Ok(Reply::Step(reply))
             }
         }
     }
+}
+
+/// Begins the trial of `begin` on `runtime` and answers it: `begin.seed` (else `default_seed`)
+/// is the session's seed (module docs), `begin.object` goes into STARTED. What a begin line
+/// does, for the bindings too.
+pub fn begin(runtime: &mut Runtime<RuntimePolicy>, begin: Begin, default_seed: u64) -> BeginReply {
+    let seed = begin.seed.unwrap_or(default_seed);
+    let context = TrialContext::in_session(seed, begin.trial_id);
+    let begun = runtime.begin(begin.trial_id, context.seed, begin.first_controller);
+    let mut events: Vec<WireEvent> = begun.events.iter().map(WireEvent::of).collect();
+    events[0].object = begin.object;
+    BeginReply {
+        trial_id: begin.trial_id,
+        first_controller: begun.contact_set,
+        events,
+    }
+}
+
+/// The next probe of trial `trial_id` (the one running on `runtime`), every finger's measured
+/// contact, and its answer; when the probe ends the trial, the trial is finished with μ0 and
+/// score of the measured contacts, and ENDED comes last among the events. What a probe line
+/// does once it is known to be in order, for the bindings too.
+pub fn step(
+    runtime: &mut Runtime<RuntimePolicy>,
+    trial_id: u32,
+    contacts: &[Contact],
+) -> Result<StepReply, StepError> {
+    let out = runtime.step(contacts)?;
+    let mut events: Vec<WireEvent> = out.events.iter().map(WireEvent::of).collect();
+    if out.end.is_some() {
+        let outcome = runtime.finish(None)?;
+        events.push(WireEvent::of(&Runtime::<RuntimePolicy>::ended(&outcome)));
+    }
+    let o = &out.observation;
+    Ok(StepReply {
+        trial_id,
+        probe_index: o.probe_index,
+        epsilon: finite(o.epsilon),
+        epsilon_dot: finite(o.epsilon_dot),
+        converged: o.converged,
+        action: out.action.map(|a| match a {
+            Action::Keep => "keep",
+            Action::Switch(_) => "switch",
+            Action::Terminate => "terminate",
+        }),
+        switch_to: match out.action {
+            Some(Action::Switch(c)) => Some(c),
+            _ => None,
+        },
+        contact_set: out.contact_set,
+        commands: out
+            .commands
+            .iter()
+            .map(|d| (finger_name(d.finger), d.displacement.into()))
+            .collect(),
+        events,
+        fallbacks: runtime.policy().fallbacks().total(),
+    })
 }
 
 #[cfg(test)]
@@ -491,5 +539,37 @@ mod tests {
             panic!()
         };
         assert_eq!(e.line, lines + 1 + 5 + 1);
+    }
+
+    #[test]
+    fn a_policy_spec_is_a_built_in_or_a_policy_file() {
+        for name in ["native", "explore", "always:T1", "builtin:always:12"] {
+            assert!(load_runtime(name).is_ok(), "{name}");
+        }
+        let e = load_runtime("builtin:nope").unwrap_err().to_string();
+        assert!(
+            e.contains("builtin:nope") && e.contains("always:T12"),
+            "{e}"
+        );
+        let e = load_runtime("/nonexistent/policy.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("/nonexistent/policy.json: "), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("policy.json");
+        let mut file = PolicyFile::always(ContactSet::T2);
+        let settings = grasp::controller::ControllerSettings {
+            delta: 0.02,
+            ..Default::default()
+        };
+        file = file.with_controller(settings);
+        std::fs::write(&path, file.to_json()).unwrap();
+        let runtime = load_runtime(path.to_str().unwrap()).unwrap();
+        assert_eq!(runtime.settings().delta, 0.02);
+        std::fs::write(&path, "{").unwrap();
+        let e = load_runtime(path.to_str().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("policy.json: invalid JSON"), "{e}");
     }
 }
