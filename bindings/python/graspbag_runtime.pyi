@@ -3,7 +3,9 @@
 The values in and out are those of `graspbag drive`'s JSON lines (docs/design.md §7): a
 `Runtime.step` returns the dict drive prints for a probe, `Runtime.begin` the dict of a begin
 line. Bad input raises ValueError (OSError for a policy file that cannot be read), a call out of
-order RuntimeError.
+order RuntimeError. The TypedDicts below (Contact, Event, BeginReply, StepReply) and the
+Literal aliases name the dicts' shapes for type checkers only: import them under
+`if typing.TYPE_CHECKING:`.
 """
 
 from collections.abc import Mapping, Sequence
