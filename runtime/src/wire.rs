@@ -542,6 +542,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
     fn a_policy_spec_is_a_built_in_or_a_policy_file() {
         for name in ["native", "explore", "always:T1", "builtin:always:12"] {
             assert!(load_runtime(name).is_ok(), "{name}");

@@ -190,7 +190,7 @@ impl Runtime {
             }
         };
         let n = contacts.len().map_err(|_| {
-            value_error("contacts: a list of every finger's contact (dicts), not a sequence")
+            value_error("contacts: expected a list of every finger's contact (dicts)")
         })?;
         if n > MAX_CONTACTS {
             return Err(value_error(format!(

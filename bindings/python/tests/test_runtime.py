@@ -145,7 +145,7 @@ def test_bad_input_is_a_value_error_and_the_trial_goes_on() -> None:
         ([dict(PROBE[0], normal=[1.0, 0.0])], r'contacts\[0\].normal: expected sequence of length 3, got 2'),
         ([dict(PROBE[0], extra=1)], r'contacts\[0\].extra: unknown field `extra`'),
         ([PROBE[0]] * 17, 'contacts: 17 contacts, more than 16'),
-        (5, 'contacts: a list'),
+        (5, 'contacts: expected a list'),
     ]:
         with pytest.raises(ValueError, match=message):
             hand.step(bad)  # type: ignore[arg-type]
