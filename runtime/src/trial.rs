@@ -262,6 +262,9 @@ pub struct Runtime<P: Policy = RuntimePolicy> {
     trial: Option<Trial>,
 }
 
+/// The built-in policies a policy spec may name.
+pub const BUILTINS: &str = "native, explore, always:T1, always:T2, always:12, always:T12";
+
 impl Runtime<RuntimePolicy> {
     /// The run time of the policy `spec` names: a built-in by name ([`RuntimePolicy::by_name`],
     /// also spelled "builtin:NAME", which names the built-in whatever files exist), else a
@@ -275,10 +278,7 @@ impl Runtime<RuntimePolicy> {
         if spec.starts_with("builtin:") || spec.starts_with("always:") {
             return Err(crate::Error::Invalid {
                 path: None,
-                reason: format!(
-                    "policy {spec:?}: no such built-in (native, explore, always:T1, always:T2, \
-                     always:12, always:T12)"
-                ),
+                reason: format!("{spec}: no such built-in policy ({BUILTINS})"),
             });
         }
         let file = PolicyFile::read(spec.as_ref())?;

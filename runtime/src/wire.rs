@@ -30,14 +30,12 @@
 //! the driver goes on with the next begin. Nothing panics.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use grasp::contact::{Contact, ContactSet, Finger};
 use grasp::math::{Point, Real, Vector};
 use grasp::trial::{Action, TrialContext};
 use serde::{Deserialize, Serialize};
 
-use crate::policy::PolicyFile;
 use crate::trial::{Event, Runtime, RuntimePolicy, StepError};
 
 /// The topic of TrialEvent messages (docs/design.md §2's default).
@@ -55,32 +53,6 @@ pub fn finger_name(finger: Finger) -> &'static str {
         Finger::F1 => "1",
         Finger::F2 => "2",
     }
-}
-
-/// The built-in policies a policy spec may name.
-pub const BUILTINS: &str = "native, explore, always:T1, always:T2, always:12, always:T12";
-
-/// The run time of policy `spec`, as `graspbag drive --policy` and the bindings take it: a
-/// built-in by name ("native", "explore", "always:T12"; or "builtin:NAME", which never reads a
-/// file) or the path of a policy.json, run with the controller settings the file assumes (the
-/// defaults when it states none).
-pub fn load_runtime(spec: &str) -> Result<Runtime<RuntimePolicy>, crate::Error> {
-    let name = spec.strip_prefix("builtin:");
-    if let Some(policy) = RuntimePolicy::by_name(name.unwrap_or(spec)) {
-        return Ok(Runtime::new(policy));
-    }
-    if name.is_some() {
-        return Err(crate::Error::Invalid {
-            path: None,
-            reason: format!("{spec}: no such built-in policy ({BUILTINS})"),
-        });
-    }
-    let file = PolicyFile::read(Path::new(spec))?;
-    let settings = file.controller.unwrap_or_default();
-    Ok(Runtime::with_settings(
-        RuntimePolicy::from_file(&file),
-        settings,
-    ))
 }
 
 /// One input line.
@@ -474,6 +446,7 @@ pub fn step(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::policy::PolicyFile;
 
     fn contact(finger: &str, a: f64) -> String {
         format!(
@@ -556,14 +529,14 @@ mod tests {
     #[allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
     fn a_policy_spec_is_a_built_in_or_a_policy_file() {
         for name in ["native", "explore", "always:T1", "builtin:always:12"] {
-            assert!(load_runtime(name).is_ok(), "{name}");
+            assert!(Runtime::load(name).is_ok(), "{name}");
         }
-        let e = load_runtime("builtin:nope").unwrap_err().to_string();
+        let e = Runtime::load("builtin:nope").unwrap_err().to_string();
         assert!(
             e.contains("builtin:nope") && e.contains("always:T12"),
             "{e}"
         );
-        let e = load_runtime("/nonexistent/policy.json")
+        let e = Runtime::load("/nonexistent/policy.json")
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("/nonexistent/policy.json: "), "{e}");
@@ -576,10 +549,10 @@ mod tests {
         };
         file = file.with_controller(settings);
         std::fs::write(&path, file.to_json()).unwrap();
-        let runtime = load_runtime(path.to_str().unwrap()).unwrap();
+        let runtime = Runtime::load(path.to_str().unwrap()).unwrap();
         assert_eq!(runtime.settings().delta, 0.02);
         std::fs::write(&path, "{").unwrap();
-        let e = load_runtime(path.to_str().unwrap())
+        let e = Runtime::load(path.to_str().unwrap())
             .unwrap_err()
             .to_string();
         assert!(e.contains("policy.json: invalid JSON"), "{e}");

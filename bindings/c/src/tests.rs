@@ -346,7 +346,7 @@ fn bad_arguments_and_policies_are_refused() {
         failed(
             gb_runtime_new(c"always:T3".as_ptr(), &mut other),
             GbStatus::ErrorPolicy,
-            "policy \"always:T3\": no such built-in",
+            "always:T3: no such built-in policy",
         );
         failed(
             gb_runtime_new(c"/nonexistent/policy.json".as_ptr(), &mut other),

@@ -126,7 +126,7 @@ impl Runtime {
     #[new]
     #[pyo3(signature = (policy, seed = Uint(0)), text_signature = "(policy, seed=0)")]
     fn new(policy: &str, seed: Uint<u64>) -> PyResult<Runtime> {
-        let runtime = wire::load_runtime(policy).map_err(|e| match e {
+        let runtime = TrialLoop::load(policy).map_err(|e| match e {
             runtime::Error::Io { .. } => PyOSError::new_err(e.to_string()),
             e => value_error(e),
         })?;
