@@ -81,6 +81,25 @@ pub enum Command {
     /// Run a policy on a hand over JSON lines: begin and probe lines on stdin, one answer line
     /// each on stdout (the decision, the commands and the events to record).
     Drive(DriveArgs),
+    /// Name each trial's object from the models its grasp visits (haptic categories): accuracy
+    /// from one grasp and from 2, 3 and 5 pooled grasps of one label, against chance.
+    ///
+    /// The models' object labels are the categories; the dataset's trials should be held out
+    /// from the ones the models were fitted from.
+    Categorize(CategorizeArgs),
+}
+
+/// The arguments of `graspbag categorize`.
+#[derive(Debug, Args)]
+pub struct CategorizeArgs {
+    /// Dataset directory written by `ingest`.
+    pub dataset: PathBuf,
+    /// models.json written by `fit` (on other trials).
+    #[arg(long)]
+    pub models: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The arguments of `graspbag drive`.
@@ -116,6 +135,29 @@ pub struct ExperimentArgs {
     /// Print summary.json to stdout instead of the headline table.
     #[arg(long)]
     pub json: bool,
+    /// μ0 of the score and the reward: `exact` (docs/design.md §3) or the paper's `heuristic`
+    /// (an upper bound), for a like-for-like comparison with the paper's figures.
+    #[arg(long, value_enum, default_value_t = Mu0Arg::Exact)]
+    pub mu0: Mu0Arg,
+}
+
+/// `--mu0` of `graspbag experiment`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mu0Arg {
+    /// The least friction coefficient, solved exactly (clarabel).
+    Exact,
+    /// The paper's heuristic: one force distribution, then its worst tangential-to-normal ratio.
+    Heuristic,
+}
+
+impl Mu0Arg {
+    /// The method.
+    pub fn method(self) -> grasp::mu0::Mu0Method {
+        match self {
+            Mu0Arg::Exact => grasp::mu0::Mu0Method::Bisection,
+            Mu0Arg::Heuristic => grasp::mu0::Mu0Method::PaperHeuristic,
+        }
+    }
 }
 
 /// The arguments of `graspbag simulate`.

@@ -1,5 +1,7 @@
-//! The three figures of `graspbag experiment` (docs/design.md §7), drawn: `learning_curves.png`
-//! (the paper's figure 4), `histograms.png` (figure 5) and `phase_portraits.png` (figure 1).
+//! The figures of `graspbag experiment` (docs/design.md §7), drawn: `learning_curves.png`
+//! (the paper's figure 4), `histograms.png` (figure 5), `phase_portraits.png` and
+//! `transition_graphs.png` (figure 1, left and right), and `categories.png` (the haptic
+//! categories of the paper's §6).
 //! What each shows — every point, bin, line and axis range — is shaped by [`learn::figures`];
 //! this module only draws it (layout, colours, fonts, pixels).
 //!
@@ -22,8 +24,9 @@ use image::codecs::png::PngEncoder;
 use image::{ColorType, ImageEncoder};
 use learn::figures::{
     LearningCurves, PhasePortrait, SMOOTHING_WINDOW, ScoreHistogram, ScoreHistograms, TREND_WINDOW,
+    TransitionGraph,
 };
-use learn::study::StudyResult;
+use learn::study::{Categories, StudyResult};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -76,10 +79,12 @@ fn bold(size: u32) -> TextStyle<'static> {
 
 /// Writes the three figures into `dir` and returns their paths.
 pub fn write_all(result: &StudyResult, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let figures: [(&str, Drawer); 3] = [
+    let figures: [(&str, Drawer); 5] = [
         ("learning_curves.png", draw_learning_curves),
         ("histograms.png", draw_histograms),
         ("phase_portraits.png", draw_phase_portraits),
+        ("transition_graphs.png", draw_transition_graphs),
+        ("categories.png", draw_categories),
     ];
     let mut paths = Vec::new();
     for (name, draw) in figures {
@@ -469,6 +474,253 @@ fn draw_phase_portraits(result: &StudyResult, root: &Area) -> anyhow::Result<()>
         "model trial, a point per probe (● converged)".to_owned(),
     ));
     legend_row(&legend, &entries)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Figure 1, right: transition graphs between membership patterns.
+
+fn draw_transition_graphs(result: &StudyResult, root: &Area) -> anyhow::Result<()> {
+    let graphs: Vec<TransitionGraph> = learn::figures::transition_graphs(result);
+    let title = format!(
+        "Changes of the membership pattern q under the learned policy ({} evaluation trials)",
+        result.learned.records.len()
+    );
+    let (panels, legend) = frame(root, &title)?;
+    let cells = panels.split_evenly((2, 2));
+    for (cell, g) in cells.iter().zip(&graphs) {
+        let caption = format!(
+            "π_{}: {} of {} patterns, {} changes of q",
+            g.controller,
+            g.nodes.len(),
+            g.patterns,
+            g.transitions
+        );
+        // One scale on both axes, so that the circle of patterns is round.
+        let (w, h) = cell.dim_in_pixel();
+        let aspect = f64::from(w) / f64::from(h.saturating_sub(40).max(1));
+        let mut chart = ChartBuilder::on(cell)
+            .caption(caption, bold(18))
+            .margin(10)
+            .build_cartesian_2d(-1.2 * aspect..1.2 * aspect, -1.2..1.2)?;
+        let most = g.edges.iter().map(|e| e.2).max().unwrap_or(1) as f64;
+        for &(a, b, count) in &g.edges {
+            let ((x0, y0), (x1, y1)) = (g.nodes[a].position, g.nodes[b].position);
+            // Offset to the right of the direction of travel, so that a→b and b→a both show.
+            let (dx, dy) = (x1 - x0, y1 - y0);
+            let len = dx.hypot(dy).max(1e-9);
+            let (ox, oy) = (0.035 * dy / len, -0.035 * dx / len);
+            let width = 1 + (9.0 * count as f64 / most).round() as u32;
+            let colour = LEARNED.mix(0.35 + 0.5 * count as f64 / most);
+            chart.draw_series(LineSeries::new(
+                [(x0 + ox, y0 + oy), (x1 + ox, y1 + oy)],
+                colour.stroke_width(width),
+            ))?;
+            // The head: a dot three quarters of the way.
+            let head = (x0 + ox + 0.75 * dx, y0 + oy + 0.75 * dy);
+            chart.draw_series(std::iter::once(Circle::new(
+                head,
+                2 + width as i32 / 2,
+                colour.filled(),
+            )))?;
+        }
+        let busiest = g.nodes.iter().map(|n| n.visits).max().unwrap_or(1) as f64;
+        for n in &g.nodes {
+            let text = cell.estimate_text_size(&n.name, &bold(12))?.0 as i32;
+            let radius = (text / 2 + 4).max(10) + (6.0 * (n.visits as f64 / busiest).sqrt()) as i32;
+            chart.draw_series(std::iter::once(Circle::new(
+                n.position,
+                radius,
+                WHITE.filled(),
+            )))?;
+            chart.draw_series(std::iter::once(Circle::new(
+                n.position,
+                radius,
+                INK.stroke_width(2),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                n.name.clone(),
+                n.position,
+                bold(12).pos(Pos::new(HPos::Center, VPos::Center)),
+            )))?;
+        }
+    }
+    legend_row(
+        &legend,
+        &[
+            (
+                Mark::Dot(INK.to_rgba()),
+                "q: the models of π_c with posterior ≥ 0.1 (A = most supported; size: entries)"
+                    .to_owned(),
+            ),
+            (
+                Mark::Line(LEARNED.to_rgba(), 4),
+                "change of q, ● towards the new q (width: count)".to_owned(),
+            ),
+        ],
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Haptic categories.
+
+fn draw_categories(result: &StudyResult, root: &Area) -> anyhow::Result<()> {
+    let estimator = result.settings.learn.estimator;
+    let reports: Vec<(&str, RGBColor, Categories)> = [
+        ("learned", LEARNED, &result.learned),
+        ("native", NATIVE, &result.native),
+    ]
+    .into_iter()
+    .map(|(name, colour, e)| {
+        (
+            name,
+            colour,
+            Categories::of(&result.models, estimator, &e.records),
+        )
+    })
+    .collect();
+    let title = format!(
+        "Haptic categories: the object family named from the models its grasps visit ({} evaluation objects)",
+        result.learned.records.len()
+    );
+    let (panels, legend) = frame(root, &title)?;
+    let (left, right) = panels.split_horizontally(SIZE.0 * 11 / 20);
+    let mut chart = ChartBuilder::on(&left)
+        .caption("accuracy from k pooled grasps of one family", bold(18))
+        .margin(14)
+        .margin_right(24)
+        .x_label_area_size(46)
+        .y_label_area_size(62)
+        .build_cartesian_2d(0.5..5.5, 0.0..1.0)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE)
+        .bold_line_style(GRID)
+        .x_desc("grasps pooled (k)")
+        .y_desc("fraction named correctly")
+        .axis_desc_style(font(16))
+        .label_style(font(14))
+        .x_labels(6)
+        .y_labels(11)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.1}"))
+        .draw()?;
+    let mut confusion = None;
+    for (name, colour, c) in &reports {
+        let Categories::Report(report) = c else {
+            continue;
+        };
+        let points: Vec<(f64, f64, (f64, f64))> = report
+            .pooled
+            .iter()
+            .filter(|p| p.groups > 0)
+            .map(|p| (p.k as f64, p.accuracy, p.accuracy_ci))
+            .collect();
+        chart.draw_series(LineSeries::new(
+            points.iter().map(|p| (p.0, p.1)),
+            colour.stroke_width(3),
+        ))?;
+        for &(k, _, (lo, hi)) in &points {
+            let style = colour.stroke_width(2);
+            chart.draw_series(LineSeries::new([(k, lo), (k, hi)], style))?;
+            for y in [lo, hi] {
+                chart.draw_series(LineSeries::new([(k - 0.06, y), (k + 0.06, y)], style))?;
+            }
+        }
+        chart.draw_series(
+            points
+                .iter()
+                .map(|&(k, a, _)| Circle::new((k, a), 5, colour.filled())),
+        )?;
+        if *name == "learned" {
+            chart.draw_series(DashedLineSeries::new(
+                report
+                    .pooled
+                    .iter()
+                    .filter(|p| p.groups > 0)
+                    .map(|p| (p.k as f64, p.chance)),
+                9,
+                6,
+                THRESHOLD.stroke_width(2),
+            ))?;
+            confusion = report
+                .pooled
+                .first()
+                .map(|p| (report.labels.clone(), p.clone()));
+        }
+    }
+    if let Some((labels, one)) = confusion {
+        let n = labels.len();
+        let mut chart = ChartBuilder::on(&right)
+            .caption(
+                "learned, one grasp: named (columns) for true (rows)",
+                bold(18),
+            )
+            .margin(14)
+            .margin_right(24)
+            .x_label_area_size(40)
+            .y_label_area_size(90)
+            .build_cartesian_2d(0.0..n as f64, 0.0..n as f64)?;
+        let label_at = |v: f64| {
+            let i = v.floor() as usize;
+            if (v - i as f64 - 0.5).abs() < 1e-6 && i < n {
+                labels[i].clone()
+            } else {
+                String::new()
+            }
+        };
+        let row_label_at = |v: f64| {
+            let i = v.floor() as usize;
+            if (v - i as f64 - 0.5).abs() < 1e-6 && i < n {
+                labels[n - 1 - i].clone()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(font(15))
+            .x_labels(2 * n + 1)
+            .y_labels(2 * n + 1)
+            .x_label_formatter(&|v| label_at(*v))
+            .y_label_formatter(&|v| row_label_at(*v))
+            .draw()?;
+        for (r, truth) in labels.iter().enumerate() {
+            let row = &one.confusion[truth];
+            let total = row.values().sum::<u64>().max(1) as f64;
+            for (c, named) in labels.iter().enumerate() {
+                let count = row[named];
+                let share = count as f64 / total;
+                let (x, y) = (c as f64, (n - 1 - r) as f64);
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x + 0.02, y + 0.02), (x + 0.98, y + 0.98)],
+                    LEARNED.mix(0.08 + 0.8 * share).filled(),
+                )))?;
+                chart.draw_series(std::iter::once(Text::new(
+                    format!("{count} ({:.0}%)", 100.0 * share),
+                    (x + 0.5, y + 0.5),
+                    bold(17).pos(Pos::new(HPos::Center, VPos::Center)),
+                )))?;
+            }
+        }
+    }
+    legend_row(
+        &legend,
+        &[
+            (
+                Mark::Line(LEARNED.to_rgba(), 3),
+                "learned policy's grasps (95% Wilson interval)".to_owned(),
+            ),
+            (
+                Mark::Line(NATIVE.to_rgba(), 3),
+                "native controllers' grasps".to_owned(),
+            ),
+            (
+                Mark::Dashed(THRESHOLD.to_rgba()),
+                "chance: always the most frequent family".to_owned(),
+            ),
+        ],
+    )
 }
 
 /// A tick label without trailing zeros.

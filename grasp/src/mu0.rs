@@ -138,16 +138,28 @@ fn zero_margin(theta: Real) -> Real {
     1e-8 * (1.0 + theta)
 }
 
-/// How [`mu0_with`] computes μ0.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How [`mu0_with`] computes μ0. In JSON (a simulator's settings): `"exact"` or `"heuristic"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Mu0Method {
     /// The infimum of docs/design.md §3 to the tolerance: closed form for two contacts, bracketed
     /// second-order-cone feasibility (Dinkelbach steps guarded by bisection) otherwise.
     #[default]
+    #[serde(rename = "exact")]
     Bisection,
     /// The paper's heuristic: the force distribution minimising Σ‖tᵢ‖ + λᵢ without a friction
     /// limit, then maxᵢ ‖tᵢ‖/λᵢ. An upper bound on μ0, often a loose one.
+    #[serde(rename = "heuristic")]
     PaperHeuristic,
+}
+
+impl Mu0Method {
+    /// `"exact"` or `"heuristic"`, as in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mu0Method::Bisection => "exact",
+            Mu0Method::PaperHeuristic => "heuristic",
+        }
+    }
 }
 
 /// Options of [`mu0_with`].

@@ -1,4 +1,4 @@
-//! The data of the three figures of `graspbag experiment` (docs/design.md §7), shaped from a
+//! The data of the figures of `graspbag experiment` (docs/design.md §7), shaped from a
 //! [`StudyResult`]: every point, line, bin and axis range in data units. The binary draws them
 //! (colours, fonts, pixels); nothing here knows about pixels.
 //!
@@ -17,6 +17,10 @@
 //!   as the line ε̇ = −K(ε − ε0) over the ε range of its data, with a ±σ band, labelled with the
 //!   object family seen most often with it; and the (ε, ε̇) trajectories of
 //!   [`TRAJECTORIES_PER_FAMILY`] model-building trials per family run by that controller.
+//! - **Transition graphs** ([`transition_graphs`]), figure 1's right panel: per controller, the
+//!   membership patterns q the learned policy's evaluation trials visited and the changes of q
+//!   between them, counted ([`TransitionGraph`]).
+//! - **Haptic categories**: drawn from summary.json's `categories` ([`crate::categories`]).
 //!
 //! ```
 //! use learn::figures::{histogram, sliding_mean};
@@ -32,7 +36,8 @@ use grasp::contact::ContactSet;
 use grasp::stats::ScoreSummary;
 use grasp::trial::{ObjectFamily, TrialRecord};
 
-use crate::model::Model;
+use crate::model::{Model, ModelSet};
+use crate::state::Estimator;
 use crate::study::StudyResult;
 
 /// The window of the smoothed learning curves (the paper's 10 data points).
@@ -464,6 +469,133 @@ pub fn phase_portraits(result: &StudyResult) -> Vec<PhasePortrait> {
         .collect()
 }
 
+/// Patterns drawn per transition graph: the most visited ones.
+pub const GRAPH_NODES: usize = 10;
+
+/// One membership pattern q of a transition graph.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatternNode {
+    /// q as its models' letters within the controller (A = the most supported model), "B,C".
+    pub name: String,
+    /// Times a trial entered q (at a segment's first defined pattern or by a change of q).
+    pub visits: u64,
+    /// Where it is drawn: on the unit circle, in pattern order from the top, clockwise.
+    pub position: (f64, f64),
+}
+
+/// The graph of transitions between the membership patterns of one controller (the right panel
+/// of the paper's figure 1), as the learned policy's evaluation trials took them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransitionGraph {
+    /// The controller π_c.
+    pub controller: ContactSet,
+    /// The [`GRAPH_NODES`] most visited patterns, in pattern order.
+    pub nodes: Vec<PatternNode>,
+    /// (from, to, count): changes of q from one drawn pattern to another within a segment.
+    pub edges: Vec<(usize, usize, u64)>,
+    /// Distinct patterns visited (drawn or not).
+    pub patterns: usize,
+    /// Changes of q counted (between drawn patterns or not).
+    pub transitions: u64,
+}
+
+/// A model's letter within its controller: A … Z, then M26, M27, ….
+fn letter(index: usize) -> String {
+    match u8::try_from(index) {
+        Ok(i) if i < 26 => char::from(b'A' + i).to_string(),
+        _ => format!("M{index}"),
+    }
+}
+
+impl TransitionGraph {
+    /// The graph of `controller` from the trials `records` under the estimator of `models`
+    /// (module docs): within each run of consecutive probes of π_c, every change of the defined
+    /// pattern q is a transition; probes where q is undefined are passed over.
+    pub fn of(
+        models: &ModelSet,
+        estimator: &Estimator,
+        records: &[TrialRecord],
+        controller: ContactSet,
+    ) -> TransitionGraph {
+        use std::collections::BTreeMap;
+        let first_id = models
+            .models
+            .iter()
+            .position(|m| m.controller == controller)
+            .unwrap_or(0);
+        let mut visits: BTreeMap<Vec<u32>, u64> = BTreeMap::new();
+        let mut changes: BTreeMap<(Vec<u32>, Vec<u32>), u64> = BTreeMap::new();
+        for record in records {
+            let mut current: Option<Vec<u32>> = None;
+            for step in &record.steps {
+                let o = &step.observation;
+                if o.contact_set != controller {
+                    current = None;
+                    continue;
+                }
+                // Undefined, or empty (a controller without models): passed over.
+                let Some(q) = estimator
+                    .pattern(controller, o.epsilon, o.epsilon_dot)
+                    .filter(|q| !q.is_empty())
+                else {
+                    continue;
+                };
+                let q = q.ids().to_vec();
+                if current.as_ref() == Some(&q) {
+                    continue;
+                }
+                *visits.entry(q.clone()).or_default() += 1;
+                if let Some(previous) = current.replace(q.clone()) {
+                    *changes.entry((previous, q)).or_default() += 1;
+                }
+            }
+        }
+        let mut drawn: Vec<(&Vec<u32>, u64)> = visits.iter().map(|(q, n)| (q, *n)).collect();
+        drawn.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        drawn.truncate(GRAPH_NODES);
+        drawn.sort_by(|a, b| a.0.cmp(b.0));
+        let n = drawn.len().max(1) as f64;
+        let nodes = drawn
+            .iter()
+            .enumerate()
+            .map(|(i, (q, visits))| {
+                let angle = std::f64::consts::TAU * i as f64 / n;
+                PatternNode {
+                    name: q
+                        .iter()
+                        .map(|id| letter((*id as usize).saturating_sub(first_id)))
+                        .collect::<Vec<_>>()
+                        .join(","),
+                    visits: *visits,
+                    position: (angle.sin(), angle.cos()),
+                }
+            })
+            .collect();
+        let index = |q: &Vec<u32>| drawn.iter().position(|(d, _)| *d == q);
+        let edges = changes
+            .iter()
+            .filter_map(|((a, b), count)| Some((index(a)?, index(b)?, *count)))
+            .collect();
+        TransitionGraph {
+            controller,
+            nodes,
+            edges,
+            patterns: visits.len(),
+            transitions: changes.values().sum(),
+        }
+    }
+}
+
+/// The transition graphs of a study's learned policy on its evaluation objects, one per
+/// controller in [`ContactSet::ALL`] order.
+pub fn transition_graphs(result: &StudyResult) -> Vec<TransitionGraph> {
+    let estimator = Estimator::new(&result.models, result.settings.learn.estimator);
+    ContactSet::ALL
+        .into_iter()
+        .map(|c| TransitionGraph::of(&result.models, &estimator, &result.learned.records, c))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -687,6 +819,53 @@ mod tests {
         assert!(t12.trajectories.is_empty());
         // Nothing to show: the unit range, widened.
         assert!((t12.x_range.0 + 0.04).abs() < 1e-12 && (t12.x_range.1 - 1.04).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_transition_graph_counts_changes_of_q_within_a_controllers_run() {
+        // Two models of π_T1 far apart: a fast approach to 0.1 (A, more support) and a slow
+        // creep to 0.9 (B).
+        let segment = |k: f64, e0: f64| SegmentObservations {
+            controller: ContactSet::T1,
+            label: None,
+            observations: (0..10)
+                .map(|i| {
+                    let e = 0.2 + 0.1 * i as f64;
+                    (e, -k * (e - e0) + if i % 2 == 0 { 0.003 } else { -0.003 })
+                })
+                .collect(),
+        };
+        let models = crate::model::build(
+            &[segment(0.5, 0.1), segment(0.5, 0.1), segment(0.05, 0.9)],
+            &FitSettings::default(),
+            &MergeSettings::default(),
+        );
+        assert_eq!(models.models.len(), 2);
+        let estimator = Estimator::new(&models, Default::default());
+        let (fast, slow) = ((0.5, -0.2, false), (0.5, 0.02, false));
+        let undefined = (0.5, f64::NAN, false);
+        let records = [
+            // A → B (the undefined probe passed over) → A.
+            record(
+                None,
+                0.5,
+                ContactSet::T1,
+                &[fast, undefined, slow, slow, fast],
+            ),
+            // A, then B.
+            record(None, 0.5, ContactSet::T1, &[fast, slow]),
+            // Another controller's probes: nothing.
+            record(None, 0.5, ContactSet::T2, &[fast, slow]),
+        ];
+        let g = TransitionGraph::of(&models, &estimator, &records, ContactSet::T1);
+        let names: Vec<&str> = g.nodes.iter().map(|n| n.name.as_str()).collect();
+        assert_eq!(names, ["A", "B"]);
+        assert_eq!(g.nodes.iter().map(|n| n.visits).collect::<Vec<_>>(), [3, 2]);
+        assert_eq!(g.edges, [(0, 1, 2), (1, 0, 1)]);
+        assert_eq!((g.patterns, g.transitions), (2, 3));
+        assert!((g.nodes[0].position.1 - 1.0).abs() < 1e-12);
+        let t2 = TransitionGraph::of(&models, &estimator, &records, ContactSet::T2);
+        assert!(t2.nodes.is_empty() && t2.edges.is_empty());
     }
 
     #[test]

@@ -79,6 +79,7 @@
 
 use std::path::Path;
 
+pub mod categories;
 pub mod figures;
 pub mod model;
 pub mod offline;
@@ -94,18 +95,24 @@ pub use runtime::{Error, MAX_FILE_BYTES, policy, state};
 /// `session`, a tab, the source's sha256 (as the manifest has it), and a newline each, sorted by
 /// (session, sha256).
 pub fn dataset_sha256<'a>(sources: impl IntoIterator<Item = (&'a str, &'a str)>) -> String {
-    use sha2::{Digest, Sha256};
     let mut pairs: Vec<(&str, &str)> = sources.into_iter().collect();
     pairs.sort_unstable();
-    let mut hasher = Sha256::new();
-    for (session, sha) in pairs {
-        hasher.update(session.as_bytes());
-        hasher.update(b"\t");
-        hasher.update(sha.as_bytes());
-        hasher.update(b"\n");
-    }
-    hasher
-        .finalize()
+    let text: String = pairs
+        .into_iter()
+        .map(|(session, sha)| format!("{session}\t{sha}\n"))
+        .collect();
+    sha256_hex(text.as_bytes())
+}
+
+/// The `sha256` of [`policy::ModelsSource`]: the lowercase hex sha256 of the models as models.json
+/// holds them ([`model::ModelSet::to_json`], the bytes `graspbag fit` writes).
+pub fn models_sha256(models: &model::ModelSet) -> String {
+    sha256_hex(models.to_json().as_bytes())
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()

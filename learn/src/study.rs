@@ -22,6 +22,7 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use grasp::contact::ContactSet;
+use grasp::mu0::Mu0Method;
 use grasp::policies::{Always, Native};
 use grasp::stats::{
     GOOD_SCORE, NEWCOMBE_PAIRED, ScoreSummary, Z95, mcnemar_exact, paired_difference_ci,
@@ -30,9 +31,13 @@ use grasp::trial::{Environment, ObjectFamily, Policy, TrialRecord, TrialSpec};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::categories::{Categorizer, CategoryReport, POOLED_GRASPS};
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
-use crate::policy::{FallbackCounter, FirstController, LearnedPolicy, PolicyFile};
+use crate::policy::{
+    FallbackCounter, FirstController, LearnedPolicy, ModelsSource, PolicyFile, Provenance,
+};
 use crate::qlearn::{LearnSettings, learn_online};
+use crate::state::EstimatorSettings;
 
 /// What the study runs.
 #[derive(Debug, Clone)]
@@ -51,6 +56,9 @@ pub struct StudySettings {
     pub merge: MergeSettings,
     /// The estimator and Q-learning.
     pub learn: LearnSettings,
+    /// How the environments score a grasp (the caller's environments must score this way; it is
+    /// reported in summary.json).
+    pub mu0: Mu0Method,
 }
 
 impl Default for StudySettings {
@@ -63,6 +71,7 @@ impl Default for StudySettings {
             fit: FitSettings::default(),
             merge: MergeSettings::default(),
             learn: LearnSettings::default(),
+            mu0: Mu0Method::Bisection,
         }
     }
 }
@@ -250,13 +259,39 @@ pub fn run_study(
         s,
     );
     let states_visited = online.table.len();
+    let provenance = Provenance {
+        method: "online".into(),
+        dataset_sha256: None,
+        seeds: BTreeMap::from([
+            ("learn".to_owned(), s),
+            ("evaluation".to_owned(), s.wrapping_add(1)),
+            ("models".to_owned(), s.wrapping_add(2)),
+        ]),
+        counts: BTreeMap::from([
+            ("trials".to_owned(), u64::from(settings.trials)),
+            ("model_trials".to_owned(), model_records.len() as u64),
+            ("segments".to_owned(), segments.len() as u64),
+            ("models_before".to_owned(), models.counts.before as u64),
+            ("models_after".to_owned(), models.counts.after as u64),
+            ("states".to_owned(), states_visited as u64),
+            ("eval_trials".to_owned(), u64::from(settings.eval_trials)),
+        ]),
+        models: Some(ModelsSource {
+            method: "study".into(),
+            sha256: crate::models_sha256(&models),
+            seed: Some(s.wrapping_add(2)),
+            trials_per_family_per_controller: Some(settings.model_trials),
+        }),
+        world: BTreeMap::new(),
+    };
     let policy = PolicyFile::learned(
         FirstController::Random,
         models.clone(),
         settings.learn.estimator,
         online.table,
         settings.learn.q,
-    );
+    )
+    .with_provenance(provenance);
 
     let eval_env = env_for_seed(s.wrapping_add(1));
     let n = settings.eval_trials;
@@ -326,6 +361,10 @@ pub struct StudySummary {
     pub per_family: BTreeMap<String, FamilySummary>,
     /// The paired comparison of learned against native.
     pub learned_vs_native: Comparison,
+    /// Haptic categories (docs/paper.md §6): the object family predicted from the models the
+    /// evaluation grasps of `learned` and of `native` visit, from 1, 2, 3 and 5 pooled grasps
+    /// ([`crate::categories`]).
+    pub categories: BTreeMap<String, Categories>,
     /// Models before and after merging.
     pub models: crate::model::ModelCounts,
     /// Distinct states in the Q-table.
@@ -340,8 +379,44 @@ pub struct StudySummary {
     pub eval_trials: u32,
     /// The seed S.
     pub seed: u64,
+    /// How μ0 was computed for the scores and the reward: "exact" or "heuristic".
+    pub mu0: &'static str,
     /// Wall time, seconds.
     pub wall_s: f64,
+}
+
+/// A policy's haptic categories in summary.json, or why there are none.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Categories {
+    /// The accuracies.
+    Report(CategoryReport),
+    /// Why the grasps could not be categorised (e.g. models of fewer than two labels).
+    Unavailable {
+        /// The reason.
+        unavailable: String,
+    },
+}
+
+impl Categories {
+    /// Categorises `records` (evaluation grasps, held out from the models' trials) by `models`.
+    pub fn of(models: &ModelSet, settings: EstimatorSettings, records: &[TrialRecord]) -> Self {
+        match Categorizer::new(models, settings) {
+            Ok(categorizer) => Categories::Report(CategoryReport::of(
+                &categorizer,
+                records.iter().map(|r| {
+                    (
+                        Some(r.object.label.as_str()).filter(|l| !l.is_empty()),
+                        r.steps.iter().map(|s| &s.observation),
+                    )
+                }),
+                &POOLED_GRASPS,
+            )),
+            Err(e) => Categories::Unavailable {
+                unavailable: e.to_string(),
+            },
+        }
+    }
 }
 
 /// McNemar's exact test of two policies on the same objects.
@@ -476,6 +551,14 @@ impl StudyResult {
                 test: "mcnemar_exact".to_owned(),
                 difference: (learned_only as f64 - native_only as f64) / n,
             },
+            categories: [&self.learned, &self.native]
+                .into_iter()
+                .map(|e| {
+                    let estimator = self.settings.learn.estimator;
+                    let c = Categories::of(&self.models, estimator, &e.records);
+                    (e.name.clone(), c)
+                })
+                .collect(),
             models: self.models.counts,
             states_visited: self.states_visited,
             fallbacks: self.fallbacks,
@@ -483,6 +566,7 @@ impl StudyResult {
             model_trials: self.settings.model_trials,
             eval_trials: self.settings.eval_trials,
             seed: self.settings.seed,
+            mu0: self.settings.mu0.as_str(),
             wall_s: self.wall_s,
         }
     }

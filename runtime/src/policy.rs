@@ -117,6 +117,31 @@ pub struct Provenance {
     pub seeds: BTreeMap<String, u64>,
     /// Counts, by name ("trials", "transitions_log", "transitions_reprobe", "states", …).
     pub counts: BTreeMap<String, u64>,
+    /// Where its models came from; `None` when unstated (and for a policy without models).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub models: Option<ModelsSource>,
+    /// The world it was trained in, as the recordings' `graspbag` metadata record has it
+    /// (`hand`, `noise`, `simulator`, … as JSON objects); empty when unstated.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub world: BTreeMap<String, serde_json::Value>,
+}
+
+/// Where a policy's models came from ([`Provenance::models`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ModelsSource {
+    /// "study" (fitted by the study from its own trials of each controller alone) or "file"
+    /// (a models.json, as `graspbag fit` wrote it).
+    pub method: String,
+    /// The lowercase hex sha256 of the models as models.json holds them (the pretty JSON of
+    /// [`crate::model::ModelSet::to_json`], the bytes `graspbag fit` writes).
+    pub sha256: String,
+    /// For "study": the seed of the model trials' stream.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// For "study": trials per object family per controller.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trials_per_family_per_controller: Option<u32>,
 }
 
 /// The content of policy.json.

@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use grasp::contact::Finger;
 use grasp::controller::ControllerSettings;
 use grasp::math::Real;
+use grasp::mu0::Mu0Method;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
@@ -169,6 +170,14 @@ pub struct WorldSettings {
     pub corner_rounding: Real,
     /// Object size and pose distributions.
     pub objects: ObjectDistributions,
+    /// How the final grasp's μ0 is computed for its score and the reward: `"exact"` (docs/design.md
+    /// §3; the default, and then not written) or the paper's `"heuristic"` upper bound.
+    #[serde(skip_serializing_if = "is_exact")]
+    pub mu0: Mu0Method,
+}
+
+fn is_exact(method: &Mu0Method) -> bool {
+    *method == Mu0Method::Bisection
 }
 
 impl Default for WorldSettings {
@@ -178,6 +187,7 @@ impl Default for WorldSettings {
             seed: 0,
             corner_rounding: 0.001,
             objects: ObjectDistributions::default(),
+            mu0: Mu0Method::Bisection,
         }
     }
 }

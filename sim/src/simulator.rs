@@ -187,7 +187,8 @@ impl Simulator {
         self.settings.hand.limit_spread(&mut scene.angles, moved);
     }
 
-    /// μ0 and score of the true, noise-free contacts of `set` in `scene` (the final grasp):
+    /// μ0 (by the world's `mu0` method) and score of the true, noise-free contacts of `set` in
+    /// `scene` (the final grasp):
     /// `(None, 0)` when μ0 is infinite, `(None, NaN)` when the solver failed.
     pub fn score(&self, scene: &Scene, set: ContactSet) -> (Option<Real>, Real) {
         let points: Vec<ContactPoint> = set
@@ -195,7 +196,8 @@ impl Simulator {
             .iter()
             .map(|&f| self.true_contact(scene, f))
             .collect();
-        match grasp::mu0::mu0(&points) {
+        let method = grasp::mu0::Mu0Options::default().with_method(self.settings.simulator.mu0);
+        match grasp::mu0::mu0_with(&points, &method) {
             Ok(mu0) => (mu0, grasp::mu0::score(mu0)),
             Err(_) => (None, Real::NAN),
         }

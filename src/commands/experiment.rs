@@ -12,20 +12,20 @@ use std::path::Path;
 use anyhow::bail;
 
 use anyhow::Context;
+use grasp::mu0::Mu0Method;
 use grasp::stats::ScoreSummary;
 use grasp::trial::Environment;
-use learn::study::{StudySettings, StudySummary, run_study};
+use learn::study::{Categories, StudySettings, StudySummary, run_study};
 use sim::{SimSettings, Simulator};
 
 use super::Outcome;
 use crate::cli::ExperimentArgs;
 
-/// The study's world: the default simulator with seed `s`.
-fn simulator(seed: u64) -> Box<dyn Environment> {
-    Box::new(
-        Simulator::new(SimSettings::default().with_seed(seed))
-            .expect("the default simulator settings are valid"),
-    )
+/// The study's world: the default simulator with seed `seed`, scoring grasps by `mu0`.
+fn world(seed: u64, mu0: Mu0Method) -> SimSettings {
+    let mut settings = SimSettings::default().with_seed(seed);
+    settings.simulator.mu0 = mu0;
+    settings
 }
 
 /// Runs the verb.
@@ -37,13 +37,22 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
         model_trials: args.model_trials,
         eval_trials: args.eval_trials,
         seed: args.seed,
+        mu0: args.mu0.method(),
         ..StudySettings::default()
+    };
+    let simulator = |seed| -> Box<dyn Environment> {
+        Box::new(
+            Simulator::new(world(seed, settings.mu0))
+                .expect("the default simulator settings are valid"),
+        )
     };
     let result = run_study(&simulator, &settings);
     let summary = result.summary();
     let summary_json = serde_json::to_string_pretty(&summary)?;
-    let controller = SimSettings::default().controller;
-    let policy = result.policy.clone().with_controller(controller);
+    let world = world(args.seed, settings.mu0);
+    let mut policy = result.policy.clone().with_controller(world.controller);
+    policy.provenance.world = world.to_json_objects();
+    policy.provenance.world.remove("controller"); // the policy's own `controller`
     write_whole(out, |dir| {
         learn::write_atomic(&dir.join("summary.json"), summary_json.as_bytes())?;
         crate::figures::write_all(&result, dir)?;
@@ -61,12 +70,14 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
 }
 
 /// The files experiment writes into DIR.
-const FILES: [&str; 5] = [
+const FILES: [&str; 7] = [
     "summary.json",
     "policy.json",
     "learning_curves.png",
     "histograms.png",
     "phase_portraits.png",
+    "transition_graphs.png",
+    "categories.png",
 ];
 
 /// Whether an entry of an existing DIR is experiment's: one of [`FILES`], or a temporary file
@@ -141,9 +152,13 @@ fn write_headline(out: &mut impl Write, s: &StudySummary, dir: &Path) -> std::io
         s.states_visited, s.fallbacks
     )?;
     writeln!(out)?;
+    let scored = match s.mu0 {
+        "heuristic" => ", scores 1 − μ0 by the paper's heuristic μ0 (an upper bound)",
+        _ => "",
+    };
     writeln!(
         out,
-        "fraction of grasps scoring above 0.8 (95% Wilson interval)"
+        "fraction of grasps scoring above 0.8 (95% Wilson interval){scored}"
     )?;
     let families: Vec<&String> = s.per_family.keys().collect();
     write!(out, "{:<22} {:>22}", "policy", "all")?;
@@ -177,10 +192,36 @@ fn write_headline(out: &mut impl Write, s: &StudySummary, dir: &Path) -> std::io
         s.learned_vs_native.learned_only,
         s.learned_vs_native.native_only
     )?;
+    for (policy, c) in &s.categories {
+        match c {
+            Categories::Report(r) => {
+                write!(out, "haptic categories from {policy} grasps:")?;
+                for p in &r.pooled {
+                    write!(
+                        out,
+                        " {} → {:.1}% [{:.1}, {:.1}],",
+                        p.k,
+                        100.0 * p.accuracy,
+                        100.0 * p.accuracy_ci.0,
+                        100.0 * p.accuracy_ci.1
+                    )?;
+                }
+                let chance = r.pooled.first().map_or(f64::NAN, |p| p.chance);
+                writeln!(out, " chance {:.1}%", 100.0 * chance)?;
+            }
+            Categories::Unavailable { unavailable } => {
+                writeln!(
+                    out,
+                    "haptic categories from {policy} grasps: none ({unavailable})"
+                )?;
+            }
+        }
+    }
     writeln!(
         out,
-        "wall time {:.1} s; wrote summary.json, policy.json, learning_curves.png, histograms.png and phase_portraits.png in {}",
+        "wall time {:.1} s; wrote {} in {}",
         s.wall_s,
+        FILES.join(", "),
         dir.display()
     )
 }

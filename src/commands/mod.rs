@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::Command;
 
+mod categorize;
 mod conform;
 mod drive;
 mod experiment;
@@ -40,6 +41,7 @@ pub fn run(command: &Command) -> anyhow::Result<Outcome> {
         Command::Quality(args) => quality::run(args),
         Command::Conform(args) => conform::run(args),
         Command::Drive(args) => drive::run(args),
+        Command::Categorize(args) => categorize::run(args),
     }
 }
 

@@ -1,4 +1,4 @@
-//! End-to-end test of the figures `graspbag experiment` draws: three PNGs of the expected size,
+//! End-to-end test of the figures `graspbag experiment` draws: five PNGs of the expected size,
 //! with content, and no temporary files left behind.
 
 use std::path::Path;
@@ -47,7 +47,7 @@ fn check_png(path: &Path) {
 }
 
 #[test]
-fn experiment_draws_three_figures() {
+fn experiment_draws_five_figures() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
     ok(&run([
@@ -65,6 +65,8 @@ fn experiment_draws_three_figures() {
         "learning_curves.png",
         "histograms.png",
         "phase_portraits.png",
+        "transition_graphs.png",
+        "categories.png",
     ] {
         check_png(&out.join(name));
     }

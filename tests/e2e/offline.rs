@@ -306,3 +306,97 @@ fn finding_19_fit_and_learn_report_their_progress() {
     assert_eq!(trials.done, run.log.trials as u64);
     assert!(seen.last().unwrap().what.contains("sweeps"));
 }
+
+/// `graspbag categorize`: models fitted on 300 explore trials of seed 0 name the family of 300
+/// held-out explore trials of seed 1 well above chance (≈ 1/3 for three families), better from
+/// five pooled grasps; the JSON says what each figure rests on. The models' labels are the
+/// categories: a dataset whose objects the models do not know (the rosbags fixture) is an
+/// error that says so, not an accuracy of nothing.
+#[test]
+fn categorize_names_held_out_objects_from_the_models_they_visit() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = explore_dataset(&dir.path().join("train"), 300, 0);
+    let models = dir.path().join("models.json");
+    ok(&fit(&train, &models, &[]));
+    let held_out = explore_dataset(&dir.path().join("held-out"), 300, 1);
+
+    let v = json_of(ok(&run([
+        "categorize",
+        path(&held_out),
+        "--models",
+        path(&models),
+        "--json",
+    ])));
+    let c = &v["categories"];
+    assert_eq!(
+        c["labels"],
+        serde_json::json!(["cube", "cylinder", "prism"])
+    );
+    assert_eq!(v["log"]["trials"], 300);
+    assert_eq!(c["grasps"], 300);
+    let categorized = c["categorized"].as_u64().unwrap();
+    assert!(categorized >= 295, "{c}");
+    let pooled = c["pooled"].as_array().unwrap();
+    let (one, five) = (&pooled[0], &pooled[3]);
+    assert_eq!((one["k"].clone(), five["k"].clone()), (1.into(), 5.into()));
+    assert_eq!(one["groups"].as_u64().unwrap(), categorized);
+    assert_eq!(one["ci_method"], "wilson");
+    let (accuracy, lower) = (
+        one["accuracy"].as_f64().unwrap(),
+        one["accuracy_ci"][0].as_f64().unwrap(),
+    );
+    eprintln!(
+        "one grasp {accuracy:.3} (lower {lower:.3}), five {:.3}, chance {:.3}",
+        five["accuracy"].as_f64().unwrap(),
+        one["chance"].as_f64().unwrap()
+    );
+    assert!(one["chance"].as_f64().unwrap() < 0.4);
+    assert!(lower > 0.5, "{one}");
+    assert!(five["accuracy"].as_f64().unwrap() > accuracy, "{five}");
+    let confusion: u64 = one["confusion"]
+        .as_object()
+        .unwrap()
+        .values()
+        .flat_map(|row| row.as_object().unwrap().values())
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(confusion, categorized);
+
+    // The table for people says the same.
+    let text = stdout(ok(&run([
+        "categorize",
+        path(&held_out),
+        "--models",
+        path(&models),
+    ])));
+    assert!(text.contains("trials categorised"), "{text}");
+    assert!(text.contains("one grasp: true label"), "{text}");
+
+    // Models of other objects (a mug and a bowl) know none of these labels: exit 2, naming the
+    // counts, not an accuracy of nothing.
+    let mut other: serde_json::Value = crate::support::read_json(&models);
+    for (i, m) in other["models"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        let label = if i % 2 == 0 { "mug" } else { "bowl" };
+        m["labels"] = serde_json::json!({ label: m["support"].clone() });
+    }
+    let other_models = dir.path().join("other-models.json");
+    std::fs::write(&other_models, other.to_string()).unwrap();
+    let out = run([
+        "categorize",
+        path(&held_out),
+        "--models",
+        path(&other_models),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let message = stderr(&out);
+    assert!(
+        message.contains("no grasp could be categorised")
+            && message.contains("300 have no label among the models' (bowl, mug)"),
+        "{message}"
+    );
+}

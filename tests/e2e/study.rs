@@ -178,3 +178,111 @@ fn a_hundred_learning_trials_beat_native_by_ten_points_on_average() {
     );
     assert!(mean >= 0.10, "mean difference {mean}");
 }
+
+/// Haptic categories of the default study (seed 0): the family is named from the models the
+/// evaluation grasps visit (held out from the model trials of seed 2) well above chance from one
+/// grasp, and better from five pooled grasps. A categoriser that ignored the grasps would score
+/// at chance (≈ 36%), one that guessed at random ≈ 33%.
+#[test]
+fn the_models_a_grasp_visits_name_its_object() {
+    use learn::study::Categories;
+    let s = default_study().summary();
+    for policy in ["learned", "native"] {
+        let Categories::Report(r) = &s.categories[policy] else {
+            panic!("{policy}: no categories: {:?}", s.categories[policy]);
+        };
+        assert_eq!(r.labels, ["cube", "cylinder", "prism"]);
+        assert_eq!((r.grasps, r.categorized), (600, 600), "{policy}");
+        let ks: Vec<usize> = r.pooled.iter().map(|p| p.k).collect();
+        assert_eq!(ks, [1, 2, 3, 5]);
+        let (one, five) = (&r.pooled[0], &r.pooled[3]);
+        eprintln!(
+            "{policy}: one grasp {:.3} [{:.3}, {:.3}], five {:.3} [{:.3}, {:.3}], chance {:.3}",
+            one.accuracy,
+            one.accuracy_ci.0,
+            one.accuracy_ci.1,
+            five.accuracy,
+            five.accuracy_ci.0,
+            five.accuracy_ci.1,
+            one.chance
+        );
+        assert!(one.chance < 0.4, "{policy}: chance {}", one.chance);
+        assert!(one.accuracy_ci.0 > 0.6, "{policy}: one grasp {one:?}");
+        assert!(five.accuracy_ci.0 > 0.7, "{policy}: five grasps {five:?}");
+        assert!(
+            five.accuracy > one.accuracy,
+            "{policy}: pooling does not help"
+        );
+    }
+}
+
+/// The study's policy.json says where it came from: the seeds by role, the counts, and the
+/// models' source with their hash.
+#[test]
+fn the_study_policy_carries_its_provenance() {
+    let result = default_study();
+    let p = &result.policy.provenance;
+    assert_eq!(p.method, "online");
+    let seeds: Vec<(&str, u64)> = p.seeds.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    assert_eq!(seeds, [("evaluation", 1), ("learn", 0), ("models", 2)]);
+    assert_eq!(p.counts["trials"], 1600);
+    assert_eq!(p.counts["model_trials"], 3 * 4 * 35);
+    assert_eq!(p.counts["models_after"], result.models.models.len() as u64);
+    assert_eq!(p.counts["states"], result.states_visited as u64);
+    let models = p.models.as_ref().expect("the models' source");
+    assert_eq!(models.method, "study");
+    assert_eq!(models.sha256, learn::models_sha256(&result.models));
+    assert_eq!(
+        (models.seed, models.trials_per_family_per_controller),
+        (Some(2), Some(35))
+    );
+}
+
+/// `experiment --mu0 heuristic` scores every grasp by the paper's heuristic μ0, an upper bound on
+/// the exact one: native's grasps are the same under both (its choices do not depend on scores),
+/// so its mean score must drop and its fraction above 0.8 cannot rise. The choice is reported in
+/// summary.json and recorded in the policy's world.
+#[test]
+fn a_heuristic_mu0_study_scores_the_same_grasps_lower() {
+    use crate::support::{json_of, ok, path, read_json, run};
+    let dir = tempfile::tempdir().unwrap();
+    let study = |mu0: &str| {
+        let out = dir.path().join(mu0);
+        let summary = json_of(ok(&run([
+            "experiment",
+            "--trials",
+            "100",
+            "--model-trials",
+            "5",
+            "--eval-trials",
+            "120",
+            "--mu0",
+            mu0,
+            "--json",
+            "--out",
+            path(&out),
+        ])));
+        (summary, read_json(&out.join("policy.json")))
+    };
+    let (exact, exact_policy) = study("exact");
+    let (heuristic, heuristic_policy) = study("heuristic");
+    assert_eq!(exact["mu0"], "exact");
+    assert_eq!(heuristic["mu0"], "heuristic");
+    let native = |s: &serde_json::Value, key: &str| s["native"][key].as_f64().unwrap();
+    eprintln!(
+        "native mean score: exact {:.3}, heuristic {:.3}; above 0.8: {:.3}, {:.3}",
+        native(&exact, "mean_score"),
+        native(&heuristic, "mean_score"),
+        native(&exact, "frac_above_0.8"),
+        native(&heuristic, "frac_above_0.8")
+    );
+    assert!(native(&heuristic, "mean_score") < native(&exact, "mean_score") - 0.01);
+    assert!(native(&heuristic, "frac_above_0.8") <= native(&exact, "frac_above_0.8"));
+    let world_mu0 = |p: &serde_json::Value| p["provenance"]["world"]["simulator"]["mu0"].clone();
+    assert_eq!(world_mu0(&heuristic_policy), "heuristic");
+    assert!(
+        world_mu0(&exact_policy).is_null(),
+        "the default is not written"
+    );
+    assert_eq!(exact_policy["provenance"]["method"], "online");
+}

@@ -7,12 +7,12 @@ use std::path::Path;
 
 use super::reprobe::reprobe_trial;
 use super::{LogCounts, OfflineError, ReprobeCounts, Reprobing, for_each_logged_trial, manifest};
-use crate::dataset_sha256;
 use crate::model::ModelSet;
-use crate::policy::{FirstController, PolicyFile, Provenance};
+use crate::policy::{FirstController, ModelsSource, PolicyFile, Provenance};
 use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
 use crate::qlearn::{Transition, transitions_from_steps};
 use crate::state::Estimator;
+use crate::{dataset_sha256, models_sha256};
 
 /// What [`learn_dataset`] did.
 #[derive(Debug, Clone, PartialEq)]
@@ -151,6 +151,12 @@ pub fn learn_dataset_with_progress(
         dataset_sha256: Some(dataset_sha256(manifest.source_ids())),
         seeds: BTreeMap::from([("learn".to_owned(), seed)]),
         counts,
+        models: Some(ModelsSource {
+            method: "file".into(),
+            sha256: models_sha256(models),
+            ..ModelsSource::default()
+        }),
+        world: BTreeMap::new(),
     };
     let policy = PolicyFile::learned(
         FirstController::Random,

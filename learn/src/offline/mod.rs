@@ -54,6 +54,7 @@ use std::path::PathBuf;
 
 use schemas::dataset::MANIFEST_FILE;
 
+mod categorize;
 mod learning;
 mod logged;
 mod manifest;
@@ -64,6 +65,7 @@ mod trials;
 #[cfg(test)]
 mod tests;
 
+pub use categorize::categorize_dataset;
 pub use learning::{OfflineRun, learn_dataset, learn_dataset_with_progress};
 pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial};
 pub use manifest::{manifest, manifest_controller};
