@@ -139,6 +139,32 @@ pub struct ExperimentArgs {
     /// (an upper bound), for a like-for-like comparison with the paper's figures.
     #[arg(long, value_enum, default_value_t = Mu0Arg::Exact)]
     pub mu0: Mu0Arg,
+    /// What the models regress ε̇ on: ε at the probe (`current`, the paper's eq. 3), at the
+    /// probe before (`previous`), or their mean (`midpoint`).
+    #[arg(long, value_enum, default_value_t = RegressorArg::Current)]
+    pub regressor: RegressorArg,
+}
+
+/// `--regressor` of `graspbag experiment` and `graspbag fit`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RegressorArg {
+    /// εₖ.
+    Current,
+    /// εₖ₋₁.
+    Previous,
+    /// (εₖ + εₖ₋₁)/2.
+    Midpoint,
+}
+
+impl RegressorArg {
+    /// The regressor.
+    pub fn regressor(self) -> learn::model::Regressor {
+        match self {
+            RegressorArg::Current => learn::model::Regressor::Current,
+            RegressorArg::Previous => learn::model::Regressor::Previous,
+            RegressorArg::Midpoint => learn::model::Regressor::Midpoint,
+        }
+    }
 }
 
 /// `--mu0` of `graspbag experiment`.
@@ -262,6 +288,9 @@ pub struct FitArgs {
     /// Merge down to this many models instead of by the likelihood-ratio test.
     #[arg(long)]
     pub target_models: Option<usize>,
+    /// What the models regress ε̇ on (see `experiment --help`).
+    #[arg(long, value_enum, default_value_t = RegressorArg::Current)]
+    pub regressor: RegressorArg,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,

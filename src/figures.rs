@@ -26,6 +26,7 @@ use learn::figures::{
     LearningCurves, PhasePortrait, SMOOTHING_WINDOW, ScoreHistogram, ScoreHistograms, TREND_WINDOW,
     TransitionGraph,
 };
+use learn::model::Regressor;
 use learn::study::{Categories, StudyResult};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -465,9 +466,14 @@ fn draw_phase_portraits(result: &StudyResult, root: &Area) -> anyhow::Result<()>
             )
         })
         .collect();
+    let regressor = match result.models.settings.fit.regressor {
+        Regressor::Current => "ε",
+        Regressor::Previous => "ε before the probe",
+        Regressor::Midpoint => "mean ε of the probe and the one before",
+    };
     entries.push((
         Mark::Line(INK.to_rgba(), 2),
-        "model: Δε = −K(ε − ε0) ± σ over its ε range (width: support)".to_owned(),
+        format!("model: Δε = −K(x − ε0) ± σ, x = {regressor} (width: support)"),
     ));
     entries.push((
         Mark::Dot(INK.mix(0.8)),

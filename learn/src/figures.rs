@@ -36,7 +36,7 @@ use grasp::contact::ContactSet;
 use grasp::stats::ScoreSummary;
 use grasp::trial::{ObjectFamily, TrialRecord};
 
-use crate::model::{Model, ModelSet};
+use crate::model::{Model, ModelSet, Regressor};
 use crate::state::Estimator;
 use crate::study::StudyResult;
 
@@ -328,8 +328,10 @@ pub struct ModelLine {
 }
 
 impl ModelLine {
-    /// The line of `model`; `None` when its ε range, σ, K or ε0 is not finite.
-    pub fn of(model: &Model) -> Option<ModelLine> {
+    /// The line of `model`, fitted on `regressor` x = ε − w·ε̇, in the (ε, ε̇) plane (a point
+    /// at x with ε̇ = −K(x − ε0) lies at ε = x + w·ε̇); `None` when its range, σ, K or ε0 is not
+    /// finite.
+    pub fn of(model: &Model, regressor: Regressor) -> Option<ModelLine> {
         let (lo, hi) = (model.stats.epsilon_min, model.stats.epsilon_max);
         let sigma = model.theta.sigma2.max(0.0).sqrt();
         let finite = [lo, hi, sigma, model.theta.k, model.theta.epsilon0]
@@ -339,15 +341,17 @@ impl ModelLine {
             return None;
         }
         let (a, b) = (model.theta.predict(lo), model.theta.predict(hi));
+        let w = regressor.weight();
+        let at = |x: f64, epsilon_dot: f64| (x + w * epsilon_dot, epsilon_dot);
         Some(ModelLine {
             family: dominant_family(model),
             support: model.support,
-            line: [(lo, a), (hi, b)],
+            line: [at(lo, a), at(hi, b)],
             band: [
-                (lo, a + sigma),
-                (hi, b + sigma),
-                (hi, b - sigma),
-                (lo, a - sigma),
+                at(lo, a + sigma),
+                at(hi, b + sigma),
+                at(hi, b - sigma),
+                at(lo, a - sigma),
             ],
         })
     }
@@ -402,12 +406,13 @@ fn dominant_family(model: &Model) -> Option<ObjectFamily> {
 impl PhasePortrait {
     /// The panel of `controller` from the `models` (of every controller) and the
     /// model-building trials `records` (module docs).
-    pub fn of(models: &[Model], records: &[TrialRecord], controller: ContactSet) -> PhasePortrait {
-        let models: Vec<&Model> = models
+    pub fn of(models: &ModelSet, records: &[TrialRecord], controller: ContactSet) -> PhasePortrait {
+        let regressor = models.settings.fit.regressor;
+        let models: Vec<&Model> = models.of(controller).collect();
+        let lines: Vec<ModelLine> = models
             .iter()
-            .filter(|m| m.controller == controller)
+            .filter_map(|m| ModelLine::of(m, regressor))
             .collect();
-        let lines: Vec<ModelLine> = models.iter().filter_map(|m| ModelLine::of(m)).collect();
         let segments: u32 = models.iter().map(|m| m.support).sum();
         let mut trajectories: Vec<Trajectory> = Vec::new();
         for family in ObjectFamily::ALL {
@@ -465,7 +470,7 @@ impl PhasePortrait {
 pub fn phase_portraits(result: &StudyResult) -> Vec<PhasePortrait> {
     ContactSet::ALL
         .into_iter()
-        .map(|c| PhasePortrait::of(&result.models.models, &result.model_records, c))
+        .map(|c| PhasePortrait::of(&result.models, &result.model_records, c))
         .collect()
 }
 
@@ -794,7 +799,7 @@ mod tests {
             record(Some(Prism), 0.5, ContactSet::T1, &[(0.9, -0.2, true)]),
             record(Some(Prism), 0.5, ContactSet::T2, &converged),
         ];
-        let p = PhasePortrait::of(&models.models, &records, ContactSet::T1);
+        let p = PhasePortrait::of(&models, &records, ContactSet::T1);
         assert_eq!((p.models, p.segments), (1, 3));
         assert_eq!(p.lines.len(), 1);
         let line = &p.lines[0];
@@ -812,10 +817,10 @@ mod tests {
         assert!(p.x_range.0 < 0.0 && p.x_range.1 > 1.1);
         assert!(p.y_range.0 < -0.4 && p.y_range.1 > 0.0);
 
-        let t2 = PhasePortrait::of(&models.models, &records, ContactSet::T2);
+        let t2 = PhasePortrait::of(&models, &records, ContactSet::T2);
         assert_eq!((t2.models, t2.lines.len()), (0, 0));
         assert_eq!(t2.trajectories.len(), 1);
-        let t12 = PhasePortrait::of(&models.models, &records, ContactSet::T12);
+        let t12 = PhasePortrait::of(&models, &records, ContactSet::T12);
         assert!(t12.trajectories.is_empty());
         // Nothing to show: the unit range, widened.
         assert!((t12.x_range.0 + 0.04).abs() < 1e-12 && (t12.x_range.1 - 1.04).abs() < 1e-12);

@@ -217,6 +217,8 @@ struct Component {
 #[derive(Debug, Clone)]
 pub struct Estimator {
     settings: EstimatorSettings,
+    /// w of the models' regressor x = ε − w·ε̇.
+    regressor_weight: f64,
     by_controller: [Vec<Component>; 4],
 }
 
@@ -241,6 +243,7 @@ impl Estimator {
         }
         Estimator {
             settings,
+            regressor_weight: models.settings.fit.regressor.weight(),
             by_controller,
         }
     }
@@ -287,9 +290,10 @@ impl Estimator {
             return false;
         }
         let components = &self.by_controller[controller.index()];
+        let x = epsilon - self.regressor_weight * epsilon_dot;
         let mut max = f64::NEG_INFINITY;
         for m in components {
-            let r = epsilon_dot + m.k * (epsilon - m.epsilon0);
+            let r = epsilon_dot + m.k * (x - m.epsilon0);
             let log = m.log_weight - r * r / (2.0 * m.sigma2);
             max = max.max(log);
             out.push((m.id, log));
@@ -575,28 +579,29 @@ mod tests {
 
     #[test]
     fn the_posterior_is_bayes_rule_over_the_model_densities() {
-        let set = models();
-        let est = Estimator::new(&set, EstimatorSettings::default());
-        let (e, d) = (0.45, -0.12);
-        let total: f64 = set.of(ContactSet::T12).map(|m| f64::from(m.support)).sum();
-        let joint: Vec<(u32, f64)> = set
-            .of(ContactSet::T12)
-            .map(|m| {
-                (
-                    m.id,
-                    m.log_density(e, d).exp() * f64::from(m.support) / total,
-                )
-            })
-            .collect();
-        let evidence: f64 = joint.iter().map(|j| j.1).sum();
-        for ((id, p), (jid, j)) in est
-            .posterior(ContactSet::T12, e, d)
-            .unwrap()
-            .into_iter()
-            .zip(joint)
-        {
-            assert_eq!(id, jid);
-            assert!((p - j / evidence).abs() < 1e-9, "{p} vs {}", j / evidence);
+        for regressor in crate::model::Regressor::ALL {
+            let mut set = models();
+            set.settings.fit.regressor = regressor;
+            let est = Estimator::new(&set, EstimatorSettings::default());
+            let (e, d) = (0.45, -0.12);
+            let total: f64 = set.of(ContactSet::T12).map(|m| f64::from(m.support)).sum();
+            let joint: Vec<(u32, f64)> = set
+                .of(ContactSet::T12)
+                .map(|m| {
+                    let density = m.log_density(regressor, e, d).exp();
+                    (m.id, density * f64::from(m.support) / total)
+                })
+                .collect();
+            let evidence: f64 = joint.iter().map(|j| j.1).sum();
+            let posterior = est.posterior(ContactSet::T12, e, d).unwrap();
+            for ((id, p), (jid, j)) in posterior.into_iter().zip(joint) {
+                assert_eq!(id, jid);
+                let expected = j / evidence;
+                assert!(
+                    (p - expected).abs() < 1e-9,
+                    "{regressor:?}: {p} vs {expected}"
+                );
+            }
         }
     }
 

@@ -15,6 +15,7 @@ use anyhow::Context;
 use grasp::mu0::Mu0Method;
 use grasp::stats::ScoreSummary;
 use grasp::trial::Environment;
+use learn::model::FitSettings;
 use learn::study::{Categories, StudySettings, StudySummary, run_study};
 use sim::{SimSettings, Simulator};
 
@@ -38,6 +39,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
         eval_trials: args.eval_trials,
         seed: args.seed,
         mu0: args.mu0.method(),
+        fit: FitSettings::default().with_regressor(args.regressor.regressor()),
         ..StudySettings::default()
     };
     let simulator = |seed| -> Box<dyn Environment> {

@@ -35,7 +35,7 @@ struct FitSummary<'a> {
 pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
     let (dataset, out) = (args.dataset.as_path(), args.out.as_path());
     super::refuse_out_file(out, &[dataset])?;
-    let fit = FitSettings::default();
+    let fit = FitSettings::default().with_regressor(args.regressor.regressor());
     let mut merge = MergeSettings::default();
     if let Some(n) = args.target_models {
         anyhow::ensure!(n > 0, "--target-models must be at least 1");

@@ -286,3 +286,45 @@ fn a_heuristic_mu0_study_scores_the_same_grasps_lower() {
     );
     assert_eq!(exact_policy["provenance"]["method"], "online");
 }
+
+/// `experiment --regressor previous` fits the models on εₖ₋₁ (docs/decisions.md §5, the K < 0
+/// finding): its models say so in policy.json, and far fewer of them have K < 0 than the default
+/// regressor's on the same trials (seed 0: 0 of 57–65 against 25–35 of 47–57 on seeds 101–105
+/// of the full study).
+#[test]
+fn the_previous_regressor_leaves_few_models_with_negative_k() {
+    use crate::support::{ok, path, read_json, run};
+    let dir = tempfile::tempdir().unwrap();
+    let negative = |regressor: &str| {
+        let out = dir.path().join(regressor);
+        ok(&run([
+            "experiment",
+            "--trials",
+            "50",
+            "--eval-trials",
+            "20",
+            "--regressor",
+            regressor,
+            "--out",
+            path(&out),
+        ]));
+        let policy = read_json(&out.join("policy.json"));
+        let models = &policy["models"];
+        let fitted = models["settings"]["fit"]["regressor"].clone();
+        let ks: Vec<f64> = models["models"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| m["theta"]["k"].as_f64().unwrap())
+            .collect();
+        let negative = ks.iter().filter(|k| **k < 0.0).count();
+        eprintln!("{regressor}: {negative} of {} models with K < 0", ks.len());
+        (fitted, negative, ks.len())
+    };
+    let (fitted, current, n) = negative("current");
+    assert!(fitted.is_null(), "the default is not written");
+    assert!(current * 4 > n, "{current} of {n}: the finding is gone");
+    let (fitted, previous, m) = negative("previous");
+    assert_eq!(fitted, "previous");
+    assert!(previous * 10 < m, "{previous} of {m}");
+}

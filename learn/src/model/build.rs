@@ -37,7 +37,7 @@ pub fn build_with_progress(
         if k % 1024 == 0 {
             progress(crate::Progress::of("segments fitted", k as u64, total));
         }
-        let stats = SufficientStats::from_observations(&segment.observations);
+        let stats = SufficientStats::from_regression(&segment.observations, fit.regressor);
         match stats.and_then(|s| fit.fit(&s).map(|theta| (s, theta))) {
             Some((stats, theta)) => {
                 let mut labels = BTreeMap::new();

@@ -363,6 +363,76 @@ fn converged_segments_are_read_from_a_trial_record() {
     assert_eq!(segments[1].observations[0].0, 0.3);
 }
 
+/// The K < 0 finding (issue 16): on a noisy plateau εₖ = c + nₖ, regressing ε̇ₖ = nₖ − nₖ₋₁ on
+/// εₖ finds K = −1 (a "diverging" model that only describes the noise), on εₖ₋₁ K = +1 (the
+/// plateau attracts: εₖ = ε0 + noise), on their midpoint K = 0; every one puts ε0 at c.
+#[test]
+fn on_a_noisy_plateau_the_regressor_decides_the_sign_of_k() {
+    let mut rng = ChaCha8Rng::seed_from_u64(16);
+    let plateau: Vec<f64> = (0..20_001)
+        .map(|_| 0.4 + rng.random_range(-0.01..0.01))
+        .collect();
+    let observations: Vec<(f64, f64)> = plateau.windows(2).map(|w| (w[1], w[1] - w[0])).collect();
+    for (regressor, k) in [
+        (Regressor::Current, -1.0),
+        (Regressor::Previous, 1.0),
+        (Regressor::Midpoint, 0.0),
+    ] {
+        let stats = SufficientStats::from_regression(&observations, regressor).unwrap();
+        let fit = FitSettings::default().with_regressor(regressor);
+        let theta = fit.fit(&stats).unwrap();
+        assert!((theta.k - k).abs() < 0.03, "{regressor:?}: K = {}", theta.k);
+        if k != 0.0 {
+            assert!(
+                (theta.epsilon0 - 0.4).abs() < 1e-3,
+                "{regressor:?}: {theta:?}"
+            );
+        }
+    }
+}
+
+/// A generator εₖ = εₖ₋₁ − K(εₖ₋₁ − ε0) + noise is recovered by the `previous` regressor, and
+/// the models' set carries the regressor, so that the estimator evaluates them the same way.
+#[test]
+fn the_previous_regressor_recovers_discrete_time_dynamics() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (k, e0) = (0.3, 0.2);
+    let segments: Vec<SegmentObservations> = (0..40)
+        .map(|_| {
+            let mut e: f64 = rng.random_range(0.6..1.4);
+            SegmentObservations {
+                controller: ContactSet::T2,
+                label: None,
+                observations: (0..30)
+                    .map(|_| {
+                        let d = -k * (e - e0) + rng.random_range(-0.005..0.005);
+                        e += d;
+                        (e, d)
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let fit = FitSettings::default().with_regressor(Regressor::Previous);
+    let set = crate::model::build(&segments, &fit, &MergeSettings::default());
+    assert_eq!(set.settings.fit.regressor, Regressor::Previous);
+    let biggest = &set.models[0];
+    assert!((biggest.theta.k - k).abs() < 0.02, "{:?}", biggest.theta);
+    assert!(
+        (biggest.theta.epsilon0 - e0).abs() < 0.01,
+        "{:?}",
+        biggest.theta
+    );
+    let json = set.to_json();
+    assert!(json.contains("\"regressor\": \"previous\""), "{json}");
+    assert_eq!(ModelSet::from_json(&json).unwrap(), set);
+    // A models.json without the key is read as `current`.
+    let old = json.replace(",\n      \"regressor\": \"previous\"", "");
+    assert_ne!(old, json);
+    let back = ModelSet::from_json(&old).unwrap();
+    assert_eq!(back.settings.fit.regressor, Regressor::Current);
+}
+
 #[test]
 fn models_json_round_trips() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);

@@ -4,7 +4,7 @@
 //! statistics ([`FitSettings::fit`]) and the settings a set was built with.
 //!
 //! ```text
-//!     P(o | M) = N(ε̇; −K(ε − ε0), σ²) / L
+//!     P(o | M) = N(ε̇; −K(x − ε0), σ²) / L,   x = ε − w·ε̇ (w = 0 unless the set says otherwise)
 //! ```
 //!
 //! Building a set from segments — one fit per segment, one L per controller, merging the
@@ -16,7 +16,7 @@ mod merge;
 mod set;
 mod stats;
 
-pub use fit::{FitSettings, Theta};
+pub use fit::{FitSettings, Regressor, Theta};
 pub use merge::{CHI2_3_1E5, CHI2_3_999, MergeSettings};
 pub(crate) use set::UncheckedModelSet;
 pub use set::{

@@ -8,7 +8,7 @@ use std::path::Path;
 use grasp::contact::ContactSet;
 use serde::{Deserialize, Serialize};
 
-use super::{FitSettings, MergeSettings, SufficientStats, Theta};
+use super::{FitSettings, MergeSettings, Regressor, SufficientStats, Theta};
 use crate::Error;
 
 /// One generative model M_πc(θ, o).
@@ -31,9 +31,10 @@ pub struct Model {
 }
 
 impl Model {
-    /// ln P(o | M) = ln N(ε̇; −K(ε − ε0), σ²) − ln L.
-    pub fn log_density(&self, epsilon: f64, epsilon_dot: f64) -> f64 {
-        let r = epsilon_dot - self.theta.predict(epsilon);
+    /// ln P(o | M) = ln N(ε̇; −K(x − ε0), σ²) − ln L, x the `regressor` of (ε, ε̇) (the set's
+    /// `settings.fit.regressor`).
+    pub fn log_density(&self, regressor: Regressor, epsilon: f64, epsilon_dot: f64) -> f64 {
+        let r = epsilon_dot - self.theta.predict(regressor.of(epsilon, epsilon_dot));
         -0.5 * (2.0 * std::f64::consts::PI * self.theta.sigma2).ln()
             - r * r / (2.0 * self.theta.sigma2)
             - self.l.ln()

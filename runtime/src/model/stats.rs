@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Theta;
+use super::{Regressor, Theta};
 
 /// Sufficient statistics of a set of (ε, ε̇) observations: everything the fit, the likelihood and
 /// the merge need. Centred sums, so that pooling stays accurate (Chan et al.'s parallel update).
@@ -31,10 +31,20 @@ pub struct SufficientStats {
 impl SufficientStats {
     /// The statistics of the finite pairs of `observations` (`None` when there are none).
     pub fn from_observations(observations: &[(f64, f64)]) -> Option<SufficientStats> {
+        SufficientStats::from_regression(observations, Regressor::Current)
+    }
+
+    /// The statistics of the finite (ε, ε̇) pairs of `observations` as (x, ε̇) pairs, x the
+    /// `regressor` of each: the "ε" of these statistics (its mean, sums and range) is x.
+    pub fn from_regression(
+        observations: &[(f64, f64)],
+        regressor: Regressor,
+    ) -> Option<SufficientStats> {
         let finite: Vec<(f64, f64)> = observations
             .iter()
             .copied()
             .filter(|(e, d)| e.is_finite() && d.is_finite())
+            .map(|(e, d)| (regressor.of(e, d), d))
             .collect();
         if finite.is_empty() {
             return None;
