@@ -344,7 +344,12 @@ pub struct ReplayArgs {
     /// `PATH OP NUMBER`, e.g. `frac_above_0.8>=0.85`; repeatable.
     #[arg(long)]
     pub require: Vec<String>,
-    /// Seed of the bootstrap resampling (re-probing is seeded by the recording).
+    /// A requirement fails, whatever its figure, when the figure rests on fewer evaluable
+    /// trials than this.
+    #[arg(long, default_value_t = replay::MIN_EVALUABLE)]
+    pub min_evaluable: u64,
+    /// Seed of the policy's choices in recordings without a world (re-probing is seeded by the
+    /// recording).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Print JSON instead of a table.

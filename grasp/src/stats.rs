@@ -21,8 +21,24 @@ pub fn wilson(successes: u64, n: u64, z: Real) -> (Real, Real) {
     if n == 0 {
         return (0.0, 1.0);
     }
+    wilson_bounded(successes as Real / n as Real, n, z)
+}
+
+/// The name of [`wilson_bounded`], for `ci_method` keys.
+pub const WILSON_BOUNDED: &str = "wilson_bounded";
+
+/// A 95%-style interval for the mean of `n` values in [0, 1] with sample mean `mean`: the Wilson
+/// score interval with the mean in place of the fraction. A value in [0, 1] with mean μ has
+/// variance at most μ(1 − μ), the variance of a fraction, so the interval is at least as wide
+/// as the one the values' own variance would give, and stays honest at small n (at n = 1 it is
+/// the Wilson interval of one trial, never a point); (0, 1) when `n` is 0 or `mean` is not
+/// finite.
+pub fn wilson_bounded(mean: Real, n: u64, z: Real) -> (Real, Real) {
+    if n == 0 || !mean.is_finite() {
+        return (0.0, 1.0);
+    }
     let n_f = n as Real;
-    let p = successes as Real / n_f;
+    let p = mean.clamp(0.0, 1.0);
     let z2 = z * z;
     let centre = (p + z2 / (2.0 * n_f)) / (1.0 + z2 / n_f);
     let half = z / (1.0 + z2 / n_f) * (p * (1.0 - p) / n_f + z2 / (4.0 * n_f * n_f)).sqrt();
@@ -108,47 +124,6 @@ pub fn paired_difference_ci(
     let lo = d - half(p1 - l1, u2 - p2);
     let hi = d + half(p2 - l2, u1 - p1);
     (lo.max(-1.0), hi.min(1.0))
-}
-
-/// The name of the percentile bootstrap, for `ci_method` keys.
-pub const BOOTSTRAP_PERCENTILE: &str = "bootstrap_percentile";
-
-/// The percentile-bootstrap interval of `statistic` over `values` at confidence `level` (0.95
-/// for 95%): `resamples` resamples of `values` with replacement, each of the same size, drawn
-/// from a ChaCha8 generator seeded with `seed`; the interval runs from the ⌊B·(1 − level)/2⌋-th
-/// to the ⌈B·(1 + level)/2⌉-th smallest resampled statistic (1-based order statistics, B =
-/// `resamples`). (NaN, NaN) when `values` is empty or `resamples` is 0; NaN statistics (an
-/// undefined figure on some resample) sort last.
-pub fn bootstrap_percentile(
-    values: &[Real],
-    statistic: impl Fn(&[Real]) -> Real,
-    resamples: usize,
-    level: Real,
-    seed: u64,
-) -> (Real, Real) {
-    use rand::{Rng, SeedableRng};
-    if values.is_empty() || resamples == 0 {
-        return (Real::NAN, Real::NAN);
-    }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut sample = vec![0.0; values.len()];
-    let mut stats: Vec<Real> = (0..resamples)
-        .map(|_| {
-            for s in sample.iter_mut() {
-                *s = values[rng.random_range(0..values.len())];
-            }
-            statistic(&sample)
-        })
-        .collect();
-    stats.sort_by(|a, b| match (a.is_nan(), b.is_nan()) {
-        (false, false) => a.total_cmp(b),
-        (x, y) => x.cmp(&y),
-    });
-    let b = resamples as Real;
-    let alpha = ((1.0 - level) / 2.0).clamp(0.0, 0.5);
-    let lo = ((b * alpha).floor() as usize).clamp(1, resamples);
-    let hi = ((b * (1.0 - alpha)).ceil() as usize).clamp(lo, resamples);
-    (stats[lo - 1], stats[hi - 1])
 }
 
 /// Fraction of `scores` above `threshold` (NaN for none: a fraction of nothing is undefined,
@@ -276,6 +251,39 @@ mod tests {
         );
     }
 
+    /// Scores like a policy's (30% failures at 0, the rest between 0.8 and 1): over 2000
+    /// seeded samples of n scores, [`wilson_bounded`] covers the true mean (0.7 · 0.9 = 0.63) in
+    /// at least 94% of them at every n. (The percentile bootstrap replay used before issue 13
+    /// covered under 90% at n ≤ 5, and a single trial's interval was a point.)
+    #[test]
+    fn the_bounded_wilson_interval_of_a_mean_is_honest_at_small_n() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let truth = 0.7 * 0.9;
+        for n in [1usize, 2, 5, 10, 30, 100] {
+            let mut covered = 0;
+            for _ in 0..2000 {
+                let scores: Vec<Real> = (0..n)
+                    .map(|_| {
+                        if rng.random_bool(0.3) {
+                            0.0
+                        } else {
+                            rng.random_range(0.8..1.0)
+                        }
+                    })
+                    .collect();
+                let (lo, hi) = wilson_bounded(mean(&scores), n as u64, Z95);
+                covered += usize::from(lo <= truth && truth <= hi);
+            }
+            let coverage = covered as Real / 2000.0;
+            assert!(coverage >= 0.94, "n = {n}: coverage {coverage}");
+        }
+        assert_eq!(wilson_bounded(Real::NAN, 3, Z95), (0.0, 1.0));
+        assert_eq!(wilson_bounded(0.5, 0, Z95), (0.0, 1.0));
+        let (lo, hi) = wilson_bounded(1.0, 1, Z95);
+        assert!(lo < 0.25 && hi == 1.0, "one perfect trial: {lo}–{hi}");
+    }
+
     #[test]
     fn mcnemar_matches_the_binomial() {
         // b = 1, c = 9: 2 * P(X ≤ 1), X ~ Bin(10, ½) = 2 * 11/1024.
@@ -346,26 +354,6 @@ mod tests {
         assert_eq!(v["frac_above_0.8_ci"].as_array().unwrap().len(), 2);
         assert_eq!(v["ci_method"], "wilson");
         assert!((v["mean_score"].as_f64().unwrap() - 0.8).abs() < 1e-12);
-    }
-
-    #[test]
-    fn bootstrap_percentile_brackets_the_mean_like_the_normal_theory() {
-        // 400 values 0..399 / 399: sd of the mean = sd / sqrt(n) ≈ 0.289 / 20; the 95%
-        // percentile interval of the mean is close to mean ± 1.96 · that.
-        let values: Vec<Real> = (0..400).map(|i| i as Real / 399.0).collect();
-        let (lo, hi) = bootstrap_percentile(&values, mean, 2000, 0.95, 7);
-        let half = Z95 * (1.0 / 12.0 as Real).sqrt() * (400.0 / 399.0 as Real).sqrt() / 20.0;
-        assert!((lo - (0.5 - half)).abs() < 0.006, "{lo}");
-        assert!((hi - (0.5 + half)).abs() < 0.006, "{hi}");
-        // Seeded: the same seed gives the same interval, another seed another one.
-        assert_eq!(bootstrap_percentile(&values, mean, 2000, 0.95, 7), (lo, hi));
-        assert_ne!(bootstrap_percentile(&values, mean, 2000, 0.95, 8), (lo, hi));
-        // Degenerate inputs.
-        assert_eq!(bootstrap_percentile(&[0.3], mean, 100, 0.95, 1), (0.3, 0.3));
-        assert!(bootstrap_percentile(&[], mean, 100, 0.95, 1).0.is_nan());
-        // A fraction of 3 successes in 4 at 99% reaches both ends of what resamples can give.
-        let (lo, hi) = bootstrap_percentile(&[1.0, 1.0, 1.0, 0.0], mean, 2000, 0.99, 3);
-        assert!(lo <= 0.25 && hi == 1.0, "{lo} {hi}");
     }
 
     #[test]

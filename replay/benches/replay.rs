@@ -84,7 +84,7 @@ fn main() {
         let (o, r, s) = (best(&online), best(&replayed), best(&summarised));
         println!(
             "{threads} thread(s), best of {ROUNDS}: online {:.0} trials/s ({o:.3} s), replay {:.0} \
-             trials/s ({r:.3} s; ×{:.2} the online time), summary with bootstrap {s:.3} s",
+             trials/s ({r:.3} s; ×{:.2} the online time), summary {s:.3} s",
             f64::from(TRIALS) / o,
             f64::from(TRIALS) / r,
             r / o,

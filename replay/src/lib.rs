@@ -15,7 +15,8 @@
 //!
 //! The result is one [`TrialResult`] per trial ([`table`] writes them as Parquet) and a
 //! [`Summary`]: the policy's predicted fraction above 0.8 and mean score (over evaluable
-//! trials) beside the log's, with percentile-bootstrap intervals, per object family too; the
+//! trials) beside the log's, with Wilson intervals, per object family too, each with the trials
+//! and decisions it rests on; the
 //! decisions by how they were made (agreed with the log, re-probed, not evaluable); the
 //! fallbacks. [`Requirement`] checks `--require` expressions against it.
 //!
@@ -34,14 +35,15 @@
 //! Decisions the contract left open are written where the code makes them (and gathered in
 //! docs/decisions.md): [`input`] (what a dataset stands for), `walk.rs` (the first controller,
 //! illegal Terminates, the log running out, seeds), `summary.rs` (what the figures cover, the
-//! bootstrap), `require.rs` (the grammar). Also made here:
+//! intervals), `require.rs` (the grammar, thin evidence). Also made here:
 //!
 //! - **Controllers.** The observations use the policy's ℓ and re-probing runs the policy's
 //!   controllers (δ, ℓ, gains, curvature prior; the defaults when the file states none), in the
 //!   world — hand, objects, noise, seed — of the recording's metadata record. When the
 //!   recording's controllers differ on δ or ℓ, the summary's `notes` say so (the logged
 //!   CONVERGED events stay the truth for the log's probes).
-//! - **Seeds.** `seed` seeds the bootstrap only. The policy's trial seeds come from the
+//! - **Seeds.** `seed` seeds only the policy's trial seeds in recordings without a world. The
+//!   policy's trial seeds otherwise come from the
 //!   recording's simulator seed and the trial id (what `simulate` handed the policy), so a
 //!   policy replayed against recordings it made agrees at every decision; re-probed
 //!   continuations draw their noise from a stream of (recording seed, trial, probe, action).
@@ -66,10 +68,8 @@ use rayon::prelude::*;
 use schemas::topics::Topics;
 
 pub use crate::error::{Error, RequireError};
-pub use crate::require::Requirement;
-pub use crate::summary::{
-    Bootstrap, ControllerNote, Decisions, FamilyFigures, Figures, RESAMPLES, Summary, Trials,
-};
+pub use crate::require::{MIN_EVALUABLE, Requirement};
+pub use crate::summary::{ControllerNote, Decisions, FamilyFigures, Figures, Summary, Trials};
 pub use crate::walk::{
     Choice, DecisionCounts, Disagreement, NotEvaluable, PolicyOutcome, ReplayPolicy, Source,
     TrialResult,
@@ -85,10 +85,10 @@ pub struct ReplayOptions {
     pub topics: Topics,
     /// The controller settings the policy assumes (observations' ℓ, re-probing's controllers).
     pub controller: ControllerSettings,
-    /// Seeds the bootstrap (and the policy's trial seeds in recordings without a world).
+    /// Seeds the policy's trial seeds in recordings without a world.
     pub seed: u64,
-    /// Bootstrap resamples ([`RESAMPLES`]).
-    pub resamples: usize,
+    /// The fewest evaluable trials a requirement may rest on ([`MIN_EVALUABLE`]).
+    pub min_evaluable: u64,
 }
 
 impl Default for ReplayOptions {
@@ -97,7 +97,7 @@ impl Default for ReplayOptions {
             topics: Topics::default(),
             controller: ControllerSettings::default(),
             seed: 0,
-            resamples: RESAMPLES,
+            min_evaluable: MIN_EVALUABLE,
         }
     }
 }
@@ -118,9 +118,9 @@ impl ReplayOptions {
         self.seed = seed;
         self
     }
-    /// The bootstrap resamples.
-    pub fn with_resamples(mut self, resamples: usize) -> Self {
-        self.resamples = resamples;
+    /// The fewest evaluable trials a requirement may rest on.
+    pub fn with_min_evaluable(mut self, min_evaluable: u64) -> Self {
+        self.min_evaluable = min_evaluable;
         self
     }
 }
@@ -137,12 +137,11 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// The summary, with the intervals of `options`.
+    /// The summary under `options`.
     pub fn summary(&self, options: &ReplayOptions) -> Summary {
         Summary::of(
             &self.results,
-            options.seed,
-            options.resamples,
+            options.min_evaluable,
             self.recordings,
             ControllerNote {
                 delta: options.controller.delta,

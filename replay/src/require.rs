@@ -9,6 +9,11 @@
 //! A PATH that names nothing, or names an object or a list, is bad input ([`RequireError`],
 //! exit 2); a figure that is `null` (no evaluable trials) fails the requirement. `==` holds
 //! within 1e-9 · max(1, |NUMBER|), so `decisions.agreed==1` holds when every decision agreed.
+//!
+//! **No pass on thin evidence** (issue 13): a requirement fails, whatever its figure, when the
+//! figure rests on fewer than `--min-evaluable` evaluable trials ([`MIN_EVALUABLE`] by default):
+//! the `trials` of the figures it belongs to (`policy`, `per_family.cube.policy`, …), or else the
+//! summary's `trials.evaluable`. Its line says how many it rests on.
 
 use std::fmt;
 
@@ -17,6 +22,10 @@ use grasp::show::{echo, real};
 use serde_json::Value;
 
 use crate::error::RequireError;
+
+/// The default of `--min-evaluable`: the fewest evaluable trials a requirement may rest on.
+/// At 30 trials a fraction of 0.85 still has the 95% Wilson interval [0.68, 0.94].
+pub const MIN_EVALUABLE: u64 = 30;
 
 /// A comparison operator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -79,7 +88,12 @@ pub struct Checked {
     pub value: Option<Real>,
     /// Its interval and method, when the summary has one beside it.
     pub interval: Option<((Real, Real), String)>,
-    /// Whether it holds.
+    /// The evaluable trials the figure rests on: the `trials` of the figures it belongs to
+    /// (`policy`, `per_family.cube.logged`, …), or else the summary's `trials.evaluable`.
+    pub rests_on: u64,
+    /// The fewest evaluable trials a requirement may rest on (`--min-evaluable`).
+    pub min_evaluable: u64,
+    /// Whether it holds: the comparison holds and it rests on at least `min_evaluable` trials.
     pub holds: bool,
 }
 
@@ -101,6 +115,24 @@ impl fmt::Display for Checked {
         }
         if let Some(((lo, hi), method)) = &self.interval {
             write!(f, " (95% interval {}–{}, {method})", real(*lo), real(*hi))?;
+        }
+        let trials = |n: u64| if n == 1 { "trial" } else { "trials" };
+        if self.rests_on < self.min_evaluable {
+            write!(
+                f,
+                "; it rests on {} evaluable {}, fewer than --min-evaluable {}: thin evidence \
+                 passes nothing",
+                self.rests_on,
+                trials(self.rests_on),
+                self.min_evaluable
+            )?;
+        } else {
+            write!(
+                f,
+                "; on {} evaluable {}",
+                self.rests_on,
+                trials(self.rests_on)
+            )?;
         }
         Ok(())
     }
@@ -162,10 +194,11 @@ impl Requirement {
         })
     }
 
-    /// Checks the requirement against `summary` (the summary's JSON).
-    pub fn check(&self, summary: &Value) -> Result<Checked, RequireError> {
+    /// Checks the requirement against `summary` (the summary's JSON); it fails, whatever the
+    /// figure, when the figure rests on fewer than `min_evaluable` evaluable trials.
+    pub fn check(&self, summary: &Value, min_evaluable: u64) -> Result<Checked, RequireError> {
         let parts: Vec<&str> = self.path.split('.').collect();
-        let (resolved, last, value, parent) = match resolve(summary, &parts, "") {
+        let (resolved, last, value, objects) = match resolve(summary, &parts, "") {
             Ok(found) => found,
             Err((0, root)) => {
                 let policy = summary.get("policy").unwrap_or(&Value::Null);
@@ -194,17 +227,31 @@ impl Requirement {
                 });
             }
         };
+        let parent = objects.last();
         let interval = parent.and_then(|p| {
             let ci = p.get(format!("{last}_ci"))?.as_array()?;
-            let method = p.get("ci_method")?.as_str()?.to_owned();
+            let method = p
+                .get(format!("{last}_ci_method"))
+                .or_else(|| p.get("ci_method"))?
+                .as_str()?
+                .to_owned();
             Some(((ci.first()?.as_f64()?, ci.get(1)?.as_f64()?), method))
         });
+        let rests_on = objects
+            .iter()
+            .rev()
+            .find_map(|o| o.get("trials")?.as_u64())
+            .or_else(|| summary.get("trials")?.get("evaluable")?.as_u64())
+            .unwrap_or(0);
         Ok(Checked {
             requirement: self.clone(),
-            holds: figure.is_some_and(|v| self.op.holds(v, self.number)),
+            holds: rests_on >= min_evaluable
+                && figure.is_some_and(|v| self.op.holds(v, self.number)),
             resolved,
             value: figure,
             interval,
+            rests_on,
+            min_evaluable,
         })
     }
 
@@ -217,10 +264,11 @@ impl Requirement {
     }
 }
 
-/// A resolved path: the path, its last key, the value, the object holding it.
-type Resolved<'a> = (String, String, &'a Value, Option<&'a Value>);
+/// A resolved path: the path, its last key, the value, the objects it passed through (the
+/// outermost first; the last holds the value unless the value is in a list).
+type Resolved<'a> = (String, String, &'a Value, Vec<&'a Value>);
 
-/// Resolves `parts` in `value`: (the path, its last key, the value, the object holding it), or
+/// Resolves `parts` in `value`: (the path, its last key, the value, the objects on the way), or
 /// (the step that failed, the keys known there).
 fn resolve<'a>(
     value: &'a Value,
@@ -228,7 +276,7 @@ fn resolve<'a>(
     prefix: &str,
 ) -> Result<Resolved<'a>, (usize, String)> {
     let mut at = value;
-    let mut parent = None;
+    let mut objects = Vec::new();
     let mut path = prefix.to_owned();
     let mut last = String::new();
     let mut i = 0;
@@ -266,7 +314,7 @@ fn resolve<'a>(
             return Err((step, known));
         };
         if !matches!(at, Value::Array(_)) {
-            parent = Some(at);
+            objects.push(at);
         }
         path = if path.is_empty() {
             key.clone()
@@ -278,7 +326,7 @@ fn resolve<'a>(
         i = j;
         step += 1;
     }
-    Ok((path, last, at, parent))
+    Ok((path, last, at, objects))
 }
 
 #[cfg(test)]
@@ -301,7 +349,7 @@ mod tests {
     }
 
     fn check(expr: &str) -> Result<Checked, RequireError> {
-        Requirement::parse(expr)?.check(&summary())
+        Requirement::parse(expr)?.check(&summary(), 30)
     }
 
     /// Issue 17.18: a 100 KB `--require` was echoed whole in its error (and a 1e300 bound
@@ -321,6 +369,36 @@ mod tests {
         let text = c.to_string();
         assert!(text.contains("<= 1e300"), "{text}");
         assert!(text.len() < 200, "{text}");
+    }
+
+    /// Issue 13: a requirement on figures of too few trials fails whatever the figure, and says
+    /// why; the count is the figures' own `trials`, else the summary's evaluable trials.
+    #[test]
+    fn thin_evidence_fails_every_requirement() {
+        let mut thin = summary();
+        thin["policy"]["trials"] = 5.into();
+        thin["per_family"]["cube"]["policy"]["trials"] = 2.into();
+        let req = |e: &str| Requirement::parse(e).unwrap();
+        let c = req("frac_above_0.8>=0.85").check(&thin, 30).unwrap();
+        assert!(!c.holds && c.value == Some(0.9));
+        assert_eq!((c.rests_on, c.min_evaluable), (5, 30));
+        let text = c.to_string();
+        assert!(
+            text.contains("rests on 5 evaluable trials, fewer than --min-evaluable 30"),
+            "{text}"
+        );
+        let c = req("frac_above_0.8_ci.0>=0.8").check(&thin, 30).unwrap();
+        assert!(!c.holds && c.rests_on == 5);
+        let c = req("per_family.cube.policy.frac_above_0.8>=0.5")
+            .check(&thin, 2)
+            .unwrap();
+        assert!(c.holds && c.rests_on == 2);
+        // Figures without their own count rest on the evaluable trials.
+        let c = req("fallbacks<=3").check(&thin, 30).unwrap();
+        assert!(c.holds && c.rests_on == 60);
+        assert!(!req("fallbacks<=3").check(&thin, 61).unwrap().holds);
+        // Enough trials: the figure decides.
+        assert!(req("frac_above_0.8>=0.85").check(&thin, 5).unwrap().holds);
     }
 
     #[test]

@@ -1,30 +1,31 @@
 //! The summary of docs/design.md §6: the policy's predicted figures beside the log's, the decisions
-//! by how they were made, per object family, with percentile-bootstrap intervals.
+//! by how they were made, per object family, with intervals that stay honest at small n.
 //!
 //! - `policy` figures cover the evaluable trials (a finite predicted score); `logged` figures
-//!   cover every trial with a logged score, evaluable or not — what the recordings did.
-//! - Intervals: [`grasp::stats::bootstrap_percentile`], 95%, `resamples` resamples (2000) of the
-//!   trials, seeded by the replay's seed mixed with the group's name (`all`, `family/cube`, …),
-//!   so each group's interval is reproducible on its own; `policy` and `logged` of one group
-//!   share the seed, so equal scores (a policy replayed against its own recordings) give
-//!   equal intervals.
+//!   cover every trial with a logged score, evaluable or not — what the recordings did. Each says
+//!   how many trials and decisions it rests on.
+//! - Intervals (issue 13): a fraction's is Wilson's 95% score interval
+//!   ([`grasp::stats::wilson`]); a mean score's is the Wilson interval with the mean in place of
+//!   the fraction ([`grasp::stats::wilson_bounded`]: a score in [0, 1] with mean μ varies at
+//!   most as a fraction μ does), so that neither collapses to a point on a handful of trials, as
+//!   a percentile bootstrap of one trial did ([1, 1]). No resampling: the summary of a replay
+//!   does not depend on a seed.
 //! - `decisions` are shares of all decisions of all trials (a trial's decisions are its first
 //!   controller and one per `act` call); `trials` says how many trials were scored from the log
 //!   alone and how many through re-probing.
+//! - `min_evaluable`: the fewest evaluable trials a `--require` may rest on
+//!   ([`crate::require::MIN_EVALUABLE`] by default).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use grasp::math::Real;
-use grasp::stats::{BOOTSTRAP_PERCENTILE, GOOD_SCORE, bootstrap_percentile, frac_above, mean};
+use grasp::stats::{
+    GOOD_SCORE, WILSON, WILSON_BOUNDED, Z95, frac_above, mean, wilson, wilson_bounded,
+};
 use serde::Serialize;
 
 use crate::walk::{Source, TrialResult};
-
-/// The resamples of every interval.
-pub const RESAMPLES: usize = 2000;
-/// Their confidence level.
-pub const LEVEL: Real = 0.95;
 
 /// How a set of trials scored (the `policy` and `logged` objects).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -32,54 +33,48 @@ pub struct Figures {
     /// Fraction of trials scoring above 0.8 (`null` for no trials).
     #[serde(rename = "frac_above_0.8")]
     pub frac_above: Real,
-    /// Its 95% percentile-bootstrap interval.
+    /// Its 95% Wilson interval ((0, 1) for no trials).
     #[serde(rename = "frac_above_0.8_ci")]
     pub frac_above_ci: (Real, Real),
-    /// "bootstrap_percentile".
+    /// "wilson".
     pub ci_method: &'static str,
-    /// Mean score.
+    /// Mean score (`null` for no trials).
     pub mean_score: Real,
-    /// Its 95% percentile-bootstrap interval.
+    /// Its 95% interval ((0, 1) for no trials).
     pub mean_score_ci: (Real, Real),
+    /// "wilson_bounded".
+    pub mean_score_ci_method: &'static str,
     /// Trials counted.
     pub trials: u64,
-}
-
-fn seed_of(seed: u64, group: &str) -> u64 {
-    // FNV-1a of the group name, mixed with the seed (splitmix64's finaliser).
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in group.bytes() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    let mut x = seed ^ h;
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
+    /// The decisions of those trials.
+    pub decisions: u64,
 }
 
 impl Figures {
-    /// The figures of `scores` (finite ones), intervals seeded by (`seed`, `group`).
-    pub fn of(scores: &[Real], seed: u64, group: &str, resamples: usize) -> Figures {
-        let scores: Vec<Real> = scores.iter().copied().filter(|s| s.is_finite()).collect();
-        let s = seed_of(seed, group);
-        let frac = |v: &[Real]| frac_above(v, GOOD_SCORE);
-        let nan = (Real::NAN, Real::NAN);
-        let empty = scores.is_empty();
+    /// The figures of the finite scores of `scores`, each with its trial's decisions.
+    pub fn of(scores: &[(Real, u64)]) -> Figures {
+        let finite: Vec<(Real, u64)> = scores
+            .iter()
+            .copied()
+            .filter(|(s, _)| s.is_finite())
+            .collect();
+        let values: Vec<Real> = finite.iter().map(|(s, _)| *s).collect();
+        let n = values.len() as u64;
+        let (frac, mean_score) = if values.is_empty() {
+            (Real::NAN, Real::NAN)
+        } else {
+            (frac_above(&values, GOOD_SCORE), mean(&values))
+        };
+        let above = values.iter().filter(|s| **s > GOOD_SCORE).count() as u64;
         Figures {
-            frac_above: if empty { Real::NAN } else { frac(&scores) },
-            frac_above_ci: if empty {
-                nan
-            } else {
-                bootstrap_percentile(&scores, frac, resamples, LEVEL, s)
-            },
-            ci_method: BOOTSTRAP_PERCENTILE,
-            mean_score: if empty { Real::NAN } else { mean(&scores) },
-            mean_score_ci: if empty {
-                nan
-            } else {
-                bootstrap_percentile(&scores, mean, resamples, LEVEL, s)
-            },
-            trials: scores.len() as u64,
+            frac_above: frac,
+            frac_above_ci: wilson(above, n, Z95),
+            ci_method: WILSON,
+            mean_score,
+            mean_score_ci: wilson_bounded(mean_score, n, Z95),
+            mean_score_ci_method: WILSON_BOUNDED,
+            trials: n,
+            decisions: finite.iter().map(|(_, d)| d).sum(),
         }
     }
 }
@@ -131,17 +126,6 @@ pub struct ControllerNote {
     pub ell: Real,
 }
 
-/// The bootstrap behind every interval.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Bootstrap {
-    /// Resamples.
-    pub resamples: usize,
-    /// Confidence level.
-    pub level: Real,
-    /// The replay's seed.
-    pub seed: u64,
-}
-
 /// The summary (`--json`): the keys of docs/design.md §6, and a few more.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
@@ -161,8 +145,8 @@ pub struct Summary {
     pub recordings: u64,
     /// The policy's controller settings.
     pub controller: ControllerNote,
-    /// The intervals' bootstrap.
-    pub bootstrap: Bootstrap,
+    /// The fewest evaluable trials a `--require` may rest on.
+    pub min_evaluable: u64,
     /// What the reader and the walk had to say (controller settings that differ, recordings
     /// that cannot be re-probed, dropped trials).
     pub notes: Vec<String>,
@@ -172,19 +156,17 @@ impl Summary {
     /// The summary of `results`.
     pub fn of(
         results: &[TrialResult],
-        seed: u64,
-        resamples: usize,
+        min_evaluable: u64,
         recordings: u64,
         controller: ControllerNote,
         notes: Vec<String>,
     ) -> Summary {
-        let policy_scores = |it: &mut dyn Iterator<Item = &TrialResult>| -> Vec<Real> {
-            it.filter_map(TrialResult::policy_score).collect()
-        };
-        let logged_scores = |it: &mut dyn Iterator<Item = &TrialResult>| -> Vec<Real> {
-            it.map(|r| r.logged_score)
-                .filter(|s| s.is_finite())
+        let policy_scores = |it: &mut dyn Iterator<Item = &TrialResult>| -> Vec<(Real, u64)> {
+            it.filter_map(|r| Some((r.policy_score()?, r.decisions.total())))
                 .collect()
+        };
+        let logged_scores = |it: &mut dyn Iterator<Item = &TrialResult>| -> Vec<(Real, u64)> {
+            it.map(|r| (r.logged_score, r.decisions.total())).collect()
         };
         let mut counts = [0u64; 3];
         for r in results {
@@ -211,26 +193,16 @@ impl Summary {
                 (
                     label.to_owned(),
                     FamilyFigures {
-                        policy: Figures::of(
-                            &policy_scores(&mut of()),
-                            seed,
-                            &format!("family/{label}"),
-                            resamples,
-                        ),
-                        logged: Figures::of(
-                            &logged_scores(&mut of()),
-                            seed,
-                            &format!("family/{label}"),
-                            resamples,
-                        ),
+                        policy: Figures::of(&policy_scores(&mut of())),
+                        logged: Figures::of(&logged_scores(&mut of())),
                     },
                 )
             })
             .collect();
         let evaluable = results.iter().filter(|r| r.policy_score().is_some());
         Summary {
-            policy: Figures::of(&policy_scores(&mut results.iter()), seed, "all", resamples),
-            logged: Figures::of(&logged_scores(&mut results.iter()), seed, "all", resamples),
+            policy: Figures::of(&policy_scores(&mut results.iter())),
+            logged: Figures::of(&logged_scores(&mut results.iter())),
             decisions: Decisions {
                 agreed: share(counts[0]),
                 reprobed: share(counts[1]),
@@ -261,11 +233,7 @@ impl Summary {
             per_family,
             recordings,
             controller,
-            bootstrap: Bootstrap {
-                resamples,
-                level: LEVEL,
-                seed,
-            },
+            min_evaluable,
             notes,
         }
     }
@@ -301,14 +269,15 @@ impl Summary {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "{:<10} {:<7} {:>7} {:>10} {:>15} {:>7} {:>15}",
-            "family", "", "trials", "above 0.8", "95% CI", "mean", "95% CI"
+            "{:<10} {:<7} {:>7} {:>9} {:>10} {:>15} {:>7} {:>15}",
+            "family", "", "trials", "decisions", "above 0.8", "95% CI", "mean", "95% CI"
         );
         let row = |s: &mut String, family: &str, who: &str, f: &Figures| {
             let _ = writeln!(
                 s,
-                "{family:<10} {who:<7} {:>7} {:>10} {:>15} {:>7} {:>15}",
+                "{family:<10} {who:<7} {:>7} {:>9} {:>10} {:>15} {:>7} {:>15}",
                 f.trials,
+                f.decisions,
                 pct(f.frac_above),
                 interval(f.frac_above_ci, &pct),
                 num(f.mean_score),
@@ -324,8 +293,9 @@ impl Summary {
         row(&mut s, "all", "logged", &self.logged);
         let _ = writeln!(
             s,
-            "intervals: percentile bootstrap, {} resamples, seed {}",
-            self.bootstrap.resamples, self.bootstrap.seed
+            "intervals: Wilson (fractions), Wilson with the mean for the fraction (mean scores); \
+             a --require needs {} evaluable trials",
+            self.min_evaluable
         );
         let d = &self.decisions;
         let _ = writeln!(
@@ -364,22 +334,32 @@ mod tests {
     use super::*;
 
     #[test]
-    fn figures_carry_the_contract_keys_and_null_for_none() {
-        let f = Figures::of(&[0.9, 0.5, 1.0, Real::NAN], 1, "policy", 200);
+    fn figures_carry_the_contract_keys_and_say_what_they_rest_on() {
+        let f = Figures::of(&[(0.9, 3), (0.5, 2), (1.0, 4), (Real::NAN, 7)]);
         let v = serde_json::to_value(&f).unwrap();
         assert!((v["frac_above_0.8"].as_f64().unwrap() - 2.0 / 3.0).abs() < 1e-12);
-        assert_eq!(v["ci_method"], "bootstrap_percentile");
+        assert_eq!(v["ci_method"], "wilson");
+        assert_eq!(v["mean_score_ci_method"], "wilson_bounded");
         assert_eq!(v["frac_above_0.8_ci"].as_array().unwrap().len(), 2);
         assert_eq!(v["mean_score_ci"].as_array().unwrap().len(), 2);
-        assert_eq!(v["trials"], 3);
-        let none = serde_json::to_value(Figures::of(&[], 1, "policy", 200)).unwrap();
-        assert!(none["frac_above_0.8"].is_null() && none["mean_score_ci"][0].is_null());
+        assert_eq!(
+            (v["trials"].clone(), v["decisions"].clone()),
+            (3.into(), 9.into())
+        );
+        let none = serde_json::to_value(Figures::of(&[])).unwrap();
+        assert!(none["frac_above_0.8"].is_null() && none["mean_score"].is_null());
+        assert_eq!(none["frac_above_0.8_ci"], serde_json::json!([0.0, 1.0]));
     }
 
+    /// Issue 13: one evaluable trial that scored 1 is not an interval of [1, 1].
     #[test]
-    fn groups_get_their_own_seeds() {
-        assert_ne!(seed_of(0, "all"), seed_of(0, "family/cube"));
-        assert_ne!(seed_of(0, "all"), seed_of(1, "all"));
-        assert_eq!(seed_of(5, "family/cube"), seed_of(5, "family/cube"));
+    fn one_trial_gives_a_wide_interval() {
+        let f = Figures::of(&[(1.0, 2)]);
+        assert_eq!(f.frac_above, 1.0);
+        assert!(
+            f.frac_above_ci.0 < 0.25 && f.frac_above_ci.1 == 1.0,
+            "{f:?}"
+        );
+        assert!(f.mean_score_ci.0 < 0.25, "{f:?}");
     }
 }

@@ -36,7 +36,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
     let options = ReplayOptions::default()
         .with_topics(Topics::from(&args.topics))
         .with_controller(file.controller.unwrap_or_default())
-        .with_seed(args.seed);
+        .with_seed(args.seed)
+        .with_min_evaluable(args.min_evaluable);
 
     let bar = ProgressBar::new_spinner();
     bar.set_style(
@@ -52,7 +53,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
     let value = summary.to_json();
     let checked = requirements
         .iter()
-        .map(|r| r.check(&value))
+        .map(|r| r.check(&value, options.min_evaluable))
         .collect::<Result<Vec<_>, _>>()?;
     if let Some(out) = &args.out {
         replay::table::write(out, &run.results)?;

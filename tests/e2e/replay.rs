@@ -65,8 +65,11 @@ fn the_fixture_policy_passes_its_gate_and_writes_its_rows() {
         ] {
             assert!(!v[who][key].is_null(), "{who}.{key}");
         }
-        assert_eq!(v[who]["ci_method"], "bootstrap_percentile");
+        assert_eq!(v[who]["ci_method"], "wilson");
+        assert_eq!(v[who]["mean_score_ci_method"], "wilson_bounded");
         assert_eq!(v[who]["frac_above_0.8_ci"].as_array().unwrap().len(), 2);
+        assert_eq!(v[who]["trials"], 60);
+        assert!(v[who]["decisions"].as_u64().unwrap() >= 60, "{who}");
     }
     let d = &v["decisions"];
     let shares: f64 = ["agreed", "reprobed", "not_evaluable"]
@@ -104,7 +107,8 @@ fn always_t12_fails_the_gate_with_a_line_naming_it() {
         .unwrap_or_else(|| panic!("no failing line in {err}"));
     assert!(line.contains("frac_above_0.8 >= 0.8"), "{line}");
     assert!(line.contains("policy.frac_above_0.8 = "), "{line}");
-    assert!(line.contains("bootstrap_percentile"), "{line}");
+    assert!(line.contains("wilson"), "{line}");
+    assert!(line.contains("on 60 evaluable trials"), "{line}");
     // The summary is still printed.
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["policy"]["frac_above_0.8"].as_f64().unwrap() < 0.8);
@@ -274,6 +278,48 @@ fn the_fixtures_regenerate_byte_for_byte() {
     let fresh = std::fs::read(&policy).unwrap();
     let committed = std::fs::read(fixture_policy()).unwrap();
     assert!(fresh == committed, "fixtures/replay/policy.json drifted");
+}
+
+/// Issue 13: no pass on thin evidence. On the rosbags fixture 1 trial of 5 is evaluable (the
+/// policy agrees with the log to its end); a gate on it fails by default, exit 1, with a line
+/// naming the count, whether on the fraction or on its interval's lower bound — and passes only
+/// when the lab lowers `--min-evaluable` itself. The interval of one trial is not [1, 1].
+#[test]
+fn a_gate_on_one_evaluable_trial_fails_and_names_the_count() {
+    let bag = fixture("rosbags/rosbags_session");
+    for expr in ["frac_above_0.8>=0.85", "frac_above_0.8_ci.0>=0.5"] {
+        let out = replay(
+            &fixture_policy(),
+            &[path(&bag)],
+            &["--json", "--require", expr],
+        );
+        assert_eq!(out.status.code(), Some(1), "{expr}: {}", stderr(&out));
+        let err = stderr(&out);
+        let line = err
+            .lines()
+            .find(|l| l.contains("FAILED"))
+            .unwrap_or_else(|| panic!("{err}"));
+        assert!(
+            line.contains("rests on 1 evaluable trial, fewer than --min-evaluable 30"),
+            "{line}"
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(
+            (v["trials"]["evaluable"].clone(), v["min_evaluable"].clone()),
+            (1.into(), 30.into())
+        );
+        assert_eq!(v["policy"]["trials"], 1);
+        let lower = v["policy"]["frac_above_0.8_ci"][0].as_f64().unwrap();
+        assert!(lower < 0.25, "one trial's interval starts at {lower}");
+    }
+    let out = replay(
+        &fixture_policy(),
+        &[path(&bag)],
+        &["--require", "frac_above_0.8>=0.85", "--min-evaluable", "1"],
+    );
+    let err = stderr(&out);
+    let line = err.lines().find(|l| l.contains("requirement")).unwrap();
+    assert!(line.contains("on 1 evaluable trial"), "{line}");
 }
 
 /// A recording without a metadata record (the rosbags fixture: a robot-like log with an unknown
