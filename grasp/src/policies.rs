@@ -134,9 +134,136 @@ impl Policy for Explore {
     fn end_trial(&mut self, _outcome: &Outcome) {}
 }
 
+/// The behaviour policy a recording was made with, as its `graspbag` metadata record's
+/// `behaviour` key says (docs/design.md §2, §6): `{"policy": "native"}`, `{"policy": "explore",
+/// "terminate_probability": 0.25, "switch_probability": 0.1}`, or `{"policy": "file", "name":
+/// …, "sha256": …}` for a policy file (the sha256 of its bytes). Replay re-probes the log's own
+/// actions with it (calibration), which needs a policy it can rebuild: native or explore.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "policy", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Behaviour {
+    /// [`Native`].
+    Native,
+    /// [`Explore`] with its probabilities.
+    Explore {
+        /// [`Explore::terminate_probability`].
+        terminate_probability: f64,
+        /// [`Explore::switch_probability`].
+        switch_probability: f64,
+    },
+    /// A policy file.
+    File {
+        /// Its file stem.
+        name: String,
+        /// The lowercase hex sha256 of its bytes.
+        sha256: String,
+    },
+}
+
+impl Behaviour {
+    /// The default [`Explore`]'s description.
+    pub fn explore() -> Behaviour {
+        let e = Explore::default();
+        Behaviour::Explore {
+            terminate_probability: e.terminate_probability,
+            switch_probability: e.switch_probability,
+        }
+    }
+
+    /// The policy, when it can be rebuilt from the description (native, explore with
+    /// probabilities in [0, 1]); why not otherwise.
+    pub fn policy(&self) -> Result<BehaviourPolicy, String> {
+        match self {
+            Behaviour::Native => Ok(BehaviourPolicy::Native(Native)),
+            Behaviour::Explore {
+                terminate_probability: t,
+                switch_probability: s,
+            } => {
+                if !((0.0..=1.0).contains(t) && (0.0..=1.0).contains(s)) {
+                    return Err(format!(
+                        "explore's probabilities {t} and {s} are not in [0, 1]"
+                    ));
+                }
+                Ok(BehaviourPolicy::Explore(Box::new(Explore {
+                    terminate_probability: *t,
+                    switch_probability: *s,
+                    ..Explore::default()
+                })))
+            }
+            Behaviour::File { name, .. } => Err(format!(
+                "the behaviour policy is the policy file {name:?}, which the recording does not \
+                 carry"
+            )),
+        }
+    }
+}
+
+/// A behaviour policy rebuilt from its [`Behaviour`].
+#[derive(Debug, Clone)]
+pub enum BehaviourPolicy {
+    /// Native.
+    Native(Native),
+    /// Explore (boxed: its generator is large).
+    Explore(Box<Explore>),
+}
+
+impl Policy for BehaviourPolicy {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        match self {
+            BehaviourPolicy::Native(p) => p.begin_trial(context),
+            BehaviourPolicy::Explore(p) => p.begin_trial(context),
+        }
+    }
+
+    fn act(&mut self, observation: &Observation) -> Action {
+        match self {
+            BehaviourPolicy::Native(p) => p.act(observation),
+            BehaviourPolicy::Explore(p) => p.act(observation),
+        }
+    }
+
+    fn end_trial(&mut self, outcome: &Outcome) {
+        match self {
+            BehaviourPolicy::Native(p) => p.end_trial(outcome),
+            BehaviourPolicy::Explore(p) => p.end_trial(outcome),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_behaviour_reads_back_and_rebuilds_its_policy() {
+        for (b, json) in [
+            (Behaviour::Native, r#"{"policy":"native"}"#),
+            (
+                Behaviour::explore(),
+                r#"{"policy":"explore","terminate_probability":0.25,"switch_probability":0.1}"#,
+            ),
+        ] {
+            assert_eq!(serde_json::to_string(&b).unwrap(), json);
+            assert_eq!(serde_json::from_str::<Behaviour>(json).unwrap(), b);
+            assert!(b.policy().is_ok());
+        }
+        let file: Behaviour =
+            serde_json::from_str(r#"{"policy":"file","name":"p","sha256":"ab"}"#).unwrap();
+        assert!(file.policy().unwrap_err().contains("policy file \"p\""));
+        let bad = Behaviour::Explore {
+            terminate_probability: 2.0,
+            switch_probability: 0.1,
+        };
+        assert!(bad.policy().is_err());
+        assert!(serde_json::from_str::<Behaviour>(r#"{"policy":"oracle"}"#).is_err());
+        // The rebuilt explore draws what the original draws.
+        let ctx = TrialContext {
+            trial_id: 3,
+            seed: 99,
+        };
+        let (mut a, mut b) = (Explore::new(), Behaviour::explore().policy().unwrap());
+        assert_eq!(a.begin_trial(&ctx), b.begin_trial(&ctx));
+    }
 
     fn obs(k: u32, set: ContactSet, converged: bool) -> Observation {
         Observation {

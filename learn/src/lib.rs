@@ -110,7 +110,8 @@ pub fn models_sha256(models: &model::ModelSet) -> String {
     sha256_hex(models.to_json().as_bytes())
 }
 
-fn sha256_hex(bytes: &[u8]) -> String {
+/// The lowercase hex sha256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::{Digest, Sha256};
     Sha256::digest(bytes)
         .iter()

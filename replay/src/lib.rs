@@ -69,7 +69,9 @@ use schemas::topics::Topics;
 
 pub use crate::error::{Error, RequireError};
 pub use crate::require::{MIN_EVALUABLE, Requirement};
-pub use crate::summary::{ControllerNote, Decisions, FamilyFigures, Figures, Summary, Trials};
+pub use crate::summary::{
+    Calibration, ControllerNote, Decisions, FamilyFigures, Figures, Summary, Trials, ks_distance,
+};
 pub use crate::walk::{
     Choice, DecisionCounts, Disagreement, NotEvaluable, PolicyOutcome, ReplayPolicy, Source,
     TrialResult,
@@ -209,12 +211,18 @@ pub fn replay<P: ReplayPolicy>(
                  disagreement",
                 path.display()
             ));
+        } else if let Err(why) = &recording.behaviour {
+            notes.push(format!(
+                "{}: no calibration ({why}): the log's own choices cannot be re-probed",
+                path.display()
+            ));
         }
         let cx = RecordingContext {
             session: recording.session.clone(),
             reprober,
             ell: options.controller.ell,
             seed: options.seed,
+            behaviour: recording.behaviour.clone(),
         };
         let batch: Vec<TrialResult> = recording
             .trials

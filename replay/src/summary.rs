@@ -79,6 +79,136 @@ impl Figures {
     }
 }
 
+/// Calibration against the log (issue 13): at each trial's first disagreement, the log's own
+/// choice re-probed and run on by the recording's behaviour policy, against what the log
+/// recorded — the simulator's gap on exactly these recordings. In a world that matches the
+/// log's, the bias is zero within its interval (the flips and the distance are not: a
+/// re-probed continuation draws other noise than the logged one).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Calibration {
+    /// Pairs it rests on: trials with a logged score and a re-probed one.
+    pub trials: u64,
+    /// Trials where it was tried (the policy disagreed with the log).
+    pub attempted: u64,
+    /// Tried but not scored, by why (`behaviour_unknown`, `reprobe_no_world`, `unscored`, …, and
+    /// `no_logged_score`).
+    pub failed: BTreeMap<String, u64>,
+    /// Mean of (re-probed − logged) score (`null` for no pairs).
+    pub score_bias: Real,
+    /// Its 95% Student t interval (paired differences; (−1, 1) with fewer than two pairs).
+    pub score_bias_ci: (Real, Real),
+    /// "student_t".
+    pub score_bias_ci_method: &'static str,
+    /// |score_bias|: the gate figure (`calibration.score_error<=0.05`).
+    pub score_error: Real,
+    /// Fraction of pairs whose verdict "above 0.8" differs.
+    pub flips: Real,
+    /// Its 95% Wilson interval.
+    pub flips_ci: (Real, Real),
+    /// "wilson" (flips).
+    pub ci_method: &'static str,
+    /// The two-sample Kolmogorov–Smirnov distance of the re-probed and the logged scores.
+    pub ks_distance: Real,
+    /// Whether the bias's interval excludes 0: the simulator's world differs from the log's.
+    pub mismatch: bool,
+}
+
+impl Calibration {
+    /// Of the trials' calibration re-probes.
+    pub fn of(results: &[TrialResult]) -> Calibration {
+        let mut failed: BTreeMap<String, u64> = BTreeMap::new();
+        let mut pairs: Vec<(Real, Real)> = Vec::new();
+        let mut attempted = 0;
+        for r in results {
+            let Some(c) = &r.calibration else { continue };
+            attempted += 1;
+            match c {
+                Ok(_) if !r.logged_score.is_finite() => {
+                    *failed.entry("no_logged_score".into()).or_default() += 1
+                }
+                Ok(s) => pairs.push((*s, r.logged_score)),
+                Err(why) => *failed.entry(why.clone()).or_default() += 1,
+            }
+        }
+        let n = pairs.len() as u64;
+        let differences: Vec<Real> = pairs.iter().map(|(a, b)| a - b).collect();
+        let bias = if n == 0 {
+            Real::NAN
+        } else {
+            mean(&differences)
+        };
+        let score_bias_ci = student_t_interval(&differences);
+        let flipped = pairs
+            .iter()
+            .filter(|(a, b)| (*a > GOOD_SCORE) != (*b > GOOD_SCORE))
+            .count() as u64;
+        let reprobed: Vec<Real> = pairs.iter().map(|p| p.0).collect();
+        let logged: Vec<Real> = pairs.iter().map(|p| p.1).collect();
+        Calibration {
+            trials: n,
+            attempted,
+            failed,
+            score_bias: bias,
+            score_bias_ci,
+            score_bias_ci_method: "student_t",
+            score_error: bias.abs(),
+            flips: if n == 0 {
+                Real::NAN
+            } else {
+                flipped as Real / n as Real
+            },
+            flips_ci: wilson(flipped, n, Z95),
+            ci_method: WILSON,
+            ks_distance: ks_distance(&reprobed, &logged),
+            mismatch: n > 0 && (score_bias_ci.0 > 0.0 || score_bias_ci.1 < 0.0),
+        }
+    }
+}
+
+/// The 95% Student t interval of the mean of `values` (differences in [−1, 1]), clipped to
+/// [−1, 1]; (−1, 1) for fewer than two values. The t quantile is Cornish–Fisher's expansion to
+/// 1/df² (within 0.2% of the exact quantile from 3 degrees of freedom on).
+pub fn student_t_interval(values: &[Real]) -> (Real, Real) {
+    let n = values.len();
+    if n < 2 {
+        return (-1.0, 1.0);
+    }
+    let m = mean(values);
+    let var = values.iter().map(|v| (v - m) * (v - m)).sum::<Real>() / (n - 1) as Real;
+    let df = (n - 1) as Real;
+    let z = Z95;
+    let t = z
+        + (z.powi(3) + z) / (4.0 * df)
+        + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * df * df);
+    let half = t * (var / n as Real).sqrt();
+    ((m - half).max(-1.0), (m + half).min(1.0))
+}
+
+/// The two-sample Kolmogorov–Smirnov distance sup |F_a − F_b| (NaN when either is empty).
+pub fn ks_distance(a: &[Real], b: &[Real]) -> Real {
+    if a.is_empty() || b.is_empty() {
+        return Real::NAN;
+    }
+    let sorted = |v: &[Real]| {
+        let mut v = v.to_vec();
+        v.sort_by(Real::total_cmp);
+        v
+    };
+    let (a, b) = (sorted(a), sorted(b));
+    let (mut i, mut j, mut d) = (0usize, 0usize, 0.0 as Real);
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as Real / a.len() as Real - j as Real / b.len() as Real).abs());
+    }
+    d
+}
+
 /// Decisions by how they were made: shares of all decisions (`count`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Decisions {
@@ -147,6 +277,8 @@ pub struct Summary {
     pub controller: ControllerNote,
     /// The fewest evaluable trials a `--require` may rest on.
     pub min_evaluable: u64,
+    /// The log's own choices re-probed, against the log: the simulator's gap.
+    pub calibration: Calibration,
     /// What the reader and the walk had to say (controller settings that differ, recordings
     /// that cannot be re-probed, dropped trials).
     pub notes: Vec<String>,
@@ -234,6 +366,7 @@ impl Summary {
             recordings,
             controller,
             min_evaluable,
+            calibration: Calibration::of(results),
             notes,
         }
     }
@@ -325,6 +458,37 @@ impl Summary {
             "fallbacks (states the policy's Q-table lacks): {}",
             self.fallbacks
         );
+        let c = &self.calibration;
+        if c.trials > 0 {
+            let _ = writeln!(
+                s,
+                "calibration: the log's own choices re-probed score {:+.3} [{:+.3}, {:+.3}] from \
+                 the logged scores on {} trials; {} of the above-0.8 verdicts flip; KS distance \
+                 {:.3}",
+                c.score_bias,
+                c.score_bias_ci.0,
+                c.score_bias_ci.1,
+                c.trials,
+                pct(c.flips),
+                c.ks_distance
+            );
+            if c.mismatch {
+                let _ = writeln!(
+                    s,
+                    "WARNING: the simulator's world differs from the recordings' (the bias's \
+                     interval excludes 0): the re-probed predictions carry that gap"
+                );
+            }
+        } else {
+            let why: Vec<String> = c.failed.iter().map(|(k, n)| format!("{n} {k}")).collect();
+            let _ = writeln!(
+                s,
+                "calibration: none ({} tried{}{})",
+                c.attempted,
+                if why.is_empty() { "" } else { ": " },
+                why.join(", ")
+            );
+        }
         s
     }
 }
@@ -349,6 +513,26 @@ mod tests {
         let none = serde_json::to_value(Figures::of(&[])).unwrap();
         assert!(none["frac_above_0.8"].is_null() && none["mean_score"].is_null());
         assert_eq!(none["frac_above_0.8_ci"], serde_json::json!([0.0, 1.0]));
+    }
+
+    #[test]
+    fn the_ks_distance_and_the_t_interval_match_worked_cases() {
+        assert_eq!(ks_distance(&[0.1, 0.2], &[0.1, 0.2]), 0.0);
+        assert_eq!(ks_distance(&[0.1, 0.2], &[0.8, 0.9]), 1.0);
+        // F_a − F_b is largest after 0.3: 2/3 of a against 1/4 of b.
+        let d = ks_distance(&[0.1, 0.3, 0.9], &[0.2, 0.5, 0.6, 0.7]);
+        assert!((d - (2.0 / 3.0 - 1.0 / 4.0)).abs() < 1e-12, "{d}");
+        assert!(ks_distance(&[], &[0.5]).is_nan());
+        // Ten values ±0.1: mean 0, sd 0.1054, t(9) = 2.262: ±0.0754.
+        let values: Vec<Real> = (0..10)
+            .map(|i| if i % 2 == 0 { 0.1 } else { -0.1 })
+            .collect();
+        let (lo, hi) = student_t_interval(&values);
+        assert!(
+            (hi - 0.0754).abs() < 5e-4 && (lo + hi).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        assert_eq!(student_t_interval(&[0.3]), (-1.0, 1.0));
     }
 
     /// Issue 13: one evaluable trial that scored 1 is not an interval of [1, 1].

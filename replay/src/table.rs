@@ -11,7 +11,10 @@
 //! logged_choice utf8, policy_choice utf8 (at the first disagreement: "T12", "keep",
 //!                                         "terminate", "switch:T1"; null without one),
 //! decisions_agreed uint32, decisions_reprobed uint32, decisions_not_evaluable uint32,
-//! fallbacks uint32, not_evaluable_reason utf8 (null when evaluable)
+//! fallbacks uint32, not_evaluable_reason utf8 (null when evaluable),
+//! calibration_score double (the log's own choice at the first disagreement, re-probed; null
+//!                           when not tried or not scored),
+//! calibration_failure utf8 (why it was not scored: "behaviour_unknown", "reprobe_…"; null else)
 //! ```
 //!
 //! Written atomically: a temporary file in the destination's directory, renamed into place when
@@ -53,6 +56,8 @@ pub fn schema() -> Schema {
         f("decisions_not_evaluable", DataType::UInt32, false),
         f("fallbacks", DataType::UInt32, false),
         f("not_evaluable_reason", DataType::Utf8, true),
+        f("calibration_score", DataType::Float64, true),
+        f("calibration_failure", DataType::Utf8, true),
     ])
 }
 
@@ -80,6 +85,8 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
     let mut not_evaluable = UInt32Builder::with_capacity(n);
     let mut fallbacks = UInt32Builder::with_capacity(n);
     let mut reason = StringBuilder::new();
+    let mut calibration = Float64Builder::with_capacity(n);
+    let mut calibration_failure = StringBuilder::new();
     for r in results {
         session.append_value(&r.session);
         trial_id.append_value(r.trial_id);
@@ -102,6 +109,16 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
         not_evaluable.append_value(u32_of(r.decisions.not_evaluable));
         fallbacks.append_value(u32_of(r.fallbacks));
         reason.append_option(r.reason.as_ref().map(ToString::to_string));
+        calibration.append_option(
+            r.calibration
+                .as_ref()
+                .and_then(|c| c.as_ref().ok().copied()),
+        );
+        calibration_failure.append_option(
+            r.calibration
+                .as_ref()
+                .and_then(|c| c.as_ref().err().cloned()),
+        );
     }
     let columns: Vec<ArrayRef> = vec![
         Arc::new(session.finish()),
@@ -121,6 +138,8 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
         Arc::new(not_evaluable.finish()),
         Arc::new(fallbacks.finish()),
         Arc::new(reason.finish()),
+        Arc::new(calibration.finish()),
+        Arc::new(calibration_failure.finish()),
     ];
     RecordBatch::try_new(Arc::new(schema()), columns)
 }

@@ -38,7 +38,7 @@
 use grasp::contact::ContactSet;
 use grasp::log::{LoggedTrial, NoChoice, legal};
 use grasp::math::Real;
-use grasp::policies::{Always, Explore, Native};
+use grasp::policies::{Always, BehaviourPolicy, Explore, Native};
 use grasp::trial::{Action, EndReason, MAX_PROBES, Policy, ReprobeError, Reprober, TrialContext};
 use ingest::RecordedTrial;
 use learn::policy::{FirstController, LearnedPolicy};
@@ -236,6 +236,10 @@ pub struct TrialResult {
     pub fallbacks: u64,
     /// Why the trial is not evaluable.
     pub reason: Option<NotEvaluable>,
+    /// Calibration (issue 13): at the first disagreement, the log's own choice re-probed and
+    /// run on by the recording's behaviour policy — its score, to hold against the logged
+    /// one — or why it could not be; `None` where the policy never disagreed.
+    pub calibration: Option<Result<Real, String>>,
 }
 
 impl TrialResult {
@@ -256,6 +260,8 @@ pub struct RecordingContext {
     pub ell: Real,
     /// Seeds the policy's trial context when there is no re-prober.
     pub seed: u64,
+    /// The recording's behaviour policy (for calibration), or why there is none.
+    pub behaviour: Result<BehaviourPolicy, String>,
 }
 
 impl RecordingContext {
@@ -293,6 +299,7 @@ pub fn walk<P: ReplayPolicy>(
         decisions: DecisionCounts::default(),
         fallbacks: 0,
         reason: None,
+        calibration: None,
     };
     let not_evaluable =
         |result, agreed, reason| not_evaluable_from(result, agreed, log_decisions, reason);
@@ -322,6 +329,12 @@ pub fn walk<P: ReplayPolicy>(
                 logged: Choice::First(logged_first),
                 policy: Choice::First(first),
             }),
+            calibration: Some(
+                timeline
+                    .choice_after(0)
+                    .map_err(|_| "log_no_choice".to_owned())
+                    .and_then(|logged| calibrate(log, 0, logged, cx)),
+            ),
             ..result
         };
         return reprobe(template, result, &cut, 0, action, cx, 0, log_decisions, 0);
@@ -361,6 +374,7 @@ pub fn walk<P: ReplayPolicy>(
                     policy: Choice::Act(action),
                 }),
                 fallbacks: policy.fallbacks(),
+                calibration: Some(calibrate(log, k, logged, cx)),
                 ..result
             };
             return reprobe(
@@ -399,6 +413,32 @@ pub fn walk<P: ReplayPolicy>(
     });
     result.source = Source::Log;
     result
+}
+
+/// Calibration: `logged`, the log's own choice after probe `at_probe`, re-probed and run on by
+/// the recording's behaviour policy (brought up to date by the re-prober with the trial's
+/// context, so that it draws what the log's behaviour drew up to there); its final score, or
+/// why there is none, by name (`behaviour_unknown`, `reprobe_…`, `unscored`).
+fn calibrate(
+    log: &LoggedTrial,
+    at_probe: u32,
+    logged: Action,
+    cx: &RecordingContext,
+) -> Result<Real, String> {
+    let reprober = cx
+        .reprober
+        .as_ref()
+        .map_err(|why| format!("reprobe_{}", why.name()))?;
+    let mut behaviour = cx
+        .behaviour
+        .clone()
+        .map_err(|_| "behaviour_unknown".to_owned())?;
+    let record = reprober
+        .reprobe(log, at_probe, logged, &mut behaviour)
+        .map_err(|e| format!("reprobe_{}", e.name()))?;
+    Some(record.outcome.score)
+        .filter(|s| s.is_finite())
+        .ok_or_else(|| "unscored".to_owned())
 }
 
 /// `result` counted not evaluable after its first `agreed` decisions, of the log's

@@ -41,6 +41,8 @@ enum Behaviour {
 /// `fallbacks`.
 struct Learned {
     stem: String,
+    /// The sha256 of the file's bytes.
+    sha256: String,
     file: PolicyFile,
     policy: LearnedPolicy,
     fallbacks: FallbackCounter,
@@ -104,9 +106,11 @@ impl Behaviour {
             .map(|s| file_session_stem(&s))
             .with_context(|| format!("--policy {policy}: not a file name"))?;
         let file = PolicyFile::read(path).with_context(|| format!("--policy {policy}"))?;
+        let bytes = std::fs::read(path).with_context(|| format!("--policy {policy}"))?;
         let learned = LearnedPolicy::new(&file);
         Ok(Behaviour::Learned(Box::new(Learned {
             stem,
+            sha256: learn::sha256_hex(&bytes),
             file,
             policy: learned,
             fallbacks: FallbackCounter::new(),
@@ -118,6 +122,18 @@ impl Behaviour {
             Behaviour::Native => "native",
             Behaviour::Explore => "explore",
             Behaviour::Learned(l) => &l.stem,
+        }
+    }
+
+    /// What the metadata record's `behaviour` key says of it.
+    fn description(&self) -> grasp::policies::Behaviour {
+        match self {
+            Behaviour::Native => grasp::policies::Behaviour::Native,
+            Behaviour::Explore => grasp::policies::Behaviour::explore(),
+            Behaviour::Learned(l) => grasp::policies::Behaviour::File {
+                name: l.stem.clone(),
+                sha256: l.sha256.clone(),
+            },
         }
     }
 
@@ -223,7 +239,11 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
     let written = prepare_out(out)?;
     let simulator = Simulator::new(settings)
         .with_context(|| format!("building the simulator (--policy {policy})"))?;
-    let metadata = simulator.settings().to_metadata_record();
+    let mut metadata = simulator.settings().to_metadata_record();
+    metadata.insert(
+        "behaviour".to_owned(),
+        serde_json::to_string(&behaviour.description())?,
+    );
 
     let bar = ProgressBar::new(u64::from(trials));
     bar.set_style(

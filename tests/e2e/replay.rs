@@ -3,6 +3,7 @@
 //! replayed against its own recordings agrees everywhere and reproduces every score, replay's
 //! prediction comes true online (issue 6), and the fixtures regenerate byte for byte.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
@@ -345,4 +346,91 @@ fn a_recording_without_a_world_is_not_evaluable_from_its_first_disagreement() {
     assert!(v["trials"]["evaluable"].as_u64().unwrap() < 5);
     assert!(v["decisions"]["not_evaluable"].as_f64().unwrap() > 0.05);
     assert_eq!(v["decisions"]["reprobed"], 0.0);
+}
+
+/// Issue 13: calibration against the log. 600 explore trials recorded in the default world, and
+/// the same recorded in worlds whose tactile noise is doubled or whose objects are 15% larger,
+/// each with a metadata record that describes the default world (so replay's simulator is not
+/// the log's world). Replay re-probes the log's own choice at each first disagreement with the
+/// behaviour policy the metadata record names (explore) and holds the outcome against the log.
+/// In the matched world the bias's interval covers 0 and nothing is flagged; the figures of the
+/// mismatched worlds are printed (docs/results.md: at 600 trials the score-level bias is too
+/// weak a signal to flag them reliably, the open part of issue 13). A recording that does not
+/// name its behaviour policy gets no calibration, counted by name.
+#[test]
+fn calibration_reprobes_the_logs_own_choices() {
+    use grasp::policies::Explore;
+    use grasp::trial::TrialSpec;
+    use sim::{SimSettings, Simulator};
+    let dir = tempfile::tempdir().unwrap();
+    let seed = 202;
+    let default_world = SimSettings::default().with_seed(seed);
+    let mut metadata = default_world.to_metadata_record();
+    metadata.insert(
+        "behaviour".to_owned(),
+        serde_json::to_string(&grasp::policies::Behaviour::explore()).unwrap(),
+    );
+    let mut noisy = default_world.clone();
+    noisy.noise.position_sigma *= 2.0;
+    noisy.noise.normal_sigma_deg *= 2.0;
+    let mut larger = default_world.clone();
+    let o = &mut larger.simulator.objects;
+    for range in [&mut o.cube_edge, &mut o.cylinder_radius, &mut o.prism_side] {
+        range[0] *= 1.15;
+        range[1] *= 1.15;
+    }
+    let specs: Vec<TrialSpec> = (0..600)
+        .map(|index| TrialSpec {
+            index,
+            family: None,
+        })
+        .collect();
+    let calibration = |name: &str, world: SimSettings, metadata: &BTreeMap<String, String>| {
+        let sim = Simulator::new(world).unwrap();
+        let records = sim::run_trials(&sim, &specs, |_| Explore::new());
+        let bag = dir.path().join(name);
+        sim::record::record_session(&bag, &records, metadata.clone()).unwrap();
+        let out = replay(&fixture_policy(), &[path(&bag)], &["--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let c = v["calibration"].clone();
+        eprintln!(
+            "{name}: bias {} {} on {} trials, flips {}, KS {}, mismatch {}",
+            c["score_bias"],
+            c["score_bias_ci"],
+            c["trials"],
+            c["flips"],
+            c["ks_distance"],
+            c["mismatch"]
+        );
+        (c, stderr(&out))
+    };
+    let (matched, _) = calibration("matched", default_world.clone(), &metadata);
+    assert!(matched["trials"].as_u64().unwrap() >= 550, "{matched}");
+    assert_eq!(matched["attempted"], matched["trials"], "{matched}");
+    let ci = &matched["score_bias_ci"];
+    assert!(
+        ci[0].as_f64().unwrap() < 0.0 && ci[1].as_f64().unwrap() > 0.0,
+        "{matched}"
+    );
+    assert!(
+        ci[1].as_f64().unwrap() - ci[0].as_f64().unwrap() < 0.1,
+        "{matched}"
+    );
+    assert_eq!(matched["mismatch"], false);
+    assert_eq!(matched["score_bias_ci_method"], "student_t");
+    assert!(matched["ks_distance"].as_f64().unwrap() < 0.1, "{matched}");
+    for (name, world) in [("noise-doubled", noisy), ("objects-larger", larger)] {
+        let (c, _) = calibration(name, world, &metadata);
+        assert!(c["trials"].as_u64().unwrap() >= 550, "{name}: {c}");
+    }
+    // Without `behaviour` in the metadata record: no calibration, by name, and a note.
+    let mut unnamed = metadata.clone();
+    unnamed.remove("behaviour");
+    let (c, err) = calibration("unnamed", default_world, &unnamed);
+    assert_eq!(c["trials"], 0);
+    assert!(
+        c["failed"]["behaviour_unknown"].as_u64().unwrap() >= 550,
+        "{c}"
+    );
+    assert!(err.contains("no calibration"), "{err}");
 }
