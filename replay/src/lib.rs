@@ -211,11 +211,6 @@ pub fn replay<P: ReplayPolicy>(
                  disagreement",
                 path.display()
             ));
-        } else if let Err(why) = &recording.behaviour {
-            notes.push(format!(
-                "{}: no calibration ({why}): the log's own choices cannot be re-probed",
-                path.display()
-            ));
         }
         let cx = RecordingContext {
             session: recording.session.clone(),
@@ -233,6 +228,18 @@ pub fn replay<P: ReplayPolicy>(
                 r
             })
             .collect();
+        // Only where calibration was wanted (a trial disagreed) and the behaviour is unknown.
+        if let Err(why) = &recording.behaviour {
+            let wanted = batch.iter().any(
+                |r| matches!(&r.calibration, Some(Err(reason)) if reason == "behaviour_unknown"),
+            );
+            if wanted {
+                notes.push(format!(
+                    "{}: no calibration ({why}): the log's own choices cannot be re-probed",
+                    path.display()
+                ));
+            }
+        }
         results.extend(batch);
     }
     Ok(Replay {
