@@ -651,6 +651,20 @@ mod tests {
         }
     }
 
+    /// A converged segment of π_T1 on the line ε̇ = −K(ε − ε0), ε from 0.2 to 1.1, ±0.003 noise.
+    fn line_segment(label: Option<&str>, k: f64, e0: f64) -> SegmentObservations {
+        SegmentObservations {
+            controller: ContactSet::T1,
+            label: label.map(str::to_owned),
+            observations: (0..10)
+                .map(|i| {
+                    let e = 0.2 + 0.1 * i as f64;
+                    (e, -k * (e - e0) + if i % 2 == 0 { 0.003 } else { -0.003 })
+                })
+                .collect(),
+        }
+    }
+
     fn scored(family: ObjectFamily, score: f64) -> TrialRecord {
         record(Some(family), score, ContactSet::T12, &[])
     }
@@ -758,16 +772,7 @@ mod tests {
     #[test]
     fn a_phase_portrait_shows_its_controllers_models_and_first_trials() {
         use ObjectFamily::{Cube, Prism};
-        let segment = |label: &str, k: f64, e0: f64| SegmentObservations {
-            controller: ContactSet::T1,
-            label: Some(label.into()),
-            observations: (0..10)
-                .map(|i| {
-                    let e = 0.2 + 0.1 * i as f64;
-                    (e, -k * (e - e0) + if i % 2 == 0 { 0.003 } else { -0.003 })
-                })
-                .collect(),
-        };
+        let segment = |label: &str, k: f64, e0: f64| line_segment(Some(label), k, e0);
         let models = crate::model::build(
             &[
                 segment("cube", 0.5, 0.1),
@@ -830,16 +835,7 @@ mod tests {
     fn a_transition_graph_counts_changes_of_q_within_a_controllers_run() {
         // Two models of π_T1 far apart: a fast approach to 0.1 (A, more support) and a slow
         // creep to 0.9 (B).
-        let segment = |k: f64, e0: f64| SegmentObservations {
-            controller: ContactSet::T1,
-            label: None,
-            observations: (0..10)
-                .map(|i| {
-                    let e = 0.2 + 0.1 * i as f64;
-                    (e, -k * (e - e0) + if i % 2 == 0 { 0.003 } else { -0.003 })
-                })
-                .collect(),
-        };
+        let segment = |k: f64, e0: f64| line_segment(None, k, e0);
         let models = crate::model::build(
             &[segment(0.5, 0.1), segment(0.5, 0.1), segment(0.05, 0.9)],
             &FitSettings::default(),
