@@ -108,7 +108,28 @@ impl Explore {
     pub fn new() -> Self {
         Explore::default()
     }
+
+    /// The probability that it answers `action` after `observation` (off-policy evaluation's
+    /// behaviour probabilities): at a converged probe Terminate with
+    /// [`Explore::terminate_probability`], each other controller with the rest shared out, Keep
+    /// never; at any other probe Keep with 1 − [`Explore::switch_probability`], each other
+    /// controller with the rest shared out, Terminate never.
+    pub fn probability(&self, observation: &Observation, action: Action) -> f64 {
+        let others = (ContactSet::ALL.len() - 1) as f64;
+        let current = observation.contact_set;
+        let (t, s) = (self.terminate_probability, self.switch_probability);
+        match (observation.converged, action) {
+            (true, Action::Terminate) => t,
+            (true, Action::Switch(c)) if c != current => (1.0 - t) / others,
+            (false, Action::Keep) => 1.0 - s,
+            (false, Action::Switch(c)) if c != current => s / others,
+            _ => 0.0,
+        }
+    }
 }
+
+/// The probability that a policy drawing its first controller uniformly begins with any one.
+pub const UNIFORM_FIRST: f64 = 1.0 / ContactSet::ALL.len() as f64;
 
 impl Policy for Explore {
     fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
@@ -205,6 +226,22 @@ pub enum BehaviourPolicy {
     Native(Native),
     /// Explore (boxed: its generator is large).
     Explore(Box<Explore>),
+}
+
+impl BehaviourPolicy {
+    /// The probability that it begins with `first` (both draw it uniformly).
+    pub fn first_probability(&self, _first: ContactSet) -> f64 {
+        UNIFORM_FIRST
+    }
+
+    /// The probability that it answers `action` after `observation`: native's is 1 for the one
+    /// answer it gives, explore's is [`Explore::probability`].
+    pub fn probability(&self, observation: &Observation, action: Action) -> f64 {
+        match self {
+            BehaviourPolicy::Native(_) => f64::from(u8::from(to_convergence(observation) == action)),
+            BehaviourPolicy::Explore(p) => p.probability(observation, action),
+        }
+    }
 }
 
 impl Policy for BehaviourPolicy {
@@ -323,5 +360,34 @@ mod tests {
         assert!((frac(terminate) - 0.25).abs() < 0.04);
         assert!((frac(converged_switch) - 0.75).abs() < 0.04);
         assert!((frac(plain_switch) - 0.1).abs() < 0.03);
+    }
+
+    /// Off-policy evaluation rests on these: over every action they sum to one, and explore's
+    /// draws follow them.
+    #[test]
+    fn behaviour_probabilities_sum_to_one_and_match_the_draws() {
+        let explore = Behaviour::explore().policy().unwrap();
+        let native = Behaviour::Native.policy().unwrap();
+        let mut actions = vec![Action::Keep, Action::Terminate];
+        actions.extend(ContactSet::ALL.map(Action::Switch));
+        for set in ContactSet::ALL {
+            for converged in [false, true] {
+                let o = obs(3, set, converged);
+                for b in [&explore, &native] {
+                    let total: f64 = actions.iter().map(|&a| b.probability(&o, a)).sum();
+                    assert!((total - 1.0).abs() < 1e-12, "{b:?} {o:?}: {total}");
+                    assert_eq!(b.probability(&o, Action::Switch(set)), 0.0);
+                }
+            }
+            assert_eq!(explore.first_probability(set), 0.25);
+        }
+        let o = obs(1, ContactSet::ALL[0], true);
+        assert_eq!(explore.probability(&o, Action::Terminate), 0.25);
+        assert_eq!(explore.probability(&o, Action::Keep), 0.0);
+        assert_eq!(native.probability(&o, Action::Terminate), 1.0);
+        let o = obs(1, ContactSet::ALL[0], false);
+        assert!((explore.probability(&o, Action::Keep) - 0.9).abs() < 1e-12);
+        assert!((explore.probability(&o, Action::Switch(ContactSet::ALL[1])) - 0.1 / 3.0).abs() < 1e-12);
+        assert_eq!(native.probability(&o, Action::Keep), 1.0);
     }
 }

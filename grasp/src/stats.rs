@@ -34,10 +34,16 @@ pub const WILSON_BOUNDED: &str = "wilson_bounded";
 /// the Wilson interval of one trial, never a point); (0, 1) when `n` is 0 or `mean` is not
 /// finite.
 pub fn wilson_bounded(mean: Real, n: u64, z: Real) -> (Real, Real) {
-    if n == 0 || !mean.is_finite() {
+    wilson_effective(mean, n as Real, z)
+}
+
+/// [`wilson_bounded`] at a real-valued effective sample size `n` (Kish's, for a weighted
+/// mean); (0, 1) when `n` is not positive or `mean` is not finite.
+pub fn wilson_effective(mean: Real, n: Real, z: Real) -> (Real, Real) {
+    if !(n > 0.0) || !mean.is_finite() {
         return (0.0, 1.0);
     }
-    let n_f = n as Real;
+    let n_f = n;
     let p = mean.clamp(0.0, 1.0);
     let z2 = z * z;
     let centre = (p + z2 / (2.0 * n_f)) / (1.0 + z2 / n_f);

@@ -393,8 +393,90 @@ impl ReprobeError {
     }
 }
 
+/// Running sums of a quantity: count, Σx and Σx², which add across trials.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Moments {
+    /// Values added.
+    pub n: u64,
+    /// Σx.
+    pub sum: Real,
+    /// Σx².
+    pub sum_sq: Real,
+}
+
+impl Moments {
+    /// Adds `x`.
+    pub fn add(&mut self, x: Real) {
+        self.n += 1;
+        self.sum += x;
+        self.sum_sq += x * x;
+    }
+
+    /// Both sets of values.
+    pub fn merge(&mut self, other: &Moments) {
+        self.n += other.n;
+        self.sum += other.sum;
+        self.sum_sq += other.sum_sq;
+    }
+
+    /// The mean and its 95% normal-approximation interval (NaN and (−∞, ∞) for fewer than two
+    /// values): what a sum of thousands of contacts needs.
+    pub fn mean_ci(&self) -> (Real, (Real, Real)) {
+        if self.n < 2 {
+            let m = if self.n == 0 {
+                Real::NAN
+            } else {
+                self.sum
+            };
+            return (m, (Real::NEG_INFINITY, Real::INFINITY));
+        }
+        let n = self.n as Real;
+        let mean = self.sum / n;
+        let var = ((self.sum_sq - n * mean * mean) / (n - 1.0)).max(0.0);
+        let half = crate::stats::Z95 * (var / n).sqrt();
+        (mean, (mean - half, mean + half))
+    }
+}
+
+/// The recorded contacts of a trial held against a re-prober's measurement model: how far each
+/// measured position lies from where the re-prober's world can put a fingertip, in units of
+/// that world's position noise σ_p (docs/design.md §6, calibration). In the world that made
+/// the log, the offsets are the noise: mean 0 and mean square 1 along the surface normal and
+/// off the working plane, and no contact far outside a finger's reach.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Residuals {
+    /// The signed distance (outward) of each measured position from the object's surface, /σ_p.
+    pub normal: Moments,
+    /// Its square.
+    pub normal_sq: Moments,
+    /// The square of each measured position's offset from the fingers' working surface, /σ_p.
+    pub plane_sq: Moments,
+    /// Contacts more than 3σ_p outside their finger's reach.
+    pub beyond_reach: u64,
+}
+
+impl Residuals {
+    /// Contacts counted.
+    pub fn contacts(&self) -> u64 {
+        self.normal.n
+    }
+
+    /// Both trials' residuals.
+    pub fn merge(&mut self, other: &Residuals) {
+        self.normal.merge(&other.normal);
+        self.normal_sq.merge(&other.normal_sq);
+        self.plane_sq.merge(&other.plane_sq);
+        self.beyond_reach += other.beyond_reach;
+    }
+}
+
 /// Continues recorded trials in simulation (the simulator implements it).
 pub trait Reprober: Sync {
+    /// The recorded contacts of `trial` against this world's measurement model (the object
+    /// from its description, the hand's reach, the noise): the calibration of the re-prober's
+    /// world against the log's that needs no policy.
+    fn residuals(&self, trial: &LoggedTrial) -> Result<Residuals, ReprobeError>;
+
     /// The context a policy gets at the start of recorded trial `trial_id`: the one the
     /// recorder handed the policy that made the log, when the re-prober knows it (the
     /// simulator: its seed and the trial id), so that a policy replayed against its own

@@ -12,8 +12,11 @@
 //!
 //! **No pass on thin evidence** (issue 13): a requirement fails, whatever its figure, when the
 //! figure rests on fewer than `--min-evaluable` evaluable trials ([`MIN_EVALUABLE`] by default):
-//! the `trials` of the figures it belongs to (`policy`, `per_family.cube.policy`, …), or else the
-//! summary's `trials.evaluable`. Its line says how many it rests on.
+//! the `trials` of the figures it belongs to (`policy`, `per_family.cube.policy`, …), or an
+//! off-policy estimate's effective sample size (`is.ess`, `dr.ess`, rounded down), or else the
+//! summary's `trials.evaluable`. Its line says how many it rests on. A requirement on an
+//! off-policy estimate also fails when the estimate is biased by trials outside the behaviour
+//! policy's support (`is.unsupported`).
 
 use std::fmt;
 
@@ -93,6 +96,9 @@ pub struct Checked {
     pub rests_on: u64,
     /// The fewest evaluable trials a requirement may rest on (`--min-evaluable`).
     pub min_evaluable: u64,
+    /// For an off-policy estimate (`is.…`, `dr.…`): trials where the policy chose what the
+    /// behaviour policy never does, which bias it; a requirement on it then fails.
+    pub unsupported: u64,
     /// Whether it holds: the comparison holds and it rests on at least `min_evaluable` trials.
     pub holds: bool,
 }
@@ -132,6 +138,15 @@ impl fmt::Display for Checked {
                 "; on {} evaluable {}",
                 self.rests_on,
                 trials(self.rests_on)
+            )?;
+        }
+        if self.unsupported > 0 {
+            write!(
+                f,
+                "; the estimate is biased: in {} {} the policy chose what the behaviour policy \
+                 never does there",
+                self.unsupported,
+                trials(self.unsupported)
             )?;
         }
         Ok(())
@@ -237,16 +252,29 @@ impl Requirement {
                 .to_owned();
             Some(((ci.first()?.as_f64()?, ci.get(1)?.as_f64()?), method))
         });
+        // An estimate's effective sample size, else the figures' trials.
         let rests_on = objects
             .iter()
             .rev()
-            .find_map(|o| o.get("trials")?.as_u64())
+            .find_map(|o| {
+                o.get("ess")
+                    .and_then(Value::as_f64)
+                    .map(|ess| ess.max(0.0).floor() as u64)
+                    .or_else(|| o.get("trials")?.as_u64())
+            })
             .or_else(|| summary.get("trials")?.get("evaluable")?.as_u64())
+            .unwrap_or(0);
+        let unsupported = objects
+            .iter()
+            .rev()
+            .find_map(|o| o.get("unsupported")?.as_u64())
             .unwrap_or(0);
         Ok(Checked {
             requirement: self.clone(),
             holds: rests_on >= min_evaluable
+                && unsupported == 0
                 && figure.is_some_and(|v| self.op.holds(v, self.number)),
+            unsupported,
             resolved,
             value: figure,
             interval,

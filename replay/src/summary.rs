@@ -22,7 +22,9 @@ use std::fmt::Write as _;
 use grasp::math::Real;
 use grasp::stats::{
     GOOD_SCORE, WILSON, WILSON_BOUNDED, Z95, frac_above, mean, wilson, wilson_bounded,
+    wilson_effective,
 };
+use grasp::trial::Residuals;
 use serde::Serialize;
 
 use crate::walk::{Source, TrialResult};
@@ -79,6 +81,247 @@ impl Figures {
     }
 }
 
+/// An off-policy estimate of the policy's figures from the log alone (issue 13): `is`, weighted
+/// importance sampling, and `dr`, the doubly-robust estimate with the re-probed values as its
+/// model (`crate::walk::off_policy` has the terms).
+///
+/// - IS: Σ W_T·y / Σ W_T over the trials, its interval Wilson's at Kish's effective sample size
+///   (Σ W)² / Σ W² (`wilson_kish`): the trials that followed the log all the way, reweighted.
+/// - DR: the mean of the trials' DR values, its interval Student's t of those values clipped to
+///   [0, 1] (`student_t`); `ess` is the number of independent trials whose fraction would be
+///   as precise, p(1 − p) / Var, at most `trials`.
+/// - Both are unbiased whatever the re-prober's world, provided the recording names its
+///   behaviour policy truly, and only where the policy never chose what the behaviour never
+///   does (`unsupported` counts the trials where it did; a requirement on them then fails).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Estimate {
+    /// Fraction above 0.8 (`null` when it cannot be computed).
+    #[serde(rename = "frac_above_0.8")]
+    pub frac_above: Real,
+    /// Its 95% interval.
+    #[serde(rename = "frac_above_0.8_ci")]
+    pub frac_above_ci: (Real, Real),
+    /// `wilson_kish` (IS) or `student_t` (DR).
+    pub ci_method: &'static str,
+    /// Mean score.
+    pub mean_score: Real,
+    /// Its 95% interval (same method).
+    pub mean_score_ci: (Real, Real),
+    /// Trials it is computed from.
+    pub trials: u64,
+    /// Its effective sample size (what a `--require` on it rests on).
+    pub ess: Real,
+    /// Trials where the policy chose an action the behaviour policy never takes there.
+    pub unsupported: u64,
+    /// Trials without terms, by why (`behaviour_unknown`, `log_…`, `reprobe_…`, …).
+    pub failed: BTreeMap<String, u64>,
+}
+
+impl Estimate {
+    fn failed(results: &[TrialResult]) -> BTreeMap<String, u64> {
+        let mut failed = BTreeMap::new();
+        for r in results {
+            if let Err(why) = &r.off_policy {
+                *failed.entry(why.clone()).or_default() += 1;
+            }
+        }
+        failed
+    }
+
+    fn unsupported(results: &[TrialResult]) -> u64 {
+        results
+            .iter()
+            .filter(|r| r.off_policy.as_ref().is_ok_and(|o| o.unsupported))
+            .count() as u64
+    }
+
+    /// Weighted importance sampling.
+    pub fn importance_sampling(results: &[TrialResult]) -> Estimate {
+        let terms: Vec<_> = results
+            .iter()
+            .filter_map(|r| r.off_policy.as_ref().ok())
+            .collect();
+        let (mut w, mut w2, mut above, mut score) = (0.0, 0.0, 0.0, 0.0);
+        for t in &terms {
+            if t.weight > 0.0 {
+                w += t.weight;
+                w2 += t.weight * t.weight;
+                above += t.weight * Real::from(u8::from(t.logged_score > GOOD_SCORE));
+                score += t.weight * t.logged_score;
+            }
+        }
+        let (frac, mean_score, ess) = if w > 0.0 {
+            (above / w, score / w, w * w / w2)
+        } else {
+            (Real::NAN, Real::NAN, 0.0)
+        };
+        Estimate {
+            frac_above: frac,
+            frac_above_ci: wilson_effective(frac, ess, Z95),
+            ci_method: "wilson_kish",
+            mean_score,
+            mean_score_ci: wilson_effective(mean_score, ess, Z95),
+            trials: terms.len() as u64,
+            ess,
+            unsupported: Estimate::unsupported(results),
+            failed: Estimate::failed(results),
+        }
+    }
+
+    /// The doubly-robust estimate.
+    pub fn doubly_robust(results: &[TrialResult]) -> Estimate {
+        let terms: Vec<_> = results
+            .iter()
+            .filter_map(|r| r.off_policy.as_ref().ok())
+            .collect();
+        let above: Vec<Real> = terms.iter().map(|t| t.dr_above).collect();
+        let scores: Vec<Real> = terms.iter().map(|t| t.dr_score).collect();
+        let n = terms.len();
+        let clipped = |values: &[Real]| {
+            let (lo, hi) = mean_t_interval(values);
+            (lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0))
+        };
+        let (frac, mean_score) = if n == 0 {
+            (Real::NAN, Real::NAN)
+        } else {
+            (mean(&above), mean(&scores))
+        };
+        let ess = if n < 2 {
+            n as Real
+        } else {
+            let var = above.iter().map(|a| (a - frac) * (a - frac)).sum::<Real>()
+                / (n - 1) as Real
+                / n as Real;
+            let p = frac.clamp(0.0, 1.0);
+            if var > 0.0 {
+                (p * (1.0 - p) / var).min(n as Real)
+            } else {
+                n as Real
+            }
+        };
+        Estimate {
+            frac_above: frac,
+            frac_above_ci: if n < 2 { (0.0, 1.0) } else { clipped(&above) },
+            ci_method: "student_t",
+            mean_score,
+            mean_score_ci: if n < 2 { (0.0, 1.0) } else { clipped(&scores) },
+            trials: n as u64,
+            ess,
+            unsupported: Estimate::unsupported(results),
+            failed: Estimate::failed(results),
+        }
+    }
+}
+
+/// The score bias taken for a mismatch when its interval lies wholly beyond it: a policy's
+/// replay in a matched world would otherwise be flagged one time in twenty by chance, and a
+/// bias under two points does not move a gate.
+pub const SCORE_BIAS_TOLERANCE: Real = 0.02;
+
+/// The tolerance band of the contact residuals: the re-prober's world is taken to differ from
+/// the log's when an interval lies wholly outside it. A mean offset of a quarter σ_p, or an
+/// rms 25% off, is what a miscalibrated noise model or an object a few percent off its
+/// description gives; within it, the curvature of the surfaces (a noisy point off a cylinder
+/// lies farther out on average by σ²/2R) is not taken for a mismatch.
+pub const RESIDUAL_BIAS_TOLERANCE: Real = 0.25;
+/// The band of the residuals' rms, in σ_p.
+pub const RESIDUAL_RMS_TOLERANCE: (Real, Real) = (0.8, 1.25);
+/// The largest fraction of contacts beyond reach taken for chance.
+pub const BEYOND_REACH_TOLERANCE: Real = 0.01;
+
+/// Calibration without a policy: every recorded contact against the re-prober's measurement
+/// model ([`grasp::trial::Reprober::residuals`]), in units of its position noise σ_p. In the
+/// world that made the log the residuals are that noise: bias 0, rms 1, nothing beyond reach.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContactCalibration {
+    /// Trials it rests on.
+    pub trials: u64,
+    /// Contacts it rests on.
+    pub contacts: u64,
+    /// Trials without residuals, by why (`reprobe_no_world`, `reprobe_unknown_object`, …).
+    pub failed: BTreeMap<String, u64>,
+    /// Mean signed offset of the measured positions from the object's surface (outward), /σ_p.
+    pub normal_bias: Real,
+    /// Its 95% interval.
+    pub normal_bias_ci: (Real, Real),
+    /// Rms of that offset, /σ_p.
+    pub normal_rms: Real,
+    /// Its 95% interval.
+    pub normal_rms_ci: (Real, Real),
+    /// Rms of the offset from the working plane, /σ_p.
+    pub plane_rms: Real,
+    /// Its 95% interval.
+    pub plane_rms_ci: (Real, Real),
+    /// Fraction of contacts more than 3σ_p beyond their finger's reach.
+    pub beyond_reach: Real,
+    /// Its 95% Wilson interval.
+    pub beyond_reach_ci: (Real, Real),
+    /// Which figures lie wholly outside the tolerance band.
+    pub mismatch: Vec<&'static str>,
+}
+
+impl ContactCalibration {
+    /// Of the trials' residuals.
+    pub fn of(results: &[TrialResult]) -> ContactCalibration {
+        let mut total = Residuals::default();
+        let mut failed = BTreeMap::new();
+        let mut trials = 0;
+        for r in results {
+            match &r.residuals {
+                Ok(x) => {
+                    trials += 1;
+                    total.merge(x);
+                }
+                Err(why) => *failed.entry(why.clone()).or_default() += 1,
+            }
+        }
+        let rms = |m: &grasp::trial::Moments| {
+            let (ms, (lo, hi)) = m.mean_ci();
+            (ms.sqrt(), (lo.max(0.0).sqrt(), hi.max(0.0).sqrt()))
+        };
+        let (normal_bias, normal_bias_ci) = total.normal.mean_ci();
+        let (normal_rms, normal_rms_ci) = rms(&total.normal_sq);
+        let (plane_rms, plane_rms_ci) = rms(&total.plane_sq);
+        let contacts = total.contacts();
+        let beyond_reach = if contacts == 0 {
+            Real::NAN
+        } else {
+            total.beyond_reach as Real / contacts as Real
+        };
+        let beyond_reach_ci = wilson(total.beyond_reach, contacts, Z95);
+        let (lo, hi) = RESIDUAL_RMS_TOLERANCE;
+        let outside_rms = |(a, b): (Real, Real)| b < lo || a > hi;
+        let mut mismatch = Vec::new();
+        if normal_bias_ci.0 > RESIDUAL_BIAS_TOLERANCE || normal_bias_ci.1 < -RESIDUAL_BIAS_TOLERANCE
+        {
+            mismatch.push("normal_bias");
+        }
+        if contacts > 1 && outside_rms(normal_rms_ci) {
+            mismatch.push("normal_rms");
+        }
+        if contacts > 1 && outside_rms(plane_rms_ci) {
+            mismatch.push("plane_rms");
+        }
+        if contacts > 0 && beyond_reach_ci.0 > BEYOND_REACH_TOLERANCE {
+            mismatch.push("beyond_reach");
+        }
+        ContactCalibration {
+            trials,
+            contacts,
+            failed,
+            normal_bias,
+            normal_bias_ci,
+            normal_rms,
+            normal_rms_ci,
+            plane_rms,
+            plane_rms_ci,
+            beyond_reach,
+            beyond_reach_ci,
+            mismatch,
+        }
+    }
+}
+
 /// Calibration against the log (issue 13): at each trial's first disagreement, the log's own
 /// choice re-probed and run on by the recording's behaviour policy, against what the log
 /// recorded — the simulator's gap on exactly these recordings. In a world that matches the
@@ -109,8 +352,16 @@ pub struct Calibration {
     pub ci_method: &'static str,
     /// The two-sample Kolmogorov–Smirnov distance of the re-probed and the logged scores.
     pub ks_distance: Real,
-    /// Whether the bias's interval excludes 0: the simulator's world differs from the log's.
+    /// The recorded contacts against the re-prober's measurement model.
+    pub contacts: ContactCalibration,
+    /// Whether the re-prober's world differs from the log's: the score bias's interval
+    /// lies wholly beyond ±[`SCORE_BIAS_TOLERANCE`], or a contact figure outside its tolerance
+    /// band (`mismatch_by` says
+    /// which).
     pub mismatch: bool,
+    /// The figures that say so: `score_bias`, and the contact figures'
+    /// ([`ContactCalibration::mismatch`]).
+    pub mismatch_by: Vec<&'static str>,
 }
 
 impl Calibration {
@@ -144,6 +395,14 @@ impl Calibration {
             .count() as u64;
         let reprobed: Vec<Real> = pairs.iter().map(|p| p.0).collect();
         let logged: Vec<Real> = pairs.iter().map(|p| p.1).collect();
+        let contacts = ContactCalibration::of(results);
+        let mut mismatch_by = Vec::new();
+        if n > 0
+            && (score_bias_ci.0 > SCORE_BIAS_TOLERANCE || score_bias_ci.1 < -SCORE_BIAS_TOLERANCE)
+        {
+            mismatch_by.push("score_bias");
+        }
+        mismatch_by.extend(contacts.mismatch.iter().copied());
         Calibration {
             trials: n,
             attempted,
@@ -160,7 +419,9 @@ impl Calibration {
             flips_ci: wilson(flipped, n, Z95),
             ci_method: WILSON,
             ks_distance: ks_distance(&reprobed, &logged),
-            mismatch: n > 0 && (score_bias_ci.0 > 0.0 || score_bias_ci.1 < 0.0),
+            contacts,
+            mismatch: !mismatch_by.is_empty(),
+            mismatch_by,
         }
     }
 }
@@ -169,10 +430,17 @@ impl Calibration {
 /// [−1, 1]; (−1, 1) for fewer than two values. The t quantile is Cornish–Fisher's expansion to
 /// 1/df² (within 0.2% of the exact quantile from 3 degrees of freedom on).
 pub fn student_t_interval(values: &[Real]) -> (Real, Real) {
-    let n = values.len();
-    if n < 2 {
+    if values.len() < 2 {
         return (-1.0, 1.0);
     }
+    let (lo, hi) = mean_t_interval(values);
+    (lo.max(-1.0), hi.min(1.0))
+}
+
+/// The 95% Student t interval of the mean of two or more `values`, unclipped (the t quantile
+/// by Cornish–Fisher's expansion to 1/df²).
+fn mean_t_interval(values: &[Real]) -> (Real, Real) {
+    let n = values.len();
     let m = mean(values);
     let var = values.iter().map(|v| (v - m) * (v - m)).sum::<Real>() / (n - 1) as Real;
     let df = (n - 1) as Real;
@@ -181,7 +449,7 @@ pub fn student_t_interval(values: &[Real]) -> (Real, Real) {
         + (z.powi(3) + z) / (4.0 * df)
         + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * df * df);
     let half = t * (var / n as Real).sqrt();
-    ((m - half).max(-1.0), (m + half).min(1.0))
+    (m - half, m + half)
 }
 
 /// The two-sample Kolmogorov–Smirnov distance sup |F_a − F_b| (NaN when either is empty).
@@ -277,7 +545,11 @@ pub struct Summary {
     pub controller: ControllerNote,
     /// The fewest evaluable trials a `--require` may rest on.
     pub min_evaluable: u64,
-    /// The log's own choices re-probed, against the log: the simulator's gap.
+    /// Weighted importance sampling from the log alone.
+    pub is: Estimate,
+    /// The doubly-robust estimate (re-probed values as its model).
+    pub dr: Estimate,
+    /// The log's own choices re-probed, and its contacts, against the log: the simulator's gap.
     pub calibration: Calibration,
     /// What the reader and the walk had to say (controller settings that differ, recordings
     /// that cannot be re-probed, dropped trials).
@@ -366,6 +638,8 @@ impl Summary {
             recordings,
             controller,
             min_evaluable,
+            is: Estimate::importance_sampling(results),
+            dr: Estimate::doubly_robust(results),
             calibration: Calibration::of(results),
             notes,
         }
@@ -458,7 +732,51 @@ impl Summary {
             "fallbacks (states the policy's Q-table lacks): {}",
             self.fallbacks
         );
+        for (name, e) in [
+            ("importance sampling", &self.is),
+            ("doubly robust", &self.dr),
+        ] {
+            let _ = write!(
+                s,
+                "{name}: above 0.8 {} [{}], mean {} [{}], on {} trials (effective {:.1})",
+                pct(e.frac_above),
+                interval(e.frac_above_ci, &pct),
+                num(e.mean_score),
+                interval(e.mean_score_ci, &num),
+                e.trials,
+                e.ess
+            );
+            if !e.failed.is_empty() {
+                let why: Vec<String> = e.failed.iter().map(|(k, n)| format!("{n} {k}")).collect();
+                let _ = write!(s, "; without terms: {}", why.join(", "));
+            }
+            let _ = writeln!(s);
+            if e.unsupported > 0 {
+                let _ = writeln!(
+                    s,
+                    "WARNING: {name} is biased: in {} trials the policy chose what the behaviour \
+                     policy never does there",
+                    e.unsupported
+                );
+            }
+        }
         let c = &self.calibration;
+        let k = &c.contacts;
+        if k.contacts > 0 {
+            let _ = writeln!(
+                s,
+                "calibration: {} recorded contacts against the simulator's measurement model \
+                 (units of its position noise): offset from the surface {:+.2} [{:+.2}, {:+.2}], \
+                 rms {:.2}, off the working plane rms {:.2}, beyond reach {}",
+                k.contacts,
+                k.normal_bias,
+                k.normal_bias_ci.0,
+                k.normal_bias_ci.1,
+                k.normal_rms,
+                k.plane_rms,
+                pct(k.beyond_reach)
+            );
+        }
         if c.trials > 0 {
             let _ = writeln!(
                 s,
@@ -472,13 +790,6 @@ impl Summary {
                 pct(c.flips),
                 c.ks_distance
             );
-            if c.mismatch {
-                let _ = writeln!(
-                    s,
-                    "WARNING: the simulator's world differs from the recordings' (the bias's \
-                     interval excludes 0): the re-probed predictions carry that gap"
-                );
-            }
         } else {
             let why: Vec<String> = c.failed.iter().map(|(k, n)| format!("{n} {k}")).collect();
             let _ = writeln!(
@@ -487,6 +798,14 @@ impl Summary {
                 c.attempted,
                 if why.is_empty() { "" } else { ": " },
                 why.join(", ")
+            );
+        }
+        if c.mismatch {
+            let _ = writeln!(
+                s,
+                "WARNING: the simulator's world differs from the recordings' ({}): the re-probed \
+                 predictions carry that gap; importance sampling and doubly robust do not",
+                c.mismatch_by.join(", ")
             );
         }
         s

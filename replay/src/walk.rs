@@ -38,8 +38,12 @@
 use grasp::contact::ContactSet;
 use grasp::log::{LoggedTrial, NoChoice, legal};
 use grasp::math::Real;
-use grasp::policies::{Always, BehaviourPolicy, Explore, Native};
-use grasp::trial::{Action, EndReason, MAX_PROBES, Policy, ReprobeError, Reprober, TrialContext};
+use grasp::policies::{Always, BehaviourPolicy, Explore, Native, UNIFORM_FIRST};
+use grasp::stats::GOOD_SCORE;
+use grasp::trial::{
+    Action, EndReason, MAX_PROBES, Observation, Policy, ReprobeError, Reprober, Residuals,
+    TrialContext,
+};
 use ingest::RecordedTrial;
 use learn::policy::{FirstController, LearnedPolicy};
 use sim::{Stream, stream_seed};
@@ -52,6 +56,21 @@ pub trait ReplayPolicy: Policy + Clone + Send + Sync {
     /// Fallbacks (states a Q-table lacks) counted since the policy was cloned from its template.
     fn fallbacks(&self) -> u64 {
         0
+    }
+    /// The probability that it begins with `logged` when it drew `drawn` (off-policy
+    /// evaluation): ¼ when it draws at random, else 1 or 0.
+    fn first_probability(&self, drawn: ContactSet, logged: ContactSet) -> Real {
+        if self.random_first() {
+            UNIFORM_FIRST
+        } else {
+            Real::from(u8::from(drawn == logged))
+        }
+    }
+    /// The probability that it answers `logged` after `observation`, having just answered
+    /// `chosen` there (its `act`, made legal): a policy whose answer is a function of what it
+    /// has seen says 1 or 0.
+    fn probability(&self, _observation: &Observation, chosen: Action, logged: Action) -> Real {
+        Real::from(u8::from(chosen == logged))
     }
 }
 
@@ -73,6 +92,9 @@ impl ReplayPolicy for Native {
 impl ReplayPolicy for Explore {
     fn random_first(&self) -> bool {
         true
+    }
+    fn probability(&self, observation: &Observation, _chosen: Action, logged: Action) -> Real {
+        Explore::probability(self, observation, logged)
     }
 }
 
@@ -240,6 +262,36 @@ pub struct TrialResult {
     /// run on by the recording's behaviour policy — its score, to hold against the logged
     /// one — or why it could not be; `None` where the policy never disagreed.
     pub calibration: Option<Result<Real, String>>,
+    /// The recorded contacts against the re-prober's measurement model (calibration without a
+    /// policy), or why there is no re-prober.
+    pub residuals: Result<Residuals, String>,
+    /// The trial's terms of the importance-sampling and doubly-robust estimates, or why it
+    /// has none (by name: `behaviour_unknown`, `log_…`, `reprobe_…`, …).
+    pub off_policy: Result<OffPolicyTrial, String>,
+}
+
+/// One trial's terms of the off-policy estimates (see [`off_policy`]): with W_t the product of
+/// π(a_j | s_j) / b(a_j | s_j) over the log's decisions j ≤ t (W_{−1} = 1) and V̂(s_t) the
+/// re-probed outcome of the policy from decision t,
+/// DR = Σ_t (W_{t−1} − W_t) V̂(s_t) + W_T · r, summed while W_t > 0 (T: the log's last
+/// decision, r: its score); IS weighs r by W_T.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffPolicyTrial {
+    /// W_T: the trial's importance weight (0 when the policy would not have taken the log's
+    /// path).
+    pub weight: Real,
+    /// r: the logged score (NaN when the weight is 0 and the score is unknown).
+    pub logged_score: Real,
+    /// The doubly-robust value of the score.
+    pub dr_score: Real,
+    /// The doubly-robust value of "scores above 0.8".
+    pub dr_above: Real,
+    /// Whether the policy chose, where it left the log, an action the behaviour policy never
+    /// takes there: then no logged trial can stand for what it did, and the estimates are
+    /// biased.
+    pub unsupported: bool,
+    /// Re-probes made for V̂ beyond the walk's own.
+    pub reprobes: u32,
 }
 
 impl TrialResult {
@@ -276,8 +328,26 @@ impl RecordingContext {
     }
 }
 
-/// Replays one trial under a fresh clone of `template`.
+/// Replays one trial under a fresh clone of `template`: the walk, the residuals of its contacts,
+/// and its off-policy terms.
 pub fn walk<P: ReplayPolicy>(
+    template: &P,
+    trial: &RecordedTrial,
+    cx: &RecordingContext,
+) -> TrialResult {
+    let mut result = follow(template, trial, cx);
+    result.residuals = match &cx.reprober {
+        Ok(reprober) => reprober
+            .residuals(&trial.log)
+            .map_err(|e| format!("reprobe_{}", e.name())),
+        Err(e) => Err(format!("reprobe_{}", e.name())),
+    };
+    result.off_policy = off_policy(template, &trial.log, trial.score, cx, &result);
+    result
+}
+
+/// The walk of one trial (the module's docs).
+fn follow<P: ReplayPolicy>(
     template: &P,
     trial: &RecordedTrial,
     cx: &RecordingContext,
@@ -300,6 +370,8 @@ pub fn walk<P: ReplayPolicy>(
         fallbacks: 0,
         reason: None,
         calibration: None,
+        residuals: Err("not_computed".to_owned()),
+        off_policy: Err("not_computed".to_owned()),
     };
     let not_evaluable =
         |result, agreed, reason| not_evaluable_from(result, agreed, log_decisions, reason);
@@ -413,6 +485,164 @@ pub fn walk<P: ReplayPolicy>(
     });
     result.source = Source::Log;
     result
+}
+
+/// The trial's off-policy terms ([`OffPolicyTrial`]), following the log from its start with a
+/// fresh clone of `template` (the walk's own re-probe serves as V̂ where the walk disagreed).
+///
+/// - b(a | s) is the recording's behaviour policy's probability of the log's choice
+///   ([`BehaviourPolicy::probability`]: explore's are its parameters, native's 1 for its one
+///   answer), π(a | s) the policy's ([`ReplayPolicy::probability`]). The first controller is
+///   a decision too (¼ each for both when both draw it).
+/// - Reward comes only at the end, so per-decision weighting is the trial's: the terms stop
+///   where W_t = 0 (a deterministic policy's first disagreement) and every V̂ after it would be
+///   multiplied by 0.
+/// - V̂(s_t) is the policy re-probed from decision t with its own choice there, one re-probe
+///   per decision where W moves (π/b ≠ 1); at decision 0 (before the first controller, probe 0's
+///   contacts being measured before any controller moves) it is the re-probe from probe 0
+///   under the policy's first controller, shared with decision 1 when that is the log's.
+///   Whatever V̂ is, E[DR] is the policy's value when b is right: the re-probes only reduce
+///   its variance; when they are right too the weights' noise cancels.
+/// - A log choice that the behaviour policy gives probability 0 means the behaviour is not
+///   what the recording says: `log_outside_behaviour`.
+fn off_policy<P: ReplayPolicy>(
+    template: &P,
+    log: &LoggedTrial,
+    logged_score: Real,
+    cx: &RecordingContext,
+    walked: &TrialResult,
+) -> Result<OffPolicyTrial, String> {
+    let behaviour = cx
+        .behaviour
+        .as_ref()
+        .map_err(|_| "behaviour_unknown".to_owned())?;
+    let timeline = &log.timeline;
+    let mut policy = template.clone();
+    let drawn = policy.begin_trial(&cx.trial_context(log.trial_id));
+    let logged_first = timeline
+        .segments()
+        .first()
+        .filter(|s| s.first_probe == 0 && timeline.recorded(0))
+        .map(|s| s.contact_set)
+        .ok_or_else(|| NotEvaluable::NoFirstController.name())?;
+    let walked_value = |at: Option<u32>| -> Option<Real> {
+        let d = walked.disagreement?;
+        (d.after_probe == at).then(|| walked.policy_score())?
+    };
+    let mut out = OffPolicyTrial {
+        weight: 1.0,
+        logged_score,
+        dr_score: 0.0,
+        dr_above: 0.0,
+        unsupported: false,
+        reprobes: 0,
+    };
+    let reprobe = |at_probe: u32, action: Action, out: &mut OffPolicyTrial| {
+        let reprober = cx
+            .reprober
+            .as_ref()
+            .map_err(|e| format!("reprobe_{}", e.name()))?;
+        out.reprobes += 1;
+        let record = reprober
+            .reprobe(log, at_probe, action, &mut template.clone())
+            .map_err(|e| format!("reprobe_{}", e.name()))?;
+        Some(record.outcome.score)
+            .filter(|s| s.is_finite())
+            .ok_or_else(|| NotEvaluable::Unscored.name())
+    };
+    let add = |out: &mut OffPolicyTrial, coefficient: Real, value: Real| {
+        out.dr_score += coefficient * value;
+        out.dr_above += coefficient * Real::from(u8::from(value > GOOD_SCORE));
+    };
+
+    // Decision 0: the first controller.
+    let b = behaviour.first_probability(logged_first);
+    if b <= 0.0 {
+        return Err("log_outside_behaviour".to_owned());
+    }
+    let rho = policy.first_probability(drawn, logged_first) / b;
+    let observations = log.observations(cx.ell);
+    // V̂ after probe 0 under the log's first controller, when the policy's first is the log's.
+    let mut after_first: Option<(Action, Real)> = None;
+    if rho != 1.0 {
+        let value = match walked_value(None) {
+            Some(v) if drawn != logged_first => v,
+            _ if drawn != logged_first => {
+                return Err(walked
+                    .reason
+                    .as_ref()
+                    .map_or_else(|| NotEvaluable::Unscored.name(), NotEvaluable::name));
+            }
+            _ => {
+                // The policy's first is the log's: its value is the re-probe after probe 0.
+                let observation = observations
+                    .get(&0)
+                    .ok_or_else(|| NotEvaluable::Log(NoChoice::NotObserved { probe_index: 0 }).name())?;
+                let mut probe = template.clone();
+                let _ = probe.begin_trial(&cx.trial_context(log.trial_id));
+                let action = legal(probe.act(observation), observation);
+                let v = match walked_value(Some(0)) {
+                    Some(v) => v,
+                    None => reprobe(0, action, &mut out)?,
+                };
+                after_first = Some((action, v));
+                v
+            }
+        };
+        add(&mut out, 1.0 - rho, value);
+    }
+    out.weight = rho;
+    if out.weight == 0.0 {
+        out.unsupported = behaviour.first_probability(drawn) <= 0.0;
+        return Ok(out);
+    }
+
+    // The decisions after each probe.
+    for k in 0..MAX_PROBES - 1 {
+        let Some(observation) = observations.get(&k) else {
+            let why = if timeline.recorded(k) {
+                NoChoice::NotObserved { probe_index: k }
+            } else {
+                NoChoice::Missing { probe_index: k }
+            };
+            return Err(NotEvaluable::Log(why).name());
+        };
+        let chosen = legal(policy.act(observation), observation);
+        let logged = timeline
+            .choice_after(k)
+            .map_err(|why| NotEvaluable::Log(why).name())?;
+        let b = behaviour.probability(observation, logged);
+        if b <= 0.0 {
+            return Err("log_outside_behaviour".to_owned());
+        }
+        let rho = policy.probability(observation, chosen, logged) / b;
+        if rho != 1.0 {
+            let value = match (k, after_first) {
+                (0, Some((action, v))) if action == chosen => v,
+                _ => match walked_value(Some(k)) {
+                    Some(v) if walked.disagreement.is_some_and(|d| d.policy == Choice::Act(chosen)) => v,
+                    _ => reprobe(k, chosen, &mut out)?,
+                },
+            };
+            let coefficient = out.weight * (1.0 - rho);
+            add(&mut out, coefficient, value);
+        }
+        out.weight *= rho;
+        if out.weight == 0.0 {
+            out.unsupported = behaviour.probability(observation, chosen) <= 0.0;
+            return Ok(out);
+        }
+        if logged == Action::Terminate {
+            break;
+        }
+    }
+    // The log's own end, weighed.
+    if !logged_score.is_finite() {
+        return Err(NotEvaluable::NoLoggedScore.name());
+    }
+    let w = out.weight;
+    add(&mut out, w, logged_score);
+    Ok(out)
 }
 
 /// Calibration: `logged`, the log's own choice after probe `at_probe`, re-probed and run on by

@@ -21,9 +21,10 @@
 use grasp::contact::Finger;
 use grasp::controller::Controller;
 use grasp::log::{LoggedTrial, legal};
+use grasp::math::Real;
 use grasp::trial::{
-    Action, EndReason, MAX_PROBES, Outcome, Policy, ReprobeError, Reprober, TrialContext,
-    TrialRecord,
+    Action, EndReason, MAX_PROBES, ObjectInfo, Outcome, Policy, ReprobeError, Reprober, Residuals,
+    TrialContext, TrialRecord,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -41,18 +42,12 @@ fn action_code(action: Action) -> u64 {
     }
 }
 
-impl Reprober for Simulator {
-    fn trial_context(&self, trial_id: u32) -> TrialContext {
-        Simulator::trial_context(self, trial_id)
-    }
+/// How many σ_p outside its finger's reach a contact must lie to count as beyond it.
+const BEYOND_REACH_SIGMAS: Real = 3.0;
 
-    fn reprobe(
-        &self,
-        trial: &LoggedTrial,
-        at_probe: u32,
-        action: Action,
-        policy: &mut dyn Policy,
-    ) -> Result<TrialRecord, ReprobeError> {
+impl Simulator {
+    /// The recorded object of `trial`, rebuilt, or why it cannot be.
+    fn recorded_object<'a>(&self, trial: &'a LoggedTrial) -> Result<(&'a ObjectInfo, Object), ReprobeError> {
         let trial_id = trial.trial_id;
         let info = match &trial.object {
             Some(info) if !info.label.is_empty() => info,
@@ -64,6 +59,56 @@ impl Reprober for Simulator {
                 label: info.label.clone(),
             },
         )?;
+        Ok((info, object))
+    }
+}
+
+impl Reprober for Simulator {
+    fn trial_context(&self, trial_id: u32) -> TrialContext {
+        Simulator::trial_context(self, trial_id)
+    }
+
+    /// Each recorded contact's offset from the object's surface (in the working plane, along
+    /// the outward normal), its height off the working plane, and how far its direction lies
+    /// outside its finger's arc, measured along the object's section.
+    fn residuals(&self, trial: &LoggedTrial) -> Result<Residuals, ReprobeError> {
+        let (_, object) = self.recorded_object(trial)?;
+        let hand = &self.settings().hand;
+        let sigma = self.settings().noise.position_sigma;
+        let mut r = Residuals::default();
+        if !(sigma > 0.0) {
+            return Ok(r);
+        }
+        for contact in trial.contacts.values().flatten() {
+            let p = contact.position;
+            if !contact.in_contact || !p.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let (q, n) = object.project(&p, hand.plane_z);
+            let normal = (p - q).dot(&n) / sigma;
+            r.normal.add(normal);
+            r.normal_sq.add(normal * normal);
+            let plane = (p.z - hand.plane_z) / sigma;
+            r.plane_sq.add(plane * plane);
+            let workspace = hand.workspace(contact.finger);
+            let phi = q.y.atan2(q.x);
+            let outside = (crate::settings::wrap(phi - workspace.clamp(phi))).abs();
+            if outside * q.x.hypot(q.y) > BEYOND_REACH_SIGMAS * sigma {
+                r.beyond_reach += 1;
+            }
+        }
+        Ok(r)
+    }
+
+    fn reprobe(
+        &self,
+        trial: &LoggedTrial,
+        at_probe: u32,
+        action: Action,
+        policy: &mut dyn Policy,
+    ) -> Result<TrialRecord, ReprobeError> {
+        let trial_id = trial.trial_id;
+        let (info, object) = self.recorded_object(trial)?;
         let mut steps = trial.steps_to(at_probe, self.settings().controller.ell)?;
 
         // The scene at `at_probe`: measured contacts projected onto the object.

@@ -298,6 +298,54 @@ mod reprobe {
     use grasp::log::{LoggedTrial, Timeline};
     use grasp::trial::{ReprobeError, Reprober};
 
+    /// Calibration without a policy: the recorded contacts against the re-prober's measurement
+    /// model. In the world that made them they are the noise (mean 0, mean square 1); twice the
+    /// noise, objects 15% larger than described and a hand that reaches 20° farther each show.
+    #[test]
+    fn residuals_are_the_noise_in_the_world_that_made_the_log() {
+        use grasp::trial::Residuals;
+        let judge = sim(17);
+        let residuals = |world: &Simulator, shrink: f64| {
+            let mut total = Residuals::default();
+            for spec in specs(200, None) {
+                let mut record = world.run_trial(spec, &mut Explore::new());
+                for v in record.object.dimensions.iter_mut() {
+                    *v /= shrink;
+                }
+                let log = LoggedTrial::from_record(&record);
+                total.merge(&judge.residuals(&log).unwrap());
+            }
+            let (bias, _) = total.normal.mean_ci();
+            let (normal, _) = total.normal_sq.mean_ci();
+            let (plane, _) = total.plane_sq.mean_ci();
+            let beyond = total.beyond_reach as f64 / total.contacts() as f64;
+            eprintln!("bias {bias:.3}, normal² {normal:.3}, plane² {plane:.3}, beyond {beyond:.4}");
+            (bias, normal, plane, beyond)
+        };
+        let (bias, normal, plane, beyond) = residuals(&judge, 1.0);
+        assert!(bias.abs() < 0.1 && (normal - 1.0).abs() < 0.1 && (plane - 1.0).abs() < 0.1);
+        assert!(beyond < 0.002, "{beyond}");
+        let mut noisy = sim(17).settings().clone();
+        noisy.noise.position_sigma *= 2.0;
+        let (_, normal, plane, _) = residuals(&Simulator::new(noisy).unwrap(), 1.0);
+        assert!(normal > 3.0 && plane > 3.0);
+        let mut larger = sim(17).settings().clone();
+        let o = &mut larger.simulator.objects;
+        for range in [&mut o.cube_edge, &mut o.cylinder_radius, &mut o.prism_side] {
+            range[0] *= 1.15;
+            range[1] *= 1.15;
+        }
+        let (bias, _, _, _) = residuals(&Simulator::new(larger).unwrap(), 1.15);
+        assert!(bias > 1.0, "{bias}");
+        let mut reach = sim(17).settings().clone();
+        for f in reach.hand.fingers.iter_mut() {
+            f.arc_deg[0] -= 20.0;
+            f.arc_deg[1] += 20.0;
+        }
+        let (_, _, _, beyond) = residuals(&Simulator::new(reach).unwrap(), 1.0);
+        assert!(beyond > 0.01, "{beyond}");
+    }
+
     #[test]
     fn a_reprobe_keeps_the_log_up_to_the_probe_and_continues_by_the_protocol() {
         let sim = sim(13);
