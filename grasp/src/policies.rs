@@ -238,7 +238,9 @@ impl BehaviourPolicy {
     /// answer it gives, explore's is [`Explore::probability`].
     pub fn probability(&self, observation: &Observation, action: Action) -> f64 {
         match self {
-            BehaviourPolicy::Native(_) => f64::from(u8::from(to_convergence(observation) == action)),
+            BehaviourPolicy::Native(_) => {
+                f64::from(u8::from(to_convergence(observation) == action))
+            }
             BehaviourPolicy::Explore(p) => p.probability(observation, action),
         }
     }
@@ -387,7 +389,9 @@ mod tests {
         assert_eq!(native.probability(&o, Action::Terminate), 1.0);
         let o = obs(1, ContactSet::ALL[0], false);
         assert!((explore.probability(&o, Action::Keep) - 0.9).abs() < 1e-12);
-        assert!((explore.probability(&o, Action::Switch(ContactSet::ALL[1])) - 0.1 / 3.0).abs() < 1e-12);
+        assert!(
+            (explore.probability(&o, Action::Switch(ContactSet::ALL[1])) - 0.1 / 3.0).abs() < 1e-12
+        );
         assert_eq!(native.probability(&o, Action::Keep), 1.0);
     }
 }

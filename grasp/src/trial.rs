@@ -423,11 +423,7 @@ impl Moments {
     /// values): what a sum of thousands of contacts needs.
     pub fn mean_ci(&self) -> (Real, (Real, Real)) {
         if self.n < 2 {
-            let m = if self.n == 0 {
-                Real::NAN
-            } else {
-                self.sum
-            };
+            let m = if self.n == 0 { Real::NAN } else { self.sum };
             return (m, (Real::NEG_INFINITY, Real::INFINITY));
         }
         let n = self.n as Real;

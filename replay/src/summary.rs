@@ -192,7 +192,8 @@ impl Estimate {
             let var = above.iter().map(|a| (a - frac) * (a - frac)).sum::<Real>()
                 / (n - 1) as Real
                 / n as Real;
-            let p = frac.clamp(0.0, 1.0);
+            let edge = 1.0 / n as Real;
+            let p = frac.clamp(edge, 1.0 - edge);
             if var > 0.0 {
                 (p * (1.0 - p) / var).min(n as Real)
             } else {
@@ -200,10 +201,10 @@ impl Estimate {
             }
         };
         Estimate {
-            frac_above: frac,
+            frac_above: frac.clamp(0.0, 1.0),
             frac_above_ci: if n < 2 { (0.0, 1.0) } else { clipped(&above) },
             ci_method: "student_t",
-            mean_score,
+            mean_score: mean_score.clamp(0.0, 1.0),
             mean_score_ci: if n < 2 { (0.0, 1.0) } else { clipped(&scores) },
             trials: n as u64,
             ess,

@@ -14,7 +14,10 @@
 //! fallbacks uint32, not_evaluable_reason utf8 (null when evaluable),
 //! calibration_score double (the log's own choice at the first disagreement, re-probed; null
 //!                           when not tried or not scored),
-//! calibration_failure utf8 (why it was not scored: "behaviour_unknown", "reprobe_…"; null else)
+//! calibration_failure utf8 (why it was not scored: "behaviour_unknown", "reprobe_…"; null else),
+//! is_weight double (the trial's importance weight W_T; null without off-policy terms),
+//! dr_score double, dr_above double (its doubly-robust terms; null likewise),
+//! off_policy_failure utf8 (why it has no terms: "behaviour_unknown", "log_…"; null else)
 //! ```
 //!
 //! Written atomically: a temporary file in the destination's directory, renamed into place when
@@ -58,6 +61,10 @@ pub fn schema() -> Schema {
         f("not_evaluable_reason", DataType::Utf8, true),
         f("calibration_score", DataType::Float64, true),
         f("calibration_failure", DataType::Utf8, true),
+        f("is_weight", DataType::Float64, true),
+        f("dr_score", DataType::Float64, true),
+        f("dr_above", DataType::Float64, true),
+        f("off_policy_failure", DataType::Utf8, true),
     ])
 }
 
@@ -87,6 +94,10 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
     let mut reason = StringBuilder::new();
     let mut calibration = Float64Builder::with_capacity(n);
     let mut calibration_failure = StringBuilder::new();
+    let mut is_weight = Float64Builder::with_capacity(n);
+    let mut dr_score = Float64Builder::with_capacity(n);
+    let mut dr_above = Float64Builder::with_capacity(n);
+    let mut off_policy_failure = StringBuilder::new();
     for r in results {
         session.append_value(&r.session);
         trial_id.append_value(r.trial_id);
@@ -119,6 +130,11 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
                 .as_ref()
                 .and_then(|c| c.as_ref().err().cloned()),
         );
+        let terms = r.off_policy.as_ref().ok();
+        is_weight.append_option(terms.map(|t| t.weight));
+        dr_score.append_option(terms.map(|t| t.dr_score));
+        dr_above.append_option(terms.map(|t| t.dr_above));
+        off_policy_failure.append_option(r.off_policy.as_ref().err().cloned());
     }
     let columns: Vec<ArrayRef> = vec![
         Arc::new(session.finish()),
@@ -140,6 +156,10 @@ pub fn batch(results: &[TrialResult]) -> Result<RecordBatch, arrow_schema::Arrow
         Arc::new(reason.finish()),
         Arc::new(calibration.finish()),
         Arc::new(calibration_failure.finish()),
+        Arc::new(is_weight.finish()),
+        Arc::new(dr_score.finish()),
+        Arc::new(dr_above.finish()),
+        Arc::new(off_policy_failure.finish()),
     ];
     RecordBatch::try_new(Arc::new(schema()), columns)
 }

@@ -575,9 +575,9 @@ fn off_policy<P: ReplayPolicy>(
             }
             _ => {
                 // The policy's first is the log's: its value is the re-probe after probe 0.
-                let observation = observations
-                    .get(&0)
-                    .ok_or_else(|| NotEvaluable::Log(NoChoice::NotObserved { probe_index: 0 }).name())?;
+                let observation = observations.get(&0).ok_or_else(|| {
+                    NotEvaluable::Log(NoChoice::NotObserved { probe_index: 0 }).name()
+                })?;
                 let mut probe = template.clone();
                 let _ = probe.begin_trial(&cx.trial_context(log.trial_id));
                 let action = legal(probe.act(observation), observation);
@@ -620,7 +620,13 @@ fn off_policy<P: ReplayPolicy>(
             let value = match (k, after_first) {
                 (0, Some((action, v))) if action == chosen => v,
                 _ => match walked_value(Some(k)) {
-                    Some(v) if walked.disagreement.is_some_and(|d| d.policy == Choice::Act(chosen)) => v,
+                    Some(v)
+                        if walked
+                            .disagreement
+                            .is_some_and(|d| d.policy == Choice::Act(chosen)) =>
+                    {
+                        v
+                    }
                     _ => reprobe(k, chosen, &mut out)?,
                 },
             };

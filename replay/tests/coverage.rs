@@ -153,7 +153,9 @@ impl Scored {
         Scored {
             value: v["frac_above_0.8"].as_f64().unwrap_or(f64::NAN),
             ci: (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap()),
-            ess: v["ess"].as_f64().unwrap_or(v["trials"].as_f64().unwrap_or(0.0)),
+            ess: v["ess"]
+                .as_f64()
+                .unwrap_or(v["trials"].as_f64().unwrap_or(0.0)),
             unsupported: v["unsupported"].as_u64().is_some_and(|n| n > 0),
         }
     }
@@ -292,10 +294,7 @@ fn replay_estimates_cover_the_online_truth() {
                 .filter(|r| r.world == world.name && !(e > 0 && r.estimates[e].unsupported))
                 .collect();
             let n = of.len() as f64;
-            let covered = of
-                .iter()
-                .filter(|r| r.estimates[e].covers(r.truth))
-                .count() as f64;
+            let covered = of.iter().filter(|r| r.estimates[e].covers(r.truth)).count() as f64;
             let error = of
                 .iter()
                 .map(|r| (r.estimates[e].value - r.truth).abs())
@@ -327,7 +326,10 @@ fn replay_estimates_cover_the_online_truth() {
             for e in 0..3 {
                 assert!(coverage[&(world.name, e)] >= 0.9, "matched, estimate {e}");
             }
-            assert!(of.iter().all(|r| !r.flagged), "a matched replay was flagged");
+            assert!(
+                of.iter().all(|r| !r.flagged),
+                "a matched replay was flagged"
+            );
         } else {
             assert!(
                 coverage[&(world.name, 1)].max(coverage[&(world.name, 2)]) >= 0.8,

@@ -47,7 +47,10 @@ const BEYOND_REACH_SIGMAS: Real = 3.0;
 
 impl Simulator {
     /// The recorded object of `trial`, rebuilt, or why it cannot be.
-    fn recorded_object<'a>(&self, trial: &'a LoggedTrial) -> Result<(&'a ObjectInfo, Object), ReprobeError> {
+    fn recorded_object<'a>(
+        &self,
+        trial: &'a LoggedTrial,
+    ) -> Result<(&'a ObjectInfo, Object), ReprobeError> {
         let trial_id = trial.trial_id;
         let info = match &trial.object {
             Some(info) if !info.label.is_empty() => info,
