@@ -1,6 +1,7 @@
 //! Replay's cost (not a test): replaying a learned policy against recorded `explore` trials,
-//! against running the same policy online on the same objects in the simulator, in the same
-//! process, alternating, on one thread and on every core. Replay reads and decodes the recording,
+//! against running the same policy online on the same objects in the simulator, and against the
+//! replay without the off-policy estimates and residuals (what replay was before issue 13's
+//! IS/DR), in the same process, alternating, on one thread and on every core. Replay reads and decodes the recording,
 //! follows the log, and re-probes from each trial's first disagreement; online runs every probe.
 //!
 //! `cargo bench -p replay --bench replay`
@@ -8,7 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use grasp::policies::Explore;
+use grasp::policies::{Behaviour, Explore};
 use grasp::trial::TrialSpec;
 use learn::policy::{LearnedPolicy, PolicyFile};
 use replay::ReplayOptions;
@@ -29,8 +30,12 @@ fn main() {
     let dir = tempfile::tempdir().expect("temp dir");
     let session = dir.path().join("explore-s101-0000");
     let logged = run_trials(&sim, &specs, |_| Explore::new());
-    let summary =
-        record_session(&session, &logged, sim.settings().to_metadata_record()).expect("recording");
+    let mut metadata = sim.settings().to_metadata_record();
+    metadata.insert(
+        "behaviour".to_owned(),
+        serde_json::to_string(&Behaviour::explore()).expect("json"),
+    );
+    let summary = record_session(&session, &logged, metadata).expect("recording");
     let bytes: u64 = summary
         .files
         .iter()
@@ -45,6 +50,7 @@ fn main() {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/replay/policy.json");
     let policy = LearnedPolicy::new(&PolicyFile::read(&file).expect("fixture policy"));
     let options = ReplayOptions::default();
+    let without = ReplayOptions::default().with_off_policy(false);
     let inputs: Vec<PathBuf> = vec![session];
 
     let start = Instant::now();
@@ -62,6 +68,7 @@ fn main() {
             .build()
             .expect("thread pool");
         let (mut online, mut replayed, mut summarised) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut walked, mut extra) = (Vec::new(), 0u64);
         for _ in 0..ROUNDS {
             let start = Instant::now();
             let records = pool.install(|| run_trials(&sim, &specs, |_| policy.clone()));
@@ -69,11 +76,24 @@ fn main() {
             assert_eq!(records.len(), specs.len());
 
             let start = Instant::now();
+            let plain = pool
+                .install(|| replay::replay(&policy, &inputs, &without, &|_| {}))
+                .expect("replay");
+            walked.push(start.elapsed().as_secs_f64());
+            assert_eq!(plain.results.len(), specs.len());
+
+            let start = Instant::now();
             let run = pool
                 .install(|| replay::replay(&policy, &inputs, &options, &|_| {}))
                 .expect("replay");
             replayed.push(start.elapsed().as_secs_f64());
             assert_eq!(run.results.len(), specs.len());
+            extra = run
+                .results
+                .iter()
+                .filter_map(|r| r.off_policy.as_ref().ok())
+                .map(|t| u64::from(t.reprobes))
+                .sum();
 
             let start = Instant::now();
             let s = pool.install(|| run.summary(&options));
@@ -82,12 +102,15 @@ fn main() {
         }
         let best = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
         let (o, r, s) = (best(&online), best(&replayed), best(&summarised));
+        let w = best(&walked);
         println!(
             "{threads} thread(s), best of {ROUNDS}: online {:.0} trials/s ({o:.3} s), replay {:.0} \
-             trials/s ({r:.3} s; ×{:.2} the online time), summary {s:.3} s",
+             trials/s ({r:.3} s; ×{:.2} the online time, ×{:.2} the replay without IS/DR and \
+             residuals: {w:.3} s, {extra} extra re-probes for DR), summary {s:.3} s",
             f64::from(TRIALS) / o,
             f64::from(TRIALS) / r,
             r / o,
+            r / w,
         );
     }
 }

@@ -91,6 +91,9 @@ pub struct ReplayOptions {
     pub seed: u64,
     /// The fewest evaluable trials a requirement may rest on ([`MIN_EVALUABLE`]).
     pub min_evaluable: u64,
+    /// Whether to compute the off-policy estimates (`is`, `dr`; the DR's re-probes cost time)
+    /// and the contact residuals. Without them every trial's terms fail as `not_asked`.
+    pub off_policy: bool,
 }
 
 impl Default for ReplayOptions {
@@ -100,6 +103,7 @@ impl Default for ReplayOptions {
             controller: ControllerSettings::default(),
             seed: 0,
             min_evaluable: MIN_EVALUABLE,
+            off_policy: true,
         }
     }
 }
@@ -123,6 +127,11 @@ impl ReplayOptions {
     /// The fewest evaluable trials a requirement may rest on.
     pub fn with_min_evaluable(mut self, min_evaluable: u64) -> Self {
         self.min_evaluable = min_evaluable;
+        self
+    }
+    /// Whether to compute the off-policy estimates and the contact residuals.
+    pub fn with_off_policy(mut self, off_policy: bool) -> Self {
+        self.off_policy = off_policy;
         self
     }
 }
@@ -218,6 +227,7 @@ pub fn replay<P: ReplayPolicy>(
             ell: options.controller.ell,
             seed: options.seed,
             behaviour: recording.behaviour.clone(),
+            off_policy: options.off_policy,
         };
         let batch: Vec<TrialResult> = recording
             .trials

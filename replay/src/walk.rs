@@ -314,6 +314,8 @@ pub struct RecordingContext {
     pub seed: u64,
     /// The recording's behaviour policy (for calibration), or why there is none.
     pub behaviour: Result<BehaviourPolicy, String>,
+    /// Whether to compute the off-policy terms and the residuals.
+    pub off_policy: bool,
 }
 
 impl RecordingContext {
@@ -336,6 +338,11 @@ pub fn walk<P: ReplayPolicy>(
     cx: &RecordingContext,
 ) -> TrialResult {
     let mut result = follow(template, trial, cx);
+    if !cx.off_policy {
+        result.residuals = Err("not_asked".to_owned());
+        result.off_policy = Err("not_asked".to_owned());
+        return result;
+    }
     result.residuals = match &cx.reprober {
         Ok(reprober) => reprober
             .residuals(&trial.log)

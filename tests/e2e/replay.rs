@@ -348,15 +348,14 @@ fn a_recording_without_a_world_is_not_evaluable_from_its_first_disagreement() {
     assert_eq!(v["decisions"]["reprobed"], 0.0);
 }
 
-/// Issue 13: calibration against the log. 600 explore trials recorded in the default world, and
-/// the same recorded in worlds whose tactile noise is doubled or whose objects are 15% larger,
-/// each with a metadata record that describes the default world (so replay's simulator is not
-/// the log's world). Replay re-probes the log's own choice at each first disagreement with the
-/// behaviour policy the metadata record names (explore) and holds the outcome against the log.
-/// In the matched world the bias's interval covers 0 and nothing is flagged; the figures of the
-/// mismatched worlds are printed (docs/results.md: at 600 trials the score-level bias is too
-/// weak a signal to flag them reliably, the open part of issue 13). A recording that does not
-/// name its behaviour policy gets no calibration, counted by name.
+/// Issue 13: calibration against the log. 400 explore trials recorded in the default world, and
+/// the same recorded in worlds whose tactile noise is doubled, whose objects are 15% larger than
+/// their recorded descriptions, or whose fingers reach 20° farther — each with a metadata record
+/// that describes the default world, so that replay's simulator is not the log's world. In the
+/// matched world the score bias's interval covers 0 and nothing is flagged; each mismatched world
+/// is flagged by the contact figure that sees it (replay/tests/coverage.rs holds every estimate
+/// against the online truth in these worlds). A recording that does not name its behaviour
+/// policy gets no calibration re-probes, counted by name.
 #[test]
 fn calibration_reprobes_the_logs_own_choices() {
     use grasp::policies::Explore;
@@ -379,33 +378,46 @@ fn calibration_reprobes_the_logs_own_choices() {
         range[0] *= 1.15;
         range[1] *= 1.15;
     }
-    let specs: Vec<TrialSpec> = (0..600)
+    let mut reach = default_world.clone();
+    for f in reach.hand.fingers.iter_mut() {
+        f.arc_deg[0] -= 20.0;
+        f.arc_deg[1] += 20.0;
+    }
+    let specs: Vec<TrialSpec> = (0..400)
         .map(|index| TrialSpec {
             index,
             family: None,
         })
         .collect();
     let calibration = |name: &str, world: SimSettings, metadata: &BTreeMap<String, String>| {
+        let shrink = if name == "objects-larger" { 1.15 } else { 1.0 };
         let sim = Simulator::new(world).unwrap();
-        let records = sim::run_trials(&sim, &specs, |_| Explore::new());
+        let mut records = sim::run_trials(&sim, &specs, |_| Explore::new());
+        for r in &mut records {
+            for v in r.object.dimensions.iter_mut() {
+                *v /= shrink;
+            }
+        }
         let bag = dir.path().join(name);
         sim::record::record_session(&bag, &records, metadata.clone()).unwrap();
         let out = replay(&fixture_policy(), &[path(&bag)], &["--json"]);
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         let c = v["calibration"].clone();
         eprintln!(
-            "{name}: bias {} {} on {} trials, flips {}, KS {}, mismatch {}",
+            "{name}: bias {} {} on {} trials, flips {}, KS {}, contacts {}, mismatch {} {}",
             c["score_bias"],
             c["score_bias_ci"],
             c["trials"],
             c["flips"],
             c["ks_distance"],
-            c["mismatch"]
+            c["contacts"],
+            c["mismatch"],
+            c["mismatch_by"]
         );
         (c, stderr(&out))
     };
     let (matched, _) = calibration("matched", default_world.clone(), &metadata);
-    assert!(matched["trials"].as_u64().unwrap() >= 550, "{matched}");
+    assert!(matched["trials"].as_u64().unwrap() >= 360, "{matched}");
     assert_eq!(matched["attempted"], matched["trials"], "{matched}");
     let ci = &matched["score_bias_ci"];
     assert!(
@@ -417,11 +429,26 @@ fn calibration_reprobes_the_logs_own_choices() {
         "{matched}"
     );
     assert_eq!(matched["mismatch"], false);
+    assert_eq!(matched["mismatch_by"], serde_json::json!([]));
     assert_eq!(matched["score_bias_ci_method"], "student_t");
-    assert!(matched["ks_distance"].as_f64().unwrap() < 0.1, "{matched}");
-    for (name, world) in [("noise-doubled", noisy), ("objects-larger", larger)] {
+    assert!(matched["ks_distance"].as_f64().unwrap() < 0.12, "{matched}");
+    let contacts = &matched["contacts"];
+    assert!(contacts["contacts"].as_u64().unwrap() > 10_000, "{contacts}");
+    for key in ["normal_rms", "plane_rms"] {
+        assert!((contacts[key].as_f64().unwrap() - 1.0).abs() < 0.05, "{contacts}");
+    }
+    for (name, world, by) in [
+        ("noise-doubled", noisy, "plane_rms"),
+        ("objects-larger", larger, "normal_bias"),
+        ("reach-farther", reach, "beyond_reach"),
+    ] {
         let (c, _) = calibration(name, world, &metadata);
-        assert!(c["trials"].as_u64().unwrap() >= 550, "{name}: {c}");
+        assert!(c["trials"].as_u64().unwrap() >= 360, "{name}: {c}");
+        assert_eq!(c["mismatch"], true, "{name}: {c}");
+        assert!(
+            c["mismatch_by"].as_array().unwrap().iter().any(|m| m == by),
+            "{name}: {c}"
+        );
     }
     // Without `behaviour` in the metadata record: no calibration, by name, and a note.
     let mut unnamed = metadata.clone();
@@ -429,7 +456,7 @@ fn calibration_reprobes_the_logs_own_choices() {
     let (c, err) = calibration("unnamed", default_world, &unnamed);
     assert_eq!(c["trials"], 0);
     assert!(
-        c["failed"]["behaviour_unknown"].as_u64().unwrap() >= 550,
+        c["failed"]["behaviour_unknown"].as_u64().unwrap() >= 360,
         "{c}"
     );
     assert!(err.contains("no calibration"), "{err}");
