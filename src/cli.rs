@@ -348,6 +348,11 @@ pub struct ReplayArgs {
     /// trials than this.
     #[arg(long, default_value_t = replay::MIN_EVALUABLE)]
     pub min_evaluable: u64,
+    /// Re-probes averaged into each model value of the doubly-robust estimate (1 to 64): more
+    /// narrow its interval, at a re-probe each.
+    #[arg(long, default_value_t = replay::DR_REPLICATES,
+          value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub replicates: u32,
     /// Seed of the policy's choices in recordings without a world (re-probing is seeded by the
     /// recording).
     #[arg(long, default_value_t = 0)]

@@ -490,5 +490,19 @@ pub trait Reprober: Sync {
         at_probe: u32,
         action: Action,
         policy: &mut dyn Policy,
+    ) -> Result<TrialRecord, ReprobeError> {
+        self.reprobe_replicate(trial, at_probe, action, policy, 0)
+    }
+
+    /// [`Reprober::reprobe`] with the continuation's noise drawn from replicate `replicate`'s
+    /// own stream (replicate 0 is `reprobe`'s): independent continuations of one scene, for an
+    /// average over several.
+    fn reprobe_replicate(
+        &self,
+        trial: &LoggedTrial,
+        at_probe: u32,
+        action: Action,
+        policy: &mut dyn Policy,
+        replicate: u32,
     ) -> Result<TrialRecord, ReprobeError>;
 }

@@ -51,6 +51,7 @@ fn main() {
     let policy = LearnedPolicy::new(&PolicyFile::read(&file).expect("fixture policy"));
     let options = ReplayOptions::default();
     let without = ReplayOptions::default().with_off_policy(false);
+    let replicated = ReplayOptions::default().with_replicates(4);
     let inputs: Vec<PathBuf> = vec![session];
 
     let start = Instant::now();
@@ -68,7 +69,7 @@ fn main() {
             .build()
             .expect("thread pool");
         let (mut online, mut replayed, mut summarised) = (Vec::new(), Vec::new(), Vec::new());
-        let (mut walked, mut extra) = (Vec::new(), 0u64);
+        let (mut walked, mut quadruple, mut extra) = (Vec::new(), Vec::new(), 0u64);
         for _ in 0..ROUNDS {
             let start = Instant::now();
             let records = pool.install(|| run_trials(&sim, &specs, |_| policy.clone()));
@@ -88,6 +89,12 @@ fn main() {
                 .expect("replay");
             replayed.push(start.elapsed().as_secs_f64());
             assert_eq!(run.results.len(), specs.len());
+            let start = Instant::now();
+            let four = pool
+                .install(|| replay::replay(&policy, &inputs, &replicated, &|_| {}))
+                .expect("replay");
+            quadruple.push(start.elapsed().as_secs_f64());
+            std::hint::black_box(four);
             extra = run
                 .results
                 .iter()
@@ -102,15 +109,17 @@ fn main() {
         }
         let best = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
         let (o, r, s) = (best(&online), best(&replayed), best(&summarised));
-        let w = best(&walked);
+        let (w, q) = (best(&walked), best(&quadruple));
         println!(
             "{threads} thread(s), best of {ROUNDS}: online {:.0} trials/s ({o:.3} s), replay {:.0} \
              trials/s ({r:.3} s; ×{:.2} the online time, ×{:.2} the replay without IS/DR and \
-             residuals: {w:.3} s, {extra} extra re-probes for DR), summary {s:.3} s",
+             residuals: {w:.3} s, {extra} extra re-probes for DR; with 4 replicates per V̂ \
+             {q:.3} s, ×{:.2}), summary {s:.3} s",
             f64::from(TRIALS) / o,
             f64::from(TRIALS) / r,
             r / o,
             r / w,
+            q / w,
         );
     }
 }

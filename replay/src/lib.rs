@@ -94,7 +94,13 @@ pub struct ReplayOptions {
     /// Whether to compute the off-policy estimates (`is`, `dr`; the DR's re-probes cost time)
     /// and the contact residuals. Without them every trial's terms fail as `not_asked`.
     pub off_policy: bool,
+    /// Re-probes averaged into each V̂ of the doubly-robust estimate ([`DR_REPLICATES`]): more
+    /// lower its variance, at a re-probe each.
+    pub replicates: u32,
 }
+
+/// The default of [`ReplayOptions::replicates`].
+pub const DR_REPLICATES: u32 = 1;
 
 impl Default for ReplayOptions {
     fn default() -> Self {
@@ -104,6 +110,7 @@ impl Default for ReplayOptions {
             seed: 0,
             min_evaluable: MIN_EVALUABLE,
             off_policy: true,
+            replicates: DR_REPLICATES,
         }
     }
 }
@@ -127,6 +134,11 @@ impl ReplayOptions {
     /// The fewest evaluable trials a requirement may rest on.
     pub fn with_min_evaluable(mut self, min_evaluable: u64) -> Self {
         self.min_evaluable = min_evaluable;
+        self
+    }
+    /// Re-probes averaged into each V̂ of the doubly-robust estimate (at least 1).
+    pub fn with_replicates(mut self, replicates: u32) -> Self {
+        self.replicates = replicates.max(1);
         self
     }
     /// Whether to compute the off-policy estimates and the contact residuals.
@@ -228,6 +240,7 @@ pub fn replay<P: ReplayPolicy>(
             seed: options.seed,
             behaviour: recording.behaviour.clone(),
             off_policy: options.off_policy,
+            replicates: options.replicates,
         };
         let batch: Vec<TrialResult> = recording
             .trials

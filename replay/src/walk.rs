@@ -316,6 +316,8 @@ pub struct RecordingContext {
     pub behaviour: Result<BehaviourPolicy, String>,
     /// Whether to compute the off-policy terms and the residuals.
     pub off_policy: bool,
+    /// Re-probes averaged into each of DR's V̂.
+    pub replicates: u32,
 }
 
 impl RecordingContext {
@@ -544,22 +546,43 @@ fn off_policy<P: ReplayPolicy>(
         unsupported: false,
         reprobes: 0,
     };
-    let reprobe = |at_probe: u32, action: Action, out: &mut OffPolicyTrial| {
+    // V̂ at a decision: the mean of `cx.replicates` re-probes of `action` after `at_probe` of
+    // `from` (the walk's own, replicate 0, where it has one), as (score, above 0.8).
+    let value = |from: &LoggedTrial,
+                 at_probe: u32,
+                 action: Action,
+                 walked: Option<Real>,
+                 out: &mut OffPolicyTrial|
+     -> Result<(Real, Real), String> {
         let reprober = cx
             .reprober
             .as_ref()
             .map_err(|e| format!("reprobe_{}", e.name()))?;
-        out.reprobes += 1;
-        let record = reprober
-            .reprobe(log, at_probe, action, &mut template.clone())
-            .map_err(|e| format!("reprobe_{}", e.name()))?;
-        Some(record.outcome.score)
-            .filter(|s| s.is_finite())
-            .ok_or_else(|| NotEvaluable::Unscored.name())
+        let mut scores: Vec<Real> = walked.into_iter().collect();
+        for replicate in scores.len() as u32..cx.replicates.max(1) {
+            out.reprobes += 1;
+            let record = reprober
+                .reprobe_replicate(from, at_probe, action, &mut template.clone(), replicate)
+                .map_err(|e| format!("reprobe_{}", e.name()))?;
+            let score = record.outcome.score;
+            if !score.is_finite() {
+                return Err(NotEvaluable::Unscored.name());
+            }
+            scores.push(score);
+        }
+        let n = scores.len() as Real;
+        let above = scores.iter().filter(|s| **s > GOOD_SCORE).count() as Real;
+        Ok((scores.iter().sum::<Real>() / n, above / n))
     };
-    let add = |out: &mut OffPolicyTrial, coefficient: Real, value: Real| {
-        out.dr_score += coefficient * value;
-        out.dr_above += coefficient * Real::from(u8::from(value > GOOD_SCORE));
+    let add = |out: &mut OffPolicyTrial, coefficient: Real, (score, above): (Real, Real)| {
+        out.dr_score += coefficient * score;
+        out.dr_above += coefficient * above;
+    };
+    let walk_failed = || {
+        walked
+            .reason
+            .as_ref()
+            .map_or_else(|| NotEvaluable::Unscored.name(), NotEvaluable::name)
     };
 
     // Decision 0: the first controller.
@@ -570,33 +593,31 @@ fn off_policy<P: ReplayPolicy>(
     let rho = policy.first_probability(drawn, logged_first) / b;
     let observations = log.observations(cx.ell);
     // V̂ after probe 0 under the log's first controller, when the policy's first is the log's.
-    let mut after_first: Option<(Action, Real)> = None;
+    let mut after_first: Option<(Action, (Real, Real))> = None;
     if rho != 1.0 {
-        let value = match walked_value(None) {
-            Some(v) if drawn != logged_first => v,
-            _ if drawn != logged_first => {
-                return Err(walked
-                    .reason
-                    .as_ref()
-                    .map_or_else(|| NotEvaluable::Unscored.name(), NotEvaluable::name));
-            }
-            _ => {
-                // The policy's first is the log's: its value is the re-probe after probe 0.
-                let observation = observations.get(&0).ok_or_else(|| {
-                    NotEvaluable::Log(NoChoice::NotObserved { probe_index: 0 }).name()
-                })?;
-                let mut probe = template.clone();
-                let _ = probe.begin_trial(&cx.trial_context(log.trial_id));
-                let action = legal(probe.act(observation), observation);
-                let v = match walked_value(Some(0)) {
-                    Some(v) => v,
-                    None => reprobe(0, action, &mut out)?,
-                };
-                after_first = Some((action, v));
-                v
-            }
+        let at = if drawn == logged_first {
+            None
+        } else {
+            Some(log.first_probe_under(drawn).ok_or_else(walk_failed)?)
         };
-        add(&mut out, 1.0 - rho, value);
+        let from = at.as_ref().unwrap_or(log);
+        let observation = from
+            .observation(0, cx.ell)
+            .ok_or_else(|| NotEvaluable::Log(NoChoice::NotObserved { probe_index: 0 }).name())?;
+        let mut probe = template.clone();
+        let _ = probe.begin_trial(&cx.trial_context(log.trial_id));
+        let action = legal(probe.act(&observation), &observation);
+        let walked_here = if drawn == logged_first {
+            walked_value(Some(0))
+        } else {
+            Some(walked_value(None).ok_or_else(walk_failed)?)
+        };
+        let v = value(from, 0, action, walked_here, &mut out)?;
+        if drawn == logged_first {
+            // Shared with decision 1 when the policy's choice there is this one.
+            after_first = Some((action, v));
+        }
+        add(&mut out, 1.0 - rho, v);
     }
     out.weight = rho;
     if out.weight == 0.0 {
@@ -624,21 +645,19 @@ fn off_policy<P: ReplayPolicy>(
         }
         let rho = policy.probability(observation, chosen, logged) / b;
         if rho != 1.0 {
-            let value = match (k, after_first) {
+            let v = match (k, after_first) {
                 (0, Some((action, v))) if action == chosen => v,
-                _ => match walked_value(Some(k)) {
-                    Some(v)
-                        if walked
+                _ => {
+                    let walked_here = walked_value(Some(k)).filter(|_| {
+                        walked
                             .disagreement
-                            .is_some_and(|d| d.policy == Choice::Act(chosen)) =>
-                    {
-                        v
-                    }
-                    _ => reprobe(k, chosen, &mut out)?,
-                },
+                            .is_some_and(|d| d.policy == Choice::Act(chosen))
+                    });
+                    value(log, k, chosen, walked_here, &mut out)?
+                }
             };
             let coefficient = out.weight * (1.0 - rho);
-            add(&mut out, coefficient, value);
+            add(&mut out, coefficient, v);
         }
         out.weight *= rho;
         if out.weight == 0.0 {
@@ -654,7 +673,8 @@ fn off_policy<P: ReplayPolicy>(
         return Err(NotEvaluable::NoLoggedScore.name());
     }
     let w = out.weight;
-    add(&mut out, w, logged_score);
+    let above = Real::from(u8::from(logged_score > GOOD_SCORE));
+    add(&mut out, w, (logged_score, above));
     Ok(out)
 }
 

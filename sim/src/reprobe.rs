@@ -15,7 +15,8 @@
 //! `at_probe + 1` on it drives the simulation; `end_trial` gets the outcome.
 //!
 //! The continuation's noise comes from its own stream, seeded by (seed, trial, at_probe,
-//! action), so a re-probe is deterministic. An illegal `Terminate` (at a probe the log did not
+//! action, replicate), so a re-probe is deterministic; replicate 0 is the plain re-probe, and
+//! others are independent continuations of the same scene. An illegal `Terminate` (at a probe the log did not
 //! mark converged) is taken as `Keep`, as in a live trial ([`grasp::log::legal`]).
 
 use grasp::contact::Finger;
@@ -103,12 +104,13 @@ impl Reprober for Simulator {
         Ok(r)
     }
 
-    fn reprobe(
+    fn reprobe_replicate(
         &self,
         trial: &LoggedTrial,
         at_probe: u32,
         action: Action,
         policy: &mut dyn Policy,
+        replicate: u32,
     ) -> Result<TrialRecord, ReprobeError> {
         let trial_id = trial.trial_id;
         let (info, object) = self.recorded_object(trial)?;
@@ -155,7 +157,8 @@ impl Reprober for Simulator {
         let at_last_probe = at_probe + 1 == MAX_PROBES;
         steps.last_mut().expect("at least one step").action = (!at_last_probe).then_some(action);
         let mut noise = ChaCha8Rng::seed_from_u64(stream_seed(
-            stream_seed(self.seed(), trial_id, Stream::Reprobe) ^ u64::from(at_probe),
+            stream_seed(self.seed(), trial_id, Stream::Reprobe)
+                ^ (u64::from(at_probe) | u64::from(replicate) << 32),
             action_code(action) as u32,
             Stream::Noise,
         ));

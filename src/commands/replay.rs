@@ -37,7 +37,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
         .with_topics(Topics::from(&args.topics))
         .with_controller(file.controller.unwrap_or_default())
         .with_seed(args.seed)
-        .with_min_evaluable(args.min_evaluable);
+        .with_min_evaluable(args.min_evaluable)
+        .with_replicates(args.replicates);
 
     let bar = ProgressBar::new_spinner();
     bar.set_style(

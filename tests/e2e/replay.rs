@@ -433,9 +433,15 @@ fn calibration_reprobes_the_logs_own_choices() {
     assert_eq!(matched["score_bias_ci_method"], "student_t");
     assert!(matched["ks_distance"].as_f64().unwrap() < 0.12, "{matched}");
     let contacts = &matched["contacts"];
-    assert!(contacts["contacts"].as_u64().unwrap() > 10_000, "{contacts}");
+    assert!(
+        contacts["contacts"].as_u64().unwrap() > 10_000,
+        "{contacts}"
+    );
     for key in ["normal_rms", "plane_rms"] {
-        assert!((contacts[key].as_f64().unwrap() - 1.0).abs() < 0.05, "{contacts}");
+        assert!(
+            (contacts[key].as_f64().unwrap() - 1.0).abs() < 0.05,
+            "{contacts}"
+        );
     }
     for (name, world, by) in [
         ("noise-doubled", noisy, "plane_rms"),
@@ -460,4 +466,62 @@ fn calibration_reprobes_the_logs_own_choices() {
         "{c}"
     );
     assert!(err.contains("no calibration"), "{err}");
+}
+
+/// Issue 13: the summary shows re-probing, IS and DR side by side, and `--require` names any of
+/// them; a gate on an estimate whose effective sample size is below `--min-evaluable` fails and
+/// says so, and `--replicates` changes DR's model, not IS.
+#[test]
+fn is_and_dr_stand_beside_reprobing_and_can_be_gated_on() {
+    let out = ok(&replay(
+        &fixture_policy(),
+        &[path(&recordings())],
+        &["--json"],
+    ))
+    .clone();
+    let v = json_of(&out);
+    for key in ["is", "dr"] {
+        let e = &v[key];
+        for field in [
+            "frac_above_0.8",
+            "frac_above_0.8_ci",
+            "mean_score",
+            "ess",
+            "trials",
+        ] {
+            assert!(!e[field].is_null(), "{key}.{field}: {e}");
+        }
+        assert_eq!(e["trials"], 60, "{e}");
+        assert_eq!(e["unsupported"], 0, "{e}");
+    }
+    assert_eq!(v["is"]["ci_method"], "wilson_kish");
+    assert_eq!(v["dr"]["ci_method"], "student_t");
+    let is_ess = v["is"]["ess"].as_f64().unwrap();
+    assert!(is_ess >= 1.0 && is_ess < 30.0, "{is_ess}");
+    // The IS figure rests on its effective sample size: thin.
+    let gate = replay(
+        &fixture_policy(),
+        &[path(&recordings())],
+        &["--require", "is.frac_above_0.8>=0"],
+    );
+    assert_eq!(gate.status.code(), Some(1), "{}", stderr(&gate));
+    assert!(stderr(&gate).contains("thin evidence"), "{}", stderr(&gate));
+    // The same gate holds when the lab accepts that little.
+    let gate = replay(
+        &fixture_policy(),
+        &[path(&recordings())],
+        &["--require", "is.frac_above_0.8>=0", "--min-evaluable", "1"],
+    );
+    assert_eq!(gate.status.code(), Some(0), "{}", stderr(&gate));
+    let four = json_of(ok(&replay(
+        &fixture_policy(),
+        &[path(&recordings())],
+        &["--json", "--replicates", "4"],
+    )));
+    assert_eq!(four["is"], v["is"]);
+    assert_ne!(
+        four["dr"]["frac_above_0.8_ci"],
+        v["dr"]["frac_above_0.8_ci"]
+    );
+    assert_eq!(four["policy"], v["policy"]);
 }
