@@ -40,7 +40,7 @@ pub fn wilson_bounded(mean: Real, n: u64, z: Real) -> (Real, Real) {
 /// [`wilson_bounded`] at a real-valued effective sample size `n` (Kish's, for a weighted
 /// mean); (0, 1) when `n` is not positive or `mean` is not finite.
 pub fn wilson_effective(mean: Real, n: Real, z: Real) -> (Real, Real) {
-    if !(n > 0.0) || !mean.is_finite() {
+    if n.is_nan() || n <= 0.0 || !mean.is_finite() {
         return (0.0, 1.0);
     }
     let n_f = n;

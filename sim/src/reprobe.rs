@@ -80,7 +80,7 @@ impl Reprober for Simulator {
         let hand = &self.settings().hand;
         let sigma = self.settings().noise.position_sigma;
         let mut r = Residuals::default();
-        if !(sigma > 0.0) {
+        if sigma.is_nan() || sigma <= 0.0 {
             return Ok(r);
         }
         for contact in trial.contacts.values().flatten() {

@@ -497,7 +497,7 @@ fn is_and_dr_stand_beside_reprobing_and_can_be_gated_on() {
     assert_eq!(v["is"]["ci_method"], "wilson_kish");
     assert_eq!(v["dr"]["ci_method"], "student_t");
     let is_ess = v["is"]["ess"].as_f64().unwrap();
-    assert!(is_ess >= 1.0 && is_ess < 30.0, "{is_ess}");
+    assert!((1.0..30.0).contains(&is_ess), "{is_ess}");
     // The IS figure rests on its effective sample size: thin.
     let gate = replay(
         &fixture_policy(),
