@@ -363,6 +363,8 @@ pub struct Calibration {
     /// The figures that say so: `score_bias`, and the contact figures'
     /// ([`ContactCalibration::mismatch`]).
     pub mismatch_by: Vec<&'static str>,
+    /// How many figures say so: the gate figure (`--require 'calibration.mismatches==0'`).
+    pub mismatches: u64,
 }
 
 impl Calibration {
@@ -422,6 +424,7 @@ impl Calibration {
             ks_distance: ks_distance(&reprobed, &logged),
             contacts,
             mismatch: !mismatch_by.is_empty(),
+            mismatches: mismatch_by.len() as u64,
             mismatch_by,
         }
     }

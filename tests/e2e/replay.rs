@@ -430,6 +430,7 @@ fn calibration_reprobes_the_logs_own_choices() {
     );
     assert_eq!(matched["mismatch"], false);
     assert_eq!(matched["mismatch_by"], serde_json::json!([]));
+    assert_eq!(matched["mismatches"], 0);
     assert_eq!(matched["score_bias_ci_method"], "student_t");
     assert!(matched["ks_distance"].as_f64().unwrap() < 0.12, "{matched}");
     let contacts = &matched["contacts"];
@@ -451,6 +452,7 @@ fn calibration_reprobes_the_logs_own_choices() {
         let (c, _) = calibration(name, world, &metadata);
         assert!(c["trials"].as_u64().unwrap() >= 360, "{name}: {c}");
         assert_eq!(c["mismatch"], true, "{name}: {c}");
+        assert!(c["mismatches"].as_u64().unwrap() >= 1, "{name}: {c}");
         assert!(
             c["mismatch_by"].as_array().unwrap().iter().any(|m| m == by),
             "{name}: {c}"
