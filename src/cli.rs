@@ -348,6 +348,10 @@ pub struct ReplayArgs {
     /// trials than this.
     #[arg(long, default_value_t = replay::MIN_EVALUABLE)]
     pub min_evaluable: u64,
+    /// The policy file that made recordings whose metadata record names one (matched by
+    /// sha256): for calibration and the off-policy estimates.
+    #[arg(long)]
+    pub behaviour: Option<PathBuf>,
     /// Re-probes averaged into each model value of the doubly-robust estimate (1 to 64): more
     /// narrow its interval, at a re-probe each.
     #[arg(long, default_value_t = replay::DR_REPLICATES,

@@ -228,24 +228,6 @@ pub enum BehaviourPolicy {
     Explore(Box<Explore>),
 }
 
-impl BehaviourPolicy {
-    /// The probability that it begins with `first` (both draw it uniformly).
-    pub fn first_probability(&self, _first: ContactSet) -> f64 {
-        UNIFORM_FIRST
-    }
-
-    /// The probability that it answers `action` after `observation`: native's is 1 for the one
-    /// answer it gives, explore's is [`Explore::probability`].
-    pub fn probability(&self, observation: &Observation, action: Action) -> f64 {
-        match self {
-            BehaviourPolicy::Native(_) => {
-                f64::from(u8::from(to_convergence(observation) == action))
-            }
-            BehaviourPolicy::Explore(p) => p.probability(observation, action),
-        }
-    }
-}
-
 impl Policy for BehaviourPolicy {
     fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
         match self {
@@ -364,34 +346,27 @@ mod tests {
         assert!((frac(plain_switch) - 0.1).abs() < 0.03);
     }
 
-    /// Off-policy evaluation rests on these: over every action they sum to one, and explore's
-    /// draws follow them.
+    /// Off-policy evaluation rests on these: over every action explore's probabilities sum to
+    /// one, and never name the current controller.
     #[test]
-    fn behaviour_probabilities_sum_to_one_and_match_the_draws() {
-        let explore = Behaviour::explore().policy().unwrap();
-        let native = Behaviour::Native.policy().unwrap();
+    fn explore_probabilities_sum_to_one() {
+        let explore = Explore::new();
         let mut actions = vec![Action::Keep, Action::Terminate];
         actions.extend(ContactSet::ALL.map(Action::Switch));
         for set in ContactSet::ALL {
             for converged in [false, true] {
                 let o = obs(3, set, converged);
-                for b in [&explore, &native] {
-                    let total: f64 = actions.iter().map(|&a| b.probability(&o, a)).sum();
-                    assert!((total - 1.0).abs() < 1e-12, "{b:?} {o:?}: {total}");
-                    assert_eq!(b.probability(&o, Action::Switch(set)), 0.0);
-                }
+                let total: f64 = actions.iter().map(|&a| explore.probability(&o, a)).sum();
+                assert!((total - 1.0).abs() < 1e-12, "{o:?}: {total}");
+                assert_eq!(explore.probability(&o, Action::Switch(set)), 0.0);
             }
-            assert_eq!(explore.first_probability(set), 0.25);
         }
         let o = obs(1, ContactSet::ALL[0], true);
         assert_eq!(explore.probability(&o, Action::Terminate), 0.25);
         assert_eq!(explore.probability(&o, Action::Keep), 0.0);
-        assert_eq!(native.probability(&o, Action::Terminate), 1.0);
         let o = obs(1, ContactSet::ALL[0], false);
         assert!((explore.probability(&o, Action::Keep) - 0.9).abs() < 1e-12);
-        assert!(
-            (explore.probability(&o, Action::Switch(ContactSet::ALL[1])) - 0.1 / 3.0).abs() < 1e-12
-        );
-        assert_eq!(native.probability(&o, Action::Keep), 1.0);
+        let switch = explore.probability(&o, Action::Switch(ContactSet::ALL[1]));
+        assert!((switch - 0.1 / 3.0).abs() < 1e-12);
     }
 }

@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use grasp::controller::ControllerSettings;
-use grasp::policies::{Behaviour, BehaviourPolicy};
+use grasp::policies::Behaviour;
 use grasp::trial::{ReprobeError, Reprober};
 use ingest::{IngestOptions, RecordedTrial};
 use schemas::dataset::{Dataset, SourceEntry};
@@ -36,9 +36,9 @@ pub struct Recording {
     /// The world from the `graspbag` metadata record, or why there is none (then no trial of
     /// the recording can be re-probed).
     pub world: Result<SimSettings, ReprobeError>,
-    /// The behaviour policy that made it, from the metadata record's `behaviour` key, rebuilt
-    /// for calibration (re-probing the log's own actions), or why it cannot be.
-    pub behaviour: Result<BehaviourPolicy, String>,
+    /// The behaviour policy that made it, as the metadata record's `behaviour` key describes
+    /// it, or why there is none.
+    pub behaviour: Result<Behaviour, String>,
     /// The trials, by trial id.
     pub trials: Vec<RecordedTrial>,
     /// What reading had to say (damage, dropped trials and events).
@@ -179,13 +179,12 @@ pub fn read_recording(path: &Path, topics: &Topics) -> Result<Recording, Error> 
 }
 
 /// The behaviour policy of a metadata record (its `behaviour` key), or why there is none.
-fn behaviour(metadata: Option<&serde_json::Value>) -> Result<BehaviourPolicy, String> {
+fn behaviour(metadata: Option<&serde_json::Value>) -> Result<Behaviour, String> {
     let Some(value) = metadata.and_then(|m| m.get("behaviour")) else {
         return Err("the metadata record does not say which policy made the recording".into());
     };
-    let described: Behaviour = serde_json::from_value(value.clone())
-        .map_err(|e| format!("the metadata record's `behaviour` is not one replay knows: {e}"))?;
-    described.policy()
+    serde_json::from_value(value.clone())
+        .map_err(|e| format!("the metadata record's `behaviour` is not one replay knows: {e}"))
 }
 
 /// The re-probers of a dataset's recordings, for offline learning (docs/design.md §5): each

@@ -73,8 +73,8 @@ pub use crate::summary::{
     Calibration, ControllerNote, Decisions, FamilyFigures, Figures, Summary, Trials, ks_distance,
 };
 pub use crate::walk::{
-    Choice, DecisionCounts, Disagreement, NotEvaluable, PolicyOutcome, ReplayPolicy, Source,
-    TrialResult,
+    Behaviour, Choice, DecisionCounts, Disagreement, NotEvaluable, PolicyOutcome, ReplayPolicy,
+    Source, TrialResult,
 };
 
 use crate::walk::RecordingContext;
@@ -97,6 +97,43 @@ pub struct ReplayOptions {
     /// Re-probes averaged into each V̂ of the doubly-robust estimate ([`DR_REPLICATES`]): more
     /// lower its variance, at a re-probe each.
     pub replicates: u32,
+    /// The policy file that made the recordings whose metadata record names one (by sha256).
+    pub behaviour: Option<BehaviourFile>,
+}
+
+/// A policy file handed to replay as the behaviour policy of the recordings that name it
+/// (`graspbag replay --behaviour FILE`): the metadata record carries only its name and sha256.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BehaviourFile {
+    /// The lowercase hex sha256 of the file's bytes.
+    pub sha256: String,
+    /// The policy.
+    pub file: learn::policy::PolicyFile,
+}
+
+/// The behaviour policy of a recording, rebuilt from its description, with `file` for one
+/// that names a policy file; why not otherwise.
+fn behaviour_of(
+    described: &Result<grasp::policies::Behaviour, String>,
+    file: Option<&BehaviourFile>,
+) -> Result<Behaviour, String> {
+    match described.as_ref().map_err(Clone::clone)? {
+        grasp::policies::Behaviour::File { name, sha256 } => match file {
+            Some(f) if &f.sha256 == sha256 => Ok(Behaviour::File(Box::new(
+                learn::policy::LearnedPolicy::new(&f.file),
+            ))),
+            Some(f) => Err(format!(
+                "the behaviour policy is the policy file {name:?} with sha256 {sha256}, and \
+                 --behaviour's has sha256 {}",
+                f.sha256
+            )),
+            None => Err(format!(
+                "the behaviour policy is the policy file {name:?}, which the recording does not \
+                 carry: hand it to replay with --behaviour"
+            )),
+        },
+        builtin => builtin.policy().map(Behaviour::Builtin),
+    }
 }
 
 /// The default of [`ReplayOptions::replicates`].
@@ -111,6 +148,7 @@ impl Default for ReplayOptions {
             min_evaluable: MIN_EVALUABLE,
             off_policy: true,
             replicates: DR_REPLICATES,
+            behaviour: None,
         }
     }
 }
@@ -139,6 +177,11 @@ impl ReplayOptions {
     /// Re-probes averaged into each V̂ of the doubly-robust estimate (at least 1).
     pub fn with_replicates(mut self, replicates: u32) -> Self {
         self.replicates = replicates.max(1);
+        self
+    }
+    /// The policy file that made recordings naming one.
+    pub fn with_behaviour(mut self, behaviour: BehaviourFile) -> Self {
+        self.behaviour = Some(behaviour);
         self
     }
     /// Whether to compute the off-policy estimates and the contact residuals.
@@ -238,7 +281,7 @@ pub fn replay<P: ReplayPolicy>(
             reprober,
             ell: options.controller.ell,
             seed: options.seed,
-            behaviour: recording.behaviour.clone(),
+            behaviour: behaviour_of(&recording.behaviour, options.behaviour.as_ref()),
             off_policy: options.off_policy,
             replicates: options.replicates,
         };
@@ -252,7 +295,7 @@ pub fn replay<P: ReplayPolicy>(
             })
             .collect();
         // Only where calibration was wanted (a trial disagreed) and the behaviour is unknown.
-        if let Err(why) = &recording.behaviour {
+        if let Err(why) = &cx.behaviour {
             let wanted = batch.iter().any(
                 |r| matches!(&r.calibration, Some(Err(reason)) if reason == "behaviour_unknown"),
             );

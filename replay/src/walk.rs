@@ -104,6 +104,67 @@ impl ReplayPolicy for Always {
     }
 }
 
+impl ReplayPolicy for BehaviourPolicy {
+    fn random_first(&self) -> bool {
+        true
+    }
+    fn probability(&self, observation: &Observation, chosen: Action, logged: Action) -> Real {
+        match self {
+            BehaviourPolicy::Native(p) => p.probability(observation, chosen, logged),
+            BehaviourPolicy::Explore(p) => Explore::probability(p, observation, logged),
+        }
+    }
+}
+
+/// The policy that made a recording, rebuilt: native or explore from the metadata record's
+/// description, or the policy file it names by sha256 when replay is handed that file
+/// (`--behaviour FILE`). Calibration runs it on from the log's own choices; off-policy
+/// evaluation takes its action probabilities, running it along the log (a policy file's are
+/// 1 for its own answer and ¼ for a random first controller).
+#[derive(Debug, Clone)]
+pub enum Behaviour {
+    /// Native or explore.
+    Builtin(BehaviourPolicy),
+    /// A policy file.
+    File(Box<LearnedPolicy>),
+}
+
+impl Policy for Behaviour {
+    fn begin_trial(&mut self, context: &TrialContext) -> ContactSet {
+        match self {
+            Behaviour::Builtin(p) => p.begin_trial(context),
+            Behaviour::File(p) => p.begin_trial(context),
+        }
+    }
+    fn act(&mut self, observation: &Observation) -> Action {
+        match self {
+            Behaviour::Builtin(p) => p.act(observation),
+            Behaviour::File(p) => p.act(observation),
+        }
+    }
+    fn end_trial(&mut self, outcome: &grasp::trial::Outcome) {
+        match self {
+            Behaviour::Builtin(p) => p.end_trial(outcome),
+            Behaviour::File(p) => p.end_trial(outcome),
+        }
+    }
+}
+
+impl ReplayPolicy for Behaviour {
+    fn random_first(&self) -> bool {
+        match self {
+            Behaviour::Builtin(p) => p.random_first(),
+            Behaviour::File(p) => p.random_first(),
+        }
+    }
+    fn probability(&self, observation: &Observation, chosen: Action, logged: Action) -> Real {
+        match self {
+            Behaviour::Builtin(p) => p.probability(observation, chosen, logged),
+            Behaviour::File(p) => p.probability(observation, chosen, logged),
+        }
+    }
+}
+
 /// A choice, the log's or the policy's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Choice {
@@ -313,7 +374,7 @@ pub struct RecordingContext {
     /// Seeds the policy's trial context when there is no re-prober.
     pub seed: u64,
     /// The recording's behaviour policy (for calibration), or why there is none.
-    pub behaviour: Result<BehaviourPolicy, String>,
+    pub behaviour: Result<Behaviour, String>,
     /// Whether to compute the off-policy terms and the residuals.
     pub off_policy: bool,
     /// Re-probes averaged into each of DR's V̂.
@@ -499,9 +560,10 @@ fn follow<P: ReplayPolicy>(
 /// The trial's off-policy terms ([`OffPolicyTrial`]), following the log from its start with a
 /// fresh clone of `template` (the walk's own re-probe serves as V̂ where the walk disagreed).
 ///
-/// - b(a | s) is the recording's behaviour policy's probability of the log's choice
-///   ([`BehaviourPolicy::probability`]: explore's are its parameters, native's 1 for its one
-///   answer), π(a | s) the policy's ([`ReplayPolicy::probability`]). The first controller is
+/// - b(a | s) is the recording's behaviour policy's probability of the log's choice, run along
+///   the log beside the policy ([`Behaviour`]'s [`ReplayPolicy::probability`]: explore's are
+///   its parameters, native's and a policy file's 1 for their one answer), π(a | s) the
+///   policy's. The first controller is
 ///   a decision too (¼ each for both when both draw it).
 /// - Reward comes only at the end, so per-decision weighting is the trial's: the terms stop
 ///   where W_t = 0 (a deterministic policy's first disagreement) and every V̂ after it would be
@@ -521,13 +583,14 @@ fn off_policy<P: ReplayPolicy>(
     cx: &RecordingContext,
     walked: &TrialResult,
 ) -> Result<OffPolicyTrial, String> {
-    let behaviour = cx
+    let mut behaviour = cx
         .behaviour
-        .as_ref()
+        .clone()
         .map_err(|_| "behaviour_unknown".to_owned())?;
     let timeline = &log.timeline;
     let mut policy = template.clone();
     let drawn = policy.begin_trial(&cx.trial_context(log.trial_id));
+    let behaviour_drew = behaviour.begin_trial(&cx.trial_context(log.trial_id));
     let logged_first = timeline
         .segments()
         .first()
@@ -586,7 +649,7 @@ fn off_policy<P: ReplayPolicy>(
     };
 
     // Decision 0: the first controller.
-    let b = behaviour.first_probability(logged_first);
+    let b = behaviour.first_probability(behaviour_drew, logged_first);
     if b <= 0.0 {
         return Err("log_outside_behaviour".to_owned());
     }
@@ -621,7 +684,7 @@ fn off_policy<P: ReplayPolicy>(
     }
     out.weight = rho;
     if out.weight == 0.0 {
-        out.unsupported = behaviour.first_probability(drawn) <= 0.0;
+        out.unsupported = behaviour.first_probability(behaviour_drew, drawn) <= 0.0;
         return Ok(out);
     }
 
@@ -639,7 +702,8 @@ fn off_policy<P: ReplayPolicy>(
         let logged = timeline
             .choice_after(k)
             .map_err(|why| NotEvaluable::Log(why).name())?;
-        let b = behaviour.probability(observation, logged);
+        let behaviour_chose = legal(behaviour.act(observation), observation);
+        let b = behaviour.probability(observation, behaviour_chose, logged);
         if b <= 0.0 {
             return Err("log_outside_behaviour".to_owned());
         }
@@ -661,7 +725,7 @@ fn off_policy<P: ReplayPolicy>(
         }
         out.weight *= rho;
         if out.weight == 0.0 {
-            out.unsupported = behaviour.probability(observation, chosen) <= 0.0;
+            out.unsupported = behaviour.probability(observation, behaviour_chose, chosen) <= 0.0;
             return Ok(out);
         }
         if logged == Action::Terminate {

@@ -39,6 +39,19 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
         .with_seed(args.seed)
         .with_min_evaluable(args.min_evaluable)
         .with_replicates(args.replicates);
+    let options = match &args.behaviour {
+        None => options,
+        Some(path) => {
+            let file = PolicyFile::read(path)
+                .with_context(|| format!("--behaviour {}", path.display()))?;
+            let bytes =
+                std::fs::read(path).with_context(|| format!("--behaviour {}", path.display()))?;
+            options.with_behaviour(replay::BehaviourFile {
+                sha256: learn::sha256_hex(&bytes),
+                file,
+            })
+        }
+    };
 
     let bar = ProgressBar::new_spinner();
     bar.set_style(

@@ -527,3 +527,59 @@ fn is_and_dr_stand_beside_reprobing_and_can_be_gated_on() {
     );
     assert_eq!(four["policy"], v["policy"]);
 }
+
+/// Issue 13: a recording made by a policy file names it by sha256; `--behaviour FILE` hands
+/// replay that file. Replayed against its own recordings with it, IS weighs every trial 1 and is
+/// the log; without it, or with another file, the reason is named and counted.
+#[test]
+fn a_policy_file_behaviour_is_matched_by_sha256() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    simulate(
+        &logs,
+        &[
+            "--trials",
+            "40",
+            "--seed",
+            "9",
+            "--policy",
+            path(&fixture_policy()),
+        ],
+    );
+    let sessions = sessions_in(&logs);
+    let with = |args: &[&str]| {
+        let mut all = vec!["--json"];
+        all.extend(args);
+        json_of(ok(&replay(&fixture_policy(), &sessions, &all)))
+    };
+    let v = with(&["--behaviour", path(&fixture_policy())]);
+    assert_eq!(v["is"]["failed"], serde_json::json!({}), "{}", v["is"]);
+    assert_eq!(v["is"]["frac_above_0.8"], v["logged"]["frac_above_0.8"]);
+    assert!((v["is"]["ess"].as_f64().unwrap() - 40.0).abs() < 1e-9);
+    let v = with(&[]);
+    assert_eq!(v["is"]["failed"]["behaviour_unknown"], 40, "{}", v["is"]);
+    let other = first_controller_policy(dir.path(), "t12.json", "T12");
+    let out = replay(&other, &sessions, &["--json", "--behaviour", path(&other)]);
+    let v = json_of(ok(&out));
+    assert_eq!(v["dr"]["failed"]["behaviour_unknown"], 40, "{}", v["dr"]);
+    assert!(
+        stderr(&out).contains("--behaviour's has sha256"),
+        "{}",
+        stderr(&out)
+    );
+    // The right file with another policy under test: calibration re-probes the log's choices
+    // with the file, and IS/DR see that a deterministic behaviour does not cover a policy that
+    // leaves it.
+    let out = replay(
+        &other,
+        &sessions,
+        &["--json", "--behaviour", path(&fixture_policy())],
+    );
+    let v = json_of(ok(&out));
+    assert!(
+        v["calibration"]["trials"].as_u64().unwrap() > 20,
+        "{}",
+        v["calibration"]
+    );
+    assert!(v["is"]["unsupported"].as_u64().unwrap() > 0, "{}", v["is"]);
+}
