@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use grasp::contact::ContactSet;
 
-use super::merge::{Candidate, merge_candidates};
+use super::merge::{Candidate, merge_in_rounds};
 use super::{
     FitSettings, MODELS_FORMAT, MODELS_VERSION, MergeSettings, Model, ModelCounts, ModelSet,
     ModelSettings, SegmentObservations, SufficientStats,
@@ -68,7 +68,7 @@ pub fn build_with_progress(
         .map(|(c, (lo, hi))| (c, (hi - lo).max(fit.l_floor)))
         .collect();
 
-    let merged = merge_candidates(candidates, fit, merge, progress);
+    let merged = merge_in_rounds(candidates, fit, merge, progress);
 
     let mut models: Vec<Model> = merged
         .into_iter()

@@ -2,11 +2,91 @@
 //! statistic Λ of a pair of one controller's models, and greedy agglomerative merging of the
 //! closest pair first with a heap of candidate pairs, until Λ exceeds the threshold or a target
 //! count is reached ([`MergeSettings`]).
+//!
+//! The exact merge holds every pair of one controller's candidates: O(m²) memory, which a fleet's
+//! 50,000 segments a controller turn into tens of gigabytes. Above [`MERGE_CHUNK`] candidates of
+//! a controller, [`merge_in_rounds`] first merges them in rounds of chunks of that size (in
+//! input order, in parallel), each chunk by the threshold alone, until the controller has at
+//! most that many or a round merges less than a tenth; then the exact merge runs on what is left.
+//! A chunk's merges are merges the exact run could make (two candidates whose Λ is under the
+//! threshold); what changes is the order, and with it which pairs end up pooled. At or under the
+//! chunk size — the study's size — nothing changes.
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
+
 use super::{FitSettings, MergeSettings, SufficientStats, Theta};
 use grasp::contact::ContactSet;
+
+/// The most candidates of one controller the exact merge takes at once (1024: half a million
+/// pairs, ≈ 20 MB of heap); more are merged in rounds of chunks first ([`merge_in_rounds`]).
+pub const MERGE_CHUNK: usize = 1024;
+
+/// [`merge_candidates`], in rounds of [`MERGE_CHUNK`]-sized chunks first for a controller with
+/// more candidates than that (module docs). With [`MergeSettings::target_models`] set, the
+/// rounds merge by the threshold, so the models left are the target or what the threshold
+/// leaves, whichever is fewer.
+pub(super) fn merge_in_rounds(
+    candidates: Vec<Candidate>,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+    progress: crate::Report<'_>,
+) -> Vec<Candidate> {
+    if !by_controller_exceeds(&candidates) {
+        return merge_candidates(candidates, fit, merge, progress);
+    }
+    let mut by_controller: BTreeMap<ContactSet, Vec<Candidate>> = BTreeMap::new();
+    for c in candidates {
+        by_controller.entry(c.controller).or_default().push(c);
+    }
+    let by_threshold = MergeSettings {
+        target_models: None,
+        ..*merge
+    };
+    let mut left = Vec::new();
+    for (_, mut list) in by_controller {
+        let mut round = 0;
+        while list.len() > MERGE_CHUNK {
+            round += 1;
+            let before = list.len();
+            progress(crate::Progress::of(
+                "candidates merged in chunks (round)",
+                round,
+                None,
+            ));
+            let mut chunks: Vec<Vec<Candidate>> = Vec::new();
+            for c in list {
+                match chunks.last_mut() {
+                    Some(chunk) if chunk.len() < MERGE_CHUNK => chunk.push(c),
+                    _ => chunks.push(vec![c]),
+                }
+            }
+            list = chunks
+                .into_par_iter()
+                .map(|chunk| merge_candidates(chunk, fit, &by_threshold, &crate::silent))
+                .collect::<Vec<_>>()
+                .into_iter()
+                .flatten()
+                .collect();
+            if list.len() * 10 > before * 9 {
+                break;
+            }
+        }
+        left.extend(list);
+    }
+    merge_candidates(left, fit, merge, progress)
+}
+
+/// Whether some controller has more than [`MERGE_CHUNK`] candidates.
+fn by_controller_exceeds(candidates: &[Candidate]) -> bool {
+    let mut counts: BTreeMap<ContactSet, usize> = BTreeMap::new();
+    candidates.iter().any(|c| {
+        let n = counts.entry(c.controller).or_default();
+        *n += 1;
+        *n > MERGE_CHUNK
+    })
+}
 
 /// A model in the making: one segment's fit, or the pooled fit of the segments merged into it.
 pub(super) struct Candidate {

@@ -507,3 +507,101 @@ fn finding_16_degenerate_models_are_refused() {
         assert!(bad.checked_json(crate::MAX_FILE_BYTES).is_err());
     }
 }
+
+/// Issue 14: more than `MERGE_CHUNK` candidates of a controller merge in rounds of chunks. On
+/// 2200 segments of two dynamics (and 40 of a third controller, merged exactly) every model the
+/// rounds leave is one of the generators, every segment's support is kept, and they leave no more
+/// models than the exact merge. (Neither leaves two: greedy merging pools the most alike first, so
+/// the pools it makes differ by more than chance and the test stops them: on 3000 such segments
+/// the exact merge left 59 models, the rounds 38.) At or under the chunk size the rounds are the
+/// exact merge.
+#[test]
+fn many_candidates_merge_in_rounds_and_find_the_generators() {
+    use super::merge::{MERGE_CHUNK, merge_in_rounds};
+    let mut rng = ChaCha8Rng::seed_from_u64(14);
+    let slow = Theta {
+        sigma2: 1e-4,
+        k: 0.2,
+        epsilon0: 0.1,
+    };
+    let fast = Theta {
+        sigma2: 1e-4,
+        k: 0.6,
+        epsilon0: 0.4,
+    };
+    let mut segments = Vec::new();
+    for i in 0..2200 {
+        let (theta, range) = if i % 2 == 0 {
+            (slow, (0.1, 1.2))
+        } else {
+            (fast, (0.4, 1.5))
+        };
+        segments.push(synthetic(&mut rng, ContactSet::T12, theta, 10, range));
+    }
+    for _ in 0..40 {
+        segments.push(synthetic(&mut rng, ContactSet::T1, slow, 10, (0.1, 1.2)));
+    }
+    let fit = FitSettings::default();
+    let strict = MergeSettings::default().with_lr_threshold(CHI2_3_1E5);
+    let candidates = |of: &[SegmentObservations]| -> Vec<Candidate> {
+        of.iter()
+            .map(|s| {
+                let stats =
+                    SufficientStats::from_regression(&s.observations, fit.regressor).unwrap();
+                let theta = fit.fit(&stats).unwrap();
+                Candidate {
+                    controller: s.controller,
+                    stats,
+                    theta,
+                    support: 1,
+                    labels: BTreeMap::new(),
+                }
+            })
+            .collect()
+    };
+    let exact = merge_candidates(candidates(&segments), &fit, &strict, &crate::silent);
+    let set = crate::model::build(&segments, &fit, &strict);
+    set.validate().unwrap();
+    assert!(
+        set.models.len() <= exact.len(),
+        "{} > {}",
+        set.models.len(),
+        exact.len()
+    );
+    let t12: Vec<&Model> = set
+        .models
+        .iter()
+        .filter(|m| m.controller == ContactSet::T12)
+        .collect();
+    assert_eq!(t12.iter().map(|m| m.support).sum::<u32>(), 2200);
+    for m in &t12 {
+        let truth = if m.theta.k < 0.4 { slow } else { fast };
+        assert!((m.theta.k - truth.k).abs() < 0.05, "{:?}", m.theta);
+        assert!(
+            (m.theta.epsilon0 - truth.epsilon0).abs() < 0.1,
+            "{:?}",
+            m.theta
+        );
+    }
+    // The controller under the chunk size is merged exactly, as if alone.
+    let mut t1: Vec<(u32, f64)> = set
+        .models
+        .iter()
+        .filter(|m| m.controller == ContactSet::T1)
+        .map(|m| (m.support, m.theta.k))
+        .collect();
+    let alone = merge_candidates(candidates(&segments[2200..]), &fit, &strict, &crate::silent);
+    let mut alone: Vec<(u32, f64)> = alone.iter().map(|m| (m.support, m.theta.k)).collect();
+    t1.sort_by(|a, b| a.1.total_cmp(&b.1));
+    alone.sort_by(|a, b| a.1.total_cmp(&b.1));
+    assert_eq!(t1, alone);
+
+    // At the chunk size the rounds are the exact merge.
+    let some = &segments[..MERGE_CHUNK];
+    let exact = merge_candidates(candidates(some), &fit, &strict, &crate::silent);
+    let rounds = merge_in_rounds(candidates(some), &fit, &strict, &crate::silent);
+    assert_eq!(exact.len(), rounds.len());
+    for (a, b) in exact.iter().zip(&rounds) {
+        assert_eq!((a.support, &a.stats), (b.support, &b.stats));
+    }
+}
