@@ -23,6 +23,7 @@ mod policy;
 mod recordings;
 mod replay;
 mod runtime;
+mod scale;
 mod study;
 mod support;
 mod trial_log;
