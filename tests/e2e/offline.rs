@@ -400,3 +400,32 @@ fn categorize_names_held_out_objects_from_the_models_they_visit() {
         "{message}"
     );
 }
+
+/// Issue 14: learn re-probes the trials of each batch in parallel; the policy it writes does not
+/// depend on the number of threads (600 trials: three batches).
+#[test]
+fn learn_writes_the_same_policy_on_one_thread_and_on_two() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = explore_dataset(dir.path(), 600, 21);
+    let models = dir.path().join("models.json");
+    ok(&fit(&dataset, &models, &[]));
+    let policy = |threads: &str| {
+        let out = dir.path().join(format!("policy-{threads}.json"));
+        let status = crate::support::graspbag()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "learn",
+                path(&dataset),
+                "--models",
+                path(&models),
+                "--out",
+                path(&out),
+            ])
+            .args(["--max-reprobes", "2"])
+            .output()
+            .unwrap();
+        ok(&status);
+        std::fs::read(&out).unwrap()
+    };
+    assert_eq!(policy("1"), policy("2"));
+}

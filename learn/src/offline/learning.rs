@@ -6,13 +6,70 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::reprobe::reprobe_trial;
-use super::{LogCounts, OfflineError, ReprobeCounts, Reprobing, for_each_logged_trial, manifest};
+use super::{
+    LogCounts, LoggedSteps, OfflineError, ReprobeCounts, Reprobing, for_each_logged_trial, manifest,
+};
 use crate::model::ModelSet;
 use crate::policy::{FirstController, ModelsSource, PolicyFile, Provenance};
 use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
 use crate::qlearn::{Transition, transitions_from_steps};
 use crate::state::Estimator;
 use crate::{dataset_sha256, models_sha256};
+use rayon::prelude::*;
+
+/// Trials learned from at once, in parallel (memory holds one batch of trials and their
+/// re-probes).
+pub const LEARN_BATCH: usize = 256;
+
+/// What one logged trial teaches: its logged transitions, its re-probed ones, what re-probing
+/// did, or why it could not be re-probed.
+struct TrialLearning {
+    logged: Vec<Transition>,
+    reprobed: Vec<Transition>,
+    counts: ReprobeCounts,
+    refused: Option<&'static str>,
+}
+
+/// The transitions of one logged trial, re-probed where `reprobing` can.
+fn learn_from_trial(
+    trial: LoggedSteps,
+    reprobing: Option<Reprobing<'_>>,
+    estimator: &Estimator,
+) -> TrialLearning {
+    let mut counts = ReprobeCounts::default();
+    let mut reprobed = Vec::new();
+    let mut refused = None;
+    if let Some(reprobing) = reprobing {
+        let session = reprobing.sessions.get(&trial.session);
+        let logged = session.and_then(|s| s.trials.get(&trial.trial_id));
+        refused = match (session, logged) {
+            (Some(s), Some(logged)) => match &s.reprober {
+                Err(e) => Some(e.name()),
+                Ok(_) if logged.object.is_none() => Some("unknown_object"),
+                Ok(reprober) => {
+                    reprobe_trial(
+                        &trial.steps,
+                        logged,
+                        reprober.as_ref(),
+                        estimator,
+                        reprobing.max_per_trial,
+                        &mut counts,
+                        &mut reprobed,
+                    );
+                    None
+                }
+            },
+            _ => Some("no_recording"),
+        };
+    }
+    let logged = transitions_from_steps(trial.steps, trial.score, estimator, Source::Log, 0);
+    TrialLearning {
+        logged,
+        reprobed,
+        counts,
+        refused,
+    }
+}
 
 /// What [`learn_dataset`] did.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,44 +139,34 @@ pub fn learn_dataset_with_progress(
     let mut transitions: Vec<Transition> = Vec::new();
     let mut reprobed: Vec<Transition> = Vec::new();
     let mut reprobe = ReprobeCounts::default();
-    let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
-        if let Some(reprobing) = reprobing {
-            let session = reprobing.sessions.get(&trial.session);
-            let logged = session.and_then(|s| s.trials.get(&trial.trial_id));
-            let refused = match (session, logged) {
-                (Some(s), Some(logged)) => match &s.reprober {
-                    Err(e) => Some(e.name()),
-                    Ok(_) if logged.object.is_none() => Some("unknown_object"),
-                    Ok(reprober) => {
-                        reprobe_trial(
-                            &trial.steps,
-                            logged,
-                            reprober.as_ref(),
-                            &estimator,
-                            reprobing.max_per_trial,
-                            &mut reprobe,
-                            &mut reprobed,
-                        );
-                        None
-                    }
-                },
-                _ => Some("no_recording"),
-            };
-            if let Some(reason) = refused {
+    // Trials are read one at a time and learned from in batches, each batch's trials in
+    // parallel; their transitions are kept in trial order, so the result does not depend on
+    // the number of threads, and memory holds one batch of trials.
+    let mut pending: Vec<LoggedSteps> = Vec::with_capacity(LEARN_BATCH);
+    let mut learn_from = |pending: &mut Vec<LoggedSteps>| {
+        let learned: Vec<TrialLearning> = std::mem::take(pending)
+            .into_par_iter()
+            .map(|trial| learn_from_trial(trial, reprobing, &estimator))
+            .collect();
+        for t in learned {
+            transitions.extend(t.logged);
+            reprobed.extend(t.reprobed);
+            reprobe.add(&t.counts);
+            if let Some(reason) = t.refused {
                 *reprobe.not_reprobable.entry(reason.to_owned()).or_default() += 1;
             }
+            done += 1;
         }
-        transitions.extend(transitions_from_steps(
-            trial.steps,
-            trial.score,
-            &estimator,
-            Source::Log,
-            0,
-        ));
-        done += 1;
         progress(Progress::of("trials learned from", done, None));
+    };
+    let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
+        pending.push(trial);
+        if pending.len() == LEARN_BATCH {
+            learn_from(&mut pending);
+        }
         Ok(())
     })?;
+    learn_from(&mut pending);
     if log.trials == 0 {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),

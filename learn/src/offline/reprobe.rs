@@ -54,6 +54,19 @@ pub struct ReprobeCounts {
     pub capped: usize,
 }
 
+impl ReprobeCounts {
+    /// Adds another trial's counts.
+    pub fn add(&mut self, other: &ReprobeCounts) {
+        self.trials += other.trials;
+        for (reason, n) in &other.not_reprobable {
+            *self.not_reprobable.entry(reason.clone()).or_default() += n;
+        }
+        self.reprobes += other.reprobes;
+        self.failed += other.failed;
+        self.capped += other.capped;
+    }
+}
+
 /// The re-probed transitions of one logged trial (module docs).
 pub(super) fn reprobe_trial(
     steps: &[(Observation, Option<Action>)],
