@@ -70,11 +70,13 @@ use schemas::topics::Topics;
 pub use crate::error::{Error, RequireError};
 pub use crate::require::{MIN_EVALUABLE, Requirement};
 pub use crate::summary::{
-    Calibration, ControllerNote, Decisions, FamilyFigures, Figures, Summary, Trials, ks_distance,
+    BEYOND_REACH_TOLERANCE, Calibration, ContactCalibration, ControllerNote, Decisions, Estimate,
+    FamilyFigures, Figures, RESIDUAL_BIAS_TOLERANCE, RESIDUAL_RMS_TOLERANCE, SCORE_BIAS_TOLERANCE,
+    Summary, Trials, ks_distance,
 };
 pub use crate::walk::{
-    Behaviour, Choice, DecisionCounts, Disagreement, NotEvaluable, PolicyOutcome, ReplayPolicy,
-    Source, TrialResult,
+    Behaviour, Choice, DecisionCounts, Disagreement, NotEvaluable, OffPolicyTrial, PolicyOutcome,
+    ReplayPolicy, Source, TrialResult,
 };
 
 use crate::walk::RecordingContext;

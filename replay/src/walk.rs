@@ -331,7 +331,7 @@ pub struct TrialResult {
     pub off_policy: Result<OffPolicyTrial, String>,
 }
 
-/// One trial's terms of the off-policy estimates (see [`off_policy`]): with W_t the product of
+/// One trial's terms of the off-policy estimates (walk.rs, `off_policy`): with W_t the product of
 /// π(a_j | s_j) / b(a_j | s_j) over the log's decisions j ≤ t (W_{−1} = 1) and V̂(s_t) the
 /// re-probed outcome of the policy from decision t,
 /// DR = Σ_t (W_{t−1} − W_t) V̂(s_t) + W_T · r, summed while W_t > 0 (T: the log's last
