@@ -467,7 +467,7 @@ impl Residuals {
 }
 
 /// Continues recorded trials in simulation (the simulator implements it).
-pub trait Reprober: Sync {
+pub trait Reprober: Send + Sync {
     /// The recorded contacts of `trial` against this world's measurement model (the object
     /// from its description, the hand's reach, the noise): the calibration of the re-prober's
     /// world against the log's that needs no policy.

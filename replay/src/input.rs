@@ -187,28 +187,60 @@ fn behaviour(metadata: Option<&serde_json::Value>) -> Result<Behaviour, String> 
         .map_err(|e| format!("the metadata record's `behaviour` is not one replay knows: {e}"))
 }
 
-/// The re-probers of a dataset's recordings, for offline learning (docs/design.md §5): each
-/// source of the manifest read on the topics it was ingested with; a recording whose
-/// `graspbag` metadata record describes a world gets a simulator of it (with the world's own
-/// controllers), and every trial is handed on with its log. A recording that cannot be
-/// re-probed is kept with the reason, so that learning counts its trials by it.
-pub fn dataset_reprobers(dataset: &Path) -> Result<learn::offline::Reprobers, Error> {
-    let mut reprobers = learn::offline::Reprobers::new();
-    for input in expand_inputs(&[dataset.to_owned()])? {
-        let topics = input.topics.unwrap_or_default();
-        let recording = read_recording(&input.path, &topics)?;
+/// A dataset's recordings as offline learning re-probes them (docs/design.md §5): each source
+/// of the manifest, read on the topics it was ingested with when learning reaches its trials
+/// ([`learn::offline::SessionSource`]), so that memory holds the recordings of the trials being
+/// learned from, not the dataset's. Opening checks that every source is where the manifest says,
+/// with the sha256 it has. A recording whose `graspbag` metadata record describes a world gets a
+/// simulator of it (with the world's own controllers), and every trial is handed on with its log;
+/// one that cannot be re-probed is kept with the reason, so that learning counts its trials by it.
+pub struct DatasetReprobers {
+    /// Each source by session name.
+    sources: BTreeMap<String, Input>,
+}
+
+impl DatasetReprobers {
+    /// The sources of the dataset in `dataset`.
+    pub fn open(dataset: &Path) -> Result<DatasetReprobers, Error> {
+        let sources = expand_inputs(&[dataset.to_owned()])?
+            .into_iter()
+            .map(|input| (ingest::session_name(&input.path), input))
+            .collect();
+        Ok(DatasetReprobers { sources })
+    }
+
+    /// Sources it holds.
+    pub fn len(&self) -> usize {
+        self.sources.len()
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.sources.is_empty()
+    }
+}
+
+impl learn::offline::SessionSource for DatasetReprobers {
+    fn session(
+        &self,
+        name: &str,
+    ) -> Result<Option<std::sync::Arc<learn::offline::SessionReprober>>, String> {
+        let Some(input) = self.sources.get(name) else {
+            return Ok(None);
+        };
+        let topics = input.topics.clone().unwrap_or_default();
+        let recording = read_recording(&input.path, &topics).map_err(|e| e.to_string())?;
         let reprober = recording.world.and_then(|world| reprober(world, None));
         let trials = recording
             .trials
             .into_iter()
             .map(|t| (t.log.trial_id, t.log))
             .collect();
-        reprobers.insert(
-            recording.session,
-            learn::offline::SessionReprober { reprober, trials },
-        );
+        Ok(Some(std::sync::Arc::new(learn::offline::SessionReprober {
+            reprober,
+            trials,
+        })))
     }
-    Ok(reprobers)
 }
 
 #[cfg(test)]

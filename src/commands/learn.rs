@@ -6,8 +6,9 @@
 //! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only;
 //! `--max-reprobes N`: at most N re-probes a trial).
 //! Re-probing reads the dataset's recordings on the topics they were ingested with
-//! ([`replay::input::dataset_reprobers`]); when they cannot be read (moved, changed) the command
-//! fails (exit 2) and says so: `--no-reprobe` learns from the logged transitions alone. Trials
+//! ([`replay::input::DatasetReprobers`], one recording at a time as learning reaches its trials);
+//! when they cannot be read (moved, changed) the command fails (exit 2) and says so:
+//! `--no-reprobe` learns from the logged transitions alone. Trials
 //! that cannot be re-probed are counted by reason. The policy's first controller is "random";
 //! it states the controller settings the dataset was recorded with when its sources agree on
 //! them.
@@ -72,12 +73,14 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
     let settings = LearnSettings::default();
     let reprobers = match max_reprobes {
         None => None,
-        Some(_) => Some(replay::input::dataset_reprobers(dataset).with_context(|| {
-            format!(
-                "re-probing reads the recordings of {} (or learn with --no-reprobe)",
-                dataset.display()
-            )
-        })?),
+        Some(_) => Some(
+            replay::input::DatasetReprobers::open(dataset).with_context(|| {
+                format!(
+                    "re-probing reads the recordings of {} (or learn with --no-reprobe)",
+                    dataset.display()
+                )
+            })?,
+        ),
     };
     let bar = super::ProgressLine::new();
     let run = learn_dataset_with_progress(
@@ -90,7 +93,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
             .as_ref()
             .zip(max_reprobes)
             .map(|(sessions, max_per_trial)| Reprobing {
-                sessions,
+                sessions: sessions as &dyn learn::offline::SessionSource,
                 max_per_trial,
             }),
         &|p| bar.report(p),

@@ -2,12 +2,14 @@
 //! of every logged trial plus the re-probed ones where the recordings can be re-probed, learned
 //! in batch, and the policy file with its provenance ([`OfflineRun`]).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
+use std::sync::Arc;
 
 use super::reprobe::reprobe_trial;
 use super::{
-    LogCounts, LoggedSteps, OfflineError, ReprobeCounts, Reprobing, for_each_logged_trial, manifest,
+    LogCounts, LoggedSteps, OfflineError, ReprobeCounts, Reprobing, SessionReprober,
+    for_each_logged_trial, manifest,
 };
 use crate::model::ModelSet;
 use crate::policy::{FirstController, ModelsSource, PolicyFile, Provenance};
@@ -34,13 +36,13 @@ struct TrialLearning {
 fn learn_from_trial(
     trial: LoggedSteps,
     reprobing: Option<Reprobing<'_>>,
+    session: Option<&SessionReprober>,
     estimator: &Estimator,
 ) -> TrialLearning {
     let mut counts = ReprobeCounts::default();
     let mut reprobed = Vec::new();
     let mut refused = None;
     if let Some(reprobing) = reprobing {
-        let session = reprobing.sessions.get(&trial.session);
         let logged = session.and_then(|s| s.trials.get(&trial.trial_id));
         refused = match (session, logged) {
             (Some(s), Some(logged)) => match &s.reprober {
@@ -143,10 +145,34 @@ pub fn learn_dataset_with_progress(
     // parallel; their transitions are kept in trial order, so the result does not depend on
     // the number of threads, and memory holds one batch of trials.
     let mut pending: Vec<LoggedSteps> = Vec::with_capacity(LEARN_BATCH);
-    let mut learn_from = |pending: &mut Vec<LoggedSteps>| {
+    // The sessions of the batch before, kept while the next one continues them.
+    let mut sessions: HashMap<String, Option<Arc<SessionReprober>>> = HashMap::new();
+    let mut learn_from = |pending: &mut Vec<LoggedSteps>| -> Result<(), OfflineError> {
+        if let Some(r) = reprobing {
+            let mut now = HashMap::new();
+            for trial in pending.iter() {
+                if now.contains_key(&trial.session) {
+                    continue;
+                }
+                let s = match sessions.remove(&trial.session) {
+                    Some(s) => s,
+                    None => r.sessions.session(&trial.session).map_err(|reason| {
+                        OfflineError::Recording {
+                            session: trial.session.clone(),
+                            reason,
+                        }
+                    })?,
+                };
+                now.insert(trial.session.clone(), s);
+            }
+            sessions = now;
+        }
         let learned: Vec<TrialLearning> = std::mem::take(pending)
             .into_par_iter()
-            .map(|trial| learn_from_trial(trial, reprobing, &estimator))
+            .map(|trial| {
+                let session = sessions.get(&trial.session).cloned().flatten();
+                learn_from_trial(trial, reprobing, session.as_deref(), &estimator)
+            })
             .collect();
         for t in learned {
             transitions.extend(t.logged);
@@ -158,15 +184,16 @@ pub fn learn_dataset_with_progress(
             done += 1;
         }
         progress(Progress::of("trials learned from", done, None));
+        Ok(())
     };
     let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
         pending.push(trial);
         if pending.len() == LEARN_BATCH {
-            learn_from(&mut pending);
+            learn_from(&mut pending)?;
         }
         Ok(())
     })?;
-    learn_from(&mut pending);
+    learn_from(&mut pending)?;
     if log.trials == 0 {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),

@@ -15,8 +15,10 @@
 //!   in batch ([`learn_batch`]).
 //! - Re-probing ([`Reprobers`], docs/design.md §5): for a logged trial whose recording can be
 //!   re-probed (its session has a `graspbag` metadata record and the trial's object is known;
-//!   the caller hands in each session's [`Reprober`] and the [`LoggedTrial`] of each of its
-//!   trials — replay's `dataset_reprobers` builds them from the dataset's recordings), at each
+//!   the caller hands in a [`SessionSource`] of each session's [`Reprober`] and the
+//!   [`LoggedTrial`] of each of its trials — replay's `DatasetReprobers` reads them from the
+//!   dataset's recordings as learning reaches them, so that memory holds the recordings of one
+//!   batch, not the dataset's), at each
 //!   decision point of the logged trial ([`DecisionTracker`]) before its last probe, every legal
 //!   action the log did not take there (Switch to each other controller; Terminate at a
 //!   converged probe; Keep at a q change) is re-probed once, and the continuation's transitions
@@ -71,6 +73,7 @@ pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial};
 pub use manifest::{manifest, manifest_controller};
 pub use reprobe::{
     DEFAULT_MAX_REPROBES_PER_TRIAL, ReprobeCounts, Reprobers, Reprobing, SessionReprober,
+    SessionSource,
 };
 pub use segments::{
     ControllerModels, DatasetSegments, FitReport, SegmentCounts, fit_dataset,
@@ -97,5 +100,14 @@ pub enum OfflineError {
     NoManifest {
         /// The directory.
         dir: PathBuf,
+    },
+    /// Re-probing could not read a session's recording ([`SessionSource`]'s error, which names
+    /// the file).
+    #[error("re-probing the trials of session {session:?}: {reason}")]
+    Recording {
+        /// The session.
+        session: String,
+        /// Why (the reader's message).
+        reason: String,
     },
 }

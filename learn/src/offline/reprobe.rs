@@ -4,6 +4,7 @@
 //! the log did not take at a decision point, continued by [`grasp::policies::Explore`].
 
 use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
 
 use grasp::log::LoggedTrial;
 use grasp::policies::Explore;
@@ -21,7 +22,7 @@ pub const DEFAULT_MAX_REPROBES_PER_TRIAL: usize = 12;
 #[derive(Clone, Copy)]
 pub struct Reprobing<'a> {
     /// The sessions that can be re-probed.
-    pub sessions: &'a Reprobers,
+    pub sessions: &'a dyn SessionSource,
     /// At most this many re-probes per logged trial, the earliest decision points first.
     pub max_per_trial: usize,
 }
@@ -34,8 +35,23 @@ pub struct SessionReprober {
     pub trials: HashMap<u32, LoggedTrial>,
 }
 
-/// The sessions that can be re-probed, by session name.
-pub type Reprobers = HashMap<String, SessionReprober>;
+/// The sessions that can be re-probed, by session name, all in memory.
+pub type Reprobers = HashMap<String, Arc<SessionReprober>>;
+
+/// Where re-probing finds a session's re-prober and logged trials, as learning reaches the
+/// session's trials (in the dataset's order): all in memory ([`Reprobers`]), or read from the
+/// dataset's recordings on demand (replay's `DatasetReprobers`).
+pub trait SessionSource: Sync {
+    /// The session's re-prober and trials; `None` when the dataset holds no such recording; why
+    /// not when it cannot be read (naming the file).
+    fn session(&self, name: &str) -> Result<Option<Arc<SessionReprober>>, String>;
+}
+
+impl SessionSource for Reprobers {
+    fn session(&self, name: &str) -> Result<Option<Arc<SessionReprober>>, String> {
+        Ok(self.get(name).cloned())
+    }
+}
 
 /// What re-probing did.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
