@@ -4,10 +4,11 @@
 
 use std::collections::{BTreeMap, HashMap};
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{QSettings, QTable, Source, Transition, action_of_slot, slot};
-use crate::state::State;
+use crate::state::{Decision, State};
 
 /// How the batch learner sweeps its transitions.
 ///
@@ -51,6 +52,12 @@ pub struct BatchReport {
 /// Learns a Q-table from `transitions` by sweeps of sample-average backups ([`BatchSettings`]).
 /// Every transition given is used: reading them right (legal actions, finite rewards) is the
 /// caller's business, as [`transitions_from_record`](super::transitions_from_record) does it.
+///
+/// The transitions are indexed once — each (state, action) tried, each distinct next decision
+/// point and the tried actions legal there — so that a sweep is arithmetic on arrays: the max at
+/// every next decision, then every backup, both in parallel. A backup sums its transitions in
+/// their given order, so the table does not depend on the number of threads, and it is the one a
+/// sweep over the transitions themselves computes, bit for bit.
 pub fn learn_batch(
     transitions: &[Transition],
     q: &QSettings,
@@ -60,7 +67,7 @@ pub fn learn_batch(
     for t in transitions {
         *by_source.entry(t.source).or_insert(0) += 1;
     }
-    // Group the transitions by (state, action slot).
+    // Group the transitions by (state, action slot), in sorted key order.
     let mut groups: HashMap<(State, usize), Vec<usize>> = HashMap::new();
     for (i, t) in transitions.iter().enumerate() {
         groups
@@ -70,39 +77,72 @@ pub fn learn_batch(
     }
     let mut keys: Vec<(State, usize)> = groups.keys().cloned().collect();
     keys.sort();
-    let mut table = QTable::new();
-    for (state, i) in &keys {
-        let n = groups[&(state.clone(), *i)].len() as u32;
-        table.set(state, action_of_slot(*i), q.q_init, n);
-    }
-    let mut sweeps = 0;
-    let mut last_change = 0.0;
-    while sweeps < batch.max_sweeps {
-        let mut next = table.clone();
-        let mut change: f64 = 0.0;
-        for key in &keys {
-            let members = &groups[key];
-            let total: f64 = members
+    let key_index: HashMap<&(State, usize), usize> =
+        keys.iter().enumerate().map(|(i, k)| (k, i)).collect();
+    // Each distinct next decision point: its legal actions' keys (`None`: untried, q_init).
+    let mut decision_index: HashMap<&Decision, usize> = HashMap::new();
+    let mut decisions: Vec<Vec<Option<usize>>> = Vec::new();
+    // Each key's transitions, in order: (reward, next decision).
+    let members: Vec<Vec<(f64, Option<usize>)>> = keys
+        .iter()
+        .map(|key| {
+            groups[key]
                 .iter()
                 .map(|&j| {
                     let t = &transitions[j];
-                    t.reward
-                        + t.next_state
-                            .as_ref()
-                            .map_or(0.0, |d| q.gamma * table.max_value(d, q.q_init))
+                    let next = t.next_state.as_ref().map(|d| {
+                        *decision_index.entry(d).or_insert_with(|| {
+                            decisions.push(
+                                d.legal_actions()
+                                    .map(|a| key_index.get(&(d.state.clone(), slot(a))).copied())
+                                    .collect(),
+                            );
+                            decisions.len() - 1
+                        })
+                    });
+                    (t.reward, next)
                 })
-                .sum();
-            let value = total / members.len() as f64;
-            let old = table.value_or(&key.0, action_of_slot(key.1), q.q_init);
-            change = change.max((value - old).abs());
-            next.set(&key.0, action_of_slot(key.1), value, members.len() as u32);
-        }
-        table = next;
+                .collect()
+        })
+        .collect();
+    let mut values = vec![q.q_init; keys.len()];
+    let mut sweeps = 0;
+    let mut last_change = 0.0;
+    while sweeps < batch.max_sweeps {
+        let best: Vec<f64> = decisions
+            .par_iter()
+            .map(|legal| {
+                legal
+                    .iter()
+                    .map(|k| k.map_or(q.q_init, |k| values[k]))
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .collect();
+        let next: Vec<f64> = members
+            .par_iter()
+            .map(|of| {
+                let total: f64 = of
+                    .iter()
+                    .map(|&(reward, next)| reward + next.map_or(0.0, |d| q.gamma * best[d]))
+                    .sum();
+                total / of.len() as f64
+            })
+            .collect();
+        let change = values
+            .iter()
+            .zip(&next)
+            .map(|(old, new)| (new - old).abs())
+            .fold(0.0, f64::max);
+        values = next;
         sweeps += 1;
         last_change = change;
         if change <= batch.tolerance {
             break;
         }
+    }
+    let mut table = QTable::new();
+    for ((state, i), (value, of)) in keys.iter().zip(values.iter().zip(&members)) {
+        table.set(state, action_of_slot(*i), *value, of.len() as u32);
     }
     (
         table,
