@@ -13,7 +13,7 @@ use super::{
 };
 use crate::model::ModelSet;
 use crate::policy::{FirstController, ModelsSource, PolicyFile, Provenance};
-use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, learn_batch};
+use crate::qlearn::{BatchReport, BatchSettings, LearnSettings, Source, TransitionSet, learn_set};
 use crate::qlearn::{Transition, transitions_from_steps};
 use crate::state::Estimator;
 use crate::{dataset_sha256, models_sha256};
@@ -138,8 +138,9 @@ pub fn learn_dataset_with_progress(
     let mut done = 0u64;
     progress(Progress::of("trials learned from", 0, None));
     let estimator = Estimator::new(models, settings.estimator);
-    let mut transitions: Vec<Transition> = Vec::new();
-    let mut reprobed: Vec<Transition> = Vec::new();
+    // Kept compactly; the logged ones first, then the re-probed ones, each in trial order.
+    let mut transitions = TransitionSet::new();
+    let mut reprobed = TransitionSet::new();
     let mut reprobe = ReprobeCounts::default();
     // Trials are read one at a time and learned from in batches, each batch's trials in
     // parallel; their transitions are kept in trial order, so the result does not depend on
@@ -175,8 +176,8 @@ pub fn learn_dataset_with_progress(
             })
             .collect();
         for t in learned {
-            transitions.extend(t.logged);
-            reprobed.extend(t.reprobed);
+            t.logged.iter().for_each(|x| transitions.push(x));
+            t.reprobed.iter().for_each(|x| reprobed.push(x));
             reprobe.add(&t.counts);
             if let Some(reason) = t.refused {
                 *reprobe.not_reprobable.entry(reason.to_owned()).or_default() += 1;
@@ -207,8 +208,8 @@ pub fn learn_dataset_with_progress(
     progress(Progress::of("Q-table sweeps (batch learning)", 0, None));
     let n_log = transitions.len();
     let n_reprobe = reprobed.len();
-    transitions.extend(reprobed);
-    let (table, report) = learn_batch(&transitions, &settings.q, batch);
+    transitions.append(reprobed);
+    let (table, report) = learn_set(&transitions, &settings.q, batch);
     let states = table.len();
     let mut counts = BTreeMap::from([
         ("trials".to_owned(), log.trials as u64),

@@ -41,7 +41,7 @@ mod transitions;
 #[cfg(test)]
 mod tests;
 
-pub use batch::{BatchReport, BatchSettings, learn_batch};
+pub use batch::{BatchReport, BatchSettings, TransitionSet, learn_batch, learn_set};
 pub use online::{LearnCounts, OnlineRun, QLearner, learn_online};
 pub use runtime::qlearn::{
     ACTION_SLOTS, LearnSettings, QSettings, QTable, Row, Temperature, action_of_slot, slot,

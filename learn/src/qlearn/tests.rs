@@ -159,6 +159,19 @@ fn the_batch_learner_solves_a_small_mdp_exactly() {
         table.row(&s2.state).unwrap().visits[slot(Action::Terminate)],
         2
     );
+    // Issue 14: a set built in two parts and appended learns the table of the whole, exactly.
+    let (first, second) = transitions.split_at(3);
+    let mut set: crate::qlearn::TransitionSet = first.iter().collect();
+    set.append(second.iter().collect());
+    assert_eq!(set.len(), 6);
+    let (appended, again) =
+        crate::qlearn::learn_set(&set, &QSettings::default(), &BatchSettings::default());
+    assert_eq!(appended.len(), table.len());
+    for d in [&s0, &s1, &s2] {
+        let row = |t: &QTable| format!("{:?}", t.row(&d.state));
+        assert_eq!(row(&appended), row(&table));
+    }
+    assert_eq!(again, report);
 }
 
 #[test]
