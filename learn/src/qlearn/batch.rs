@@ -49,6 +49,9 @@ pub struct BatchReport {
     pub last_change: f64,
 }
 
+/// One transition as a [`TransitionSet`] keeps it: its reward and its next decision point's id.
+type Member = (f64, Option<u32>);
+
 /// Transitions kept compactly for batch learning ("transitions that can be summarised", issue
 /// 14): each distinct state and next decision point stored once, and each transition as its
 /// reward and next decision under its (state, action), in the order added — 16 bytes a
@@ -59,7 +62,7 @@ pub struct TransitionSet {
     state_ids: HashMap<State, u32>,
     decisions: Vec<Decision>,
     decision_ids: HashMap<Decision, u32>,
-    groups: HashMap<(u32, usize), Vec<(f64, Option<u32>)>>,
+    groups: HashMap<(u32, usize), Vec<Member>>,
     by_source: BTreeMap<Source, usize>,
     len: usize,
 }
@@ -194,7 +197,7 @@ pub fn learn_set(
                 .collect()
         })
         .collect();
-    let members: Vec<&Vec<(f64, Option<u32>)>> = keys.iter().map(|k| &set.groups[k]).collect();
+    let members: Vec<&Vec<Member>> = keys.iter().map(|k| &set.groups[k]).collect();
     let mut values = vec![q.q_init; keys.len()];
     let mut sweeps = 0;
     let mut last_change = 0.0;
