@@ -1,6 +1,7 @@
 //! The uncertainty every claim carries (docs/design.md §5): Wilson intervals for fractions of
-//! independent trials, McNemar's exact test for two policies on the same objects, and
-//! percentile-bootstrap intervals.
+//! independent trials (and, with the mean in place of the fraction, for mean scores, at an
+//! integer or an effective sample size), McNemar's exact test and Newcombe's interval for two
+//! policies on the same objects.
 
 use std::collections::BTreeMap;
 

@@ -470,7 +470,8 @@ impl Residuals {
 pub trait Reprober: Send + Sync {
     /// The recorded contacts of `trial` against this world's measurement model (the object
     /// from its description, the hand's reach, the noise): the calibration of the re-prober's
-    /// world against the log's that needs no policy.
+    /// world against the log's that needs no policy. A world without position noise has no
+    /// measurement model to hold them against: [`ReprobeError::BadWorld`].
     fn residuals(&self, trial: &LoggedTrial) -> Result<Residuals, ReprobeError>;
 
     /// The context a policy gets at the start of recorded trial `trial_id`: the one the

@@ -16,9 +16,12 @@
 //! The result is one [`TrialResult`] per trial ([`table`] writes them as Parquet) and a
 //! [`Summary`]: the policy's predicted fraction above 0.8 and mean score (over evaluable
 //! trials) beside the log's, with Wilson intervals, per object family too, each with the trials
-//! and decisions it rests on; the
-//! decisions by how they were made (agreed with the log, re-probed, not evaluable); the
-//! fallbacks. [`Requirement`] checks `--require` expressions against it.
+//! and decisions it rests on; the same figures estimated from the log alone by importance
+//! sampling and doubly robust ([`Estimate`], from the recording's behaviour policy); the
+//! calibration of the re-prober's world against the recordings ([`Calibration`]: the recorded
+//! contacts against its measurement model, the log's own choices re-probed); the decisions by
+//! how they were made (agreed with the log, re-probed, not evaluable); the fallbacks.
+//! [`Requirement`] checks `--require` expressions against it.
 //!
 //! ```no_run
 //! use learn::policy::{LearnedPolicy, PolicyFile};

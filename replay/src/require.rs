@@ -364,10 +364,10 @@ mod tests {
     fn summary() -> Value {
         serde_json::json!({
             "policy": {"frac_above_0.8": 0.9, "frac_above_0.8_ci": [0.85, 0.95],
-                       "ci_method": "bootstrap_percentile", "mean_score": 0.88,
+                       "ci_method": "wilson", "mean_score": 0.88,
                        "mean_score_ci": [0.8, 0.9], "trials": 60},
             "logged": {"frac_above_0.8": 0.5, "frac_above_0.8_ci": [0.4, 0.6],
-                       "ci_method": "bootstrap_percentile", "mean_score": null,
+                       "ci_method": "wilson", "mean_score": null,
                        "mean_score_ci": [null, null], "trials": 60},
             "decisions": {"agreed": 1.0, "reprobed": 0.0, "not_evaluable": 0.0},
             "trials": {"total": 60, "evaluable": 60},
@@ -434,10 +434,7 @@ mod tests {
         let c = check("frac_above_0.8>=0.85").unwrap();
         assert!(c.holds);
         assert_eq!(c.resolved, "policy.frac_above_0.8");
-        assert_eq!(
-            c.interval,
-            Some(((0.85, 0.95), "bootstrap_percentile".to_owned()))
-        );
+        assert_eq!(c.interval, Some(((0.85, 0.95), "wilson".to_owned())));
         assert!(!check("policy.frac_above_0.8 > 0.9").unwrap().holds);
         assert!(check("logged.frac_above_0.8 < 0.6").unwrap().holds);
         assert!(check("decisions.agreed==1").unwrap().holds);
@@ -469,7 +466,7 @@ mod tests {
             "FAILED",
             "policy.frac_above_0.8 = 0.9",
             "0.85–0.95",
-            "bootstrap_percentile",
+            "wilson",
         ] {
             assert!(line.contains(needle), "{line} lacks {needle}");
         }

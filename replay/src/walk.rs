@@ -35,6 +35,8 @@
 //!   id), the one `simulate` handed it, so a policy replayed against its own recordings draws what it
 //!   drew then. Without a world the seed is derived from the replay's seed and the trial id.
 
+use std::collections::BTreeMap;
+
 use grasp::contact::ContactSet;
 use grasp::log::{LoggedTrial, NoChoice, legal};
 use grasp::math::Real;
@@ -400,7 +402,9 @@ pub fn walk<P: ReplayPolicy>(
     trial: &RecordedTrial,
     cx: &RecordingContext,
 ) -> TrialResult {
-    let mut result = follow(template, trial, cx);
+    // The log's observations with the policy's ℓ: read once, for the walk and the terms.
+    let observations = trial.log.observations(cx.ell);
+    let mut result = follow(template, trial, &observations, cx);
     if !cx.off_policy {
         result.residuals = Err("not_asked".to_owned());
         result.off_policy = Err("not_asked".to_owned());
@@ -412,7 +416,14 @@ pub fn walk<P: ReplayPolicy>(
             .map_err(|e| format!("reprobe_{}", e.name())),
         Err(e) => Err(format!("reprobe_{}", e.name())),
     };
-    result.off_policy = off_policy(template, &trial.log, trial.score, cx, &result);
+    result.off_policy = off_policy(
+        template,
+        &trial.log,
+        &observations,
+        trial.score,
+        cx,
+        &result,
+    );
     result
 }
 
@@ -420,6 +431,7 @@ pub fn walk<P: ReplayPolicy>(
 fn follow<P: ReplayPolicy>(
     template: &P,
     trial: &RecordedTrial,
+    observations: &BTreeMap<u32, Observation>,
     cx: &RecordingContext,
 ) -> TrialResult {
     let log = &trial.log;
@@ -483,7 +495,6 @@ fn follow<P: ReplayPolicy>(
     }
 
     // Follow the log.
-    let observations = log.observations(cx.ell);
     let mut agreed = 1;
     for k in 0..MAX_PROBES {
         let Some(&observation) = observations.get(&k) else {
@@ -579,6 +590,7 @@ fn follow<P: ReplayPolicy>(
 fn off_policy<P: ReplayPolicy>(
     template: &P,
     log: &LoggedTrial,
+    observations: &BTreeMap<u32, Observation>,
     logged_score: Real,
     cx: &RecordingContext,
     walked: &TrialResult,
@@ -654,7 +666,6 @@ fn off_policy<P: ReplayPolicy>(
         return Err("log_outside_behaviour".to_owned());
     }
     let rho = policy.first_probability(drawn, logged_first) / b;
-    let observations = log.observations(cx.ell);
     // V̂ after probe 0 under the log's first controller, when the policy's first is the log's.
     let mut after_first: Option<(Action, (Real, Real))> = None;
     if rho != 1.0 {

@@ -15,9 +15,9 @@
 //! `at_probe + 1` on it drives the simulation; `end_trial` gets the outcome.
 //!
 //! The continuation's noise comes from its own stream, seeded by (seed, trial, at_probe,
-//! action, replicate), so a re-probe is deterministic; replicate 0 is the plain re-probe, and
-//! others are independent continuations of the same scene. An illegal `Terminate` (at a probe the log did not
-//! mark converged) is taken as `Keep`, as in a live trial ([`grasp::log::legal`]).
+//! action, replicate), so a re-probe is deterministic; replicate 0 is the plain re-probe, the
+//! others independent continuations of the same scene. An illegal `Terminate` (at a probe the
+//! log did not mark converged) is taken as `Keep`, as in a live trial ([`grasp::log::legal`]).
 
 use grasp::contact::Finger;
 use grasp::controller::Controller;
@@ -79,10 +79,15 @@ impl Reprober for Simulator {
         let (_, object) = self.recorded_object(trial)?;
         let hand = &self.settings().hand;
         let sigma = self.settings().noise.position_sigma;
-        let mut r = Residuals::default();
         if sigma.is_nan() || sigma <= 0.0 {
-            return Ok(r);
+            return Err(ReprobeError::BadWorld {
+                what: format!(
+                    "its position noise σ_p = {sigma}: contacts cannot be held against a \
+                     noiseless measurement model"
+                ),
+            });
         }
+        let mut r = Residuals::default();
         for contact in trial.contacts.values().flatten() {
             let p = contact.position;
             if !contact.in_contact || !p.iter().all(|v| v.is_finite()) {

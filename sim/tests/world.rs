@@ -344,6 +344,16 @@ mod reprobe {
         }
         let (_, _, _, beyond) = residuals(&Simulator::new(reach).unwrap(), 1.0);
         assert!(beyond > 0.01, "{beyond}");
+        // A noiseless world has no measurement model to hold contacts against: refused by name.
+        let mut noiseless = sim(17).settings().clone();
+        noiseless.noise.position_sigma = 0.0;
+        let log =
+            LoggedTrial::from_record(&judge.run_trial(specs(1, None)[0], &mut Explore::new()));
+        let refused = Simulator::new(noiseless)
+            .unwrap()
+            .residuals(&log)
+            .unwrap_err();
+        assert_eq!(refused.name(), "bad_world", "{refused}");
     }
 
     #[test]

@@ -8,7 +8,7 @@ use grasp::contact::ContactSet;
 use super::merge::{Candidate, merge_in_rounds};
 use super::{
     FitSettings, MODELS_FORMAT, MODELS_VERSION, MergeSettings, Model, ModelCounts, ModelSet,
-    ModelSettings, SegmentObservations, SufficientStats,
+    ModelSettings, SegmentObservations,
 };
 
 /// Fits a model to every segment with enough observations and merges the redundant ones.
@@ -37,19 +37,8 @@ pub fn build_with_progress(
         if k % 1024 == 0 {
             progress(crate::Progress::of("segments fitted", k as u64, total));
         }
-        let stats = SufficientStats::from_regression(&segment.observations, fit.regressor);
-        match stats.and_then(|s| fit.fit(&s).map(|theta| (s, theta))) {
-            Some((stats, theta)) => {
-                let mut labels = BTreeMap::new();
-                labels.insert(segment.label.clone().unwrap_or_default(), 1);
-                candidates.push(Candidate {
-                    controller: segment.controller,
-                    stats,
-                    theta,
-                    support: 1,
-                    labels,
-                });
-            }
+        match Candidate::of(segment, fit) {
+            Some(c) => candidates.push(c),
             None => skipped += 1,
         }
     }

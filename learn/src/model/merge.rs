@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
-use super::{FitSettings, MergeSettings, SufficientStats, Theta};
+use super::{FitSettings, MergeSettings, SegmentObservations, SufficientStats, Theta};
 use grasp::contact::ContactSet;
 
 /// The most candidates of one controller the exact merge takes at once (1024: half a million
@@ -95,6 +95,24 @@ pub(super) struct Candidate {
     pub(super) theta: Theta,
     pub(super) support: u32,
     pub(super) labels: BTreeMap<String, u32>,
+}
+
+impl Candidate {
+    /// The candidate of one segment: its fit, support 1, its label counted once; `None` when
+    /// the segment has too few observations to fit.
+    pub(super) fn of(segment: &SegmentObservations, fit: &FitSettings) -> Option<Candidate> {
+        let stats = SufficientStats::from_regression(&segment.observations, fit.regressor)?;
+        let theta = fit.fit(&stats)?;
+        let mut labels = BTreeMap::new();
+        labels.insert(segment.label.clone().unwrap_or_default(), 1);
+        Some(Candidate {
+            controller: segment.controller,
+            stats,
+            theta,
+            support: 1,
+            labels,
+        })
+    }
 }
 
 /// Λ of merging `a` and `b`, and the pooled fit.

@@ -544,20 +544,7 @@ fn many_candidates_merge_in_rounds_and_find_the_generators() {
     let fit = FitSettings::default();
     let strict = MergeSettings::default().with_lr_threshold(CHI2_3_1E5);
     let candidates = |of: &[SegmentObservations]| -> Vec<Candidate> {
-        of.iter()
-            .map(|s| {
-                let stats =
-                    SufficientStats::from_regression(&s.observations, fit.regressor).unwrap();
-                let theta = fit.fit(&stats).unwrap();
-                Candidate {
-                    controller: s.controller,
-                    stats,
-                    theta,
-                    support: 1,
-                    labels: BTreeMap::new(),
-                }
-            })
-            .collect()
+        of.iter().map(|s| Candidate::of(s, &fit).unwrap()).collect()
     };
     let exact = merge_candidates(candidates(&segments), &fit, &strict, &crate::silent);
     let set = crate::model::build(&segments, &fit, &strict);
