@@ -280,11 +280,20 @@ fn positive_real(s: &str) -> Result<f64, String> {
 /// The arguments of `graspbag fit`.
 #[derive(Debug, Args)]
 pub struct FitArgs {
-    /// Dataset directory written by `ingest`.
-    pub dataset: PathBuf,
+    /// Dataset directory written by `ingest` (not with --merge).
+    #[arg(required_unless_present = "merge", conflicts_with = "merge")]
+    pub dataset: Option<PathBuf>,
     /// Output models.json.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "part")]
+    pub out: Option<PathBuf>,
+    /// Instead of models, write what fitting read of the dataset (each segment's sufficient
+    /// statistics) to this file, for a later `fit --merge` (a shard).
+    #[arg(long, conflicts_with_all = ["out", "merge", "target_models"])]
+    pub part: Option<PathBuf>,
+    /// Fit from the files of `fit --part` of disjoint datasets: the models of one dataset of
+    /// all their sources, byte for byte.
+    #[arg(long, num_args = 1..)]
+    pub merge: Vec<PathBuf>,
     /// Merge down to this many models instead of by the likelihood-ratio test.
     #[arg(long)]
     pub target_models: Option<usize>,
@@ -299,14 +308,23 @@ pub struct FitArgs {
 /// The arguments of `graspbag learn`.
 #[derive(Debug, Args)]
 pub struct LearnArgs {
-    /// Dataset directory written by `ingest`.
-    pub dataset: PathBuf,
+    /// Dataset directory written by `ingest` (not with --merge).
+    #[arg(required_unless_present = "merge", conflicts_with = "merge")]
+    pub dataset: Option<PathBuf>,
     /// models.json written by `fit`.
     #[arg(long)]
     pub models: PathBuf,
     /// Output policy.json.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "part")]
+    pub out: Option<PathBuf>,
+    /// Instead of a policy, write what learning read of the dataset (its transitions, logged and
+    /// re-probed) to this file, for a later `learn --merge` (a shard).
+    #[arg(long, conflicts_with_all = ["out", "merge"])]
+    pub part: Option<PathBuf>,
+    /// Learn from the files of `learn --part` of disjoint datasets (read with these models): the
+    /// policy of one dataset of all their sources, byte for byte.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["no_reprobe", "max_reprobes"])]
+    pub merge: Vec<PathBuf>,
     /// Use the logged transitions only.
     #[arg(long)]
     pub no_reprobe: bool,

@@ -38,7 +38,12 @@
 //!   forces), which converges superlinearly and on grasp-like sets closes the bracket in two to
 //!   five solves, guarded by bisection of the bracket whenever a step stalls or converges only
 //!   linearly. This is the contract's bisection on second-order-cone feasibility, with far fewer
-//!   solves than halving [0, 1e3] down to 1e-6 (about thirty).
+//!   solves than halving [0, 1e3] down to 1e-6 (about thirty). The margin problem is posed on
+//!   the null space of the equilibrium equations (x = N c, so the variables are c and z and there
+//!   are no equality rows), and one clarabel solver serves every solve of a contact set, its
+//!   constraint matrix overwritten for each (θ, w); where clarabel stops short of its tolerances
+//!   on that form, the step is solved again in the full variables (λ, t, z) with the equilibrium
+//!   as equality rows. Both forms are the same problem; the tests hold one to the other.
 //!
 //! * Where the infimum is not attained it is approached as the ratio of the largest to the
 //!   smallest normal force grows without bound. With three contacts that can only happen one way:
@@ -523,6 +528,9 @@ struct Problem {
     /// Orthonormal rows spanning the equilibrium equations (torques about the centroid, scaled by
     /// the largest distance from it): redundant rows of collinear or coincident contacts removed.
     eq: DMatrix<Real>,
+    /// Orthonormal columns spanning the null space of the equilibrium equations (3k × d): every
+    /// force distribution in equilibrium is `null · c` for one c ∈ Rᵈ.
+    null: DMatrix<Real>,
     /// The full 6 × 3k wrench matrix (same scaling), for re-balancing.
     wrench: DMatrix<Real>,
     cap: Real,
@@ -557,20 +565,34 @@ impl Problem {
         if !wrench.iter().all(|x| x.is_finite()) {
             return Err(degenerate("not finite"));
         }
-        let svd = bounded_svd(wrench.clone(), false, true)
+        // Padded with zero rows to a square matrix, the SVD yields every right singular vector:
+        // those of the nonzero singular values span the equilibrium equations, the rest their
+        // null space, the force distributions in equilibrium.
+        let padded = wrench.clone().resize_vertically(6.max(3 * k), 0.0);
+        let svd = bounded_svd(padded, false, true)
             .ok_or_else(|| degenerate("the SVD did not converge"))?;
         let v_t = svd
             .v_t
             .ok_or_else(|| degenerate("no right singular vectors"))?;
         let s_max = svd.singular_values.max();
-        let keep: Vec<usize> = (0..svd.singular_values.len())
-            .filter(|&j| svd.singular_values[j] > 1e-10 * s_max)
-            .collect();
-        let mut eq = DMatrix::zeros(keep.len(), 3 * k);
-        for (row, &j) in keep.iter().enumerate() {
-            eq.set_row(row, &v_t.row(j));
-        }
-        Ok(Problem { k, eq, wrench, cap })
+        let (keep, free): (Vec<usize>, Vec<usize>) =
+            (0..svd.singular_values.len()).partition(|&j| svd.singular_values[j] > 1e-10 * s_max);
+        let rows = |picked: &[usize]| {
+            let mut m = DMatrix::zeros(picked.len(), 3 * k);
+            for (row, &j) in picked.iter().enumerate() {
+                m.set_row(row, &v_t.row(j));
+            }
+            m
+        };
+        let eq = rows(&keep);
+        let null = rows(&free).transpose();
+        Ok(Problem {
+            k,
+            eq,
+            null,
+            wrench,
+            cap,
+        })
     }
 
     /// Triplets of the equilibrium rows (zero cone, first).
@@ -595,8 +617,9 @@ impl Problem {
         }
     }
 
-    /// The margin problem at θ with weights w (see the module docs).
-    fn margin(&self, theta: Real, w: &[Real]) -> Result<Margin, Mu0Error> {
+    /// The margin problem at θ with weights w in the full variables (λ, t, z) with the
+    /// equilibrium as equality rows: the reference the tests hold [`MarginSolver`] to.
+    fn margin_full(&self, theta: Real, w: &[Real]) -> Result<Margin, Mu0Error> {
         let k = self.k;
         let n = 3 * k + 1;
         let z = 3 * k;
@@ -682,27 +705,7 @@ impl Problem {
             }
         })?;
         solver.solve();
-        let x = std::mem::take(&mut solver.solution.x);
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                Ok(Outcome::Solved { x, exact: true })
-            }
-            // Near the boundary the margin problem is degenerate; the last iterate is still a
-            // force distribution whose ratio can be checked.
-            SolverStatus::InsufficientProgress | SolverStatus::MaxIterations
-                if x.iter().all(|v| v.is_finite()) =>
-            {
-                Ok(Outcome::Solved { x, exact: false })
-            }
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                Ok(Outcome::Infeasible)
-            }
-            status => Err(Mu0Error::Solver {
-                contacts: self.k,
-                theta,
-                status,
-            }),
-        }
+        outcome(&mut solver, self.k, theta)
     }
 
     /// The solver's forces, corrected to exact equilibrium by the least change weighted by each
@@ -745,7 +748,10 @@ impl Problem {
         }
         let start = limit.min(MU_INFINITE);
         let ones = vec![1.0; k];
-        let (z, mut best) = match self.margin(start, &ones)? {
+        let Some(mut margin) = MarginSolver::new(self, start, &ones)? else {
+            return Ok(None);
+        };
+        let (z, mut best) = match margin.solve(start, &ones)? {
             Margin::NoEquilibrium => return Ok(None),
             Margin::Point { z, forces, .. } => (z, forces),
         };
@@ -778,7 +784,8 @@ impl Problem {
                 .iter()
                 .map(|l| (l / top).max(1.0 / self.cap))
                 .collect();
-            let (z, forces, exact) = match self.margin(theta, &w)? {
+            margin.update(theta, &w)?;
+            let (z, forces, exact) = match margin.solve(theta, &w)? {
                 Margin::NoEquilibrium => {
                     return Err(Mu0Error::Solver {
                         contacts: k,
@@ -811,6 +818,144 @@ impl Problem {
             }
         }
         Ok(Some(upper))
+    }
+}
+
+/// What clarabel's last solve found.
+fn outcome(
+    solver: &mut DefaultSolver<Real>,
+    contacts: usize,
+    theta: Real,
+) -> Result<Outcome, Mu0Error> {
+    let x = solver.solution.x.clone();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(Outcome::Solved { x, exact: true }),
+        // Near the boundary the margin problem is degenerate; the last iterate is still a
+        // force distribution whose ratio can be checked.
+        SolverStatus::InsufficientProgress | SolverStatus::MaxIterations
+            if x.iter().all(|v| v.is_finite()) =>
+        {
+            Ok(Outcome::Solved { x, exact: false })
+        }
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            Ok(Outcome::Infeasible)
+        }
+        status => Err(Mu0Error::Solver {
+            contacts,
+            theta,
+            status,
+        }),
+    }
+}
+
+/// The margin problem of the module docs over the force distributions in equilibrium,
+/// `x = null · c`: variables (c, z), no equality rows. One clarabel solver is set up per contact
+/// set and its data overwritten for each (θ, w), keeping its factorisation's structure.
+struct MarginSolver<'p> {
+    problem: &'p Problem,
+    solver: DefaultSolver<Real>,
+}
+
+impl<'p> MarginSolver<'p> {
+    /// The solver at θ with weights w; `None` when only the zero force distribution is in
+    /// equilibrium (no contact set of fewer than three contacts in general position reaches here).
+    fn new(problem: &'p Problem, theta: Real, w: &[Real]) -> Result<Option<Self>, Mu0Error> {
+        let (k, d) = (problem.k, problem.null.ncols());
+        if d == 0 {
+            return Ok(None);
+        }
+        let setup = |message: String| Mu0Error::SolverSetup {
+            contacts: k,
+            message,
+        };
+        // Rows: 2k bounds 1/Λ ≤ λᵢ ≤ 1 (the largest normal force at the cap, normalised to 1, as
+        // in the module docs), then per contact the cone (θλᵢ + wᵢz, tᵢ).
+        let m = 5 * k;
+        let mut b = Vec::with_capacity(m);
+        for _ in 0..k {
+            b.extend([-1.0 / problem.cap, 1.0]);
+        }
+        b.extend(std::iter::repeat_n(0.0, 3 * k));
+        let mut cones = vec![SupportedConeT::NonnegativeConeT(2 * k)];
+        cones.extend((0..k).map(|_| SupportedConeT::SecondOrderConeT(3)));
+        let mut q = vec![0.0; d + 1];
+        q[d] = 1.0;
+        let p = CscMatrix::zeros((d + 1, d + 1));
+        let a = Self::matrix(problem, theta, w);
+        let settings = DefaultSettings {
+            verbose: false,
+            presolve_enable: false,
+            // Refinement buys accuracy the termination test does not need here (it checks
+            // the residuals themselves): a fifth of the time (benches/mu0.rs).
+            iterative_refinement_enable: false,
+            ..DefaultSettings::default()
+        };
+        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
+            .map_err(|e| setup(e.to_string()))?;
+        Ok(Some(MarginSolver { problem, solver }))
+    }
+
+    /// The constraint matrix at (θ, w), column by column: its pattern does not depend on them.
+    fn matrix(problem: &Problem, theta: Real, w: &[Real]) -> CscMatrix<Real> {
+        let (k, d) = (problem.k, problem.null.ncols());
+        let m = 5 * k;
+        let mut colptr = Vec::with_capacity(d + 2);
+        let mut rowval = Vec::with_capacity(m * d + k);
+        let mut nzval = Vec::with_capacity(m * d + k);
+        colptr.push(0);
+        for j in 0..d {
+            let column = problem.null.column(j);
+            for i in 0..k {
+                rowval.extend([2 * i, 2 * i + 1]);
+                nzval.extend([-column[3 * i], column[3 * i]]);
+            }
+            for i in 0..k {
+                let row = 2 * k + 3 * i;
+                rowval.extend([row, row + 1, row + 2]);
+                nzval.extend([
+                    -theta * column[3 * i],
+                    -column[3 * i + 1],
+                    -column[3 * i + 2],
+                ]);
+            }
+            colptr.push(rowval.len());
+        }
+        for (i, wi) in w.iter().enumerate() {
+            rowval.push(2 * k + 3 * i);
+            nzval.push(-wi);
+        }
+        colptr.push(rowval.len());
+        CscMatrix::new(m, d + 1, colptr, rowval, nzval)
+    }
+
+    /// Overwrite θ and w.
+    fn update(&mut self, theta: Real, w: &[Real]) -> Result<(), Mu0Error> {
+        let a = Self::matrix(self.problem, theta, w);
+        self.solver.update_A(&a).map_err(|e| Mu0Error::SolverSetup {
+            contacts: self.problem.k,
+            message: e.to_string(),
+        })
+    }
+
+    /// Solve at the θ and w last set. Where clarabel stops short of its tolerances on the
+    /// reduced problem (near-degenerate sets: coplanar faces without noise), the full problem is
+    /// solved instead.
+    fn solve(&mut self, theta: Real, w: &[Real]) -> Result<Margin, Mu0Error> {
+        self.solver.solve();
+        let problem = self.problem;
+        match outcome(&mut self.solver, problem.k, theta)? {
+            Outcome::Infeasible => Ok(Margin::NoEquilibrium),
+            Outcome::Solved { exact: false, .. } => problem.margin_full(theta, w),
+            Outcome::Solved { x, exact } => {
+                let d = problem.null.ncols();
+                let forces = &problem.null * DVector::from_column_slice(&x[..d]);
+                Ok(Margin::Point {
+                    z: x[d],
+                    forces: problem.rebalance(forces.as_slice()),
+                    exact,
+                })
+            }
+        }
     }
 }
 

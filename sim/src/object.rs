@@ -127,24 +127,54 @@ impl Section {
     }
 
     /// The boundary point on the ray from `origin` (inside the section) along unit `dir`.
+    ///
+    /// In closed form: the section is the union of the discs at the inner polygon's vertices and
+    /// the rectangles that sweep its edges out by the radius, so the ray leaves it where it
+    /// leaves the last of them.
     pub fn ray_cast(&self, origin: Planar, dir: Planar) -> Planar {
-        let extent = self
-            .inner
-            .iter()
-            .map(|v| (v - origin).norm())
-            .fold(0.0, Real::max)
-            + self.radius
-            + 1e-3;
-        let (mut lo, mut hi) = (0.0, extent);
-        for _ in 0..64 {
-            let mid = 0.5 * (lo + hi);
-            if self.distance_inner(origin + dir * mid) <= self.radius {
-                lo = mid;
-            } else {
-                hi = mid;
+        let r = self.radius;
+        let n = self.inner.len();
+        let mut exit: Real = 0.0;
+        for v in &self.inner {
+            let m = origin - v;
+            let b = m.dot(&dir);
+            let disc = b * b - (m.norm_squared() - r * r);
+            if disc >= 0.0 {
+                exit = exit.max(-b + disc.sqrt());
             }
         }
-        origin + dir * lo
+        let edges = match n {
+            0 | 1 => 0,
+            2 => 1,
+            _ => n,
+        };
+        for i in 0..edges {
+            let a = self.inner[i];
+            let e = self.inner[(i + 1) % n] - a;
+            let length = e.norm();
+            if length < 1e-15 {
+                continue;
+            }
+            let along = e / length;
+            let across = Planar::new(along.y, -along.x);
+            let m = origin - a;
+            let mut span = (Real::NEG_INFINITY, Real::INFINITY);
+            for (axis, lo, hi) in [(along, 0.0, length), (across, -r, r)] {
+                let (p, v) = (m.dot(&axis), dir.dot(&axis));
+                if v.abs() < 1e-300 {
+                    if p < lo || p > hi {
+                        span = (1.0, 0.0);
+                    }
+                    continue;
+                }
+                let (t0, t1) = ((lo - p) / v, (hi - p) / v);
+                span = (span.0.max(t0.min(t1)), span.1.min(t0.max(t1)));
+            }
+            if span.0 <= span.1 {
+                exit = exit.max(span.1);
+            }
+        }
+        origin + dir * exit
     }
 
     /// The boundary point nearest to `q`.
@@ -467,6 +497,65 @@ mod tests {
                     assert!((pp - p).norm() < 1e-6 && (nn - n).norm() < 1e-6);
                     let (pp, _) = obj.project(&(p - n * 0.001), 0.0);
                     assert!((pp - p).norm() < 1e-6, "{family:?} {pp} {p}");
+                }
+            }
+        }
+    }
+
+    /// The ray cast by bisection on the distance to the inner polygon: the reference.
+    fn ray_cast_by_bisection(section: &Section, origin: Planar, dir: Planar) -> Planar {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if section.distance_inner(origin + dir * mid) <= section.radius {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        origin + dir * lo
+    }
+
+    #[test]
+    fn the_closed_form_ray_cast_is_the_bisection() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let dist = ObjectDistributions::default();
+        let mut sections: Vec<Section> = ObjectFamily::ALL
+            .iter()
+            .flat_map(|&family| {
+                (0..10)
+                    .map(|_| Object::sample(family, &dist, 0.003, 0.0, &mut rng).section)
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        // A segment (a degenerate polygon) and sharp corners.
+        sections.push(Section {
+            inner: vec![Planar::new(-0.02, 0.0), Planar::new(0.02, 0.0)],
+            radius: 0.01,
+        });
+        sections.push(Section {
+            inner: vec![
+                Planar::new(-0.03, -0.02),
+                Planar::new(0.03, -0.02),
+                Planar::new(0.0, 0.03),
+            ],
+            radius: 1e-6,
+        });
+        for section in &sections {
+            for k in 0..72 {
+                let phi = k as f64 * 5f64.to_radians() + 0.013;
+                let dir = Planar::new(phi.cos(), phi.sin());
+                for origin in [
+                    Planar::zeros(),
+                    Planar::new(0.004, -0.003),
+                    Planar::new(-0.002, 0.005),
+                ] {
+                    let exact = section.ray_cast(origin, dir);
+                    let reference = ray_cast_by_bisection(section, origin, dir);
+                    assert!(
+                        (exact - reference).norm() < 1e-12,
+                        "{section:?} from {origin} along {dir}: {exact} vs {reference}"
+                    );
                 }
             }
         }

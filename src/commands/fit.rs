@@ -2,14 +2,21 @@
 //! dynamics from a dataset's converged segments (docs/design.md §5), merged, written atomically.
 //!
 //! Prints the models before and after merging, per controller; `--json` prints the same as JSON.
+//!
+//! In shards (docs/design.md §5 Shards): `fit DATASET --part FILE` writes what fitting read of
+//! one dataset (each converged segment's sufficient statistics) instead of models, and
+//! `fit --merge FILE... --out models.json` fits the models of the parts of disjoint datasets,
+//! byte for byte those of one dataset of all their sources.
 
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use learn::model::{FitSettings, MergeSettings};
-use learn::offline::{ControllerModels, SegmentCounts, fit_dataset_with_progress};
+use learn::offline::{
+    ControllerModels, FitPart, SegmentCounts, fit_dataset_with_progress, fit_part, merge_fit_parts,
+};
 use serde::Serialize;
 
 use super::Outcome;
@@ -18,6 +25,7 @@ use crate::cli::FitArgs;
 /// `fit --json`.
 #[derive(Debug, Serialize)]
 struct FitSummary<'a> {
+    /// The dataset, or the first part merged.
     dataset: &'a Path,
     out: &'a Path,
     /// What the dataset held.
@@ -33,17 +41,58 @@ struct FitSummary<'a> {
 
 /// Runs the verb.
 pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
-    let (dataset, out) = (args.dataset.as_path(), args.out.as_path());
-    super::refuse_out_file(out, &[dataset])?;
     let fit = FitSettings::default().with_regressor(args.regressor.regressor());
+    if let (Some(dataset), Some(part)) = (&args.dataset, &args.part) {
+        super::refuse_out_file(part, &[dataset])?;
+        let read = fit_part(dataset, &fit)
+            .with_context(|| format!("reading the segments of {}", dataset.display()))?;
+        super::write_part(&read, part)?;
+        let mut stdout = std::io::stdout().lock();
+        writeln!(
+            stdout,
+            "{}: {} converged segments of {} sources; wrote {}",
+            dataset.display(),
+            read.counts.converged,
+            read.sources.len(),
+            part.display()
+        )?;
+        return Ok(Outcome::Success);
+    }
+    let out = args.out.as_deref().expect("clap: --out unless --part");
     let mut merge = MergeSettings::default();
     if let Some(n) = args.target_models {
         anyhow::ensure!(n > 0, "--target-models must be at least 1");
         merge = merge.with_target_models(n);
     }
     let bar = super::ProgressLine::new();
-    let report = fit_dataset_with_progress(dataset, &fit, &merge, &|p| bar.report(p))
-        .with_context(|| format!("fitting the models of {}", dataset.display()))?;
+    let (dataset, report) = match &args.dataset {
+        Some(dataset) => {
+            super::refuse_out_file(out, &[dataset])?;
+            let report = fit_dataset_with_progress(dataset, &fit, &merge, &|p| bar.report(p))
+                .with_context(|| format!("fitting the models of {}", dataset.display()))?;
+            (dataset.as_path(), report)
+        }
+        None => {
+            let inputs: Vec<&Path> = args.merge.iter().map(PathBuf::as_path).collect();
+            super::refuse_out_file(out, &inputs)?;
+            let mut parts = Vec::new();
+            for path in &args.merge {
+                let part: FitPart = super::read_part(path)?;
+                anyhow::ensure!(
+                    part.fit == fit,
+                    "{}: fitted with other settings (regressor {:?}) than asked (regressor \
+                     {:?}): pass the part's --regressor",
+                    path.display(),
+                    part.fit.regressor,
+                    fit.regressor
+                );
+                parts.push((path.clone(), part));
+            }
+            let report = merge_fit_parts(parts, &merge, &|p| bar.report(p))
+                .context("merging the parts of `fit --part`")?;
+            (inputs[0], report)
+        }
+    };
     drop(bar);
     learn::write_models(&report.models, out)?;
 

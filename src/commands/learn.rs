@@ -12,6 +12,11 @@
 //! that cannot be re-probed are counted by reason. The policy's first controller is "random";
 //! it states the controller settings the dataset was recorded with when its sources agree on
 //! them.
+//!
+//! In shards (docs/design.md §5 Shards): `learn DATASET --models M --part FILE` writes what
+//! learning read of one dataset (its logged and re-probed transitions) instead of a policy, and
+//! `learn --merge FILE... --models M --out policy.json` learns from the parts of disjoint
+//! datasets: byte for byte the policy of one dataset of all their sources.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -19,7 +24,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use learn::model::ModelSet;
 use learn::offline::{
-    LogCounts, ReprobeCounts, Reprobing, learn_dataset_with_progress, manifest_controller,
+    LearnPart, LogCounts, ReprobeCounts, Reprobing, learn_dataset_with_progress, learn_part,
+    manifest_controller, merge_learn_parts,
 };
 use learn::qlearn::{BatchSettings, LearnSettings};
 use serde::Serialize;
@@ -30,6 +36,7 @@ use crate::cli::LearnArgs;
 /// `learn --json`.
 #[derive(Debug, Serialize)]
 struct LearnSummary<'a> {
+    /// The dataset, or the first part merged.
     dataset: &'a Path,
     models: &'a Path,
     out: &'a Path,
@@ -58,50 +65,94 @@ struct Transitions {
 
 /// Runs the verb.
 pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
-    let (dataset, models, out) = (
-        args.dataset.as_path(),
-        args.models.as_path(),
-        args.out.as_path(),
-    );
-    let (max_reprobes, seed, json) = (args.max_reprobes_per_trial(), args.seed, args.json);
-    let inputs = super::with_dataset_sources(&[dataset, models]);
-    super::refuse_out_file(
-        out,
-        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
-    )?;
+    let models = args.models.as_path();
+    let (mut max_reprobes, seed, json) = (args.max_reprobes_per_trial(), args.seed, args.json);
     let model_set = ModelSet::read(models)?;
     let settings = LearnSettings::default();
-    let reprobers = match max_reprobes {
-        None => None,
-        Some(_) => Some(
-            replay::input::DatasetReprobers::open(dataset).with_context(|| {
-                format!(
-                    "re-probing reads the recordings of {} (or learn with --no-reprobe)",
-                    dataset.display()
-                )
-            })?,
-        ),
-    };
     let bar = super::ProgressLine::new();
-    let run = learn_dataset_with_progress(
-        dataset,
-        &model_set,
-        &settings,
-        &BatchSettings::default(),
-        seed,
-        reprobers
-            .as_ref()
-            .zip(max_reprobes)
-            .map(|(sessions, max_per_trial)| Reprobing {
-                sessions: sessions as &dyn learn::offline::SessionSource,
-                max_per_trial,
-            }),
-        &|p| bar.report(p),
-    )
-    .with_context(|| format!("learning from {}", dataset.display()))?;
+    let (dataset, run, controller) = match &args.dataset {
+        Some(dataset) => {
+            let out = args.out.as_deref().or(args.part.as_deref());
+            let inputs = super::with_dataset_sources(&[dataset, models]);
+            super::refuse_out_file(
+                out.expect("clap: --out or --part"),
+                &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+            )?;
+            let reprobers = match max_reprobes {
+                None => None,
+                Some(_) => Some(replay::input::DatasetReprobers::open(dataset).with_context(
+                    || {
+                        format!(
+                            "re-probing reads the recordings of {} (or learn with --no-reprobe)",
+                            dataset.display()
+                        )
+                    },
+                )?),
+            };
+            let reprobing =
+                reprobers
+                    .as_ref()
+                    .zip(max_reprobes)
+                    .map(|(sessions, max_per_trial)| Reprobing {
+                        sessions: sessions as &dyn learn::offline::SessionSource,
+                        max_per_trial,
+                    });
+            if let Some(part) = &args.part {
+                let read = learn_part(dataset, &model_set, &settings, reprobing, &|p| {
+                    bar.report(p)
+                })
+                .with_context(|| format!("learning from {}", dataset.display()))?;
+                drop(bar);
+                super::write_part(&read, part)?;
+                let mut stdout = std::io::stdout().lock();
+                writeln!(
+                    stdout,
+                    "{}: {} trials read, {} re-probes; wrote {}",
+                    dataset.display(),
+                    read.log.trials,
+                    read.reprobe.reprobes,
+                    part.display()
+                )?;
+                return Ok(Outcome::Success);
+            }
+            let run = learn_dataset_with_progress(
+                dataset,
+                &model_set,
+                &settings,
+                &BatchSettings::default(),
+                seed,
+                reprobing,
+                &|p| bar.report(p),
+            )
+            .with_context(|| format!("learning from {}", dataset.display()))?;
+            (dataset.as_path(), run, manifest_controller(dataset)?)
+        }
+        None => {
+            let out = args.out.as_deref().expect("clap: --out with --merge");
+            let mut inputs: Vec<&Path> = args.merge.iter().map(PathBuf::as_path).collect();
+            inputs.push(models);
+            super::refuse_out_file(out, &inputs)?;
+            let mut parts = Vec::new();
+            for path in &args.merge {
+                parts.push((path.clone(), super::read_part::<LearnPart>(path)?));
+            }
+            max_reprobes = parts[0].1.max_reprobes_per_trial;
+            let (run, controller) = merge_learn_parts(
+                parts,
+                &model_set,
+                &settings,
+                &BatchSettings::default(),
+                seed,
+                &|p| bar.report(p),
+            )
+            .context("merging the parts of `learn --part`")?;
+            (inputs[0], run, controller)
+        }
+    };
     drop(bar);
+    let out = args.out.as_deref().expect("clap: --out unless --part");
     let mut policy = run.policy.clone();
-    if let Some(controller) = manifest_controller(dataset)? {
+    if let Some(controller) = controller {
         policy = policy.with_controller(controller);
     }
     learn::write_policy(&policy, out)?;

@@ -1,5 +1,6 @@
 //! One handler per verb, `<verb>::run(&<Verb>Args)`; each is a thin call into a library crate.
 
+use anyhow::Context as _;
 use std::io;
 use std::path::{Path, PathBuf};
 
@@ -142,6 +143,23 @@ pub fn with_dataset_sources(inputs: &[&Path]) -> Vec<PathBuf> {
         }
     }
     all
+}
+
+/// Writes a part of a sharded stage (`fit --part`, `learn --part`), atomically: JSON in one zstd
+/// frame (docs/design.md §5 Shards).
+pub fn write_part<T: serde::Serialize>(part: &T, path: &Path) -> anyhow::Result<()> {
+    let mut encoder = zstd::Encoder::new(Vec::new(), 3)?;
+    serde_json::to_writer(&mut encoder, part)?;
+    let bytes = encoder.finish()?;
+    schemas::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Reads a part that [`write_part`] wrote; the error names the file and what is wrong.
+pub fn read_part<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    let not_a_part = || format!("{}: not a part written by --part", path.display());
+    let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let decoder = zstd::Decoder::new(file).with_context(not_a_part)?;
+    serde_json::from_reader(std::io::BufReader::new(decoder)).with_context(not_a_part)
 }
 
 /// [`refuse_out_over_inputs`] for an output file, which must also be one that

@@ -24,6 +24,7 @@ mod recordings;
 mod replay;
 mod runtime;
 mod scale;
+mod shards;
 mod study;
 mod support;
 mod trial_log;

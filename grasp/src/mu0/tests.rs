@@ -40,7 +40,7 @@ fn plain_bisection(contacts: &[ContactPoint]) -> Option<Real> {
     let normals = unit_normals(contacts).unwrap();
     let problem = Problem::new(contacts, &normals, LAMBDA_CAP).unwrap();
     let ones = vec![1.0; contacts.len()];
-    let feasible = |theta: Real| match problem.margin(theta, &ones).unwrap() {
+    let feasible = |theta: Real| match problem.margin_full(theta, &ones).unwrap() {
         Margin::NoEquilibrium => false,
         Margin::Point { z, .. } => z < -zero_margin(theta),
     };
@@ -677,4 +677,39 @@ fn finding_9_degenerate_input_is_an_error_quickly() {
         ]),
         Err(Mu0Error::NonFiniteNormal { index: 1, .. })
     ));
+}
+
+#[test]
+fn the_margin_on_the_null_space_is_the_margin_in_full_variables() {
+    let mut rng = Rng(77);
+    let mut compared = 0;
+    for case in 0..40 {
+        let contacts: Vec<_> = (0..3)
+            .map(|_| random_contact(&mut rng, case % 2 == 0, 0.07))
+            .collect();
+        let normals = unit_normals(&contacts).unwrap();
+        let problem = Problem::new(&contacts, &normals, LAMBDA_CAP).unwrap();
+        let w = [1.0, 0.5, 0.25];
+        let Some(mut reduced) = MarginSolver::new(&problem, 0.5, &w).unwrap() else {
+            continue;
+        };
+        for theta in [0.05, 0.5, 2.0] {
+            reduced.update(theta, &w).unwrap();
+            match (
+                reduced.solve(theta, &w).unwrap(),
+                problem.margin_full(theta, &w).unwrap(),
+            ) {
+                (Margin::NoEquilibrium, Margin::NoEquilibrium) => {}
+                (Margin::Point { z: a, .. }, Margin::Point { z: b, .. }) => {
+                    compared += 1;
+                    assert!(
+                        (a - b).abs() <= 1e-6 * (1.0 + theta),
+                        "case {case} at {theta}: z {a} on the null space, {b} in full"
+                    );
+                }
+                _ => panic!("case {case} at {theta}: the two forms disagree on feasibility"),
+            }
+        }
+    }
+    assert!(compared >= 60, "only {compared} comparisons");
 }

@@ -28,20 +28,70 @@ pub fn build_with_progress(
     merge: &MergeSettings,
     progress: crate::Report<'_>,
 ) -> ModelSet {
+    let fits = fit_segments(segments, fit, progress)
+        .into_iter()
+        .flatten()
+        .collect();
+    build_from_fits(fits, segments.len(), fit, merge, progress)
+}
+
+/// One segment's fit before merging: its controller, its trial's object label and the sufficient
+/// statistics of its (ε, ε̇) observations. What `graspbag fit --part` keeps of a segment for a
+/// merge; [`build_from_fits`] of a dataset's fits in order is [`build`] of its segments.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SegmentFit {
+    /// The segment's controller.
+    pub controller: ContactSet,
+    /// Its trial's object label.
+    pub label: Option<String>,
+    /// Its observations' sufficient statistics.
+    pub stats: super::SufficientStats,
+}
+
+/// The fit of each segment ([`fit_segment`]), in order, reporting "segments fitted" to
+/// `progress`.
+pub fn fit_segments(
+    segments: &[SegmentObservations],
+    fit: &FitSettings,
+    progress: crate::Report<'_>,
+) -> Vec<Option<SegmentFit>> {
     let total = Some(segments.len() as u64);
     progress(crate::Progress::of("segments fitted", 0, total));
-    // One model per segment.
-    let mut candidates: Vec<Candidate> = Vec::new();
-    let mut skipped = 0;
-    for (k, segment) in segments.iter().enumerate() {
-        if k % 1024 == 0 {
-            progress(crate::Progress::of("segments fitted", k as u64, total));
-        }
-        match Candidate::of(segment, fit) {
-            Some(c) => candidates.push(c),
-            None => skipped += 1,
-        }
+    segments
+        .iter()
+        .enumerate()
+        .map(|(k, segment)| {
+            if k % 1024 == 0 {
+                progress(crate::Progress::of("segments fitted", k as u64, total));
+            }
+            fit_segment(segment, fit)
+        })
+        .collect()
+}
+
+/// The fit of one segment; `None` when it has too few observations to fit.
+pub fn fit_segment(segment: &SegmentObservations, fit: &FitSettings) -> Option<SegmentFit> {
+    Candidate::of(segment, fit).map(|c| SegmentFit {
+        controller: c.controller,
+        label: segment.label.clone(),
+        stats: c.stats,
+    })
+}
+
+/// [`build`] from the fits of `segments` segments (those not among `fits` had too few
+/// observations), in the segments' order.
+pub fn build_from_fits(
+    fits: Vec<SegmentFit>,
+    segments: usize,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+    progress: crate::Report<'_>,
+) -> ModelSet {
+    let mut candidates: Vec<Candidate> = Vec::with_capacity(fits.len());
+    for f in fits {
+        candidates.extend(Candidate::from_fit(f, fit));
     }
+    let skipped = segments - candidates.len();
     let before = candidates.len();
 
     let mut l = BTreeMap::new();
@@ -90,7 +140,7 @@ pub fn build_with_progress(
             l,
         },
         counts: ModelCounts {
-            segments: segments.len(),
+            segments,
             skipped,
             before,
             after: models.len(),

@@ -102,12 +102,24 @@ impl Candidate {
     /// the segment has too few observations to fit.
     pub(super) fn of(segment: &SegmentObservations, fit: &FitSettings) -> Option<Candidate> {
         let stats = SufficientStats::from_regression(&segment.observations, fit.regressor)?;
-        let theta = fit.fit(&stats)?;
+        Candidate::from_fit(
+            super::build::SegmentFit {
+                controller: segment.controller,
+                label: segment.label.clone(),
+                stats,
+            },
+            fit,
+        )
+    }
+
+    /// The candidate of one segment's fit; `None` when its statistics cannot be fitted.
+    pub(super) fn from_fit(f: super::build::SegmentFit, fit: &FitSettings) -> Option<Candidate> {
+        let theta = fit.fit(&f.stats)?;
         let mut labels = BTreeMap::new();
-        labels.insert(segment.label.clone().unwrap_or_default(), 1);
+        labels.insert(f.label.unwrap_or_default(), 1);
         Some(Candidate {
-            controller: segment.controller,
-            stats,
+            controller: f.controller,
+            stats: f.stats,
             theta,
             support: 1,
             labels,

@@ -62,6 +62,8 @@ mod segments;
 #[cfg(test)]
 mod tests;
 
-pub use build::{build, build_with_progress};
+pub use build::{
+    SegmentFit, build, build_from_fits, build_with_progress, fit_segment, fit_segments,
+};
 pub use runtime::model::*;
 pub use segments::SegmentObservations;

@@ -26,6 +26,7 @@ pub const LEARN_BATCH: usize = 256;
 /// What one logged trial teaches: its logged transitions, its re-probed ones, what re-probing
 /// did, or why it could not be re-probed.
 struct TrialLearning {
+    session: String,
     logged: Vec<Transition>,
     reprobed: Vec<Transition>,
     counts: ReprobeCounts,
@@ -66,6 +67,7 @@ fn learn_from_trial(
     }
     let logged = transitions_from_steps(trial.steps, trial.score, estimator, Source::Log, 0);
     TrialLearning {
+        session: trial.session,
         logged,
         reprobed,
         counts,
@@ -127,8 +129,52 @@ pub fn learn_dataset_with_progress(
     reprobing: Option<Reprobing<'_>>,
     progress: crate::Report<'_>,
 ) -> Result<OfflineRun, OfflineError> {
-    use crate::Progress;
     let manifest = manifest(dir)?;
+    // Kept compactly; the logged ones first, then the re-probed ones, each in trial order.
+    let mut transitions = TransitionSet::new();
+    let mut reprobed = TransitionSet::new();
+    let (log, reprobe) = read_transitions(dir, models, settings, reprobing, progress, |t| {
+        t.logged.iter().for_each(|x| transitions.push(x));
+        t.reprobed.iter().for_each(|x| reprobed.push(x));
+    })?;
+    let sources: Vec<(&str, &str)> = manifest.source_ids().collect();
+    let read = Read {
+        log,
+        reprobe,
+        max_per_trial: reprobing.map(|r| r.max_per_trial),
+    };
+    learn_read(
+        dir,
+        models,
+        settings,
+        batch,
+        seed,
+        &sources,
+        read,
+        transitions,
+        reprobed,
+        progress,
+    )
+}
+
+/// What reading a dataset (or the parts of one) for learning counted.
+struct Read {
+    log: LogCounts,
+    reprobe: ReprobeCounts,
+    max_per_trial: Option<usize>,
+}
+
+/// Reads the trials of the dataset in `dir` in order, in batches, re-probing each where
+/// `reprobing` can, and hands each trial's learning to `sink` in trial order.
+fn read_transitions(
+    dir: &Path,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    reprobing: Option<Reprobing<'_>>,
+    progress: crate::Report<'_>,
+    mut sink: impl FnMut(TrialLearning),
+) -> Result<(LogCounts, ReprobeCounts), OfflineError> {
+    use crate::Progress;
     if models.models.is_empty() {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),
@@ -138,9 +184,6 @@ pub fn learn_dataset_with_progress(
     let mut done = 0u64;
     progress(Progress::of("trials learned from", 0, None));
     let estimator = Estimator::new(models, settings.estimator);
-    // Kept compactly; the logged ones first, then the re-probed ones, each in trial order.
-    let mut transitions = TransitionSet::new();
-    let mut reprobed = TransitionSet::new();
     let mut reprobe = ReprobeCounts::default();
     // Trials are read one at a time and learned from in batches, each batch's trials in
     // parallel; their transitions are kept in trial order, so the result does not depend on
@@ -176,12 +219,11 @@ pub fn learn_dataset_with_progress(
             })
             .collect();
         for t in learned {
-            t.logged.iter().for_each(|x| transitions.push(x));
-            t.reprobed.iter().for_each(|x| reprobed.push(x));
             reprobe.add(&t.counts);
             if let Some(reason) = t.refused {
                 *reprobe.not_reprobable.entry(reason.to_owned()).or_default() += 1;
             }
+            sink(t);
             done += 1;
         }
         progress(Progress::of("trials learned from", done, None));
@@ -195,6 +237,29 @@ pub fn learn_dataset_with_progress(
         Ok(())
     })?;
     learn_from(&mut pending)?;
+    Ok((log, reprobe))
+}
+
+/// Batch learning on what was read, and the policy file with its provenance: the one ending of
+/// [`learn_dataset`] and [`merge_learn_parts`].
+#[allow(clippy::too_many_arguments)]
+fn learn_read(
+    dir: &Path,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    batch: &BatchSettings,
+    seed: u64,
+    sources: &[(&str, &str)],
+    read: Read,
+    mut transitions: TransitionSet,
+    reprobed: TransitionSet,
+    progress: crate::Report<'_>,
+) -> Result<OfflineRun, OfflineError> {
+    let Read {
+        log,
+        reprobe,
+        max_per_trial,
+    } = read;
     if log.trials == 0 {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),
@@ -205,7 +270,11 @@ pub fn learn_dataset_with_progress(
             ),
         });
     }
-    progress(Progress::of("Q-table sweeps (batch learning)", 0, None));
+    progress(crate::Progress::of(
+        "Q-table sweeps (batch learning)",
+        0,
+        None,
+    ));
     let n_log = transitions.len();
     let n_reprobe = reprobed.len();
     transitions.append(reprobed);
@@ -216,14 +285,14 @@ pub fn learn_dataset_with_progress(
         ("transitions_log".to_owned(), n_log as u64),
         ("transitions_reprobe".to_owned(), n_reprobe as u64),
         ("states".to_owned(), states as u64),
-        ("sources".to_owned(), manifest.sources.len() as u64),
+        ("sources".to_owned(), sources.len() as u64),
     ]);
-    if let Some(r) = reprobing {
-        counts.insert("max_reprobes_per_trial".to_owned(), r.max_per_trial as u64);
+    if let Some(max_per_trial) = max_per_trial {
+        counts.insert("max_reprobes_per_trial".to_owned(), max_per_trial as u64);
     }
     let provenance = Provenance {
         method: "offline".into(),
-        dataset_sha256: Some(dataset_sha256(manifest.source_ids())),
+        dataset_sha256: Some(dataset_sha256(sources.iter().copied())),
         seeds: BTreeMap::from([("learn".to_owned(), seed)]),
         counts,
         models: Some(ModelsSource {
@@ -250,4 +319,184 @@ pub fn learn_dataset_with_progress(
         states,
         batch: report,
     })
+}
+
+/// `graspbag learn --part`'s file format name.
+pub const LEARN_PART_FORMAT: &str = "graspbag.learn-part";
+/// Its version.
+pub const LEARN_PART_VERSION: u32 = 1;
+
+/// What learning read of one dataset, kept for a merge ([`learn_part`], [`merge_learn_parts`]):
+/// each source's transitions, logged and re-probed, in trial order, and the counts. Parts of
+/// disjoint datasets merge into the policy learned from the dataset of all their sources, byte
+/// for byte (docs/design.md §5 Shards).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LearnPart {
+    /// [`LEARN_PART_FORMAT`].
+    pub format: String,
+    /// [`LEARN_PART_VERSION`].
+    pub version: u32,
+    /// The sha256 of the models learned with ([`models_sha256`]).
+    pub models_sha256: String,
+    /// The cap on re-probes per trial; `None`: logged transitions only.
+    pub max_reprobes_per_trial: Option<usize>,
+    /// The trials read.
+    pub log: LogCounts,
+    /// What re-probing did.
+    pub reprobe: ReprobeCounts,
+    /// Per source, in the dataset's order.
+    pub sources: Vec<SourceTransitions>,
+}
+
+/// One source's transitions in a [`LearnPart`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SourceTransitions {
+    /// The session.
+    pub session: String,
+    /// The recording's sha256.
+    pub sha256: String,
+    /// Its `graspbag` metadata record's `controller` (null when none).
+    pub controller: serde_json::Value,
+    /// Its logged transitions, in trial order.
+    pub logged: Vec<Transition>,
+    /// Its re-probed transitions, in trial order.
+    pub reprobed: Vec<Transition>,
+}
+
+/// What learning reads of the dataset in `dir`, for a later [`merge_learn_parts`] (arguments as
+/// [`learn_dataset`]'s). Memory holds the part's transitions.
+pub fn learn_part(
+    dir: &Path,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    reprobing: Option<Reprobing<'_>>,
+    progress: crate::Report<'_>,
+) -> Result<LearnPart, OfflineError> {
+    let manifest = manifest(dir)?;
+    let mut sources: Vec<SourceTransitions> = manifest
+        .sources
+        .iter()
+        .map(|s| SourceTransitions {
+            session: s.session.clone(),
+            sha256: s.sha256.clone(),
+            controller: super::manifest::source_controller(s).clone(),
+            logged: Vec::new(),
+            reprobed: Vec::new(),
+        })
+        .collect();
+    let index: HashMap<String, usize> = sources
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.session.clone(), i))
+        .collect();
+    let (log, reprobe) = read_transitions(dir, models, settings, reprobing, progress, |t| {
+        // The tables refer only to the manifest's sessions (References checks it).
+        let source = &mut sources[index[&t.session]];
+        source.logged.extend(t.logged);
+        source.reprobed.extend(t.reprobed);
+    })?;
+    Ok(LearnPart {
+        format: LEARN_PART_FORMAT.to_owned(),
+        version: LEARN_PART_VERSION,
+        models_sha256: models_sha256(models),
+        max_reprobes_per_trial: reprobing.map(|r| r.max_per_trial),
+        log,
+        reprobe,
+        sources,
+    })
+}
+
+/// Learns from parts ([`learn_part`]) of disjoint datasets as [`learn_dataset`] learns from the
+/// dataset of all their sources: the same policy, byte for byte. `names` name the parts in
+/// errors (their files); the parts must have been read with `models` and one re-probing cap,
+/// and no session may come twice. Returns the policy's run and the controller settings the
+/// sources agree on ([`manifest_controller`](super::manifest_controller)).
+#[allow(clippy::type_complexity)]
+pub fn merge_learn_parts(
+    parts: Vec<(std::path::PathBuf, LearnPart)>,
+    models: &ModelSet,
+    settings: &LearnSettings,
+    batch: &BatchSettings,
+    seed: u64,
+    progress: crate::Report<'_>,
+) -> Result<(OfflineRun, Option<grasp::controller::ControllerSettings>), OfflineError> {
+    let sha = models_sha256(models);
+    let Some(first) = parts.first() else {
+        return Err(OfflineError::Part {
+            path: std::path::PathBuf::new(),
+            what: "no part to merge".into(),
+        });
+    };
+    let cap = first.1.max_reprobes_per_trial;
+    let mut read = Read {
+        log: LogCounts::default(),
+        reprobe: ReprobeCounts::default(),
+        max_per_trial: cap,
+    };
+    let mut sources: Vec<SourceTransitions> = Vec::new();
+    let mut owner: HashMap<String, std::path::PathBuf> = HashMap::new();
+    for (path, part) in parts {
+        let bad = |what: String| OfflineError::Part {
+            path: path.clone(),
+            what,
+        };
+        if part.format != LEARN_PART_FORMAT || part.version != LEARN_PART_VERSION {
+            return Err(bad(format!(
+                "not a {LEARN_PART_FORMAT} of version {LEARN_PART_VERSION} (format {:?}, \
+                 version {})",
+                part.format, part.version
+            )));
+        }
+        if part.models_sha256 != sha {
+            return Err(bad(format!(
+                "read with other models (sha256 {}, these are {sha})",
+                part.models_sha256
+            )));
+        }
+        if part.max_reprobes_per_trial != cap {
+            return Err(bad(format!(
+                "read with a re-probing cap of {:?}, the first part with {cap:?}",
+                part.max_reprobes_per_trial
+            )));
+        }
+        for s in &part.sources {
+            if let Some(other) = owner.insert(s.session.clone(), path.clone()) {
+                return Err(bad(format!(
+                    "session {:?} is also in {}: parts must come from disjoint datasets",
+                    s.session,
+                    other.display()
+                )));
+            }
+        }
+        read.log.add(&part.log);
+        read.reprobe.add(&part.reprobe);
+        sources.extend(part.sources);
+    }
+    // The order of a dataset of all of them: by session (the manifest's order).
+    sources.sort_by(|a, b| a.session.cmp(&b.session));
+    let mut transitions = TransitionSet::new();
+    let mut reprobed = TransitionSet::new();
+    for s in &sources {
+        s.logged.iter().for_each(|x| transitions.push(x));
+        s.reprobed.iter().for_each(|x| reprobed.push(x));
+    }
+    let controller = super::manifest::agreed_controller(sources.iter().map(|s| &s.controller));
+    let ids: Vec<(&str, &str)> = sources
+        .iter()
+        .map(|s| (s.session.as_str(), s.sha256.as_str()))
+        .collect();
+    let dir = owner.values().next().cloned().unwrap_or_default();
+    let run = learn_read(
+        &dir,
+        models,
+        settings,
+        batch,
+        seed,
+        &ids,
+        read,
+        transitions,
+        reprobed,
+        progress,
+    )?;
+    Ok((run, controller))
 }

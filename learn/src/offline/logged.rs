@@ -32,7 +32,7 @@ pub struct LoggedSteps {
 }
 
 /// Counts of what [`for_each_logged_trial`] read.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct LogCounts {
     /// Trials handed on.
     pub trials: usize,
@@ -40,6 +40,15 @@ pub struct LogCounts {
     pub skipped: usize,
     /// Probes handed on.
     pub probes: usize,
+}
+
+impl LogCounts {
+    /// Adds another part's counts.
+    pub fn add(&mut self, other: &LogCounts) {
+        self.trials += other.trials;
+        self.skipped += other.skipped;
+        self.probes += other.probes;
+    }
 }
 
 /// A probe row of a trial, before its action is known: its observation when it is in a

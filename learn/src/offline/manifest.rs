@@ -23,13 +23,28 @@ pub fn manifest(dir: &Path) -> Result<Manifest, OfflineError> {
 pub fn manifest_controller(
     dir: &Path,
 ) -> Result<Option<grasp::controller::ControllerSettings>, OfflineError> {
+    Ok(agreed_controller(
+        manifest(dir)?.sources.iter().map(source_controller),
+    ))
+}
+
+/// A source's `graspbag` metadata record's `controller` (null when it has none).
+pub fn source_controller(source: &schemas::dataset::SourceEntry) -> &serde_json::Value {
+    static NULL: serde_json::Value = serde_json::Value::Null;
+    source
+        .metadata
+        .as_ref()
+        .and_then(|m| m.get("controller"))
+        .unwrap_or(&NULL)
+}
+
+/// The controller settings every source's record states ([`source_controller`], in manifest
+/// order), as [`manifest_controller`] decides them.
+pub fn agreed_controller<'a>(
+    records: impl IntoIterator<Item = &'a serde_json::Value>,
+) -> Option<grasp::controller::ControllerSettings> {
     let mut found = None;
-    for source in &manifest(dir)?.sources {
-        let c = source
-            .metadata
-            .as_ref()
-            .and_then(|m| m.get("controller"))
-            .unwrap_or(&serde_json::Value::Null);
+    for c in records {
         if c.is_null() {
             continue;
         }
@@ -39,13 +54,13 @@ pub fn manifest_controller(
             None => serde_json::from_value(c.clone()),
         };
         let Ok(c) = parsed else {
-            return Ok(None);
+            return None;
         };
         match found {
             None => found = Some(c),
             Some(f) if f == c => {}
-            Some(_) => return Ok(None),
+            Some(_) => return None,
         }
     }
-    Ok(found)
+    found
 }

@@ -68,16 +68,20 @@ mod trials;
 mod tests;
 
 pub use categorize::categorize_dataset;
-pub use learning::{OfflineRun, learn_dataset, learn_dataset_with_progress};
+pub use learning::{
+    LEARN_PART_FORMAT, LEARN_PART_VERSION, LearnPart, OfflineRun, SourceTransitions, learn_dataset,
+    learn_dataset_with_progress, learn_part, merge_learn_parts,
+};
 pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial};
-pub use manifest::{manifest, manifest_controller};
+pub use manifest::{agreed_controller, manifest, manifest_controller, source_controller};
 pub use reprobe::{
     DEFAULT_MAX_REPROBES_PER_TRIAL, ReprobeCounts, Reprobers, Reprobing, SessionReprober,
     SessionSource,
 };
 pub use segments::{
-    ControllerModels, DatasetSegments, FitReport, SegmentCounts, fit_dataset,
-    fit_dataset_with_progress, read_segments,
+    ControllerModels, DatasetSegments, FIT_PART_FORMAT, FIT_PART_VERSION, FitPart, FitReport,
+    SegmentCounts, SourceFits, fit_dataset, fit_dataset_with_progress, fit_part, merge_fit_parts,
+    read_segments,
 };
 
 /// What can go wrong reading a dataset; every variant names the file.
@@ -100,6 +104,14 @@ pub enum OfflineError {
     NoManifest {
         /// The directory.
         dir: PathBuf,
+    },
+    /// A part to merge (`learn --part`, `fit --part`) does not fit with the others.
+    #[error("{}: {what}", path.display())]
+    Part {
+        /// The part's file.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
     },
     /// Re-probing could not read a session's recording ([`SessionSource`]'s error, which names
     /// the file).

@@ -54,7 +54,7 @@ impl SessionSource for Reprobers {
 }
 
 /// What re-probing did.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct ReprobeCounts {
     /// Logged trials that could be re-probed.
     pub trials: usize,

@@ -15,7 +15,7 @@ use super::trials::References;
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
 
 /// Counts of what [`read_segments`] found.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct SegmentCounts {
     /// Rows of the trials table.
     pub trials: usize,
@@ -32,6 +32,8 @@ pub struct SegmentCounts {
 pub struct DatasetSegments {
     /// One per converged segment, in (session, trial_id, segment) order.
     pub segments: Vec<SegmentObservations>,
+    /// The sessions of `segments`, in order, with how many consecutive segments are theirs.
+    pub sessions: Vec<(String, usize)>,
     /// What was read.
     pub counts: SegmentCounts,
 }
@@ -41,9 +43,14 @@ pub struct DatasetSegments {
 pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
     let mut counts = SegmentCounts::default();
     let mut segments = Vec::new();
-    let refs = References::read(dir, |_, trial, entry| {
+    let mut sessions: Vec<(String, usize)> = Vec::new();
+    let refs = References::read(dir, |session, trial, entry| {
         if !entry.converged {
             return None;
+        }
+        match sessions.last_mut() {
+            Some((s, n)) if s == session => *n += 1,
+            _ => sessions.push((session.to_owned(), 1)),
         }
         counts.converged += 1;
         counts.labelled += usize::from(trial.label.is_some());
@@ -94,7 +101,11 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
         }
     }
     refs.finish()?;
-    Ok(DatasetSegments { segments, counts })
+    Ok(DatasetSegments {
+        segments,
+        sessions,
+        counts,
+    })
 }
 
 /// Models before and after merging, of one controller.
@@ -135,7 +146,22 @@ pub fn fit_dataset_with_progress(
 ) -> Result<FitReport, OfflineError> {
     progress(crate::Progress::of("reading the dataset", 0, None));
     let data = read_segments(dir)?;
-    let c = &data.counts;
+    let fits = crate::model::fit_segments(&data.segments, fit, progress);
+    let part = SourceFits::of(&data.sessions, fits);
+    fit_read(dir, data.counts, part, fit, merge, progress)
+}
+
+/// Checks what was read, builds the models and counts them: the one ending of
+/// [`fit_dataset`] and [`merge_fit_parts`].
+fn fit_read(
+    dir: &Path,
+    counts: SegmentCounts,
+    sources: Vec<SourceFits>,
+    fit: &FitSettings,
+    merge: &MergeSettings,
+    progress: crate::Report<'_>,
+) -> Result<FitReport, OfflineError> {
+    let c = &counts;
     if c.converged == 0 {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),
@@ -145,7 +171,9 @@ pub fn fit_dataset_with_progress(
             ),
         });
     }
-    let models = crate::model::build_with_progress(&data.segments, fit, merge, progress);
+    let segments = sources.iter().map(|s| s.segments).sum();
+    let fits = sources.into_iter().flat_map(|s| s.fits).collect();
+    let models = crate::model::build_from_fits(fits, segments, fit, merge, progress);
     if models.models.is_empty() {
         return Err(OfflineError::Empty {
             dir: dir.to_owned(),
@@ -166,7 +194,124 @@ pub fn fit_dataset_with_progress(
         .collect();
     Ok(FitReport {
         models,
-        counts: data.counts,
+        counts,
         per_controller,
     })
+}
+
+/// `graspbag fit --part`'s file format name.
+pub const FIT_PART_FORMAT: &str = "graspbag.fit-part";
+/// Its version.
+pub const FIT_PART_VERSION: u32 = 1;
+
+/// What fitting read of one dataset, kept for a merge ([`fit_part`], [`merge_fit_parts`]): each
+/// source's segment fits (sufficient statistics) in order, and the counts. Parts of disjoint
+/// datasets merge into the models fitted from the dataset of all their sources, byte for byte
+/// (docs/design.md §5 Shards).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct FitPart {
+    /// [`FIT_PART_FORMAT`].
+    pub format: String,
+    /// [`FIT_PART_VERSION`].
+    pub version: u32,
+    /// The fit settings the segments were fitted with.
+    pub fit: FitSettings,
+    /// What the dataset held.
+    pub counts: SegmentCounts,
+    /// Per source with converged segments, in the dataset's order.
+    pub sources: Vec<SourceFits>,
+}
+
+/// One source's segments in a [`FitPart`].
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct SourceFits {
+    /// The session.
+    pub session: String,
+    /// Its converged segments.
+    pub segments: usize,
+    /// The fits of those with enough observations, in order.
+    pub fits: Vec<crate::model::SegmentFit>,
+}
+
+impl SourceFits {
+    /// The fits of consecutive segments (`None`: too few observations) cut by session.
+    fn of(sessions: &[(String, usize)], fits: Vec<Option<crate::model::SegmentFit>>) -> Vec<Self> {
+        let mut fits = fits.into_iter();
+        sessions
+            .iter()
+            .map(|(session, n)| SourceFits {
+                session: session.clone(),
+                segments: *n,
+                fits: fits.by_ref().take(*n).flatten().collect(),
+            })
+            .collect()
+    }
+}
+
+/// What fitting reads of the dataset in `dir`, for a later [`merge_fit_parts`].
+pub fn fit_part(dir: &Path, fit: &FitSettings) -> Result<FitPart, OfflineError> {
+    let data = read_segments(dir)?;
+    let fits = crate::model::fit_segments(&data.segments, fit, &crate::silent);
+    Ok(FitPart {
+        format: FIT_PART_FORMAT.to_owned(),
+        version: FIT_PART_VERSION,
+        fit: *fit,
+        counts: data.counts,
+        sources: SourceFits::of(&data.sessions, fits),
+    })
+}
+
+/// Fits the models of parts ([`fit_part`]) of disjoint datasets as [`fit_dataset`] fits the
+/// dataset of all their sources: the same models, byte for byte. Each part comes with its file,
+/// named in errors; they must share `fit`, and no session may come twice.
+pub fn merge_fit_parts(
+    parts: Vec<(std::path::PathBuf, FitPart)>,
+    merge: &MergeSettings,
+    progress: crate::Report<'_>,
+) -> Result<FitReport, OfflineError> {
+    let Some((first_dir, first)) = parts.first() else {
+        return Err(OfflineError::Part {
+            path: std::path::PathBuf::new(),
+            what: "no part to merge".into(),
+        });
+    };
+    let (dir, fit) = (first_dir.clone(), first.fit);
+    let mut counts = SegmentCounts::default();
+    let mut sources: Vec<SourceFits> = Vec::new();
+    let mut owner: HashMap<String, std::path::PathBuf> = HashMap::new();
+    for (path, part) in parts {
+        let bad = |what: String| OfflineError::Part {
+            path: path.clone(),
+            what,
+        };
+        if part.format != FIT_PART_FORMAT || part.version != FIT_PART_VERSION {
+            return Err(bad(format!(
+                "not a {FIT_PART_FORMAT} of version {FIT_PART_VERSION} (format {:?}, version {})",
+                part.format, part.version
+            )));
+        }
+        if part.fit != fit {
+            return Err(bad(format!(
+                "fitted with other settings than {}",
+                dir.display()
+            )));
+        }
+        for s in &part.sources {
+            if let Some(other) = owner.insert(s.session.clone(), path.clone()) {
+                return Err(bad(format!(
+                    "session {:?} is also in {}: parts must come from disjoint datasets",
+                    s.session,
+                    other.display()
+                )));
+            }
+        }
+        counts.trials += part.counts.trials;
+        counts.segments += part.counts.segments;
+        counts.converged += part.counts.converged;
+        counts.labelled += part.counts.labelled;
+        sources.extend(part.sources);
+    }
+    // The order of a dataset of all of them: by session (the manifest's order).
+    sources.sort_by(|a, b| a.session.cmp(&b.session));
+    fit_read(&dir, counts, sources, &fit, merge, progress)
 }
