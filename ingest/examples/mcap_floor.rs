@@ -38,10 +38,13 @@ fn main() {
         .par_iter()
         .map(|file| {
             let data = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-            let n = mcap::MessageStream::new(&data)
+            let mut n = 0u64;
+            for m in mcap::MessageStream::new(&data)
                 .unwrap_or_else(|e| panic!("{}: {e}", file.display()))
-                .map(|m| m.unwrap_or_else(|e| panic!("{}: {e}", file.display())))
-                .count() as u64;
+            {
+                m.unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+                n += 1;
+            }
             (data.len() as u64, n)
         })
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
