@@ -1,5 +1,6 @@
-//! Issue 14: memory bounds as tests. 6,000 explore trials in 60 recordings are ingested and
-//! fitted under an address-space limit of 256 MB (`ulimit -v`, one malloc arena per thread pair).
+//! Issue 14: memory bounds as tests. 6,000 explore trials in 60 recordings are ingested, fitted
+//! and learned from (with re-probing) under an address-space limit of 256 MB (`ulimit -v`, one
+//! malloc arena per thread pair).
 //! Before the merge ran in rounds, `fit` held every pair of a controller's 1,500 candidates and
 //! aborted under 384 MB on this dataset (669 MB resident without a limit).
 
@@ -34,7 +35,7 @@ fn succeeds(out: &Output, what: &str) {
 }
 
 #[test]
-fn ingest_and_fit_stay_under_256_mb_at_6000_trials() {
+fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
     simulate(
@@ -74,4 +75,22 @@ fn ingest_and_fit_stay_under_256_mb_at_6000_trials() {
         "{}",
         m["counts"]
     );
+    // Learning with re-probing too: before transitions were kept as a `TransitionSet` it held
+    // 247 MB resident at 4,000 trials of these recordings.
+    let policy = dir.path().join("policy.json");
+    succeeds(
+        &limited(&[
+            "learn",
+            path(&dataset),
+            "--models",
+            path(&models),
+            "--out",
+            path(&policy),
+            "--max-reprobes",
+            "4",
+        ]),
+        "learn",
+    );
+    let p = crate::support::read_json(&policy);
+    assert_eq!(p["provenance"]["counts"]["trials"].as_u64(), Some(6000));
 }

@@ -389,12 +389,30 @@ pub fn learn_part(
         .enumerate()
         .map(|(i, s)| (s.session.clone(), i))
         .collect();
-    let (log, reprobe) = read_transitions(dir, models, settings, reprobing, progress, |t| {
-        // The tables refer only to the manifest's sessions (References checks it).
-        let source = &mut sources[index[&t.session]];
-        source.logged.extend(t.logged);
-        source.reprobed.extend(t.reprobed);
-    })?;
+    let mut unlisted = None;
+    let (log, reprobe) =
+        read_transitions(
+            dir,
+            models,
+            settings,
+            reprobing,
+            progress,
+            |t| match index.get(&t.session) {
+                Some(&i) => {
+                    sources[i].logged.extend(t.logged);
+                    sources[i].reprobed.extend(t.reprobed);
+                }
+                None => {
+                    unlisted.get_or_insert(t.session);
+                }
+            },
+        )?;
+    if let Some(session) = unlisted {
+        return Err(OfflineError::Part {
+            path: dir.to_owned(),
+            what: format!("the tables hold session {session:?}, which the manifest does not list"),
+        });
+    }
     Ok(LearnPart {
         format: LEARN_PART_FORMAT.to_owned(),
         version: LEARN_PART_VERSION,

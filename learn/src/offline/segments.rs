@@ -147,7 +147,7 @@ pub fn fit_dataset_with_progress(
     progress(crate::Progress::of("reading the dataset", 0, None));
     let data = read_segments(dir)?;
     let fits = crate::model::fit_segments(&data.segments, fit, progress);
-    let part = SourceFits::of(&data.sessions, fits);
+    let part = SourceFits::of(dir, &data.sessions, fits)?;
     fit_read(dir, data.counts, part, fit, merge, progress)
 }
 
@@ -218,7 +218,7 @@ pub struct FitPart {
     pub fit: FitSettings,
     /// What the dataset held.
     pub counts: SegmentCounts,
-    /// Per source with converged segments, in the dataset's order.
+    /// Per source, in the dataset's order.
     pub sources: Vec<SourceFits>,
 }
 
@@ -234,17 +234,42 @@ pub struct SourceFits {
 }
 
 impl SourceFits {
-    /// The fits of consecutive segments (`None`: too few observations) cut by session.
-    fn of(sessions: &[(String, usize)], fits: Vec<Option<crate::model::SegmentFit>>) -> Vec<Self> {
+    /// The fits of consecutive segments (`None`: too few observations), cut by `sessions` (each
+    /// with its count of segments, in order), for every session of the dataset in `dir` (those
+    /// without a converged segment too, so that a merge knows every session a part holds).
+    fn of(
+        dir: &Path,
+        sessions: &[(String, usize)],
+        fits: Vec<Option<crate::model::SegmentFit>>,
+    ) -> Result<Vec<Self>, OfflineError> {
         let mut fits = fits.into_iter();
-        sessions
+        let mut out: Vec<SourceFits> = super::manifest(dir)?
+            .sources
             .iter()
-            .map(|(session, n)| SourceFits {
-                session: session.clone(),
-                segments: *n,
-                fits: fits.by_ref().take(*n).flatten().collect(),
+            .map(|s| SourceFits {
+                session: s.session.clone(),
+                segments: 0,
+                fits: Vec::new(),
             })
-            .collect()
+            .collect();
+        let index: HashMap<String, usize> = out
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.session.clone(), i))
+            .collect();
+        for (session, n) in sessions {
+            let Some(&i) = index.get(session) else {
+                return Err(OfflineError::Part {
+                    path: dir.to_owned(),
+                    what: format!(
+                        "the tables hold session {session:?}, which the manifest does not list"
+                    ),
+                });
+            };
+            out[i].segments += n;
+            out[i].fits.extend(fits.by_ref().take(*n).flatten());
+        }
+        Ok(out)
     }
 }
 
@@ -257,7 +282,7 @@ pub fn fit_part(dir: &Path, fit: &FitSettings) -> Result<FitPart, OfflineError> 
         version: FIT_PART_VERSION,
         fit: *fit,
         counts: data.counts,
-        sources: SourceFits::of(&data.sessions, fits),
+        sources: SourceFits::of(dir, &data.sessions, fits)?,
     })
 }
 
