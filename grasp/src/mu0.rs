@@ -705,7 +705,7 @@ impl Problem {
             }
         })?;
         solver.solve();
-        outcome(&mut solver, self.k, theta)
+        outcome(&solver, self.k, theta)
     }
 
     /// The solver's forces, corrected to exact equilibrium by the least change weighted by each
@@ -823,7 +823,7 @@ impl Problem {
 
 /// What clarabel's last solve found.
 fn outcome(
-    solver: &mut DefaultSolver<Real>,
+    solver: &DefaultSolver<Real>,
     contacts: usize,
     theta: Real,
 ) -> Result<Outcome, Mu0Error> {
@@ -943,7 +943,7 @@ impl<'p> MarginSolver<'p> {
     fn solve(&mut self, theta: Real, w: &[Real]) -> Result<Margin, Mu0Error> {
         self.solver.solve();
         let problem = self.problem;
-        match outcome(&mut self.solver, problem.k, theta)? {
+        match outcome(&self.solver, problem.k, theta)? {
             Outcome::Infeasible => Ok(Margin::NoEquilibrium),
             Outcome::Solved { exact: false, .. } => problem.margin_full(theta, w),
             Outcome::Solved { x, exact } => {

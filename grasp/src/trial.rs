@@ -323,7 +323,7 @@ pub fn label_for_people(label: &str) -> &str {
 }
 
 /// Why a trial cannot be continued in simulation.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReprobeError {
     /// The recording does not say what the object was.
     #[error("trial {trial_id}: the object is unknown, so it cannot be re-probed")]
@@ -367,6 +367,31 @@ pub enum ReprobeError {
         /// The probe asked for.
         probe_index: u32,
     },
+    /// The recorded object is a mesh, which the planar world cannot represent.
+    #[error(
+        "trial {trial_id}: the object is a mesh ({mesh_uri:?}), which the planar world cannot \
+         simulate"
+    )]
+    MeshObject {
+        /// The trial id.
+        trial_id: u32,
+        /// The recorded mesh URI.
+        mesh_uri: String,
+    },
+    /// The recorded object stands tilted: the planar world's objects stand upright, and
+    /// simulating a tilted one as upright would be wrong.
+    #[error(
+        "trial {trial_id}: the object is tilted {tilt_degrees:.1}° from upright (the planar world \
+         simulates at most {limit_degrees}°)"
+    )]
+    TiltedObject {
+        /// The trial id.
+        trial_id: u32,
+        /// The angle between the object's z axis and the hand's vertical.
+        tilt_degrees: Real,
+        /// The most the world simulates as upright.
+        limit_degrees: Real,
+    },
     /// The recorded object is not one the re-prober can rebuild (an unknown label, or
     /// dimensions that do not fit it).
     #[error("trial {trial_id}: cannot rebuild the object {label:?} from its description")]
@@ -389,6 +414,8 @@ impl ReprobeError {
             ReprobeError::NoSuchProbe { .. } => "no_such_probe",
             ReprobeError::NoController { .. } => "no_controller",
             ReprobeError::BadObject { .. } => "bad_object",
+            ReprobeError::MeshObject { .. } => "mesh_object",
+            ReprobeError::TiltedObject { .. } => "tilted_object",
         }
     }
 }

@@ -186,7 +186,7 @@ impl std::fmt::Display for Choice {
 }
 
 /// Why a trial, or the rest of it, could not be evaluated.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum NotEvaluable {
     /// No controller is ACTIVATED at probe 0: there is no first controller to compare with.
     NoFirstController,

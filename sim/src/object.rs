@@ -22,6 +22,19 @@ use grasp::trial::{ObjectFamily, ObjectInfo};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+/// The most an object may be tilted from upright (radians) and still be simulated as upright:
+/// 1°, where the section of a cylinder stretches by 0.015% and its axis, 5 cm above or below the
+/// working plane, moves by 0.9 mm, within a recording's position noise. A re-probe of a recording
+/// whose object is tilted more is refused by name (docs/decisions.md §5a).
+pub const MAX_TILT: Real = std::f64::consts::PI / 180.0;
+
+/// The angle (radians) between the z axis of an object posed `pose` and the hand's vertical:
+/// NaN for a non-finite pose.
+pub fn tilt(pose: &Pose) -> Real {
+    let z = pose.rotation * Vector::z();
+    z.z.clamp(-1.0, 1.0).acos()
+}
+
 /// A 2-D vector in the horizontal plane.
 pub type Planar = nalgebra::Vector2<Real>;
 

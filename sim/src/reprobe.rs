@@ -57,6 +57,20 @@ impl Simulator {
             Some(info) if !info.label.is_empty() => info,
             _ => return Err(ReprobeError::UnknownObject { trial_id }),
         };
+        if info.label == "mesh" {
+            return Err(ReprobeError::MeshObject {
+                trial_id,
+                mesh_uri: info.mesh_uri.clone(),
+            });
+        }
+        let tilt = crate::object::tilt(&info.pose);
+        if tilt.is_nan() || tilt > crate::object::MAX_TILT {
+            return Err(ReprobeError::TiltedObject {
+                trial_id,
+                tilt_degrees: tilt.to_degrees(),
+                limit_degrees: crate::object::MAX_TILT.to_degrees(),
+            });
+        }
         let object = Object::from_info(info, self.settings().simulator.corner_rounding).ok_or(
             ReprobeError::BadObject {
                 trial_id,

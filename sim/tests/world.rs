@@ -445,7 +445,30 @@ mod reprobe {
             sim.reprobe(&no_activation, 0, Action::Keep, &mut Native::new()),
             Err(ReprobeError::NoController { .. })
         ));
+        // Tilted 30° about x (issue 12: it was simulated as upright, silently): refused by name;
+        // half a degree is within the world's tolerance.
+        let upright = log.object.clone();
+        for (degrees, refused) in [(30.0f64, true), (0.5, false)] {
+            let object = log.object.as_mut().unwrap();
+            object.pose = upright.as_ref().unwrap().pose
+                * grasp::math::Pose::rotation(grasp::math::Vector::x() * degrees.to_radians());
+            let r = sim.reprobe(&log, 0, Action::Keep, &mut Native::new());
+            assert_eq!(
+                matches!(r, Err(ReprobeError::TiltedObject { .. })),
+                refused,
+                "{degrees}°: {:?}",
+                r.err()
+            );
+            assert_eq!(
+                sim.residuals(&log).err().map(|e| e.name()),
+                refused.then_some("tilted_object")
+            );
+        }
+        log.object = upright;
         log.object.as_mut().unwrap().label = "mesh".into();
+        let r = sim.reprobe(&log, 0, Action::Keep, &mut Native::new());
+        assert_eq!(r.err().map(|e| e.name()), Some("mesh_object"));
+        log.object.as_mut().unwrap().label = "sphere".into();
         assert!(matches!(
             sim.reprobe(&log, 0, Action::Keep, &mut Native::new()),
             Err(ReprobeError::BadObject { .. })
