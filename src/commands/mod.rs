@@ -154,12 +154,30 @@ pub fn write_part<T: serde::Serialize>(part: &T, path: &Path) -> anyhow::Result<
     schemas::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
+/// A part decompresses to at most this many times its size (ours compress about 17-fold), so
+/// that a hostile one cannot make a merge allocate without bound.
+pub const PART_MAX_EXPANSION: u64 = 256;
+
 /// Reads a part that [`write_part`] wrote; the error names the file and what is wrong.
 pub fn read_part<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    use std::io::Read as _;
     let not_a_part = || format!("{}: not a part written by --part", path.display());
     let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let limit = size
+        .saturating_mul(PART_MAX_EXPANSION)
+        .saturating_add(1 << 20);
     let decoder = zstd::Decoder::new(file).with_context(not_a_part)?;
-    serde_json::from_reader(std::io::BufReader::new(decoder)).with_context(not_a_part)
+    let mut text = std::io::BufReader::new(decoder).take(limit.saturating_add(1));
+    let part = serde_json::from_reader(&mut text);
+    if text.limit() == 0 {
+        anyhow::bail!(
+            "{}: not a part written by --part: it decompresses to more than {PART_MAX_EXPANSION} \
+             times its size",
+            path.display()
+        );
+    }
+    part.with_context(not_a_part)
 }
 
 /// [`refuse_out_over_inputs`] for an output file, which must also be one that

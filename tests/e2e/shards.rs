@@ -175,6 +175,13 @@ fn parts_that_do_not_fit_together_are_refused_by_name() {
         &["fit", "--merge", path(&d("cut.fit")), "--out", path(&out)],
         &["cut.fit", "not a part"],
     );
+    // A zstd bomb: 64 MB of spaces in a few kilobytes.
+    let bomb = zstd::encode_all(&vec![b' '; 64 << 20][..], 19).unwrap();
+    std::fs::write(d("bomb.fit"), &bomb).unwrap();
+    refused(
+        &["fit", "--merge", path(&d("bomb.fit")), "--out", path(&out)],
+        &["bomb.fit", "more than 256 times its size"],
+    );
     assert!(!out.exists(), "a refused merge wrote its output");
 
     // Learn parts read with other models, or another re-probing cap.
