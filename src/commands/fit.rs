@@ -77,18 +77,9 @@ pub fn run(args: &FitArgs) -> anyhow::Result<Outcome> {
             super::refuse_out_file(out, &inputs)?;
             let mut parts = Vec::new();
             for path in &args.merge {
-                let part: FitPart = super::read_part(path)?;
-                anyhow::ensure!(
-                    part.fit == fit,
-                    "{}: fitted with other settings (regressor {:?}) than asked (regressor \
-                     {:?}): pass the part's --regressor",
-                    path.display(),
-                    part.fit.regressor,
-                    fit.regressor
-                );
-                parts.push((path.clone(), part));
+                parts.push((path.clone(), super::read_part::<FitPart>(path)?));
             }
-            let report = merge_fit_parts(parts, &merge, &|p| bar.report(p))
+            let report = merge_fit_parts(parts, &fit, &merge, &|p| bar.report(p))
                 .context("merging the parts of `fit --part`")?;
             (inputs[0], report)
         }

@@ -69,17 +69,20 @@ pub fn fit_segments(
         .collect()
 }
 
-/// The fit of one segment; `None` when it has too few observations to fit.
+/// The statistics of one segment; `None` when it has too few observations to regress on
+/// (a segment whose statistics [`build_from_fits`] cannot fit is skipped there).
 pub fn fit_segment(segment: &SegmentObservations, fit: &FitSettings) -> Option<SegmentFit> {
-    Candidate::of(segment, fit).map(|c| SegmentFit {
-        controller: c.controller,
+    let stats = super::SufficientStats::from_regression(&segment.observations, fit.regressor)?;
+    Some(SegmentFit {
+        controller: segment.controller,
         label: segment.label.clone(),
-        stats: c.stats,
+        stats,
     })
 }
 
 /// [`build`] from the fits of `segments` segments (those not among `fits` had too few
-/// observations), in the segments' order.
+/// observations, and those whose statistics cannot be fitted are skipped too), in the
+/// segments' order.
 pub fn build_from_fits(
     fits: Vec<SegmentFit>,
     segments: usize,

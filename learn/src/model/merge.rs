@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
-use super::{FitSettings, MergeSettings, SegmentObservations, SufficientStats, Theta};
+use super::{FitSettings, MergeSettings, SufficientStats, Theta};
 use grasp::contact::ContactSet;
 
 /// The most candidates of one controller the exact merge takes at once (1024: half a million
@@ -98,20 +98,6 @@ pub(super) struct Candidate {
 }
 
 impl Candidate {
-    /// The candidate of one segment: its fit, support 1, its label counted once; `None` when
-    /// the segment has too few observations to fit.
-    pub(super) fn of(segment: &SegmentObservations, fit: &FitSettings) -> Option<Candidate> {
-        let stats = SufficientStats::from_regression(&segment.observations, fit.regressor)?;
-        Candidate::from_fit(
-            super::build::SegmentFit {
-                controller: segment.controller,
-                label: segment.label.clone(),
-                stats,
-            },
-            fit,
-        )
-    }
-
     /// The candidate of one segment's fit; `None` when its statistics cannot be fitted.
     pub(super) fn from_fit(f: super::build::SegmentFit, fit: &FitSettings) -> Option<Candidate> {
         let theta = fit.fit(&f.stats)?;

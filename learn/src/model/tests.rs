@@ -544,7 +544,9 @@ fn many_candidates_merge_in_rounds_and_find_the_generators() {
     let fit = FitSettings::default();
     let strict = MergeSettings::default().with_lr_threshold(CHI2_3_1E5);
     let candidates = |of: &[SegmentObservations]| -> Vec<Candidate> {
-        of.iter().map(|s| Candidate::of(s, &fit).unwrap()).collect()
+        of.iter()
+            .map(|s| Candidate::from_fit(super::fit_segment(s, &fit).unwrap(), &fit).unwrap())
+            .collect()
     };
     let exact = merge_candidates(candidates(&segments), &fit, &strict, &crate::silent);
     let set = crate::model::build(&segments, &fit, &strict);

@@ -425,11 +425,10 @@ pub fn learn_part(
 }
 
 /// Learns from parts ([`learn_part`]) of disjoint datasets as [`learn_dataset`] learns from the
-/// dataset of all their sources: the same policy, byte for byte. `names` name the parts in
-/// errors (their files); the parts must have been read with `models` and one re-probing cap,
-/// and no session may come twice. Returns the policy's run and the controller settings the
-/// sources agree on ([`manifest_controller`](super::manifest_controller)).
-#[allow(clippy::type_complexity)]
+/// dataset of all their sources: the same policy, byte for byte. Each part comes with its file,
+/// named in errors; the parts must have been read with `models` and one re-probing cap, and no
+/// session may come twice. Returns the policy's run and the controller settings the sources
+/// agree on ([`manifest_controller`](super::manifest_controller)).
 pub fn merge_learn_parts(
     parts: Vec<(std::path::PathBuf, LearnPart)>,
     models: &ModelSet,
@@ -439,53 +438,45 @@ pub fn merge_learn_parts(
     progress: crate::Report<'_>,
 ) -> Result<(OfflineRun, Option<grasp::controller::ControllerSettings>), OfflineError> {
     let sha = models_sha256(models);
-    let Some(first) = parts.first() else {
+    let Some((dir, cap)) = parts
+        .first()
+        .map(|(path, part)| (path.clone(), part.max_reprobes_per_trial))
+    else {
         return Err(OfflineError::Part {
             path: std::path::PathBuf::new(),
             what: "no part to merge".into(),
         });
     };
-    let cap = first.1.max_reprobes_per_trial;
     let mut read = Read {
         log: LogCounts::default(),
         reprobe: ReprobeCounts::default(),
         max_per_trial: cap,
     };
     let mut sources: Vec<SourceTransitions> = Vec::new();
-    let mut owner: HashMap<String, std::path::PathBuf> = HashMap::new();
+    let mut sessions = super::PartSessions::default();
     for (path, part) in parts {
-        let bad = |what: String| OfflineError::Part {
-            path: path.clone(),
-            what,
-        };
-        if part.format != LEARN_PART_FORMAT || part.version != LEARN_PART_VERSION {
-            return Err(bad(format!(
-                "not a {LEARN_PART_FORMAT} of version {LEARN_PART_VERSION} (format {:?}, \
-                 version {})",
-                part.format, part.version
-            )));
-        }
-        if part.models_sha256 != sha {
-            return Err(bad(format!(
+        super::check_part_format(
+            &path,
+            (&part.format, part.version),
+            (LEARN_PART_FORMAT, LEARN_PART_VERSION),
+        )?;
+        let what = if part.models_sha256 != sha {
+            Some(format!(
                 "read with other models (sha256 {}, these are {sha})",
                 part.models_sha256
-            )));
-        }
-        if part.max_reprobes_per_trial != cap {
-            return Err(bad(format!(
+            ))
+        } else if part.max_reprobes_per_trial != cap {
+            Some(format!(
                 "read with a re-probing cap of {:?}, the first part with {cap:?}",
                 part.max_reprobes_per_trial
-            )));
+            ))
+        } else {
+            None
+        };
+        if let Some(what) = what {
+            return Err(OfflineError::Part { path, what });
         }
-        for s in &part.sources {
-            if let Some(other) = owner.insert(s.session.clone(), path.clone()) {
-                return Err(bad(format!(
-                    "session {:?} is also in {}: parts must come from disjoint datasets",
-                    s.session,
-                    other.display()
-                )));
-            }
-        }
+        sessions.claim(&path, part.sources.iter().map(|s| s.session.as_str()))?;
         read.log.add(&part.log);
         read.reprobe.add(&part.reprobe);
         sources.extend(part.sources);
@@ -503,7 +494,6 @@ pub fn merge_learn_parts(
         .iter()
         .map(|s| (s.session.as_str(), s.sha256.as_str()))
         .collect();
-    let dir = owner.values().next().cloned().unwrap_or_default();
     let run = learn_read(
         &dir,
         models,

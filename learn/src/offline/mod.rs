@@ -84,6 +84,52 @@ pub use segments::{
     read_segments,
 };
 
+/// Refuses a part (`fit --part`, `learn --part`) at `path` whose format or version is not
+/// `want`.
+fn check_part_format(
+    path: &std::path::Path,
+    (format, version): (&str, u32),
+    want: (&str, u32),
+) -> Result<(), OfflineError> {
+    if (format, version) == want {
+        return Ok(());
+    }
+    Err(OfflineError::Part {
+        path: path.to_owned(),
+        what: format!(
+            "not a {} of version {} (format {format:?}, version {version})",
+            want.0, want.1
+        ),
+    })
+}
+
+/// The sessions of the parts of a merge, each with the part that holds it: a session in two
+/// parts is refused, naming both.
+#[derive(Default)]
+struct PartSessions(std::collections::HashMap<String, PathBuf>);
+
+impl PartSessions {
+    fn claim<'a>(
+        &mut self,
+        path: &std::path::Path,
+        sessions: impl IntoIterator<Item = &'a str>,
+    ) -> Result<(), OfflineError> {
+        for session in sessions {
+            if let Some(other) = self.0.insert(session.to_owned(), path.to_owned()) {
+                return Err(OfflineError::Part {
+                    path: path.to_owned(),
+                    what: format!(
+                        "session {session:?} is also in {}: parts must come from disjoint \
+                         datasets",
+                        other.display()
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// What can go wrong reading a dataset; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum OfflineError {

@@ -27,6 +27,16 @@ pub struct SegmentCounts {
     pub labelled: usize,
 }
 
+impl SegmentCounts {
+    /// Adds another part's counts.
+    pub fn add(&mut self, other: &SegmentCounts) {
+        self.trials += other.trials;
+        self.segments += other.segments;
+        self.converged += other.converged;
+        self.labelled += other.labelled;
+    }
+}
+
 /// The converged segments of a dataset.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DatasetSegments {
@@ -288,55 +298,43 @@ pub fn fit_part(dir: &Path, fit: &FitSettings) -> Result<FitPart, OfflineError> 
 
 /// Fits the models of parts ([`fit_part`]) of disjoint datasets as [`fit_dataset`] fits the
 /// dataset of all their sources: the same models, byte for byte. Each part comes with its file,
-/// named in errors; they must share `fit`, and no session may come twice.
+/// named in errors; every part must have been fitted with `fit`, and no session may come twice.
 pub fn merge_fit_parts(
     parts: Vec<(std::path::PathBuf, FitPart)>,
+    fit: &FitSettings,
     merge: &MergeSettings,
     progress: crate::Report<'_>,
 ) -> Result<FitReport, OfflineError> {
-    let Some((first_dir, first)) = parts.first() else {
+    let Some(dir) = parts.first().map(|(path, _)| path.clone()) else {
         return Err(OfflineError::Part {
             path: std::path::PathBuf::new(),
             what: "no part to merge".into(),
         });
     };
-    let (dir, fit) = (first_dir.clone(), first.fit);
     let mut counts = SegmentCounts::default();
     let mut sources: Vec<SourceFits> = Vec::new();
-    let mut owner: HashMap<String, std::path::PathBuf> = HashMap::new();
+    let mut sessions = super::PartSessions::default();
     for (path, part) in parts {
-        let bad = |what: String| OfflineError::Part {
-            path: path.clone(),
-            what,
-        };
-        if part.format != FIT_PART_FORMAT || part.version != FIT_PART_VERSION {
-            return Err(bad(format!(
-                "not a {FIT_PART_FORMAT} of version {FIT_PART_VERSION} (format {:?}, version {})",
-                part.format, part.version
-            )));
+        super::check_part_format(
+            &path,
+            (&part.format, part.version),
+            (FIT_PART_FORMAT, FIT_PART_VERSION),
+        )?;
+        if part.fit != *fit {
+            return Err(OfflineError::Part {
+                path,
+                what: format!(
+                    "fitted with other settings (regressor {:?}) than asked (regressor {:?}): \
+                     pass the part's --regressor",
+                    part.fit.regressor, fit.regressor
+                ),
+            });
         }
-        if part.fit != fit {
-            return Err(bad(format!(
-                "fitted with other settings than {}",
-                dir.display()
-            )));
-        }
-        for s in &part.sources {
-            if let Some(other) = owner.insert(s.session.clone(), path.clone()) {
-                return Err(bad(format!(
-                    "session {:?} is also in {}: parts must come from disjoint datasets",
-                    s.session,
-                    other.display()
-                )));
-            }
-        }
-        counts.trials += part.counts.trials;
-        counts.segments += part.counts.segments;
-        counts.converged += part.counts.converged;
-        counts.labelled += part.counts.labelled;
+        sessions.claim(&path, part.sources.iter().map(|s| s.session.as_str()))?;
+        counts.add(&part.counts);
         sources.extend(part.sources);
     }
     // The order of a dataset of all of them: by session (the manifest's order).
     sources.sort_by(|a, b| a.session.cmp(&b.session));
-    fit_read(&dir, counts, sources, &fit, merge, progress)
+    fit_read(&dir, counts, sources, fit, merge, progress)
 }
