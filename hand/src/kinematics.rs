@@ -1,0 +1,464 @@
+//! The hand built from its description: one `k` serial chain per finger, from the palm to the
+//! fingertip's centre; forward kinematics, and inverse kinematics of the fingertip's position
+//! within the joint limits.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Mutex;
+
+use grasp::contact::Finger;
+use grasp::math::{Point, Pose, Real, Rotation, Vector};
+
+use crate::description::{Frame, HandDescription, finger_key};
+use crate::error::HandError;
+
+/// The most joints a URDF may have: a hand has tens.
+pub const MAX_JOINTS: usize = 1024;
+
+/// A fingertip position within this distance (metres) of its target has reached it.
+pub const IK_TOLERANCE: Real = 1e-6;
+
+/// The most iterations of the inverse kinematics.
+pub const IK_ITERATIONS: usize = 100;
+
+/// The longest fingertip move (metres) one iteration aims at.
+const IK_STEP: Real = 0.01;
+
+/// The damping of the damped least-squares step (metres).
+const IK_DAMPING: Real = 1e-3;
+
+/// One movable joint of a finger's chain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointInfo {
+    /// The URDF joint name.
+    pub name: String,
+    /// [lower, upper] (radians, or metres for a prismatic joint).
+    pub limits: [Real; 2],
+}
+
+/// Where inverse kinematics put a fingertip.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reach {
+    /// The joint positions (within the limits).
+    pub joints: Vec<Real>,
+    /// The fingertip's centre there (hand frame).
+    pub tip: Point,
+    /// Its distance from the target (metres).
+    pub error: Real,
+}
+
+impl Reach {
+    /// Whether the fingertip reached its target (within [`IK_TOLERANCE`]): when not, the
+    /// finger was clamped at the nearest configuration its limits allow.
+    pub fn reached(&self) -> bool {
+        self.error <= IK_TOLERANCE
+    }
+}
+
+/// One finger's chain.
+#[derive(Debug)]
+struct FingerChain {
+    /// Locked for each computation: a `k` chain keeps its joint positions inside.
+    chain: Mutex<k::SerialChain<f64>>,
+    joints: Vec<JointInfo>,
+    tip_link: String,
+}
+
+impl Clone for FingerChain {
+    fn clone(&self) -> Self {
+        FingerChain {
+            chain: Mutex::new(self.lock().clone()),
+            joints: self.joints.clone(),
+            tip_link: self.tip_link.clone(),
+        }
+    }
+}
+
+impl FingerChain {
+    fn lock(&self) -> std::sync::MutexGuard<'_, k::SerialChain<f64>> {
+        // A panic while holding the lock leaves the chain's positions, which every use sets
+        // before reading: the poison carries no broken invariant.
+        self.chain.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn clamp(&self, joints: &[Real]) -> Vec<Real> {
+        self.joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| {
+                let q = joints.get(i).copied().unwrap_or(0.0);
+                let q = if q.is_finite() {
+                    q
+                } else {
+                    0.5 * (j.limits[0] + j.limits[1])
+                };
+                q.clamp(j.limits[0], j.limits[1])
+            })
+            .collect()
+    }
+}
+
+/// A hand of three finger chains (T, 1, 2), each from the palm to its fingertip's centre.
+///
+/// `Clone` copies the chains (each clone computes on its own); a hand shared between threads
+/// serialises their computations on each finger.
+#[derive(Debug, Clone)]
+pub struct Hand {
+    description: HandDescription,
+    palm: Pose,
+    fingers: [FingerChain; 3],
+}
+
+static_assertions::assert_impl_all!(Hand: Send, Sync);
+
+/// The pose of a URDF-style frame.
+pub fn frame_pose(frame: &Frame) -> Pose {
+    let [x, y, z] = frame.xyz;
+    let [roll, pitch, yaw] = frame.rpy;
+    Pose::from_parts(
+        nalgebra::Translation3::new(x, y, z),
+        Rotation::from_euler_angles(roll, pitch, yaw),
+    )
+}
+
+fn from_k(iso: &k::Isometry3<f64>) -> Pose {
+    let t = iso.translation.vector;
+    let q = iso.rotation.quaternion().coords;
+    Pose::from_parts(
+        nalgebra::Translation3::new(t[0], t[1], t[2]),
+        Rotation::new_unchecked(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2])),
+    )
+}
+
+fn finite(values: &[Real]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
+/// Checks what `k` assumes of a URDF (and would panic or silently freeze a joint on): one root
+/// link, a tree of known links, finite origins and axes, ordered limits on revolute and
+/// prismatic joints, only joint types a finger can have, mimics of known joints.
+fn check_tree(robot: &urdf_rs::Robot) -> Result<String, HandError> {
+    use urdf_rs::JointType;
+    if robot.joints.len() > MAX_JOINTS {
+        return Err(HandError::invalid(format!(
+            "{} joints (at most {MAX_JOINTS})",
+            robot.joints.len()
+        )));
+    }
+    let links: BTreeSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    if links.len() != robot.links.len() {
+        return Err(HandError::invalid("two links share a name"));
+    }
+    let names: BTreeSet<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
+    if names.len() != robot.joints.len() {
+        return Err(HandError::invalid("two joints share a name"));
+    }
+    let mut parent_of: BTreeMap<&str, &str> = BTreeMap::new();
+    for j in &robot.joints {
+        let name = &j.name;
+        for link in [&j.parent.link, &j.child.link] {
+            if !links.contains(link.as_str()) {
+                return Err(HandError::invalid(format!(
+                    "joint {name:?} names link {link:?}, which the URDF does not have"
+                )));
+            }
+        }
+        if parent_of
+            .insert(j.child.link.as_str(), j.parent.link.as_str())
+            .is_some()
+        {
+            return Err(HandError::invalid(format!(
+                "link {:?} is the child of two joints",
+                j.child.link
+            )));
+        }
+        if !finite(&j.origin.xyz[..]) || !finite(&j.origin.rpy[..]) {
+            return Err(HandError::invalid(format!(
+                "joint {name:?} has a non-finite origin"
+            )));
+        }
+        match j.joint_type {
+            JointType::Fixed | JointType::Continuous => {}
+            JointType::Revolute | JointType::Prismatic => {
+                let (lo, hi) = (j.limit.lower, j.limit.upper);
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(HandError::invalid(format!(
+                        "joint {name:?} has limits [{lo}, {hi}]: a revolute or prismatic joint \
+                         needs lower < upper"
+                    )));
+                }
+            }
+            ref other => {
+                return Err(HandError::invalid(format!(
+                    "joint {name:?} is {other:?}: a finger's joints are revolute, continuous, \
+                     prismatic or fixed"
+                )));
+            }
+        }
+        if j.joint_type != JointType::Fixed {
+            let a = &j.axis.xyz[..];
+            if !finite(a) || a.iter().map(|v| v * v).sum::<Real>().sqrt() < 1e-9 {
+                return Err(HandError::invalid(format!("joint {name:?} has no axis")));
+            }
+        }
+        if let Some(mimic) = &j.mimic
+            && !names.contains(mimic.joint.as_str())
+        {
+            return Err(HandError::invalid(format!(
+                "joint {name:?} mimics {:?}, which the URDF does not have",
+                mimic.joint
+            )));
+        }
+    }
+    let roots: Vec<&str> = links
+        .iter()
+        .copied()
+        .filter(|l| !parent_of.contains_key(l))
+        .collect();
+    let [root] = roots[..] else {
+        return Err(HandError::invalid(format!(
+            "a hand's URDF has one root link, this one has {}",
+            roots.len()
+        )));
+    };
+    // Every link reaches the root (no cycle): walk up at most as many steps as there are links.
+    for &start in &links {
+        let mut link = start;
+        let mut steps = 0;
+        while let Some(&up) = parent_of.get(link) {
+            link = up;
+            steps += 1;
+            if steps > links.len() {
+                return Err(HandError::invalid(format!(
+                    "link {start:?} is on a cycle of joints"
+                )));
+            }
+        }
+    }
+    Ok(root.to_owned())
+}
+
+impl Hand {
+    /// The hand of a resolved description (its chains as `urdf_xml`,
+    /// [`HandDescription::resolve`]).
+    pub fn new(description: &HandDescription) -> Result<Hand, HandError> {
+        let xml = description.urdf_xml.as_deref().ok_or_else(|| {
+            HandError::invalid("the hand is not resolved: it has no urdf_xml (resolve it first)")
+        })?;
+        let r = description.fingertip_radius;
+        if !(r.is_finite() && r >= 0.0) {
+            return Err(HandError::invalid(format!(
+                "fingertip_radius {r} is not a length"
+            )));
+        }
+        if !finite(&description.palm.xyz) || !finite(&description.palm.rpy) {
+            return Err(HandError::invalid("the palm frame is not finite"));
+        }
+        let robot = urdf_rs::read_from_string(xml).map_err(|e| HandError::Urdf {
+            what: e.to_string(),
+        })?;
+        let root = check_tree(&robot)?;
+        let chain = k::Chain::<f64>::from(&robot);
+        let finger = |finger: Finger| -> Result<FingerChain, HandError> {
+            let key = finger_key(finger);
+            let tip = description.tips.get(&finger).ok_or_else(|| {
+                HandError::invalid(format!("no tip link is named for finger {key}"))
+            })?;
+            if *tip == root {
+                return Err(HandError::invalid(format!(
+                    "finger {key}'s tip {tip:?} is the root link"
+                )));
+            }
+            let node = chain.find_link(tip).ok_or_else(|| {
+                HandError::invalid(format!(
+                    "finger {key}'s tip link {tip:?} is not in the URDF"
+                ))
+            })?;
+            let serial = k::SerialChain::from_end(node);
+            let joints: Vec<JointInfo> = serial
+                .iter_joints()
+                .map(|j| JointInfo {
+                    name: j.name.clone(),
+                    limits: j
+                        .limits
+                        .as_ref()
+                        .map_or([-std::f64::consts::PI, std::f64::consts::PI], |r| {
+                            [r.min, r.max]
+                        }),
+                })
+                .collect();
+            if joints.is_empty() {
+                return Err(HandError::invalid(format!(
+                    "finger {key} has no movable joint between the palm and {tip:?}"
+                )));
+            }
+            Ok(FingerChain {
+                chain: Mutex::new(serial),
+                joints,
+                tip_link: tip.clone(),
+            })
+        };
+        let fingers = [finger(Finger::T)?, finger(Finger::F1)?, finger(Finger::F2)?];
+        let tips: BTreeSet<&str> = fingers.iter().map(|f| f.tip_link.as_str()).collect();
+        if tips.len() != 3 {
+            return Err(HandError::invalid("two fingers share a tip link"));
+        }
+        Ok(Hand {
+            description: description.clone(),
+            palm: frame_pose(&description.palm),
+            fingers,
+        })
+    }
+
+    /// The (resolved) description it was built from.
+    pub fn description(&self) -> &HandDescription {
+        &self.description
+    }
+
+    /// The fingertip radius (metres).
+    pub fn fingertip_radius(&self) -> Real {
+        self.description.fingertip_radius
+    }
+
+    /// The palm frame in the hand frame.
+    pub fn palm(&self) -> &Pose {
+        &self.palm
+    }
+
+    /// The movable joints of `finger`, palm first.
+    pub fn joints(&self, finger: Finger) -> &[JointInfo] {
+        &self.fingers[finger.index()].joints
+    }
+
+    /// The middle of every joint's range: where inverse kinematics starts without a hint.
+    pub fn rest(&self, finger: Finger) -> Vec<Real> {
+        self.joints(finger)
+            .iter()
+            .map(|j| 0.5 * (j.limits[0] + j.limits[1]))
+            .collect()
+    }
+
+    /// The fingertip's centre (hand frame) with `finger`'s joints at `joints` (clamped into
+    /// their limits).
+    pub fn fingertip(&self, finger: Finger, joints: &[Real]) -> Point {
+        let chain = &self.fingers[finger.index()];
+        let q = chain.clamp(joints);
+        let serial = chain.lock();
+        serial.set_joint_positions_unchecked(&q);
+        let end = from_k(&serial.end_transform());
+        self.palm * Point::from(end.translation.vector)
+    }
+
+    /// Inverse kinematics of `finger`'s fingertip centre towards `target` (hand frame) as the
+    /// finger moves there from `start` (clamped into the limits): damped least squares on the
+    /// position, each step clamped into the joint limits and aiming at most 10 mm along the
+    /// error. A target out of reach ends where the finger stops against its limits
+    /// ([`Reach::reached`] false): the clamp of a commanded move.
+    pub fn reach(&self, finger: Finger, target: &Point, start: &[Real]) -> Reach {
+        self.descend(finger, target, start)
+    }
+
+    /// Inverse kinematics of `finger`'s fingertip centre towards `target` with no configuration
+    /// to start from (placing a finger): [`Hand::reach`] from `hint`, then, while that does not
+    /// reach it, from the middle of the ranges and from every point of the grid that puts each
+    /// joint at a sixth, a half or five sixths of its range (the clamps make local minima: a
+    /// finger leaning out abducts the other way from one curled in). Out of reach, the nearest
+    /// configuration found, the first of equals.
+    pub fn place(&self, finger: Finger, target: &Point, hint: &[Real]) -> Reach {
+        let mut best = self.descend(finger, target, hint);
+        let joints = self.joints(finger);
+        // 3^n starts: a hand's fingers have a few joints; a longer chain keeps the first six.
+        let n = joints.len().min(6) as u32;
+        let level = |j: &JointInfo, l: u32| {
+            j.limits[0] + [1.0 / 6.0, 0.5, 5.0 / 6.0][l as usize] * (j.limits[1] - j.limits[0])
+        };
+        let grid = (0..3u32.pow(n)).map(|point| {
+            joints
+                .iter()
+                .enumerate()
+                .map(|(i, j)| {
+                    let l = if (i as u32) < n {
+                        point / 3u32.pow(i as u32) % 3
+                    } else {
+                        1
+                    };
+                    level(j, l)
+                })
+                .collect::<Vec<_>>()
+        });
+        for start in std::iter::once(self.rest(finger)).chain(grid) {
+            if best.reached() {
+                break;
+            }
+            let reach = self.descend(finger, target, &start);
+            if reach.error < best.error {
+                best = reach;
+            }
+        }
+        best
+    }
+
+    /// One damped least-squares descent from `start` ([`Hand::reach`], [`Hand::place`]).
+    fn descend(&self, finger: Finger, target: &Point, start: &[Real]) -> Reach {
+        let chain = &self.fingers[finger.index()];
+        let mut q = chain.clamp(start);
+        let target_palm = self.palm.inverse_transform_point(target);
+        let serial = chain.lock();
+        let mut tip = Point::origin();
+        let mut error = Real::INFINITY;
+        for _ in 0..IK_ITERATIONS {
+            serial.set_joint_positions_unchecked(&q);
+            let end = from_k(&serial.end_transform());
+            tip = Point::from(end.translation.vector);
+            let e: Vector = target_palm - tip;
+            error = e.norm();
+            if error.is_nan() || error <= IK_TOLERANCE {
+                break;
+            }
+            let jac = k::jacobian(&*serial);
+            let n = q.len();
+            let j = nalgebra::DMatrix::<Real>::from_fn(3, n, |r, c| jac[(r, c)]);
+            let jjt = &j * j.transpose()
+                + nalgebra::DMatrix::<Real>::identity(3, 3) * (IK_DAMPING * IK_DAMPING);
+            let Some(inv) = jjt.try_inverse() else {
+                break;
+            };
+            // A trust region: a step aims at most IK_STEP along the error, so that a far target
+            // is approached, not jumped at (the linearisation holds over millimetres).
+            let e = if error > IK_STEP {
+                e * (IK_STEP / error)
+            } else {
+                e
+            };
+            let ev = nalgebra::DVector::from_column_slice(e.as_slice());
+            let dq = j.transpose() * (inv * ev);
+            let next = chain.clamp(
+                &q.iter()
+                    .zip(dq.iter())
+                    .map(|(a, b)| a + b)
+                    .collect::<Vec<_>>(),
+            );
+            let moved = next
+                .iter()
+                .zip(&q)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, Real::max);
+            q = next;
+            if moved < 1e-12 {
+                break;
+            }
+        }
+        if error > IK_TOLERANCE {
+            serial.set_joint_positions_unchecked(&q);
+            tip = Point::from(from_k(&serial.end_transform()).translation.vector);
+            error = (target_palm - tip).norm();
+        }
+        if !error.is_finite() {
+            error = Real::INFINITY;
+        }
+        Reach {
+            joints: q,
+            tip: self.palm * tip,
+            error,
+        }
+    }
+}
