@@ -392,6 +392,16 @@ pub enum ReprobeError {
         /// The most the world simulates as upright.
         limit_degrees: Real,
     },
+    /// The grasp centre lies outside the recorded object in its recorded pose: the 3-D world's
+    /// fingertips, placed along directions from the centre, cannot be put on it.
+    #[error(
+        "trial {trial_id}: the grasp centre lies outside the object in its recorded pose, so \
+         the 3-D world cannot place the fingertips on it"
+    )]
+    CentreOutsideObject {
+        /// The trial id.
+        trial_id: u32,
+    },
     /// The recorded object is not one the re-prober can rebuild (an unknown label, or
     /// dimensions that do not fit it).
     #[error("trial {trial_id}: cannot rebuild the object {label:?} from its description")]
@@ -416,6 +426,7 @@ impl ReprobeError {
             ReprobeError::BadObject { .. } => "bad_object",
             ReprobeError::MeshObject { .. } => "mesh_object",
             ReprobeError::TiltedObject { .. } => "tilted_object",
+            ReprobeError::CentreOutsideObject { .. } => "centre_outside_object",
         }
     }
 }

@@ -2,31 +2,27 @@
 //! the mean score, the native baseline, the best single controller and the per-family oracle.
 //!
 //! ```text
-//! cargo run --release -p sim --example table -- [TRIALS_PER_CELL=300] [SEED=1] [SETTINGS.json]
+//! cargo run --release -p sim --example table -- [TRIALS_PER_CELL=300] [SEED=1] [WORLD=planar]
 //! ```
 //!
-//! SETTINGS.json holds any part of the four metadata objects ({"hand": {...}, ...}); missing
-//! fields take their defaults.
+//! WORLD is a world's name (`planar`, `planar-3d`, `stanford-jpl-3d`) or a world document
+//! (docs/world.md).
 
+use grasp::controller::ControllerSettings;
 use sim::hardness::HardnessTable;
-use sim::{SimSettings, Simulator};
+use sim::{Simulator, WorldDoc};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let trials: u32 = args.get(1).map_or(300, |a| a.parse().expect("TRIALS"));
     let seed: u64 = args.get(2).map_or(1, |a| a.parse().expect("SEED"));
-    let settings: SimSettings = match args.get(3) {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).expect("read SETTINGS.json");
-            serde_json::from_str(&text).expect("parse SETTINGS.json")
-        }
-        None => SimSettings::default(),
-    }
-    .with_seed(seed);
-    let sim = Simulator::new(settings).expect("valid settings");
+    let world = WorldDoc::load(args.get(3).map_or("planar", String::as_str))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let sim = Simulator::new(world.settings(seed, ControllerSettings::default()))
+        .expect("valid settings");
     let start = std::time::Instant::now();
     let table = HardnessTable::compute(&sim, trials);
-    println!("seed {seed}");
+    println!("world {}, seed {seed}", world.name);
     print!("{table}");
     println!("({:.1} s)", start.elapsed().as_secs_f64());
 }

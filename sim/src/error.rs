@@ -17,6 +17,22 @@ pub enum SimError {
         /// What serde said.
         source: serde_json::Error,
     },
+    /// A world document cannot be read.
+    #[error("cannot read the world {}: {source}", path.display())]
+    WorldIo {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A world document does not describe a world.
+    #[error("the world {} is not valid: {what}", path.display())]
+    BadWorldFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        what: String,
+    },
     /// The settings parse but do not describe a world.
     #[error("invalid simulator settings: {what}")]
     InvalidSettings {

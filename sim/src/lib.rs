@@ -91,11 +91,18 @@ mod reprobe;
 mod runner;
 mod settings;
 mod simulator;
+mod solid;
+pub mod spatial;
+pub mod world;
 
 pub use error::SimError;
 pub use object::{Object, ObjectDistributions};
 pub use runner::run_trials;
-pub use settings::{FingerWorkspace, HandSettings, NoiseSettings, SimSettings, WorldSettings};
-pub use simulator::{Scene, Simulator, Stream, stream_seed};
+pub use settings::{
+    FingerWorkspace, HandSettings, NoiseSettings, SimSettings, WORLD_KEY, WorldSettings,
+};
+pub use simulator::{Fingers, Scene, Simulator, Stream, stream_seed};
+pub use solid::Solid;
+pub use world::WorldDoc;
 
 static_assertions::assert_impl_all!(Simulator: Send, Sync);

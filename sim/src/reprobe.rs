@@ -33,7 +33,7 @@ use rand_chacha::ChaCha8Rng;
 use runtime::trial::Runtime;
 
 use crate::object::Object;
-use crate::simulator::{Scene, Simulator, Stream, stream_seed};
+use crate::simulator::{Fingers, Scene, Simulator, Stream, stream_seed};
 
 fn action_code(action: Action) -> u64 {
     match action {
@@ -64,7 +64,12 @@ impl Simulator {
             });
         }
         let tilt = crate::object::tilt(&info.pose);
-        if tilt.is_nan() || tilt > crate::object::MAX_TILT {
+        // The 3-D world simulates any pose; the planar world only upright ones.
+        let limit = match self.spatial() {
+            Some(_) => std::f64::consts::PI,
+            None => crate::object::MAX_TILT,
+        };
+        if tilt.is_nan() || tilt > limit {
             return Err(ReprobeError::TiltedObject {
                 trial_id,
                 tilt_degrees: tilt.to_degrees(),
@@ -78,6 +83,52 @@ impl Simulator {
             },
         )?;
         Ok((info, object))
+    }
+    /// The scene at a recorded probe whose measured contacts are `latest`.
+    ///
+    /// Planar: each finger at the point of the section nearest to its measured position, its
+    /// direction clamped into its workspace. 3-D: [`crate::spatial`]'s placement at the measured
+    /// directions, refused when the grasp centre lies outside the object.
+    fn scene_at(
+        &self,
+        trial_id: u32,
+        object: Object,
+        latest: &[grasp::contact::Contact],
+    ) -> Result<Scene, ReprobeError> {
+        let hand = &self.settings().hand;
+        let measured = |finger: Finger| {
+            latest
+                .iter()
+                .find(|c| c.finger == finger && c.position.iter().all(|v| v.is_finite()))
+                .map(|c| c.position)
+        };
+        if let Some(spatial) = self.spatial() {
+            let solid = crate::solid::Solid::of_object(&object);
+            if !solid.contains(&spatial.centre(hand)) {
+                return Err(ReprobeError::CentreOutsideObject { trial_id });
+            }
+            let fingers = spatial
+                .place_at(solid, hand, Finger::ALL.map(measured))
+                .ok_or(ReprobeError::CentreOutsideObject { trial_id })?;
+            return Ok(Scene {
+                object,
+                fingers: Fingers::Spatial(Box::new(fingers)),
+            });
+        }
+        let mut angles = [0.0; 3];
+        for finger in Finger::ALL {
+            let workspace = hand.workspace(finger);
+            let (centre, _) = workspace.centre_half_width();
+            angles[finger.index()] = measured(finger).map_or(centre, |p| {
+                let (p, _) = object.project(&p, hand.plane_z);
+                workspace.clamp(p.y.atan2(p.x))
+            });
+        }
+        hand.limit_spread(&mut angles, [false; 3]);
+        Ok(Scene {
+            object,
+            fingers: Fingers::Planar(angles),
+        })
     }
 }
 
@@ -102,9 +153,37 @@ impl Reprober for Simulator {
             });
         }
         let mut r = Residuals::default();
+        let spatial = match self.spatial() {
+            Some(spatial) => {
+                let solid = crate::solid::Solid::of_object(&object);
+                if !solid.contains(&spatial.centre(hand)) {
+                    return Err(ReprobeError::CentreOutsideObject {
+                        trial_id: trial.trial_id,
+                    });
+                }
+                Some((spatial, solid))
+            }
+            None => None,
+        };
         for contact in trial.contacts.values().flatten() {
             let p = contact.position;
             if !contact.in_contact || !p.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            if let Some((spatial, solid)) = &spatial {
+                // The surface in the measured direction, and how far the finger is from
+                // reaching it.
+                let Some(fit) = spatial.residual(solid, hand, contact.finger, &p) else {
+                    continue;
+                };
+                let normal = fit.normal_offset / sigma;
+                r.normal.add(normal);
+                r.normal_sq.add(normal * normal);
+                let plane = fit.off_plane / sigma;
+                r.plane_sq.add(plane * plane);
+                if fit.beyond_reach > BEYOND_REACH_SIGMAS * sigma {
+                    r.beyond_reach += 1;
+                }
                 continue;
             }
             let (q, n) = object.project(&p, hand.plane_z);
@@ -135,23 +214,9 @@ impl Reprober for Simulator {
         let (info, object) = self.recorded_object(trial)?;
         let mut steps = trial.steps_to(at_probe, self.settings().controller.ell)?;
 
-        // The scene at `at_probe`: measured contacts projected onto the object.
-        let hand = &self.settings().hand;
+        // The scene at `at_probe`, from the measured contacts.
         let latest = steps.last().expect("at least one step").contacts.clone();
-        let mut angles = [0.0; 3];
-        for finger in Finger::ALL {
-            let workspace = hand.workspace(finger);
-            let (centre, _) = workspace.centre_half_width();
-            angles[finger.index()] = latest
-                .iter()
-                .find(|c| c.finger == finger && c.position.iter().all(|v| v.is_finite()))
-                .map_or(centre, |c| {
-                    let (p, _) = object.project(&c.position, hand.plane_z);
-                    workspace.clamp(p.y.atan2(p.x))
-                });
-        }
-        hand.limit_spread(&mut angles, [false; 3]);
-        let mut scene = Scene { object, angles };
+        let mut scene = self.scene_at(trial_id, object, &latest)?;
 
         // Controller memory from the segment's logged probes.
         let last = steps.last().expect("at least one step").observation;

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::object::ObjectDistributions;
+use crate::spatial::SpatialSettings;
 
 /// The simulator's version string, recorded in `simulator.version`.
 pub const SIM_VERSION: &str = concat!("graspbag-sim ", env!("CARGO_PKG_VERSION"), " planar-1");
@@ -204,10 +205,15 @@ pub struct SimSettings {
     pub noise: NoiseSettings,
     /// `simulator`.
     pub simulator: WorldSettings,
+    /// `world`: the 3-D world (docs/world.md), absent in the planar world.
+    pub world: Option<SpatialSettings>,
 }
 
-/// The keys of the metadata record.
+/// The keys every metadata record has.
 pub const METADATA_KEYS: [&str; 4] = ["hand", "controller", "noise", "simulator"];
+
+/// The key of the 3-D world's settings, in the metadata records of 3-D worlds only.
+pub const WORLD_KEY: &str = "world";
 
 impl SimSettings {
     /// The defaults with the stream's seed.
@@ -216,12 +222,13 @@ impl SimSettings {
         self
     }
 
-    /// The four JSON objects, keyed `hand`, `controller`, `noise`, `simulator`.
+    /// The JSON objects, keyed `hand`, `controller`, `noise`, `simulator`, and `world` in a 3-D
+    /// world.
     pub fn to_json_objects(&self) -> BTreeMap<String, serde_json::Value> {
         let value = |v: Result<serde_json::Value, serde_json::Error>| {
             v.expect("settings serialise to JSON")
         };
-        BTreeMap::from([
+        let mut objects = BTreeMap::from([
             ("hand".to_owned(), value(serde_json::to_value(&self.hand))),
             (
                 "controller".to_owned(),
@@ -232,7 +239,11 @@ impl SimSettings {
                 "simulator".to_owned(),
                 value(serde_json::to_value(&self.simulator)),
             ),
-        ])
+        ]);
+        if let Some(world) = &self.world {
+            objects.insert(WORLD_KEY.to_owned(), value(serde_json::to_value(world)));
+        }
+        objects
     }
 
     /// The MCAP metadata record's string map: each key's JSON object as compact JSON text.
@@ -243,7 +254,8 @@ impl SimSettings {
             .collect()
     }
 
-    /// Settings from the four JSON objects (each key required).
+    /// Settings from the JSON objects (the four of [`METADATA_KEYS`] required, `world`
+    /// optional).
     pub fn from_json_objects(
         objects: &BTreeMap<String, serde_json::Value>,
     ) -> Result<SimSettings, SimError> {
@@ -260,6 +272,10 @@ impl SimSettings {
             controller: take(objects, "controller")?,
             noise: take(objects, "noise")?,
             simulator: take(objects, "simulator")?,
+            world: match objects.contains_key(WORLD_KEY) {
+                true => Some(take(objects, WORLD_KEY)?),
+                false => None,
+            },
         };
         settings.validate()?;
         Ok(settings)
@@ -270,7 +286,8 @@ impl SimSettings {
         record: &BTreeMap<String, String>,
     ) -> Result<SimSettings, SimError> {
         let mut objects = BTreeMap::new();
-        for key in METADATA_KEYS {
+        let world = record.contains_key(WORLD_KEY).then_some(WORLD_KEY);
+        for key in METADATA_KEYS.into_iter().chain(world) {
             let text = record.get(key).ok_or(SimError::MissingKey { key })?;
             let v: serde_json::Value = serde_json::from_str(text)
                 .map_err(|source| SimError::BadSettings { key, source })?;

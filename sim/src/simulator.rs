@@ -16,6 +16,8 @@ use runtime::trial::Runtime;
 use crate::error::SimError;
 use crate::object::Object;
 use crate::settings::SimSettings;
+use crate::solid::Solid;
+use crate::spatial::{Spatial, SpatialFingers};
 
 /// The independent random streams of one trial.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,29 +41,52 @@ pub fn stream_seed(seed: u64, trial: u32, stream: Stream) -> u64 {
     grasp::trial::stream_seed(seed, trial, stream as u64)
 }
 
-/// The state of the world during a trial: the object and each fingertip's direction (radians,
-/// polar angle about the grasp centre in the hand's working plane).
-#[derive(Debug, Clone, PartialEq)]
+/// The state of the world during a trial: the object and its fingertips.
+#[derive(Debug, Clone)]
 pub struct Scene {
     /// The object.
     pub object: Object,
-    /// The fingertip directions of T, 1, 2.
-    pub angles: [Real; 3],
+    /// The fingertips.
+    pub fingers: Fingers,
+}
+
+/// The fingertips of a scene.
+#[derive(Debug, Clone)]
+pub enum Fingers {
+    /// The planar world: each fingertip's direction (radians, polar angle about the grasp
+    /// centre in the hand's working plane), T, 1, 2.
+    Planar([Real; 3]),
+    /// The 3-D world ([`crate::spatial`]).
+    Spatial(Box<SpatialFingers>),
 }
 
 /// The kinematic simulator of a Stanford/JPL-like hand probing upright objects.
 ///
 /// See the crate docs for the world it simulates.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Simulator {
     settings: SimSettings,
+    /// The 3-D world, when the settings have one (`world`).
+    spatial: Option<Spatial>,
+}
+
+impl PartialEq for Simulator {
+    fn eq(&self, other: &Simulator) -> bool {
+        self.settings == other.settings
+    }
 }
 
 impl Simulator {
     /// A simulator with validated settings.
     pub fn new(settings: SimSettings) -> Result<Simulator, SimError> {
         settings.validate()?;
-        Ok(Simulator { settings })
+        let spatial = settings.world.as_ref().map(Spatial::new).transpose()?;
+        Ok(Simulator { settings, spatial })
+    }
+
+    /// The 3-D world, when the settings have one.
+    pub(crate) fn spatial(&self) -> Option<&Spatial> {
+        self.spatial.as_ref()
     }
 
     /// A simulator from the four JSON objects of a `graspbag` metadata record.
@@ -110,6 +135,23 @@ impl Simulator {
             ChaCha8Rng::seed_from_u64(stream_seed(self.seed(), spec.index, Stream::Object));
         let world = &self.settings.simulator;
         let hand = &self.settings.hand;
+        if let Some(spatial) = &self.spatial {
+            let object = spatial.sample_object(
+                family,
+                &world.objects,
+                world.corner_rounding,
+                hand,
+                &mut rng,
+            );
+            let solid = Solid::of_object(&object);
+            let fingers = spatial
+                .place(solid, hand, &mut rng)
+                .expect("a sampled object surrounds the grasp centre, so every ray meets it");
+            return Scene {
+                object,
+                fingers: Fingers::Spatial(Box::new(fingers)),
+            };
+        }
         let object = Object::sample(
             family,
             &world.objects,
@@ -124,15 +166,23 @@ impl Simulator {
             centre + u * half * fraction
         });
         hand.limit_spread(&mut angles, [false; 3]);
-        Scene { object, angles }
+        Scene {
+            object,
+            fingers: Fingers::Planar(angles),
+        }
     }
 
     /// The true (noise-free) contact of `finger` in `scene`: position and outward normal.
     pub fn true_contact(&self, scene: &Scene, finger: Finger) -> ContactPoint {
-        let (p, n) = scene
-            .object
-            .surface_at_angle(scene.angles[finger.index()], self.settings.hand.plane_z);
-        ContactPoint::new(p, n)
+        match &scene.fingers {
+            Fingers::Spatial(fingers) => fingers.contacts[finger.index()],
+            Fingers::Planar(angles) => {
+                let (p, n) = scene
+                    .object
+                    .surface_at_angle(angles[finger.index()], self.settings.hand.plane_z);
+                ContactPoint::new(p, n)
+            }
+        }
     }
 
     /// One settled measurement of every finger: the supervisor's load, and the Brock-like
@@ -170,21 +220,32 @@ impl Simulator {
     /// fingers 1 and 2 limited), and it settles on the surface there. Fingers without a command
     /// stay put.
     pub fn apply(&self, scene: &mut Scene, command: &[Displacement]) {
+        let angles = match &mut scene.fingers {
+            Fingers::Planar(angles) => angles,
+            Fingers::Spatial(fingers) => {
+                if let Some(spatial) = &self.spatial {
+                    spatial.apply(fingers, &self.settings.hand, command);
+                }
+                return;
+            }
+        };
         let mut moved = [false; 3];
         for d in command {
             moved[d.finger.index()] = true;
-            let truth = self.true_contact(scene, d.finger);
-            let target = truth.position + d.displacement;
+            let (position, _) = scene
+                .object
+                .surface_at_angle(angles[d.finger.index()], self.settings.hand.plane_z);
+            let target = position + d.displacement;
             let phi = if target.x.hypot(target.y) > 1e-9
                 && d.displacement.iter().all(|v| v.is_finite())
             {
                 target.y.atan2(target.x)
             } else {
-                scene.angles[d.finger.index()]
+                angles[d.finger.index()]
             };
-            scene.angles[d.finger.index()] = self.settings.hand.workspace(d.finger).clamp(phi);
+            angles[d.finger.index()] = self.settings.hand.workspace(d.finger).clamp(phi);
         }
-        self.settings.hand.limit_spread(&mut scene.angles, moved);
+        self.settings.hand.limit_spread(angles, moved);
     }
 
     /// μ0 (by the world's `mu0` method) and score of the true, noise-free contacts of `set` in
