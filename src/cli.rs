@@ -81,6 +81,10 @@ pub enum Command {
     /// Run a policy on a hand over JSON lines: begin and probe lines on stdin, one answer line
     /// each on stdout (the decision, the commands and the events to record).
     Drive(DriveArgs),
+    /// Describe a world (docs/world.md): what graspbag understood of its hand, reach, objects
+    /// and noise.
+    #[command(subcommand)]
+    World(WorldCommand),
     /// Name each trial's object from the models its grasp visits (haptic categories): accuracy
     /// from one grasp and from 2, 3 and 5 pooled grasps of one label, against chance.
     ///
@@ -88,6 +92,27 @@ pub enum Command {
     /// from the ones the models were fitted from.
     Categorize(CategorizeArgs),
 }
+
+/// `graspbag world …`.
+#[derive(Debug, Subcommand)]
+pub enum WorldCommand {
+    /// Print what a world describes: its fingers (joints, limits, reach), objects and noise.
+    Show(WorldShowArgs),
+}
+
+/// The arguments of `graspbag world show`.
+#[derive(Debug, Args)]
+pub struct WorldShowArgs {
+    /// A world's name (planar, planar-3d, stanford-jpl-3d) or a world document.
+    pub world: String,
+    /// Print the world document as understood (its hand's URDF inlined) as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The help of every `--world`.
+const WORLD_HELP: &str = "A world's name (planar, planar-3d, stanford-jpl-3d) or a world \
+    document (docs/world.md)";
 
 /// The arguments of `graspbag categorize`.
 #[derive(Debug, Args)]
@@ -143,6 +168,8 @@ pub struct ExperimentArgs {
     /// probe before (`previous`), or their mean (`midpoint`).
     #[arg(long, value_enum, default_value_t = RegressorArg::Current)]
     pub regressor: RegressorArg,
+    #[arg(long, default_value = "planar", help = WORLD_HELP)]
+    pub world: String,
 }
 
 /// `--regressor` of `graspbag experiment` and `graspbag fit`.
@@ -205,6 +232,8 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Print the summary as JSON.
+    #[arg(long, default_value = "planar", help = WORLD_HELP)]
+    pub world: String,
     #[arg(long)]
     pub json: bool,
 }

@@ -348,6 +348,31 @@ impl Hand {
         self.palm * Point::from(end.translation.vector)
     }
 
+    /// The fingertip centres (hand frame) over a grid of `per_joint` evenly spaced positions of
+    /// each joint within its limits (`per_joint`^joints points, at most 10⁶): a sample of the
+    /// finger's workspace.
+    pub fn sample_tips(&self, finger: Finger, per_joint: usize) -> Vec<Point> {
+        let joints = self.joints(finger);
+        let per = per_joint.max(2);
+        let count = (per as u64).saturating_pow(joints.len() as u32);
+        if count > 1_000_000 {
+            return Vec::new();
+        }
+        (0..count)
+            .map(|k| {
+                let q: Vec<Real> = joints
+                    .iter()
+                    .enumerate()
+                    .map(|(i, j)| {
+                        let level = (k / (per as u64).pow(i as u32)) % per as u64;
+                        j.limits[0] + (j.limits[1] - j.limits[0]) * level as Real / (per - 1) as Real
+                    })
+                    .collect();
+                self.fingertip(finger, &q)
+            })
+            .collect()
+    }
+
     /// Inverse kinematics of `finger`'s fingertip centre towards `target` (hand frame) as the
     /// finger moves there from `start` (clamped into the limits): damped least squares on the
     /// position, each step clamped into the joint limits and aiming at most 10 mm along the

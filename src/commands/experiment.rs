@@ -17,14 +17,15 @@ use grasp::stats::ScoreSummary;
 use grasp::trial::Environment;
 use learn::model::FitSettings;
 use learn::study::{Categories, StudySettings, StudySummary, run_study};
-use sim::{SimSettings, Simulator};
+use grasp::controller::ControllerSettings;
+use sim::{SimSettings, Simulator, WorldDoc};
 
 use super::Outcome;
 use crate::cli::ExperimentArgs;
 
-/// The study's world: the default simulator with seed `seed`, scoring grasps by `mu0`.
-fn world(seed: u64, mu0: Mu0Method) -> SimSettings {
-    let mut settings = SimSettings::default().with_seed(seed);
+/// The study's world: `doc`'s simulator with seed `seed`, scoring grasps by `mu0`.
+fn world(doc: &WorldDoc, seed: u64, mu0: Mu0Method) -> SimSettings {
+    let mut settings = doc.settings(seed, ControllerSettings::default());
     settings.simulator.mu0 = mu0;
     settings
 }
@@ -33,6 +34,9 @@ fn world(seed: u64, mu0: Mu0Method) -> SimSettings {
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
     let out = args.out.as_path();
     check_replaceable(out)?;
+    let doc = WorldDoc::load(&args.world).context("--world")?;
+    Simulator::new(world(&doc, args.seed, args.mu0.method()))
+        .with_context(|| format!("--world {}", args.world))?;
     let settings = StudySettings {
         trials: args.trials,
         model_trials: args.model_trials,
@@ -44,14 +48,14 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<Outcome> {
     };
     let simulator = |seed| -> Box<dyn Environment> {
         Box::new(
-            Simulator::new(world(seed, settings.mu0))
-                .expect("the default simulator settings are valid"),
+            Simulator::new(world(&doc, seed, settings.mu0))
+                .expect("the world was built with another seed above"),
         )
     };
     let result = run_study(&simulator, &settings);
     let summary = result.summary();
     let summary_json = serde_json::to_string_pretty(&summary)?;
-    let world = world(args.seed, settings.mu0);
+    let world = world(&doc, args.seed, settings.mu0);
     let mut policy = result.policy.clone().with_controller(world.controller);
     policy.provenance.world = world.to_json_objects();
     policy.provenance.world.remove("controller"); // the policy's own `controller`

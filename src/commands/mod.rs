@@ -18,6 +18,7 @@ mod learn;
 mod quality;
 mod replay;
 mod simulate;
+mod world;
 
 /// What a verb that did not fail reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,6 +44,7 @@ pub fn run(command: &Command) -> anyhow::Result<Outcome> {
         Command::Conform(args) => conform::run(args),
         Command::Drive(args) => drive::run(args),
         Command::Categorize(args) => categorize::run(args),
+        Command::World(command) => world::run(command),
     }
 }
 

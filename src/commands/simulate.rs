@@ -25,7 +25,8 @@ use grasp::trial::{Policy, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
 use learn::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
 use serde::Serialize;
-use sim::{SimSettings, Simulator};
+use grasp::controller::ControllerSettings;
+use sim::{SimSettings, Simulator, WorldDoc};
 
 use super::Outcome;
 use crate::cli::SimulateArgs;
@@ -156,8 +157,8 @@ impl Behaviour {
     /// The simulator settings for seed `seed`: the defaults, with the policy file's controller
     /// settings when it states them. The second value is true when those differ from the
     /// defaults.
-    fn settings(&self, seed: u64) -> (SimSettings, bool) {
-        let mut settings = SimSettings::default().with_seed(seed);
+    fn settings(&self, world: &WorldDoc, seed: u64) -> (SimSettings, bool) {
+        let mut settings = world.settings(seed, ControllerSettings::default());
         let mut changed = false;
         if let Behaviour::Learned(l) = self
             && let Some(controller) = l.file.controller
@@ -222,13 +223,15 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
         seed,
         trials_per_session,
         ref out,
+        ref world,
         json,
     } = *args;
+    let world_doc = WorldDoc::load(world).context("--world")?;
     let behaviour = Behaviour::parse(policy)?;
     if let Behaviour::Learned(_) = behaviour {
         super::refuse_out_over_inputs(out, &[Path::new(policy)])?;
     }
-    let (settings, controller_changed) = behaviour.settings(seed);
+    let (settings, controller_changed) = behaviour.settings(&world_doc, seed);
     if controller_changed {
         eprintln!(
             "note: --policy {policy} assumes controller settings other than the simulator's \
