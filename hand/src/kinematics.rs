@@ -365,7 +365,8 @@ impl Hand {
                     .enumerate()
                     .map(|(i, j)| {
                         let level = (k / (per as u64).pow(i as u32)) % per as u64;
-                        j.limits[0] + (j.limits[1] - j.limits[0]) * level as Real / (per - 1) as Real
+                        j.limits[0]
+                            + (j.limits[1] - j.limits[0]) * level as Real / (per - 1) as Real
                     })
                     .collect();
                 self.fingertip(finger, &q)

@@ -352,3 +352,37 @@ fn the_per_trial_rows_are_written_as_parquet() {
         }
     }
 }
+
+/// The 3-D world's recordings (tilted objects, a hand of kinematic chains): self-replay is the
+/// log's bit for bit, and another policy's differing decisions are re-probed in the world the
+/// recording's metadata record carries, never refused.
+#[test]
+fn tilted_objects_in_the_3d_world_are_re_probed_and_self_replay_is_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = sim::WorldDoc::stanford_jpl_3d();
+    let settings = world.settings(0, grasp::controller::ControllerSettings::default());
+    let (sim, records) = simulate(51, 40, settings, Native::new);
+    let tilted = records
+        .iter()
+        .filter(|r| sim::spatial::tilt(&r.object.pose) > 5f64.to_radians())
+        .count();
+    assert!(tilted > 20, "{tilted} of 40 tilted more than 5°");
+    let bag = record(dir.path(), "native-s51-0000", &sim, &records);
+    let options = ReplayOptions::default();
+    assert_self_replay(
+        &run(&Native::new(), std::slice::from_ref(&bag), &options).results,
+        &records,
+    );
+    let got = run(&Always(ContactSet::T12), &[bag], &options);
+    let mut reprobed = 0;
+    for (r, rec) in got.results.iter().zip(&records) {
+        assert_ne!(
+            r.source,
+            Source::NotEvaluable,
+            "trial {}: {r:?}",
+            rec.trial_id
+        );
+        reprobed += usize::from(r.source == Source::Reprobe);
+    }
+    assert!(reprobed > 20, "{reprobed} of 40 re-probed");
+}

@@ -1,5 +1,6 @@
-//! Simulator benchmarks (not tests): simulated probes per second, and trials per second with
-//! rayon on every core against one thread.
+//! Simulator benchmarks (not tests), for each shipped world: simulated probes per second on one
+//! thread, and native trials per second on one thread and on every core; every world's figures
+//! as a ratio to the planar world's, measured in the same run.
 //!
 //! `cargo bench -p sim --bench sim`
 
@@ -7,20 +8,18 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use grasp::contact::ContactSet;
-use grasp::controller::Controller;
+use grasp::controller::{Controller, ControllerSettings};
 use grasp::policies::Native;
 use grasp::trial::{ObjectFamily, TrialSpec};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use sim::{SimSettings, Simulator, run_trials};
+use sim::{Simulator, WorldDoc, run_trials};
 
-fn main() {
-    let sim = Simulator::new(SimSettings::default().with_seed(1)).expect("settings");
-
-    // Probes: command, move, settle, measure, observe — without μ0.
+/// Probes per second (command, move, settle, measure, observe — without μ0), one thread.
+fn probes_per_second(sim: &Simulator, trials: u32) -> f64 {
     let mut probes = 0u64;
     let start = Instant::now();
-    for index in 0..600 {
+    for index in 0..trials {
         let family = ObjectFamily::ALL[index as usize % 3];
         let set = ContactSet::ALL[index as usize % 4];
         let mut scene = sim.initial_scene(TrialSpec {
@@ -39,43 +38,53 @@ fn main() {
             probes += 1;
         }
     }
-    let secs = start.elapsed().as_secs_f64();
-    println!(
-        "probes: {probes} in {secs:.3} s = {:.0} probes/s (one thread, without μ0)",
-        probes as f64 / secs
-    );
+    probes as f64 / start.elapsed().as_secs_f64()
+}
 
-    // Whole native trials (with μ0 of the final grasp), one thread against all cores.
-    let specs: Vec<TrialSpec> = (0..3000)
+/// Native trials per second (with μ0 of the final grasp) on `threads` threads.
+fn trials_per_second(sim: &Simulator, trials: u32, threads: usize) -> f64 {
+    let specs: Vec<TrialSpec> = (0..trials)
         .map(|index| TrialSpec {
             index,
             family: None,
         })
         .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    let start = Instant::now();
+    black_box(pool.install(|| run_trials(sim, &specs, |_| Native::new())));
+    specs.len() as f64 / start.elapsed().as_secs_f64()
+}
+
+fn main() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut one = 0.0;
-    for threads in [1, cores] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("thread pool");
-        let start = Instant::now();
-        let records = pool.install(|| run_trials(&sim, &specs, |_| Native::new()));
-        let secs = start.elapsed().as_secs_f64();
-        let probes: u64 = records.iter().map(|r| u64::from(r.outcome.n_probes)).sum();
-        let rate = specs.len() as f64 / secs;
-        if threads == 1 {
-            one = rate;
-        }
+    let mut planar: Option<[f64; 3]> = None;
+    for name in sim::world::NAMED_WORLDS {
+        let world = WorldDoc::named(name).expect("a shipped world");
+        let sim = Simulator::new(world.settings(1, ControllerSettings::default()))
+            .expect("a shipped world is valid");
+        let figures = [
+            probes_per_second(&sim, 600),
+            trials_per_second(&sim, 3000, 1),
+            trials_per_second(&sim, 3000, cores),
+        ];
+        let base = *planar.get_or_insert(figures);
+        let ratio = |i: usize| figures[i] / base[i];
         println!(
-            "native trials on {threads} thread(s): {} in {secs:.3} s = {rate:.0} trials/s ({:.0} probes/s incl. μ0){}",
-            specs.len(),
-            probes as f64 / secs,
-            if threads > 1 {
-                format!(", ×{:.2} over one thread", rate / one)
-            } else {
-                String::new()
-            }
+            "{name:>16}: {:>8.0} probes/s (×{:.2} of planar), one thread, without μ0",
+            figures[0],
+            ratio(0)
+        );
+        println!(
+            "{name:>16}: {:>8.0} native trials/s on 1 thread (×{:.2} of planar), {:.0} on {cores} \
+             (×{:.2} of planar; ×{:.2} over one thread)",
+            figures[1],
+            ratio(1),
+            figures[2],
+            ratio(2),
+            figures[2] / figures[1]
         );
     }
 }

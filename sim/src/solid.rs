@@ -244,13 +244,19 @@ mod tests {
         let solid = Solid::of_object(&tilted);
         // Along +y the axis does not lean: the radius; along +x the section is an ellipse
         // whose half-axis is r / cos 30°.
-        let (p, _) = solid.surface_towards(&Point::origin(), &Vector::y()).unwrap();
+        let (p, _) = solid
+            .surface_towards(&Point::origin(), &Vector::y())
+            .unwrap();
         assert!((p.y - 0.03).abs() < 1e-7);
-        let (p, n) = solid.surface_towards(&Point::origin(), &Vector::x()).unwrap();
+        let (p, n) = solid
+            .surface_towards(&Point::origin(), &Vector::x())
+            .unwrap();
         assert!((p.x - 0.03 / 30f64.to_radians().cos()).abs() < 1e-7);
         assert!((n - tilt * Vector::x()).norm() < 1e-6);
         // Straight down, the ray leaves the leaning side at r / sin 30° (the caps are farther).
-        let (p, n) = solid.surface_towards(&Point::origin(), &-Vector::z()).unwrap();
+        let (p, n) = solid
+            .surface_towards(&Point::origin(), &-Vector::z())
+            .unwrap();
         assert!((p.z + 0.06).abs() < 1e-7 && (n - tilt * Vector::x()).norm() < 1e-6);
     }
 
@@ -265,7 +271,9 @@ mod tests {
         ];
         let t = vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]];
         let solid = Solid::mesh(v, t, Pose::identity()).unwrap();
-        let (p, n) = solid.surface_towards(&Point::origin(), &-Vector::z()).unwrap();
+        let (p, n) = solid
+            .surface_towards(&Point::origin(), &-Vector::z())
+            .unwrap();
         assert!((p.z + 0.02).abs() < 1e-9 && (n + Vector::z()).norm() < 1e-9);
         assert!(Solid::mesh(vec![Point::origin()], vec![[0, 1, 2]], Pose::identity()).is_none());
         assert!(Solid::mesh(Vec::new(), Vec::new(), Pose::identity()).is_none());

@@ -32,6 +32,11 @@ use crate::object::{Object, ObjectDistributions};
 use crate::settings::HandSettings;
 use crate::solid::Solid;
 
+/// The angle (radians) between the z axis of an object posed `pose` and the hand's vertical.
+pub fn tilt(pose: &grasp::math::Pose) -> Real {
+    crate::object::tilt(pose)
+}
+
 /// The format version of a world document and of the metadata record's `world` key.
 pub const WORLD_FORMAT: u32 = 1;
 
@@ -128,6 +133,9 @@ pub struct SpatialFingers {
     pub joints: [Vec<Real>; 3],
     /// Whether each finger's last move (or its placement) was clamped by its reach.
     pub clamped: [bool; 3],
+    /// The scene's own copy of the hand (a `k` chain computes in place: scenes on other
+    /// threads must not share one).
+    hand: Option<Hand>,
 }
 
 fn direction(azimuth: Real, elevation: Real) -> Vector {
@@ -152,8 +160,12 @@ fn slerp(a: &Vector, b: &Vector, t: Real) -> Vector {
     let s = angle.sin();
     if s < 1e-9 {
         // Opposite directions: any great circle; this one through the plane of a and z (or x).
-        let axis = a.cross(&Vector::z()).try_normalize(1e-9).unwrap_or(Vector::x());
-        let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), angle * t);
+        let axis = a
+            .cross(&Vector::z())
+            .try_normalize(1e-9)
+            .unwrap_or(Vector::x());
+        let r =
+            nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), angle * t);
         return r * a;
     }
     (a * ((1.0 - t) * angle).sin() + b * (t * angle).sin()) / s
@@ -239,7 +251,8 @@ impl Spatial {
         if self.settings.tilt_deg[1] > 0.0 {
             let tilt = uniform(rng, self.settings.tilt_deg.map(Real::to_radians));
             let heading = rng.random_range(0.0..std::f64::consts::TAU);
-            let axis = nalgebra::Unit::new_normalize(Vector::new(heading.cos(), heading.sin(), 0.0));
+            let axis =
+                nalgebra::Unit::new_normalize(Vector::new(heading.cos(), heading.sin(), 0.0));
             let turn = grasp::math::Pose::from_parts(
                 nalgebra::Translation3::from(centre.coords),
                 grasp::math::Rotation::from_axis_angle(&axis, tilt),
@@ -253,7 +266,12 @@ impl Spatial {
     }
 
     /// The contact of a fingertip in direction `u`: `None` when the ray misses the solid.
-    pub(crate) fn contact(&self, solid: &Solid, planar: &HandSettings, u: &Vector) -> Option<ContactPoint> {
+    pub(crate) fn contact(
+        &self,
+        solid: &Solid,
+        planar: &HandSettings,
+        u: &Vector,
+    ) -> Option<ContactPoint> {
         let (p, n) = solid.surface_towards(&self.centre(planar), u)?;
         Some(ContactPoint::new(p, n))
     }
@@ -272,7 +290,8 @@ impl Spatial {
         let mut directions = [Vector::x(); 3];
         let mut joints: [Vec<Real>; 3] = Default::default();
         let mut clamped = [false; 3];
-        match (&self.settings.reach, &self.hand) {
+        let own = self.hand.clone();
+        match (&self.settings.reach, &own) {
             (Reach::Chains { initial, .. }, Some(hand)) => {
                 for finger in Finger::ALL {
                     let range = initial[&finger];
@@ -326,6 +345,7 @@ impl Spatial {
             contacts: [t, f1, f2],
             joints,
             clamped,
+            hand: own,
         })
     }
 
@@ -406,7 +426,8 @@ impl Spatial {
         });
         let mut joints: [Vec<Real>; 3] = Default::default();
         let mut clamped = [false; 3];
-        match &self.hand {
+        let own = self.hand.clone();
+        match &own {
             None => {
                 let mut angles = [0.0; 3];
                 for finger in Finger::ALL {
@@ -437,6 +458,7 @@ impl Spatial {
             contacts: [t, f1, f2],
             joints,
             clamped,
+            hand: own,
         })
     }
 
@@ -461,7 +483,7 @@ impl Spatial {
             }
             target.try_normalize(1e-9)
         };
-        let Some(hand) = &self.hand else {
+        let Some(hand) = fingers.hand.as_ref() else {
             // Arcs: the planar world's moves, on angles in each arc's own range.
             let mut angles = [0.0; 3];
             for finger in Finger::ALL {

@@ -12,12 +12,12 @@ use std::path::Path;
 use anyhow::bail;
 
 use anyhow::Context;
+use grasp::controller::ControllerSettings;
 use grasp::mu0::Mu0Method;
 use grasp::stats::ScoreSummary;
 use grasp::trial::Environment;
 use learn::model::FitSettings;
 use learn::study::{Categories, StudySettings, StudySummary, run_study};
-use grasp::controller::ControllerSettings;
 use sim::{SimSettings, Simulator, WorldDoc};
 
 use super::Outcome;

@@ -19,13 +19,13 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, bail};
+use grasp::controller::ControllerSettings;
 use grasp::policies::{Explore, Native};
 use grasp::stats::TrialsSummary;
 use grasp::trial::{Policy, TrialSpec};
 use indicatif::{ProgressBar, ProgressStyle};
 use learn::policy::{FallbackCounter, LearnedPolicy, PolicyFile};
 use serde::Serialize;
-use grasp::controller::ControllerSettings;
 use sim::{SimSettings, Simulator, WorldDoc};
 
 use super::Outcome;

@@ -49,15 +49,20 @@ fn describe(doc: &WorldDoc) -> anyhow::Result<String> {
             reach: Reach::Arcs, ..
         }) => "3-D geometry, fingertips held to the plane within the planar hand's arcs",
         Some(SpatialSettings {
-            reach: Reach::Chains {
-                held_to_plane: true,
-                ..
-            },
+            reach:
+                Reach::Chains {
+                    held_to_plane: true,
+                    ..
+                },
             ..
         }) => "3-D, kinematic chains, fingertips held to the grasp centre's plane",
         Some(_) => "3-D, kinematic chains",
     };
-    writeln!(s, "world {:?} (format {}): {kind}", doc.name, doc.graspbag_world)?;
+    writeln!(
+        s,
+        "world {:?} (format {}): {kind}",
+        doc.name, doc.graspbag_world
+    )?;
     match &doc.spatial {
         Some(SpatialSettings {
             reach: Reach::Chains { hand, initial, .. },
@@ -165,7 +170,11 @@ fn describe(doc: &WorldDoc) -> anyhow::Result<String> {
         n.load_range[0],
         n.load_range[1]
     )?;
-    writeln!(s, "score: μ0 {}", serde_json::to_value(doc.mu0)?.as_str().unwrap_or("?"))?;
+    writeln!(
+        s,
+        "score: μ0 {}",
+        serde_json::to_value(doc.mu0)?.as_str().unwrap_or("?")
+    )?;
     Ok(s)
 }
 
