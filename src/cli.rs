@@ -231,9 +231,9 @@ pub struct SimulateArgs {
     /// Output directory (absent or empty).
     #[arg(long)]
     pub out: PathBuf,
-    /// Print the summary as JSON.
     #[arg(long, default_value = "planar", help = WORLD_HELP)]
     pub world: String,
+    /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
 }
@@ -360,6 +360,10 @@ pub struct LearnArgs {
     /// At most this many re-probes per logged trial, the earliest decision points first.
     #[arg(long, default_value_t = learn::offline::DEFAULT_MAX_REPROBES_PER_TRIAL, conflicts_with = "no_reprobe")]
     pub max_reprobes: usize,
+    /// Re-probe in this world (a name or a world document) instead of each recording's own:
+    /// a robot's recording without a graspbag metadata record becomes re-probable.
+    #[arg(long, conflicts_with = "no_reprobe")]
+    pub world: Option<String>,
     /// Seed of exploration and re-probing.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -404,6 +408,10 @@ pub struct ReplayArgs {
     #[arg(long, default_value_t = replay::DR_REPLICATES,
           value_parser = clap::value_parser!(u32).range(1..=64))]
     pub replicates: u32,
+    /// Re-probe in this world (a name or a world document) instead of each recording's own:
+    /// a robot's recording without a graspbag metadata record becomes re-probable.
+    #[arg(long)]
+    pub world: Option<String>,
     /// Seed of the policy's choices in recordings without a world (re-probing is seeded by the
     /// recording).
     #[arg(long, default_value_t = 0)]

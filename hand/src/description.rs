@@ -83,7 +83,8 @@ pub struct HandDescription {
     /// The fingertip's radius (metres): a contact's fingertip centre lies this far out along
     /// the surface normal.
     pub fingertip_radius: Real,
-    /// The URDF root link's frame (the palm) in the hand frame, whose origin is the grasp centre.
+    /// The URDF root link's frame (the palm) in the hand frame (the frame of the recording's
+    /// contacts).
     #[serde(default)]
     pub palm: Frame,
 }

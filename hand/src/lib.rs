@@ -43,8 +43,9 @@ pub use kinematics::{Hand, IK_ITERATIONS, IK_TOLERANCE, JointInfo, MAX_JOINTS, R
 /// The default 3-D hand's URDF text.
 pub const STANFORD_JPL_URDF: &str = include_str!("../hands/stanford_jpl.urdf");
 
-/// The default 3-D hand's description, resolved (its URDF as `urdf_xml`): the palm 100 mm
-/// above the grasp centre, facing down, fingertips of 8 mm radius.
+/// The default 3-D hand's description, resolved (its URDF as `urdf_xml`): the palm 85 mm
+/// above the hand frame's origin (where the default 3-D world puts the grasp centre), facing
+/// down, fingertips of 8 mm radius.
 pub fn stanford_jpl() -> HandDescription {
     HandDescription {
         model: "stanford-jpl-like 3-finger (3 joints each)".to_owned(),

@@ -55,7 +55,8 @@ fn main() {
     let inputs: Vec<PathBuf> = vec![session];
 
     let start = Instant::now();
-    let recording = replay::input::read_recording(&inputs[0], &options.topics).expect("reading");
+    let recording =
+        replay::input::read_recording(&inputs[0], &options.topics, None).expect("reading");
     println!(
         "reading the recording alone (decode, assemble {} trials): {:.3} s",
         recording.trials.len(),

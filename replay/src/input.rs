@@ -150,6 +150,24 @@ pub fn reprober(
         })
 }
 
+/// The world re-probing uses: `over` (`--world`) when given, with the recorded world's seed
+/// and controllers where the record has them; else the metadata record's own.
+fn world_or(
+    metadata: Option<&serde_json::Value>,
+    over: Option<&sim::WorldDoc>,
+) -> Result<SimSettings, ReprobeError> {
+    let recorded = world(metadata);
+    match over {
+        None => recorded,
+        Some(doc) => {
+            let (seed, controller) = recorded
+                .map(|w| (w.simulator.seed, w.controller))
+                .unwrap_or_default();
+            Ok(doc.settings(seed, controller))
+        }
+    }
+}
+
 /// The world of a metadata record (each key's JSON, as ingest parses it).
 fn world(metadata: Option<&serde_json::Value>) -> Result<SimSettings, ReprobeError> {
     let Some(serde_json::Value::Object(map)) = metadata else {
@@ -164,12 +182,16 @@ fn world(metadata: Option<&serde_json::Value>) -> Result<SimSettings, ReprobeErr
 
 /// Reads one recording (a rosbag2 directory or a bare .mcap file) on `topics`: its trials
 /// through [`ingest::read_recording`] (the tables' readback, the same trials dropped for
-/// damage), and its world.
-pub fn read_recording(path: &Path, topics: &Topics) -> Result<Recording, Error> {
+/// damage), and its world: `world` (`--world`) in place of the recording's own, when given.
+pub fn read_recording(
+    path: &Path,
+    topics: &Topics,
+    world: Option<&sim::WorldDoc>,
+) -> Result<Recording, Error> {
     let options = IngestOptions::default().with_topics(topics.clone());
     let rec = ingest::read_recording(path, &options)?;
     Ok(Recording {
-        world: world(rec.metadata.as_ref()),
+        world: world_or(rec.metadata.as_ref(), world),
         behaviour: behaviour(rec.metadata.as_ref()),
         path: rec.path,
         session: rec.session,
@@ -197,16 +219,19 @@ fn behaviour(metadata: Option<&serde_json::Value>) -> Result<Behaviour, String> 
 pub struct DatasetReprobers {
     /// Each source by session name.
     sources: BTreeMap<String, Input>,
+    /// The world re-probing uses in place of each recording's own (`--world`).
+    world: Option<sim::WorldDoc>,
 }
 
 impl DatasetReprobers {
-    /// The sources of the dataset in `dataset`.
-    pub fn open(dataset: &Path) -> Result<DatasetReprobers, Error> {
+    /// The sources of the dataset in `dataset`, re-probed in `world` when given, else in each
+    /// recording's own world.
+    pub fn open(dataset: &Path, world: Option<sim::WorldDoc>) -> Result<DatasetReprobers, Error> {
         let sources = expand_inputs(&[dataset.to_owned()])?
             .into_iter()
             .map(|input| (ingest::session_name(&input.path), input))
             .collect();
-        Ok(DatasetReprobers { sources })
+        Ok(DatasetReprobers { sources, world })
     }
 
     /// Sources it holds.
@@ -229,7 +254,8 @@ impl learn::offline::SessionSource for DatasetReprobers {
             return Ok(None);
         };
         let topics = input.topics.clone().unwrap_or_default();
-        let recording = read_recording(&input.path, &topics).map_err(|e| e.to_string())?;
+        let recording =
+            read_recording(&input.path, &topics, self.world.as_ref()).map_err(|e| e.to_string())?;
         let reprober = recording.world.and_then(|world| reprober(world, None));
         let trials = recording
             .trials
@@ -263,5 +289,22 @@ mod tests {
                 .collect(),
         );
         assert_eq!(world(Some(&full)).unwrap(), SimSettings::default());
+    }
+
+    #[test]
+    fn a_given_world_replaces_the_recorded_one_keeping_its_seed_and_controllers() {
+        let doc = sim::WorldDoc::stanford_jpl_3d();
+        // A robot's recording without a metadata record: the given world, seed 0.
+        let got = world_or(None, Some(&doc)).unwrap();
+        assert_eq!(got, doc.settings(0, ControllerSettings::default()));
+        let recorded = SimSettings {
+            controller: ControllerSettings::default().with_delta(0.02),
+            ..SimSettings::default().with_seed(7)
+        };
+        let metadata = serde_json::Value::Object(recorded.to_json_objects().into_iter().collect());
+        let got = world_or(Some(&metadata), Some(&doc)).unwrap();
+        assert_eq!(got, doc.settings(7, recorded.controller));
+        assert!(got.world.is_some());
+        assert_eq!(world_or(Some(&metadata), None).unwrap(), recorded);
     }
 }

@@ -104,6 +104,9 @@ pub struct ReplayOptions {
     pub replicates: u32,
     /// The policy file that made the recordings whose metadata record names one (by sha256).
     pub behaviour: Option<BehaviourFile>,
+    /// The world to re-probe in, in place of each recording's own (`--world`): a robot's
+    /// recording without a metadata record becomes re-probable with it.
+    pub world: Option<sim::WorldDoc>,
 }
 
 /// A policy file handed to replay as the behaviour policy of the recordings that name it
@@ -154,11 +157,17 @@ impl Default for ReplayOptions {
             off_policy: true,
             replicates: DR_REPLICATES,
             behaviour: None,
+            world: None,
         }
     }
 }
 
 impl ReplayOptions {
+    /// Re-probes in `world` instead of each recording's own (when `Some`).
+    pub fn with_world(mut self, world: Option<sim::WorldDoc>) -> Self {
+        self.world = world;
+        self
+    }
     /// Reads the recordings on these topics.
     pub fn with_topics(mut self, topics: Topics) -> Self {
         self.topics = topics;
@@ -258,7 +267,7 @@ pub fn replay<P: ReplayPolicy>(
     for input in &inputs {
         let path = &input.path;
         let topics = input.topics.as_ref().unwrap_or(&options.topics);
-        let recording = input::read_recording(path, topics)?;
+        let recording = input::read_recording(path, topics, options.world.as_ref())?;
         notes.extend(
             recording
                 .warnings

@@ -59,7 +59,7 @@ fn a_single_controller_weighs_the_trials_it_would_have_made() {
     let c = ContactSet::ALL[1];
     let policy = Always(c);
     let run = replay::replay(&policy, std::slice::from_ref(&log), &options, &|_| {}).unwrap();
-    let recording = replay::input::read_recording(&log, &options.topics).unwrap();
+    let recording = replay::input::read_recording(&log, &options.topics, None).unwrap();
     let mut agreed = 0;
     for (r, trial) in run.results.iter().zip(&recording.trials) {
         let t = r.off_policy.as_ref().unwrap();

@@ -80,14 +80,25 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
             )?;
             let reprobers = match max_reprobes {
                 None => None,
-                Some(_) => Some(replay::input::DatasetReprobers::open(dataset).with_context(
-                    || {
-                        format!(
-                            "re-probing reads the recordings of {} (or learn with --no-reprobe)",
-                            dataset.display()
-                        )
-                    },
-                )?),
+                Some(_) => {
+                    let world = args
+                        .world
+                        .as_deref()
+                        .map(sim::WorldDoc::load)
+                        .transpose()
+                        .context("--world")?;
+                    Some(
+                        replay::input::DatasetReprobers::open(dataset, world).with_context(
+                            || {
+                                format!(
+                                    "re-probing reads the recordings of {} (or learn with \
+                                     --no-reprobe)",
+                                    dataset.display()
+                                )
+                            },
+                        )?,
+                    )
+                }
             };
             let reprobing =
                 reprobers

@@ -38,7 +38,14 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Outcome> {
         .with_controller(file.controller.unwrap_or_default())
         .with_seed(args.seed)
         .with_min_evaluable(args.min_evaluable)
-        .with_replicates(args.replicates);
+        .with_replicates(args.replicates)
+        .with_world(
+            args.world
+                .as_deref()
+                .map(sim::WorldDoc::load)
+                .transpose()
+                .context("--world")?,
+        );
     let options = match &args.behaviour {
         None => options,
         Some(path) => {

@@ -334,3 +334,60 @@ fn simulate_then_ingest_and_reingest() {
         assert!(a == b, "{t} changed on re-ingest");
     }
 }
+
+/// `world show` says what it understood of each shipped world, and its `--json` is a world
+/// document that reads back as the same world; `simulate --world` records the 3-D world in the
+/// metadata record (issue 12).
+#[test]
+fn world_show_describes_a_world_and_simulate_records_it() {
+    let planar = stdout(ok(&run(["world", "show", "planar"])));
+    assert!(
+        planar.contains("planar") && planar.contains("azimuth -150°…-30°"),
+        "{planar}"
+    );
+    let spatial = stdout(ok(&run(["world", "show", "stanford-jpl-3d"])));
+    for expected in [
+        "3-D, kinematic chains",
+        "t_abduction [-70°, 70°]",
+        "f2_distal [0°, 110°]",
+        "in the grasp centre's plane at 35 mm: azimuth all",
+        "tilted 0°…30° from upright",
+    ] {
+        assert!(spatial.contains(expected), "{expected}: {spatial}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let doc = dir.path().join("world.json");
+    let json = stdout(ok(&run(["world", "show", "stanford-jpl-3d", "--json"])));
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&doc, &json).unwrap();
+    assert_eq!(stdout(ok(&run(["world", "show", path(&doc)]))), spatial);
+
+    let out = dir.path().join("sessions");
+    simulate(
+        &out,
+        &[
+            "--trials",
+            "6",
+            "--world",
+            path(&doc),
+            "--trials-per-session",
+            "6",
+        ],
+    );
+    let session = out.join(&names_in(&out)[0]);
+    let v = json_of(&run(["inspect", path(&session), "--json"]));
+    assert_eq!(v["trials"]["count"], 6);
+    let rec = ingest::read_recording(&session, &Default::default()).unwrap();
+    let metadata = rec.metadata.expect("a metadata record");
+    assert_eq!(metadata[sim::WORLD_KEY]["name"], "stanford-jpl-3d");
+    assert!(
+        metadata[sim::WORLD_KEY]["reach"]["chains"]["hand"]["urdf_xml"]
+            .as_str()
+            .unwrap()
+            .contains("<robot")
+    );
+
+    let bad = run(["world", "show", "nowhere.json"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("nowhere.json"), "{}", stderr(&bad));
+}

@@ -348,6 +348,66 @@ fn a_recording_without_a_world_is_not_evaluable_from_its_first_disagreement() {
     assert_eq!(v["decisions"]["reprobed"], 0.0);
 }
 
+/// The same robot-like recording, re-probed in a world given with `--world` (issue 12). Its
+/// objects stand 10 cm above the hand frame's origin, so the default 3-D world's grasp centre
+/// (the origin) lies outside them and its trials are refused by name
+/// (`centre_outside_object`). A world whose grasp centre and palm are where this robot's are
+/// makes its trials of known objects evaluable by re-probing; the unknown object and the mesh
+/// stay not evaluable, by name.
+#[test]
+fn a_world_given_with_world_makes_a_robot_recording_re_probable() {
+    let bag = fixture("rosbags/rosbags_session");
+    let out = replay(
+        &fixture_policy(),
+        &[path(&bag)],
+        &["--json", "--world", "stanford-jpl-3d"],
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        v["trials"]["not_evaluable"]["reprobe_centre_outside_object"], 3,
+        "{v}"
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut world = serde_json::to_value(sim::WorldDoc::stanford_jpl_3d()).unwrap();
+    world["spatial"]["grasp_centre"] = serde_json::json!([0.0, 0.0, 0.095]);
+    world["spatial"]["reach"]["chains"]["hand"]["palm"]["xyz"] =
+        serde_json::json!([0.0, 0.0, 0.18]);
+    let file = dir.path().join("robot-world.json");
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&file, world.to_string()).unwrap();
+    let out = replay(
+        &fixture_policy(),
+        &[path(&bag)],
+        &["--json", "--world", path(&file)],
+    );
+    assert!(
+        !stderr(&out).contains("no graspbag metadata record"),
+        "{}",
+        stderr(&out)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["trials"]["total"], 5);
+    assert!(
+        v["trials"]["not_evaluable"]
+            .get("reprobe_centre_outside_object")
+            .is_none(),
+        "{v}"
+    );
+    assert!(v["decisions"]["reprobed"].as_f64().unwrap() > 0.0, "{v}");
+    let bad = replay(
+        &fixture_policy(),
+        &[path(&bag)],
+        &["--world", "no-such-world.json"],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("no-such-world.json"),
+        "{}",
+        stderr(&bad)
+    );
+}
+
 /// Issue 13: calibration against the log. 400 explore trials recorded in the default world, and
 /// the same recorded in worlds whose tactile noise is doubled, whose objects are 15% larger than
 /// their recorded descriptions, or whose fingers reach 20° farther — each with a metadata record

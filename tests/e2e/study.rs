@@ -328,3 +328,50 @@ fn the_previous_regressor_leaves_few_models_with_negative_k() {
     assert_eq!(fitted, "previous");
     assert!(previous * 10 < m, "{previous} of {m}");
 }
+
+/// The study in the default 3-D world (`graspbag experiment --world stanford-jpl-3d --trials
+/// 3200`), seed 0, shows the paper's point (issue 12): no single controller is good everywhere
+/// (the per-family oracle at least 8 points above the best single controller), and the learned
+/// policy at least 20 points above native (McNemar p < 1e-6) and 5 above the best single one.
+/// The 3-D world needs twice the paper's 1600 learning trials for this: with 1600, seed 0 comes
+/// to +19.7 points over native (seeds 1 and 2: +23.2, +20.7); docs/world.md says why.
+#[test]
+fn the_3d_study_shows_the_papers_point() {
+    use grasp::controller::ControllerSettings;
+    let world = sim::WorldDoc::stanford_jpl_3d();
+    let simulator = |seed| -> Box<dyn Environment> {
+        Box::new(Simulator::new(world.settings(seed, ControllerSettings::default())).unwrap())
+    };
+    let result = run_study(
+        &simulator,
+        &StudySettings {
+            seed: 0,
+            trials: 3200,
+            ..StudySettings::default()
+        },
+    );
+    let s = result.summary();
+    report(&s);
+    let (learned, native, best, oracle) = (
+        frac(&s.learned.summary),
+        frac(&s.native.summary),
+        frac(&s.best_single.summary),
+        frac(&s.oracle.summary),
+    );
+    assert!(oracle - best >= 0.08, "oracle {oracle}, best single {best}");
+    assert!(
+        learned - native >= 0.20,
+        "learned {learned}, native {native}"
+    );
+    assert!(
+        s.learned_vs_native.p_value < 1e-6,
+        "p = {}",
+        s.learned_vs_native.p_value
+    );
+    assert!(
+        learned - best >= 0.05,
+        "learned {learned}, best single {best}"
+    );
+    // Not trivially met: no fixed choice clears native by the learned policy's margin.
+    assert!(best - native < 0.20, "best single {best}, native {native}");
+}

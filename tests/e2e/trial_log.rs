@@ -203,7 +203,7 @@ fn activated_at_the_converged_probe_reads_the_same_in_tables_learning_and_replay
     assert_eq!(actions[6], Some(Action::Terminate));
 
     // Replay (and the re-prober) read the recording itself: the same again.
-    let read = replay::input::read_recording(&recording, &Topics::default()).unwrap();
+    let read = replay::input::read_recording(&recording, &Topics::default(), None).unwrap();
     let log = &read.trials[0].log;
     for (k, t) in table.iter().enumerate() {
         let o = log.observation(k as u32, ELL).unwrap();
