@@ -69,7 +69,7 @@ pub enum Reach {
     /// A hand of kinematic chains.
     Chains {
         /// The hand (resolved: its URDF carried as text).
-        hand: HandDescription,
+        hand: Box<HandDescription>,
         /// Where each finger's initial direction is drawn, keyed T, F1, F2.
         initial: BTreeMap<Finger, InitialDirections>,
         /// Whether the fingertips stay in the horizontal plane through the grasp centre (their

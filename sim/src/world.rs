@@ -108,7 +108,7 @@ impl WorldDoc {
                 graspbag_world: WORLD_FORMAT,
                 name: "stanford-jpl-3d".to_owned(),
                 reach: Reach::Chains {
-                    hand: hand::stanford_jpl(),
+                    hand: Box::new(hand::stanford_jpl()),
                     initial: [
                         (grasp::contact::Finger::T, initial([-108.0, -72.0])),
                         (grasp::contact::Finger::F1, initial([22.0, 58.0])),
@@ -171,7 +171,7 @@ impl WorldDoc {
             ..
         }) = &mut self.spatial
         {
-            *hand = hand.resolve(base)?;
+            **hand = hand.resolve(base)?;
         }
         Ok(self)
     }
