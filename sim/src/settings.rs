@@ -254,8 +254,8 @@ impl SimSettings {
             .collect()
     }
 
-    /// Settings from the JSON objects (the four of [`METADATA_KEYS`] required, `world`
-    /// optional).
+    /// Settings from the JSON objects (`hand`, `controller`, `noise` and `simulator` required,
+    /// `world` optional).
     pub fn from_json_objects(
         objects: &BTreeMap<String, serde_json::Value>,
     ) -> Result<SimSettings, SimError> {
