@@ -20,6 +20,9 @@ pub const IK_TOLERANCE: Real = 1e-6;
 /// The most iterations of the inverse kinematics.
 pub const IK_ITERATIONS: usize = 100;
 
+/// Iterations without progress after which a descent stops.
+const IK_STALL: usize = 4;
+
 /// The longest fingertip move (metres) one iteration aims at.
 const IK_STEP: Real = 0.01;
 
@@ -429,22 +432,47 @@ impl Hand {
         let mut q = chain.clamp(start);
         let target_palm = self.palm.inverse_transform_point(target);
         let serial = chain.lock();
-        let mut tip = Point::origin();
-        let mut error = Real::INFINITY;
+        let forward = |q: &[Real]| {
+            serial.set_joint_positions_unchecked(q);
+            let tip = Point::from(from_k(&serial.end_transform()).translation.vector);
+            let error = (target_palm - tip).norm();
+            (
+                tip,
+                if error.is_finite() {
+                    error
+                } else {
+                    Real::INFINITY
+                },
+            )
+        };
+        // The best configuration seen; the descent stops when it stalls (IK_STALL steps
+        // without a nanometre's progress: against the limits, or out of reach).
+        let mut best = (q.clone(), Point::origin(), Real::INFINITY);
+        let mut stalled = 0;
         for _ in 0..IK_ITERATIONS {
-            serial.set_joint_positions_unchecked(&q);
-            let end = from_k(&serial.end_transform());
-            tip = Point::from(end.translation.vector);
-            let e: Vector = target_palm - tip;
-            error = e.norm();
-            if error.is_nan() || error <= IK_TOLERANCE {
+            let (tip, error) = forward(&q);
+            if error < best.2 - 1e-9 {
+                best = (q.clone(), tip, error);
+                stalled = 0;
+            } else {
+                stalled += 1;
+                if stalled >= IK_STALL {
+                    break;
+                }
+            }
+            if error <= IK_TOLERANCE || error.is_infinite() {
                 break;
             }
+            let e: Vector = target_palm - tip;
+            // The position rows of the chain's Jacobian (palm frame), as columns.
             let jac = k::jacobian(&*serial);
-            let n = q.len();
-            let j = nalgebra::DMatrix::<Real>::from_fn(3, n, |r, c| jac[(r, c)]);
-            let jjt = &j * j.transpose()
-                + nalgebra::DMatrix::<Real>::identity(3, 3) * (IK_DAMPING * IK_DAMPING);
+            let columns: Vec<Vector> = (0..q.len())
+                .map(|c| Vector::new(jac[(0, c)], jac[(1, c)], jac[(2, c)]))
+                .collect();
+            let jjt = columns.iter().fold(
+                nalgebra::Matrix3::<Real>::identity() * (IK_DAMPING * IK_DAMPING),
+                |m, j| m + j * j.transpose(),
+            );
             let Some(inv) = jjt.try_inverse() else {
                 break;
             };
@@ -455,34 +483,18 @@ impl Hand {
             } else {
                 e
             };
-            let ev = nalgebra::DVector::from_column_slice(e.as_slice());
-            let dq = j.transpose() * (inv * ev);
-            let next = chain.clamp(
-                &q.iter()
-                    .zip(dq.iter())
-                    .map(|(a, b)| a + b)
-                    .collect::<Vec<_>>(),
-            );
-            let moved = next
-                .iter()
-                .zip(&q)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, Real::max);
-            q = next;
-            if moved < 1e-12 {
-                break;
-            }
+            // dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e, the damped least-squares step.
+            let w = inv * e;
+            let stepped: Vec<Real> = q.iter().zip(&columns).map(|(a, j)| a + j.dot(&w)).collect();
+            q = chain.clamp(&stepped);
         }
-        if error > IK_TOLERANCE {
-            serial.set_joint_positions_unchecked(&q);
-            tip = Point::from(from_k(&serial.end_transform()).translation.vector);
-            error = (target_palm - tip).norm();
+        let (tip, error) = forward(&q);
+        if error < best.2 {
+            best = (q, tip, error);
         }
-        if !error.is_finite() {
-            error = Real::INFINITY;
-        }
+        let (joints, tip, error) = best;
         Reach {
-            joints: q,
+            joints,
             tip: self.palm * tip,
             error,
         }
