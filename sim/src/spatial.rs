@@ -150,6 +150,28 @@ fn uniform(rng: &mut impl Rng, [a, b]: [Real; 2]) -> Real {
     if b > a { rng.random_range(a..b) } else { a }
 }
 
+/// Whether `finger` in direction `u` keeps fingers 1 and 2 within the planar hand's spread
+/// limit (`max_finger_spread_deg`, the azimuth counter-clockwise from finger 1's direction to
+/// finger 2's), the others where `directions` has them: two fingers side by side on the palm
+/// cannot splay into opposition or cross.
+fn within_spread(
+    planar: &HandSettings,
+    finger: Finger,
+    u: &Vector,
+    directions: &[Vector; 3],
+) -> bool {
+    let Some(max) = planar.max_finger_spread_deg else {
+        return true;
+    };
+    let azimuth = |v: &Vector| v.y.atan2(v.x);
+    let (f1, f2) = match finger {
+        Finger::T => return true,
+        Finger::F1 => (azimuth(u), azimuth(&directions[Finger::F2.index()])),
+        Finger::F2 => (azimuth(&directions[Finger::F1.index()]), azimuth(u)),
+    };
+    (f2 - f1).rem_euclid(std::f64::consts::TAU) <= max.to_radians()
+}
+
 /// The unit vector a fraction `t` of the way from `a` to `b` along their great circle.
 fn slerp(a: &Vector, b: &Vector, t: Real) -> Vector {
     let cos = a.dot(b).clamp(-1.0, 1.0);
@@ -516,7 +538,11 @@ impl Spatial {
             };
             // Where the finger would be in direction u, and its joints there, if it gets there
             // from `joints`.
+            let others = fingers.directions;
             let attempt = |u: &Vector, joints: &[Real]| {
+                if !within_spread(planar, d.finger, u, &others) {
+                    return None;
+                }
                 let contact = self.contact(&fingers.solid, planar, u)?;
                 let tip = contact.position + contact.normal * hand.fingertip_radius();
                 let reach = hand.reach(d.finger, &tip, joints);

@@ -216,3 +216,44 @@ fn a_world_document_is_read_checked_and_refused_by_name() {
         assert!(err.contains(says), "{what}: {err}");
     }
 }
+
+/// Fingers 1 and 2 stand side by side: with chains too, a move that would splay them past the
+/// planar hand's spread limit (150°) is clamped, so π_12 cannot reach antipodal pairs.
+#[test]
+fn fingers_1_and_2_do_not_splay_past_the_spread_limit() {
+    let s = sim(&WorldDoc::stanford_jpl_3d(), 6);
+    let azimuth = |v: &Vector| v.y.atan2(v.x);
+    for index in 0..20 {
+        let mut scene = s.initial_scene(TrialSpec {
+            index,
+            family: Some(ObjectFamily::Cylinder),
+        });
+        // Finger 1 pushed far clockwise, away from finger 2, in small steps.
+        for _ in 0..40 {
+            let c = s.true_contact(&scene, Finger::F1);
+            let away = Vector::z().cross(&c.normal) * -0.01;
+            s.apply(
+                &mut scene,
+                &[Displacement {
+                    finger: Finger::F1,
+                    displacement: away,
+                }],
+            );
+        }
+        let Fingers::Spatial(fingers) = &scene.fingers else {
+            panic!("a 3-D scene");
+        };
+        let spread = (azimuth(&fingers.directions[2]) - azimuth(&fingers.directions[1]))
+            .rem_euclid(std::f64::consts::TAU);
+        assert!(
+            spread <= 150f64.to_radians() + 1e-9,
+            "trial {index}: {}",
+            spread.to_degrees()
+        );
+        assert!(
+            spread > 100f64.to_radians(),
+            "trial {index}: it moved: {}",
+            spread.to_degrees()
+        );
+    }
+}

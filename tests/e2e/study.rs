@@ -329,12 +329,11 @@ fn the_previous_regressor_leaves_few_models_with_negative_k() {
     assert!(previous * 10 < m, "{previous} of {m}");
 }
 
-/// The study in the default 3-D world (`graspbag experiment --world stanford-jpl-3d --trials
-/// 3200`), seed 0, shows the paper's point (issue 12): no single controller is good everywhere
-/// (the per-family oracle at least 8 points above the best single controller), and the learned
-/// policy at least 20 points above native (McNemar p < 1e-6) and 5 above the best single one.
-/// The 3-D world needs twice the paper's 1600 learning trials for this: with 1600, seed 0 comes
-/// to +19.7 points over native (seeds 1 and 2: +23.2, +20.7); docs/world.md says why.
+/// The study in the default 3-D world (`graspbag experiment --world stanford-jpl-3d`), seed 0,
+/// shows the paper's point (issue 12): no single controller is good everywhere (the per-family
+/// oracle at least 8 points above the best single controller), and the learned policy at least
+/// 20 points above native (McNemar p < 1e-6) and 5 above the best single one. Seeds 0–4 give
+/// +30.7, +33.2, +28.7, +34.8 and +34.8 points over native (docs/results.md).
 #[test]
 fn the_3d_study_shows_the_papers_point() {
     use grasp::controller::ControllerSettings;
@@ -346,7 +345,7 @@ fn the_3d_study_shows_the_papers_point() {
         &simulator,
         &StudySettings {
             seed: 0,
-            trials: 3200,
+            trials: 1600,
             ..StudySettings::default()
         },
     );
