@@ -168,7 +168,7 @@ pub struct ExperimentArgs {
     /// probe before (`previous`), or their mean (`midpoint`).
     #[arg(long, value_enum, default_value_t = RegressorArg::Current)]
     pub regressor: RegressorArg,
-    #[arg(long, default_value = "planar", help = WORLD_HELP)]
+    #[arg(long, default_value = sim::world::DEFAULT_WORLD, help = WORLD_HELP)]
     pub world: String,
 }
 
@@ -231,7 +231,7 @@ pub struct SimulateArgs {
     /// Output directory (absent or empty).
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value = "planar", help = WORLD_HELP)]
+    #[arg(long, default_value = sim::world::DEFAULT_WORLD, help = WORLD_HELP)]
     pub world: String,
     /// Print the summary as JSON.
     #[arg(long)]

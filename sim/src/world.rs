@@ -22,6 +22,10 @@ use crate::spatial::{InitialDirections, Reach, SpatialSettings, WORLD_FORMAT};
 /// The largest world document read (bytes).
 pub const MAX_WORLD_BYTES: u64 = 1 << 20;
 
+/// The study's world, the default of `experiment` and `simulate`: the 3-D world, since its
+/// study shows the paper's point (issue 12). `planar` reproduces the published planar figures.
+pub const DEFAULT_WORLD: &str = "stanford-jpl-3d";
+
 /// The names of the worlds that ship with graspbag ([`WorldDoc::named`]).
 pub const NAMED_WORLDS: [&str; 3] = ["planar", "planar-3d", "stanford-jpl-3d"];
 

@@ -260,7 +260,9 @@ fn the_fixtures_regenerate_byte_for_byte() {
     let rec = dir.path().join("recordings");
     simulate(
         &rec,
-        &["--trials", "60", "--policy", "explore", "--seed", "11"],
+        &[
+            "--trials", "60", "--policy", "explore", "--seed", "11", "--world", "planar",
+        ],
     );
     for file in ["metadata.yaml", "explore-s11-0000_0.mcap"] {
         let fresh = std::fs::read(rec.join("explore-s11-0000").join(file)).unwrap();
