@@ -323,7 +323,15 @@ pub fn mu0_with(contacts: &[ContactPoint], opts: &Mu0Options) -> Result<Option<R
             } else {
                 Real::INFINITY
             };
-            problem.exact(opts.tolerance, limit)?
+            match problem.exact(opts.tolerance, limit) {
+                // Started at a three-contact limit just above the optimum, the steps can stall
+                // within a few tolerances of it (seen on 3-D grasps): the search from the top
+                // brackets the capped optimum, and the limit still bounds the answer.
+                Err(Mu0Error::NoConvergence { .. }) if limit.is_finite() => problem
+                    .exact(opts.tolerance, Real::INFINITY)?
+                    .map(|m| m.min(limit)),
+                other => other?,
+            }
         }
     };
     Ok(value.filter(|m| *m <= MU_INFINITE))

@@ -713,3 +713,26 @@ fn the_margin_on_the_null_space_is_the_margin_in_full_variables() {
     }
     assert!(compared >= 60, "only {compared} comparisons");
 }
+
+/// A 3-D grasp (tilted cylinder, fingers off the plane) on which the bisection once ran out of
+/// solves with its bracket 1e-5 wide (the 3-D world's re-probes, issue 12).
+#[test]
+fn a_3d_grasp_of_a_tilted_cylinder_resolves() {
+    let set = [
+        cp(
+            [-0.005953882913327922, -0.04885657182370911, -0.014804901078705496],
+            [-0.0665795464305623, -0.9302639981423316, 0.3607991931218041],
+        ),
+        cp(
+            [0.022741742816186464, 0.041851863331872366, 0.00019798943917962927],
+            [0.4422164109996422, 0.8140366598710576, -0.3765487514632967],
+        ),
+        cp(
+            [-0.037827349446113906, 0.01034400955533874, 0.01885421819180208],
+            [-0.9884977970417212, 0.08656738489782623, 0.12400884289281988],
+        ),
+    ];
+    let got = mu0(&set).unwrap().unwrap();
+    assert_close(got, socp(&set).unwrap(), "3-D tilted cylinder");
+    assert_close(got, plain_bisection(&set).unwrap(), "3-D tilted cylinder, plain");
+}
