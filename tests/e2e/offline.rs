@@ -44,7 +44,9 @@ fn fit_of_400_explore_trials_has_one_model_per_fitted_segment() {
     let models_path = dir.path().join("models.json");
     let v = json_of(&fit(&dataset, &models_path, &["--json"]));
 
-    let simulator = Simulator::new(SimSettings::default().with_seed(seed)).unwrap();
+    // The world `simulate` records by default.
+    let world = sim::WorldDoc::load(sim::world::DEFAULT_WORLD).unwrap();
+    let simulator = Simulator::new(world.settings(seed, Default::default())).unwrap();
     let specs: Vec<TrialSpec> = (0..trials)
         .map(|index| TrialSpec {
             index,
