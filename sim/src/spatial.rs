@@ -11,11 +11,12 @@
 //!   contact plus the fingertip radius along the outward normal, is reached by inverse
 //!   kinematics from the finger's joints; a direction it cannot reach is cut back along the arc
 //!   from the old direction to the new, by halving, to the farthest it reaches (the finger stops
-//!   against its limits: the move is *clamped*);
+//!   against its limits: the move is *clamped*); fingers 1 and 2 keep the planar hand's spread
+//!   limit, which a move cannot break either;
 //! - **arcs** (the planar hand's workspaces, held to the plane): the direction's azimuth is
 //!   clamped into the finger's arc and the spread of fingers 1 and 2 limited, as in the planar
 //!   world. This is the planar world computed by the 3-D world's geometry: the test that the
-//!   two agree is in `tests/world.rs`.
+//!   two agree is in `tests/spatial.rs`.
 
 use std::collections::BTreeMap;
 
@@ -32,10 +33,7 @@ use crate::object::{Object, ObjectDistributions};
 use crate::settings::HandSettings;
 use crate::solid::Solid;
 
-/// The angle (radians) between the z axis of an object posed `pose` and the hand's vertical.
-pub fn tilt(pose: &grasp::math::Pose) -> Real {
-    crate::object::tilt(pose)
-}
+pub use crate::object::tilt;
 
 /// The format version of a world document and of the metadata record's `world` key.
 pub const WORLD_FORMAT: u32 = 1;
@@ -103,7 +101,7 @@ pub struct SpatialSettings {
 /// The 3-D world, built: its settings and its hand.
 #[derive(Debug, Clone)]
 pub(crate) struct Spatial {
-    pub(crate) settings: SpatialSettings,
+    settings: SpatialSettings,
     hand: Option<Hand>,
     centre: Point,
 }
