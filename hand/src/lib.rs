@@ -8,7 +8,9 @@
 //! ([`HandDescription`]). [`Hand`] builds one `k` serial chain per finger and answers the two
 //! questions the 3-D world asks of a finger: where is the fingertip for these joint positions
 //! (forward kinematics), and which joint positions, within their limits, put it at this point
-//! (inverse kinematics, clamped when the point is out of reach: [`Reach::reached`]).
+//! (inverse kinematics, clamped when the point is out of reach: [`Reach::reached`]). For a
+//! hand's run time it turns a controller's commanded fingertip displacements into joint
+//! targets ([`Hand::joint_targets`]).
 //!
 //! [`stanford_jpl`] is the default 3-D hand, `hands/stanford_jpl.urdf` (where its numbers come
 //! from: `hands/README.md`).
@@ -29,6 +31,7 @@
 mod description;
 mod error;
 mod kinematics;
+mod targets;
 
 use std::collections::BTreeMap;
 
@@ -39,6 +42,7 @@ pub use description::{
 };
 pub use error::HandError;
 pub use kinematics::{Hand, IK_ITERATIONS, IK_TOLERANCE, JointInfo, MAX_JOINTS, Reach, frame_pose};
+pub use targets::JointTarget;
 
 /// The default 3-D hand's URDF text.
 pub const STANFORD_JPL_URDF: &str = include_str!("../hands/stanford_jpl.urdf");
