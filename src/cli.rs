@@ -137,6 +137,10 @@ pub struct DriveArgs {
     /// the trial id (a begin line may give its own).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// A world with a hand of kinematic chains (a name or a world document): each probe's
+    /// answer then also carries `joint_targets`, the joint positions for its commands.
+    #[arg(long)]
+    pub world: Option<String>,
 }
 
 /// The arguments of `graspbag experiment`.

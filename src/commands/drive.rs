@@ -10,7 +10,7 @@ use std::io::{BufRead, Read, Write};
 
 use anyhow::Context;
 use runtime::trial::Runtime;
-use runtime::wire::{Driver, ErrorReply, Reply};
+use runtime::wire::{Driver, ErrorReply, Input, Reply};
 
 use super::Outcome;
 use crate::cli::DriveArgs;
@@ -22,9 +22,15 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<Outcome> {
     let runtime =
         Runtime::load(&args.policy).with_context(|| format!("--policy {}", args.policy))?;
     let mut driver = Driver::new(runtime, args.seed);
+    let mut targets = match &args.world {
+        None => None,
+        Some(world) => {
+            Some(JointTargets::of_world(world).with_context(|| format!("--world {world}"))?)
+        }
+    };
     let stdin = std::io::stdin().lock();
     let mut stdout = std::io::stdout().lock();
-    let refused = drive(&mut driver, stdin, &mut stdout)?;
+    let refused = drive(&mut driver, targets.as_mut(), stdin, &mut stdout)?;
     if refused.0 > 0 {
         eprintln!(
             "graspbag drive: {} of {} lines were refused (see their error lines)",
@@ -35,9 +41,92 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<Outcome> {
     Ok(Outcome::Success)
 }
 
+/// The joint targets of each probe's commands (`drive --world`): the hand of the world's
+/// chains, and each finger's joints as last targeted in the running trial (the hand is taken
+/// to follow its targets; a trial's first targets are placed from the middle of the ranges).
+struct JointTargets {
+    hand: hand::Hand,
+    last: Option<[Vec<f64>; 3]>,
+}
+
+impl JointTargets {
+    fn of_world(world: &str) -> anyhow::Result<JointTargets> {
+        let doc = sim::WorldDoc::load(world)?;
+        let Some(sim::spatial::SpatialSettings {
+            reach: sim::spatial::Reach::Chains { hand, .. },
+            ..
+        }) = doc.spatial
+        else {
+            anyhow::bail!("the world {:?} has no hand of kinematic chains", doc.name);
+        };
+        Ok(JointTargets {
+            hand: hand::Hand::new(&hand)?,
+            last: None,
+        })
+    }
+
+    /// `reply` with `joint_targets` {finger: {"joints", "clamped", "error"}} for a probe line's
+    /// answer; other lines' answers as they are (a begin line starts a new trial's joints).
+    fn answer(&mut self, line: &str, reply: &Reply) -> anyhow::Result<serde_json::Value> {
+        let mut value = serde_json::to_value(reply)?;
+        let Reply::Step(step) = reply else {
+            if matches!(reply, Reply::Begun(_)) {
+                self.last = None;
+            }
+            return Ok(value);
+        };
+        let Ok(Input::Probe(probe)) = serde_json::from_str::<Input>(line) else {
+            return Ok(value);
+        };
+        let contacts: Vec<grasp::contact::Contact> = probe
+            .contacts
+            .iter()
+            .map(|c| grasp::contact::Contact {
+                finger: c.finger.into(),
+                in_contact: c.in_contact,
+                position: grasp::math::Point::from(c.position),
+                normal: grasp::math::Vector::from(c.normal),
+                normal_force: c.normal_force,
+            })
+            .collect();
+        let commands: Vec<grasp::controller::Displacement> = step
+            .commands
+            .iter()
+            .filter_map(|(name, d)| {
+                let finger = grasp::contact::Finger::ALL
+                    .into_iter()
+                    .find(|f| runtime::wire::finger_name(*f) == *name)?;
+                Some(grasp::controller::Displacement {
+                    finger,
+                    displacement: grasp::math::Vector::new(d[0], d[1], d[2]),
+                })
+            })
+            .collect();
+        let targets = self
+            .hand
+            .joint_targets(&contacts, &commands, self.last.as_ref());
+        let mut last = self
+            .last
+            .clone()
+            .unwrap_or_else(|| grasp::contact::Finger::ALL.map(|f| self.hand.rest(f)));
+        let mut map = serde_json::Map::new();
+        for t in targets {
+            map.insert(
+                runtime::wire::finger_name(t.finger).to_owned(),
+                serde_json::json!({"joints": t.joints, "clamped": t.clamped, "error": t.error}),
+            );
+            last[t.finger.index()] = t.joints;
+        }
+        self.last = Some(last);
+        value["joint_targets"] = serde_json::Value::Object(map);
+        Ok(value)
+    }
+}
+
 /// Answers every line of `input` on `output`, flushing each; returns (lines refused, lines).
 fn drive(
     driver: &mut Driver,
+    mut targets: Option<&mut JointTargets>,
     mut input: impl BufRead,
     output: &mut impl Write,
 ) -> anyhow::Result<(u64, u64)> {
@@ -53,6 +142,7 @@ fn drive(
             break;
         }
         lines += 1;
+        let text = std::str::from_utf8(&buf).unwrap_or_default().to_owned();
         let reply = if buf.len() as u64 > MAX_LINE_BYTES && buf.last() != Some(&b'\n') {
             // Skip the rest of the line without holding it.
             loop {
@@ -81,7 +171,13 @@ fn drive(
         if matches!(reply, Reply::Error(ErrorReply { .. })) {
             refused += 1;
         }
-        serde_json::to_writer(&mut *output, &reply).context("writing stdout")?;
+        match targets.as_deref_mut() {
+            Some(targets) => {
+                let answer = targets.answer(text.trim_end_matches(['\n', '\r']), &reply)?;
+                serde_json::to_writer(&mut *output, &answer).context("writing stdout")?;
+            }
+            None => serde_json::to_writer(&mut *output, &reply).context("writing stdout")?,
+        }
         output.write_all(b"\n").context("writing stdout")?;
         output.flush().context("writing stdout")?;
     }
@@ -98,7 +194,7 @@ mod tests {
         let mut input = vec![b'x'; MAX_LINE_BYTES as usize + 10];
         input.extend_from_slice(b"\n\xff\xfe\n{\"begin\": {\"trial_id\": 1}}\n");
         let mut out = Vec::new();
-        let (refused, lines) = drive(&mut driver, &input[..], &mut out).unwrap();
+        let (refused, lines) = drive(&mut driver, None, &input[..], &mut out).unwrap();
         assert_eq!((refused, lines), (2, 3));
         let text = String::from_utf8(out).unwrap();
         let answers: Vec<&str> = text.lines().collect();

@@ -241,3 +241,79 @@ fn recorded_trials_replay_exactly_through_drive() {
         assert!(lines.next().is_none());
     }
 }
+
+/// `drive --world` with a hand of kinematic chains answers each probe with the joint targets of
+/// its commands: the commanded fingertip centres (contact + fingertip radius along the normal +
+/// displacement) where reachable, within the joint limits always (issue 12).
+#[test]
+fn drive_with_a_hand_answers_joint_targets() {
+    use crate::support::run_with_stdin;
+    let contacts = r#"[{"finger": "T", "in_contact": true, "position": [0.0, -0.035, 0.0], "normal": [0, -1, 0]}, {"finger": "1", "in_contact": true, "position": [0.025, 0.025, 0.0], "normal": [0.7071067811865476, 0.7071067811865476, 0]}, {"finger": "2", "in_contact": true, "position": [-0.025, 0.025, 0.0], "normal": [-0.7071067811865476, 0.7071067811865476, 0]}]"#;
+    let input = format!(
+        "{{\"begin\": {{\"trial_id\": 1}}}}\n{{\"probe\": {{\"trial_id\": 1, \"probe_index\": 0, \"contacts\": {contacts}}}}}\n{{\"probe\": {{\"trial_id\": 1, \"probe_index\": 1, \"contacts\": {contacts}}}}}\n"
+    );
+    let out = run_with_stdin(
+        &[
+            "drive",
+            "--policy",
+            "always:T12",
+            "--world",
+            "stanford-jpl-3d",
+        ],
+        &input,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        crate::support::stderr(&out)
+    );
+    let hand = hand::Hand::new(&hand::stanford_jpl()).unwrap();
+    let given: serde_json::Value = serde_json::from_str(contacts).unwrap();
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert!(lines[0].get("joint_targets").is_none());
+    // The second probe repeats the first: ε̇ = 0, the controller converged and terminates,
+    // and commands nothing.
+    assert_eq!(lines[1]["commands"].as_object().unwrap().len(), 3);
+    assert_eq!(lines[2]["action"], "terminate");
+    for answer in &lines[1..] {
+        let commands = answer["commands"].as_object().unwrap();
+        let targets = answer["joint_targets"].as_object().unwrap();
+        assert_eq!(
+            commands.keys().collect::<Vec<_>>(),
+            targets.keys().collect::<Vec<_>>()
+        );
+        for (name, t) in targets {
+            let (i, finger) = match name.as_str() {
+                "T" => (0, grasp::contact::Finger::T),
+                "1" => (1, grasp::contact::Finger::F1),
+                _ => (2, grasp::contact::Finger::F2),
+            };
+            let joints: Vec<f64> = serde_json::from_value(t["joints"].clone()).unwrap();
+            for (q, j) in joints.iter().zip(hand.joints(finger)) {
+                assert!(j.limits[0] <= *q && *q <= j.limits[1]);
+            }
+            assert_eq!(t["clamped"], false, "{name}: {t}");
+            let v = |x: &serde_json::Value| {
+                let a: [f64; 3] = serde_json::from_value(x.clone()).unwrap();
+                grasp::math::Vector::new(a[0], a[1], a[2])
+            };
+            let c = &given[i];
+            let expected =
+                v(&c["position"]) + v(&c["normal"]) * hand.fingertip_radius() + v(&commands[name]);
+            let tip = hand.fingertip(finger, &joints);
+            assert!(
+                (tip.coords - expected).norm() < 1e-5,
+                "{name}: {tip} vs {expected}"
+            );
+        }
+    }
+    let planar = run_with_stdin(&["drive", "--policy", "native", "--world", "planar"], "");
+    assert_eq!(planar.status.code(), Some(2));
+    assert!(crate::support::stderr(&planar).contains("no hand of kinematic chains"));
+}
