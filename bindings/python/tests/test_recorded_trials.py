@@ -55,8 +55,10 @@ def simulated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path,
     recordings = {}
     for name, policy in policies.items():
         seed = SEEDS[name]
+        # The planar world, whose seeds these are (the policy's was chosen for a fallback there).
         run = subprocess.run([str(binary), 'simulate', '--trials', str(TRIALS), '--policy',
-                              policy, '--seed', str(seed), '--out', str(out / name), '--json'],
+                              policy, '--seed', str(seed), '--world', 'planar', '--out',
+                              str(out / name), '--json'],
                              check=True, stdout=subprocess.PIPE)
         recording = out / name / f'{name}-s{seed}-0000'
         assert recording.is_dir(), sorted((out / name).iterdir())
