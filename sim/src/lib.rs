@@ -10,6 +10,12 @@
 //!
 //! # The world
 //!
+//! Two worlds, both described by a world document ([`WorldDoc`], docs/world.md): the planar
+//! world below (`planar`), and the 3-D world ([`spatial`], [`Solid`]): objects as solids in any
+//! pose, fingertips sliding on their surface within the reach of a hand's kinematic chains
+//! (`stanford-jpl-3d`, the study's default). The planar world is the 3-D one held to the plane
+//! (`planar-3d`, tested against it).
+//!
 //! - **A planar first world** (docs/design.md §5a): objects stand upright and the fingertips work in
 //!   the horizontal plane z = `hand.plane_z` through the object, so every contact normal is
 //!   horizontal and μ0 reduces exactly to the planar problem. Contacts, normals, noise and the
