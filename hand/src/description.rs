@@ -106,7 +106,7 @@ impl HandDescription {
         let mut resolved = self.clone();
         if let Some(file) = &self.urdf {
             let path = base_dir.join(file);
-            resolved.urdf_xml = Some(read_bounded(&path)?);
+            resolved.urdf_xml = Some(read_urdf(&path)?);
             resolved.urdf = None;
         } else if let Some(inline) = &self.inline {
             if !self.tips.is_empty() {
@@ -134,24 +134,21 @@ pub fn finger_prefix(finger: Finger) -> &'static str {
     }
 }
 
-fn read_bounded(path: &Path) -> Result<String, HandError> {
-    use std::io::Read;
-    let io = |source| HandError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut text = String::new();
-    file.take(MAX_URDF_BYTES + 1)
-        .read_to_string(&mut text)
-        .map_err(io)?;
-    if text.len() as u64 > MAX_URDF_BYTES {
-        return Err(HandError::TooLarge {
-            path: path.to_owned(),
-            limit: MAX_URDF_BYTES,
-        });
-    }
-    Ok(text)
+/// The URDF at `path`: a regular file of at most [`MAX_URDF_BYTES`]
+/// ([`schemas::input::read_to_string_capped`]).
+fn read_urdf(path: &Path) -> Result<String, HandError> {
+    schemas::input::read_to_string_capped(path, MAX_URDF_BYTES).map_err(|source| {
+        match source.kind() {
+            std::io::ErrorKind::FileTooLarge => HandError::TooLarge {
+                path: path.to_owned(),
+                limit: MAX_URDF_BYTES,
+            },
+            _ => HandError::Io {
+                path: path.to_owned(),
+                source,
+            },
+        }
+    })
 }
 
 /// The URDF text of inline fingers: a root link `palm`; for finger f, links `f_link0`…,

@@ -322,9 +322,10 @@ impl Hand {
         self.description.fingertip_radius
     }
 
-    /// The palm frame in the hand frame.
-    pub fn palm(&self) -> &Pose {
-        &self.palm
+    /// The fingertip's centre when it touches at `contact`: the fingertip radius out along the
+    /// outward normal.
+    pub fn fingertip_centre(&self, contact: &grasp::contact::ContactPoint) -> Point {
+        contact.position + contact.normal * self.fingertip_radius()
     }
 
     /// The movable joints of `finger`, palm first.

@@ -49,7 +49,8 @@ impl Hand {
                     return None;
                 }
                 let normal = c.normal.try_normalize(1e-12).unwrap_or_default();
-                let target = c.position + normal * self.fingertip_radius() + d.displacement;
+                let touching = grasp::contact::ContactPoint::new(c.position, normal);
+                let target = self.fingertip_centre(&touching) + d.displacement;
                 let reach = match current {
                     Some(joints) => self.reach(d.finger, &target, &joints[d.finger.index()]),
                     None => self.place(d.finger, &target, &self.rest(d.finger)),

@@ -84,6 +84,22 @@ impl Simulator {
         )?;
         Ok((info, object))
     }
+    /// The recorded object as a solid of the 3-D world, refused when the grasp centre lies
+    /// outside it (the fingertips' directions could not be placed on it).
+    fn recorded_solid(
+        &self,
+        spatial: &crate::spatial::Spatial,
+        object: &Object,
+        trial_id: u32,
+    ) -> Result<crate::solid::Solid, ReprobeError> {
+        let solid = crate::solid::Solid::of_object(object);
+        if solid.contains(&spatial.centre(&self.settings().hand)) {
+            Ok(solid)
+        } else {
+            Err(ReprobeError::CentreOutsideObject { trial_id })
+        }
+    }
+
     /// The scene at a recorded probe whose measured contacts are `latest`.
     ///
     /// Planar: each finger at the point of the section nearest to its measured position, its
@@ -103,10 +119,7 @@ impl Simulator {
                 .map(|c| c.position)
         };
         if let Some(spatial) = self.spatial() {
-            let solid = crate::solid::Solid::of_object(&object);
-            if !solid.contains(&spatial.centre(hand)) {
-                return Err(ReprobeError::CentreOutsideObject { trial_id });
-            }
+            let solid = self.recorded_solid(spatial, &object, trial_id)?;
             let fingers = spatial
                 .place_at(solid, hand, Finger::ALL.map(measured))
                 .ok_or(ReprobeError::CentreOutsideObject { trial_id })?;
@@ -154,15 +167,10 @@ impl Reprober for Simulator {
         }
         let mut r = Residuals::default();
         let spatial = match self.spatial() {
-            Some(spatial) => {
-                let solid = crate::solid::Solid::of_object(&object);
-                if !solid.contains(&spatial.centre(hand)) {
-                    return Err(ReprobeError::CentreOutsideObject {
-                        trial_id: trial.trial_id,
-                    });
-                }
-                Some((spatial, solid))
-            }
+            Some(spatial) => Some((
+                spatial,
+                self.recorded_solid(spatial, &object, trial.trial_id)?,
+            )),
             None => None,
         };
         for contact in trial.contacts.values().flatten() {

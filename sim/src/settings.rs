@@ -110,6 +110,31 @@ impl HandSettings {
         &self.fingers[finger.index()]
     }
 
+    /// The hand's pre-shape for a new trial: each fingertip's direction (radians) drawn
+    /// uniformly from the central `initial_arc_fraction` of its arc, the spread of fingers 1
+    /// and 2 then limited.
+    pub fn initial_angles(&self, rng: &mut impl rand::Rng) -> [Real; 3] {
+        let fraction = self.initial_arc_fraction.clamp(0.0, 1.0);
+        let mut angles = self.fingers.map(|ws| {
+            let (centre, half) = ws.centre_half_width();
+            let u: Real = rng.random_range(-1.0..1.0);
+            centre + u * half * fraction
+        });
+        self.limit_spread(&mut angles, [false; 3]);
+        angles
+    }
+
+    /// Each direction's azimuth (radians) clamped into its finger's arc, in the arc's own
+    /// angle range (where [`HandSettings::limit_spread`] compares them).
+    pub fn arc_angles(&self, directions: &[grasp::math::Vector; 3]) -> [Real; 3] {
+        let mut angles = [0.0; 3];
+        for (i, ws) in self.fingers.iter().enumerate() {
+            let u = directions[i];
+            angles[i] = ws.clamp(u.y.atan2(u.x));
+        }
+        angles
+    }
+
     /// Cuts back the spread of fingers 1 and 2 (radians, in their arcs' own angle ranges) to
     /// `max_finger_spread_deg`: the fingers in `moved` share the cut (both when neither moved).
     pub fn limit_spread(&self, angles: &mut [Real; 3], moved: [bool; 3]) {

@@ -159,16 +159,9 @@ impl Simulator {
             hand.plane_z,
             &mut rng,
         );
-        let fraction = hand.initial_arc_fraction.clamp(0.0, 1.0);
-        let mut angles = hand.fingers.map(|ws| {
-            let (centre, half) = ws.centre_half_width();
-            let u: Real = rng.random_range(-1.0..1.0);
-            centre + u * half * fraction
-        });
-        hand.limit_spread(&mut angles, [false; 3]);
         Scene {
             object,
-            fingers: Fingers::Planar(angles),
+            fingers: Fingers::Planar(hand.initial_angles(&mut rng)),
         }
     }
 

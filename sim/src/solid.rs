@@ -180,11 +180,6 @@ impl Solid {
             Shape::Mesh(s) => s.contains_local_point(p),
         }
     }
-
-    /// A radius about the solid's frame origin that encloses it.
-    pub fn bounding_radius(&self) -> Real {
-        self.bound
-    }
 }
 
 #[cfg(test)]

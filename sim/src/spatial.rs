@@ -327,7 +327,7 @@ impl Spatial {
                         let Some(contact) = self.contact(&solid, planar, &u) else {
                             continue;
                         };
-                        let tip = contact.position + contact.normal * hand.fingertip_radius();
+                        let tip = hand.fingertip_centre(&contact);
                         let reach = hand.place(finger, &tip, &hand.rest(finger));
                         let reached = reach.reached();
                         if best.as_ref().is_none_or(|(_, b)| reach.error < b.error) {
@@ -344,29 +344,30 @@ impl Spatial {
                     joints[i] = reach.joints;
                 }
             }
-            _ => {
-                let fraction = planar.initial_arc_fraction.clamp(0.0, 1.0);
-                let mut angles = planar.fingers.map(|ws| {
-                    let (centre, half) = ws.centre_half_width();
-                    let u: Real = rng.random_range(-1.0..1.0);
-                    centre + u * half * fraction
-                });
-                planar.limit_spread(&mut angles, [false; 3]);
-                directions = angles.map(|a| direction(a, 0.0));
-            }
+            _ => directions = planar.initial_angles(rng).map(|a| direction(a, 0.0)),
         }
-        let contacts = [0, 1, 2].map(|i| self.contact(&solid, planar, &directions[i]));
-        let [Some(t), Some(f1), Some(f2)] = contacts else {
-            return None;
-        };
+        let contacts = self.contacts(&solid, planar, &directions)?;
         Some(SpatialFingers {
             solid,
             directions,
-            contacts: [t, f1, f2],
+            contacts,
             joints,
             clamped,
             hand: own,
         })
+    }
+
+    /// The contacts of fingertips in `directions`: `None` when a ray misses the solid.
+    fn contacts(
+        &self,
+        solid: &Solid,
+        planar: &HandSettings,
+        directions: &[Vector; 3],
+    ) -> Option<[ContactPoint; 3]> {
+        let [t, f1, f2] = directions
+            .each_ref()
+            .map(|u| self.contact(solid, planar, u));
+        Some([t?, f1?, f2?])
     }
 
     /// How the recorded contact `p` of `finger` sits against `solid`: `None` when its
@@ -388,7 +389,7 @@ impl Spatial {
         let contact = self.contact(solid, planar, &v.try_normalize(1e-9)?)?;
         let beyond_reach = match &self.hand {
             Some(hand) => {
-                let tip = contact.position + contact.normal * hand.fingertip_radius();
+                let tip = hand.fingertip_centre(&contact);
                 hand.place(finger, &tip, &hand.rest(finger)).error
             }
             None => {
@@ -444,38 +445,28 @@ impl Spatial {
                 })
                 .unwrap_or_else(|| default_direction(finger))
         });
+        if self.hand.is_none() {
+            let mut angles = planar.arc_angles(&directions);
+            planar.limit_spread(&mut angles, [false; 3]);
+            directions = angles.map(|a| direction(a, 0.0));
+        }
+        let contacts = self.contacts(&solid, planar, &directions)?;
         let mut joints: [Vec<Real>; 3] = Default::default();
         let mut clamped = [false; 3];
         let own = self.hand.clone();
-        match &own {
-            None => {
-                let mut angles = [0.0; 3];
-                for finger in Finger::ALL {
-                    let u = directions[finger.index()];
-                    angles[finger.index()] = planar.workspace(finger).clamp(u.y.atan2(u.x));
-                }
-                planar.limit_spread(&mut angles, [false; 3]);
-                directions = angles.map(|a| direction(a, 0.0));
-            }
-            Some(hand) => {
-                for finger in Finger::ALL {
-                    let i = finger.index();
-                    let contact = self.contact(&solid, planar, &directions[i])?;
-                    let tip = contact.position + contact.normal * hand.fingertip_radius();
-                    let reach = hand.place(finger, &tip, &hand.rest(finger));
-                    clamped[i] = !reach.reached();
-                    joints[i] = reach.joints;
-                }
+        if let Some(hand) = &own {
+            for finger in Finger::ALL {
+                let i = finger.index();
+                let tip = hand.fingertip_centre(&contacts[i]);
+                let reach = hand.place(finger, &tip, &hand.rest(finger));
+                clamped[i] = !reach.reached();
+                joints[i] = reach.joints;
             }
         }
-        let contacts = [0, 1, 2].map(|i| self.contact(&solid, planar, &directions[i]));
-        let [Some(t), Some(f1), Some(f2)] = contacts else {
-            return None;
-        };
         Some(SpatialFingers {
             solid,
             directions,
-            contacts: [t, f1, f2],
+            contacts,
             joints,
             clamped,
             hand: own,
@@ -505,11 +496,7 @@ impl Spatial {
         };
         let Some(hand) = fingers.hand.as_ref() else {
             // Arcs: the planar world's moves, on angles in each arc's own range.
-            let mut angles = [0.0; 3];
-            for finger in Finger::ALL {
-                let u = fingers.directions[finger.index()];
-                angles[finger.index()] = planar.workspace(finger).clamp(u.y.atan2(u.x));
-            }
+            let mut angles = planar.arc_angles(&fingers.directions);
             let mut moved = [false; 3];
             for d in command {
                 let i = d.finger.index();
@@ -542,7 +529,7 @@ impl Spatial {
                     return None;
                 }
                 let contact = self.contact(&fingers.solid, planar, u)?;
-                let tip = contact.position + contact.normal * hand.fingertip_radius();
+                let tip = hand.fingertip_centre(&contact);
                 let reach = hand.reach(d.finger, &tip, joints);
                 reach.reached().then_some((contact, reach.joints))
             };

@@ -138,14 +138,21 @@ impl WorldDoc {
         }
     }
 
-    /// A named world, or else the world document at `path` (at most [`MAX_WORLD_BYTES`]), its
-    /// hand's URDF read relative to the document's folder; checked as a simulator would.
+    /// A named world, or else the world document at `path` (a regular file of at most
+    /// [`MAX_WORLD_BYTES`]), its hand's URDF read relative to the document's folder; checked as
+    /// a simulator would.
     pub fn load(name_or_path: &str) -> Result<WorldDoc, SimError> {
         if let Some(doc) = WorldDoc::named(name_or_path) {
             return Ok(doc);
         }
         let path = Path::new(name_or_path);
-        let text = read_bounded(path)?;
+        let text =
+            schemas::input::read_to_string_capped(path, MAX_WORLD_BYTES).map_err(|source| {
+                SimError::WorldIo {
+                    path: path.to_owned(),
+                    source,
+                }
+            })?;
         let doc: WorldDoc =
             serde_json::from_str(&text).map_err(|source| SimError::BadWorldFile {
                 path: path.to_owned(),
@@ -202,41 +209,4 @@ impl WorldDoc {
             world: spatial,
         }
     }
-
-    /// The world of a simulator's settings (for `world show` of a recording).
-    pub fn of_settings(settings: &SimSettings) -> WorldDoc {
-        WorldDoc {
-            graspbag_world: WORLD_FORMAT,
-            name: settings
-                .world
-                .as_ref()
-                .map_or("planar".to_owned(), |w| w.name.clone()),
-            hand: settings.hand.clone(),
-            noise: settings.noise.clone(),
-            objects: settings.simulator.objects.clone(),
-            corner_rounding: settings.simulator.corner_rounding,
-            mu0: settings.simulator.mu0,
-            spatial: settings.world.clone(),
-        }
-    }
-}
-
-fn read_bounded(path: &Path) -> Result<String, SimError> {
-    use std::io::Read;
-    let io = |source| SimError::WorldIo {
-        path: path.to_owned(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut text = String::new();
-    file.take(MAX_WORLD_BYTES + 1)
-        .read_to_string(&mut text)
-        .map_err(io)?;
-    if text.len() as u64 > MAX_WORLD_BYTES {
-        return Err(SimError::BadWorldFile {
-            path: path.to_owned(),
-            what: format!("larger than {MAX_WORLD_BYTES} bytes"),
-        });
-    }
-    Ok(text)
 }

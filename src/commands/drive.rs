@@ -142,7 +142,6 @@ fn drive(
             break;
         }
         lines += 1;
-        let text = std::str::from_utf8(&buf).unwrap_or_default().to_owned();
         let reply = if buf.len() as u64 > MAX_LINE_BYTES && buf.last() != Some(&b'\n') {
             // Skip the rest of the line without holding it.
             loop {
@@ -173,7 +172,9 @@ fn drive(
         }
         match targets.as_deref_mut() {
             Some(targets) => {
-                let answer = targets.answer(text.trim_end_matches(['\n', '\r']), &reply)?;
+                // The line is still in `buf`: only a probe's answer reads it again.
+                let line = std::str::from_utf8(&buf).unwrap_or_default();
+                let answer = targets.answer(line.trim_end_matches(['\n', '\r']), &reply)?;
                 serde_json::to_writer(&mut *output, &answer).context("writing stdout")?;
             }
             None => serde_json::to_writer(&mut *output, &reply).context("writing stdout")?,
