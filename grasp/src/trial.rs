@@ -378,6 +378,16 @@ pub enum ReprobeError {
         /// The recorded mesh URI.
         mesh_uri: String,
     },
+    /// The recorded object is a mesh whose file cannot be found or read.
+    #[error("trial {trial_id}: the object's mesh {mesh_uri:?} cannot be used: {what}")]
+    UnknownMesh {
+        /// The trial id.
+        trial_id: u32,
+        /// The recorded mesh URI.
+        mesh_uri: String,
+        /// Why (where it was looked for, and what went wrong).
+        what: String,
+    },
     /// The recorded object stands tilted: the planar world's objects stand upright, and
     /// simulating a tilted one as upright would be wrong.
     #[error(
@@ -425,6 +435,7 @@ impl ReprobeError {
             ReprobeError::NoController { .. } => "no_controller",
             ReprobeError::BadObject { .. } => "bad_object",
             ReprobeError::MeshObject { .. } => "mesh_object",
+            ReprobeError::UnknownMesh { .. } => "unknown_mesh",
             ReprobeError::TiltedObject { .. } => "tilted_object",
             ReprobeError::CentreOutsideObject { .. } => "centre_outside_object",
         }

@@ -134,16 +134,24 @@ fn source_identity(dataset: &Dataset, source: &SourceEntry) -> Result<ingest::Id
     Ok(id)
 }
 
-/// The re-prober of a recording's world: the simulator of `world`, with `controller` instead of
-/// the world's own controllers when given (replay runs the policy's).
+/// The re-prober of the recording at `recording` in `world`: the simulator of `world`, with
+/// `controller` instead of the world's own controllers when given (replay runs the policy's),
+/// resolving mesh objects' `mesh_uri`s against the recording's folder (a rosbag2 directory,
+/// or the folder of a bare .mcap file).
 pub fn reprober(
     mut world: SimSettings,
     controller: Option<ControllerSettings>,
+    recording: &Path,
 ) -> Result<Box<dyn Reprober>, ReprobeError> {
     if let Some(c) = controller {
         world.controller = c;
     }
-    sim::Simulator::new(world)
+    let folder = if recording.is_dir() {
+        recording
+    } else {
+        recording.parent().unwrap_or(Path::new("."))
+    };
+    sim::Simulator::in_folder(world, folder)
         .map(|sim| Box::new(sim) as Box<dyn Reprober>)
         .map_err(|e| ReprobeError::BadWorld {
             what: e.to_string(),
@@ -256,7 +264,9 @@ impl learn::offline::SessionSource for DatasetReprobers {
         let topics = input.topics.clone().unwrap_or_default();
         let recording =
             read_recording(&input.path, &topics, self.world.as_ref()).map_err(|e| e.to_string())?;
-        let reprober = recording.world.and_then(|world| reprober(world, None));
+        let reprober = recording
+            .world
+            .and_then(|world| reprober(world, None, &recording.path));
         let trials = recording
             .trials
             .into_iter()

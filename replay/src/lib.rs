@@ -279,7 +279,7 @@ pub fn replay<P: ReplayPolicy>(
                 if let Some(note) = controller_note(path, &world.controller, &options.controller) {
                     notes.push(note);
                 }
-                input::reprober(world.clone(), Some(options.controller))
+                input::reprober(world.clone(), Some(options.controller), &recording.path)
             }
             Err(why) => Err(why.clone()),
         };

@@ -249,7 +249,8 @@ pub struct ContactCalibration {
     pub normal_rms: Real,
     /// Its 95% interval.
     pub normal_rms_ci: (Real, Real),
-    /// Rms of the offset from the working plane, /σ_p.
+    /// Rms of the offset from the working plane, /σ_p (NaN when the world's fingertips are
+    /// free in 3-D: there is no working plane).
     pub plane_rms: Real,
     /// Its 95% interval.
     pub plane_rms_ci: (Real, Real),
@@ -767,17 +768,22 @@ impl Summary {
         let c = &self.calibration;
         let k = &c.contacts;
         if k.contacts > 0 {
+            // A 3-D world whose fingertips are free has no working plane to be off.
+            let plane = if k.plane_rms.is_nan() {
+                String::new()
+            } else {
+                format!(", off the working plane rms {:.2}", k.plane_rms)
+            };
             let _ = writeln!(
                 s,
                 "calibration: {} recorded contacts against the simulator's measurement model \
                  (units of its position noise): offset from the surface {:+.2} [{:+.2}, {:+.2}], \
-                 rms {:.2}, off the working plane rms {:.2}, beyond reach {}",
+                 rms {:.2}{plane}, beyond reach {}",
                 k.contacts,
                 k.normal_bias,
                 k.normal_bias_ci.0,
                 k.normal_bias_ci.1,
                 k.normal_rms,
-                k.plane_rms,
                 pct(k.beyond_reach)
             );
         }

@@ -386,3 +386,63 @@ fn tilted_objects_in_the_3d_world_are_re_probed_and_self_replay_is_exact() {
     }
     assert!(reprobed > 20, "{reprobed} of 40 re-probed");
 }
+
+/// The mesh objects shipped in fixtures/meshes (a bottle as binary STL in millimetres, a cross
+/// as OBJ), in the recording fixtures/replay/meshes made of them: self-replay is the log's bit
+/// for bit, another policy's decisions are re-probed on the meshes the recording's `mesh_uri`s
+/// name relative to it, and the recording moved without its meshes has exactly its mesh
+/// trials refused, by name.
+#[test]
+fn mesh_objects_are_re_probed_from_beside_the_recording_and_self_replay_is_exact() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let world = sim::WorldDoc::load(root.join("fixtures/worlds/meshes.json").to_str().unwrap())
+        .expect("fixtures/worlds/meshes.json");
+    let settings = world.settings(0, grasp::controller::ControllerSettings::default());
+    let (_, records) = simulate(5, 40, settings, Native::new);
+    let is_mesh = |r: &TrialRecord| r.object.label == sim::MESH_LABEL;
+    let meshes: std::collections::BTreeSet<&str> = records
+        .iter()
+        .filter(|r| is_mesh(r))
+        .map(|r| r.object.mesh_uri.as_str())
+        .collect();
+    assert_eq!(meshes.len(), 2, "{meshes:?}");
+    let bag = root.join("fixtures/replay/meshes/native-s5-0000");
+    let options = ReplayOptions::default();
+    assert_self_replay(
+        &run(&Native::new(), std::slice::from_ref(&bag), &options).results,
+        &records,
+    );
+    let got = run(
+        &Always(ContactSet::T12),
+        std::slice::from_ref(&bag),
+        &options,
+    );
+    let mut reprobed = 0;
+    for (r, rec) in got.results.iter().zip(&records) {
+        assert_ne!(
+            r.source,
+            Source::NotEvaluable,
+            "trial {}: {r:?}",
+            rec.trial_id
+        );
+        reprobed += usize::from(r.source == Source::Reprobe && is_mesh(rec));
+    }
+    assert!(reprobed > 10, "{reprobed} mesh trials re-probed");
+
+    let dir = tempfile::tempdir().unwrap();
+    let moved = dir.path().join("native-s5-0000");
+    std::fs::create_dir(&moved).unwrap();
+    for entry in std::fs::read_dir(&bag).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), moved.join(entry.file_name())).unwrap();
+    }
+    let got = run(&Always(ContactSet::T12), &[moved], &options);
+    for (r, rec) in got.results.iter().zip(&records) {
+        let refused = r.reason.as_ref().map(|why| why.name());
+        if is_mesh(rec) && r.source != Source::Log {
+            assert_eq!(refused.as_deref(), Some("reprobe_unknown_mesh"), "{r:?}");
+        } else {
+            assert_eq!(refused, None, "trial {}: {r:?}", rec.trial_id);
+        }
+    }
+}

@@ -98,27 +98,38 @@ fn too_large(cap: u64, len: Option<u64>) -> io::Error {
     io::Error::new(io::ErrorKind::FileTooLarge, what)
 }
 
-/// Reads `reader` to its end as UTF-8 text, failing as soon as more than `cap` bytes come (at
-/// most `cap` + 1 bytes are read and held).
-pub fn read_capped(reader: impl Read, cap: u64) -> io::Result<String> {
+/// Reads `reader` to its end, failing as soon as more than `cap` bytes come (at most `cap` + 1
+/// bytes are read and held).
+pub fn read_bytes_capped(reader: impl Read, cap: u64) -> io::Result<Vec<u8>> {
     let mut bytes = Vec::new();
     reader.take(cap.saturating_add(1)).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > cap {
         return Err(too_large(cap, None));
     }
-    String::from_utf8(bytes)
+    Ok(bytes)
+}
+
+/// Reads `reader` to its end as UTF-8 text of at most `cap` bytes ([`read_bytes_capped`]).
+pub fn read_capped(reader: impl Read, cap: u64) -> io::Result<String> {
+    String::from_utf8(read_bytes_capped(reader, cap)?)
         .map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "not UTF-8 text"))
 }
 
-/// Reads the regular file `path` ([`open_regular`]) as UTF-8 text of at most `cap` bytes: its
-/// stated size is checked first, then the bytes as they are read ([`read_capped`]).
-pub fn read_to_string_capped(path: &Path, cap: u64) -> io::Result<String> {
+/// Reads the regular file `path` ([`open_regular`]) of at most `cap` bytes: its stated size is
+/// checked first, then the bytes as they are read ([`read_bytes_capped`]).
+pub fn read_file_capped(path: &Path, cap: u64) -> io::Result<Vec<u8>> {
     let file = open_regular(path)?;
     let len = file.metadata()?.len();
     if len > cap {
         return Err(too_large(cap, Some(len)));
     }
-    read_capped(file, cap)
+    read_bytes_capped(file, cap)
+}
+
+/// Reads the regular file `path` as UTF-8 text of at most `cap` bytes ([`read_file_capped`]).
+pub fn read_to_string_capped(path: &Path, cap: u64) -> io::Result<String> {
+    String::from_utf8(read_file_capped(path, cap)?)
+        .map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "not UTF-8 text"))
 }
 
 #[cfg(test)]

@@ -91,6 +91,7 @@
 
 mod error;
 pub mod hardness;
+pub mod mesh;
 mod object;
 pub mod record;
 mod reprobe;
@@ -107,7 +108,7 @@ pub use runner::run_trials;
 pub use settings::{
     FingerWorkspace, HandSettings, NoiseSettings, SimSettings, WORLD_KEY, WorldSettings,
 };
-pub use simulator::{Fingers, Scene, Simulator, Stream, stream_seed};
+pub use simulator::{Draw, Fingers, MESH_LABEL, Scene, Simulator, Stream, stream_seed};
 pub use solid::Solid;
 pub use world::WorldDoc;
 

@@ -24,8 +24,8 @@ use grasp::controller::Controller;
 use grasp::log::{LoggedTrial, legal};
 use grasp::math::Real;
 use grasp::trial::{
-    Action, EndReason, MAX_PROBES, ObjectInfo, Outcome, Policy, ReprobeError, Reprober, Residuals,
-    TrialContext, TrialRecord,
+    Action, EndReason, MAX_PROBES, ObjectFamily, ObjectInfo, Outcome, Policy, ReprobeError,
+    Reprober, Residuals, TrialContext, TrialRecord,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -33,7 +33,8 @@ use rand_chacha::ChaCha8Rng;
 use runtime::trial::Runtime;
 
 use crate::object::Object;
-use crate::simulator::{Fingers, Scene, Simulator, Stream, stream_seed};
+use crate::simulator::{Fingers, MESH_LABEL, Scene, Simulator, Stream, stream_seed};
+use crate::solid::Solid;
 
 fn action_code(action: Action) -> u64 {
     match action {
@@ -46,69 +47,81 @@ fn action_code(action: Action) -> u64 {
 /// How many σ_p outside its finger's reach a contact must lie to count as beyond it.
 const BEYOND_REACH_SIGMAS: Real = 3.0;
 
+/// A recorded object, rebuilt: the planar world's object, or the 3-D world's solid.
+enum Recorded {
+    Planar(Object),
+    Solid(Box<Solid>),
+}
+
 impl Simulator {
-    /// The recorded object of `trial`, rebuilt, or why it cannot be.
+    /// The recorded object of `trial`, rebuilt for this world, or why it cannot be. In the 3-D
+    /// world, a solid that contains the grasp centre (else the fingertips' directions could not
+    /// be placed on it): a family's, or a mesh read from its `mesh_uri`.
     fn recorded_object<'a>(
         &self,
         trial: &'a LoggedTrial,
-    ) -> Result<(&'a ObjectInfo, Object), ReprobeError> {
+    ) -> Result<(&'a ObjectInfo, Recorded), ReprobeError> {
         let trial_id = trial.trial_id;
         let info = match &trial.object {
             Some(info) if !info.label.is_empty() => info,
             _ => return Err(ReprobeError::UnknownObject { trial_id }),
         };
-        if info.label == "mesh" {
-            return Err(ReprobeError::MeshObject {
-                trial_id,
-                mesh_uri: info.mesh_uri.clone(),
-            });
-        }
-        let tilt = crate::object::tilt(&info.pose);
-        // The 3-D world simulates any pose; the planar world only upright ones.
-        let limit = match self.spatial() {
-            Some(_) => std::f64::consts::PI,
-            None => crate::object::MAX_TILT,
+        let bad_object = || ReprobeError::BadObject {
+            trial_id,
+            label: info.label.clone(),
         };
-        if tilt.is_nan() || tilt > limit {
-            return Err(ReprobeError::TiltedObject {
-                trial_id,
-                tilt_degrees: tilt.to_degrees(),
-                limit_degrees: crate::object::MAX_TILT.to_degrees(),
-            });
+        let Some(spatial) = self.spatial() else {
+            if info.label == MESH_LABEL {
+                return Err(ReprobeError::MeshObject {
+                    trial_id,
+                    mesh_uri: info.mesh_uri.clone(),
+                });
+            }
+            let tilt = crate::object::tilt(&info.pose);
+            if tilt.is_nan() || tilt > crate::object::MAX_TILT {
+                return Err(ReprobeError::TiltedObject {
+                    trial_id,
+                    tilt_degrees: tilt.to_degrees(),
+                    limit_degrees: crate::object::MAX_TILT.to_degrees(),
+                });
+            }
+            let object = Object::from_info(info, self.settings().simulator.corner_rounding)
+                .ok_or_else(bad_object)?;
+            return Ok((info, Recorded::Planar(object)));
+        };
+        // The 3-D world simulates any pose.
+        if !info.pose.to_homogeneous().iter().all(|v| v.is_finite()) {
+            return Err(bad_object());
         }
-        let object = Object::from_info(info, self.settings().simulator.corner_rounding).ok_or(
-            ReprobeError::BadObject {
-                trial_id,
-                label: info.label.clone(),
-            },
-        )?;
-        Ok((info, object))
-    }
-    /// The recorded object as a solid of the 3-D world, refused when the grasp centre lies
-    /// outside it (the fingertips' directions could not be placed on it).
-    fn recorded_solid(
-        &self,
-        spatial: &crate::spatial::Spatial,
-        object: &Object,
-        trial_id: u32,
-    ) -> Result<crate::solid::Solid, ReprobeError> {
-        let solid = crate::solid::Solid::of_object(object);
-        if solid.contains(&spatial.centre(&self.settings().hand)) {
-            Ok(solid)
+        let solid = if info.label == MESH_LABEL {
+            let scale = crate::spatial::mesh_scale(&info.dimensions).ok_or_else(bad_object)?;
+            self.mesh_solid(&info.mesh_uri, scale, info.pose)
+                .map_err(|what| ReprobeError::UnknownMesh {
+                    trial_id,
+                    mesh_uri: info.mesh_uri.clone(),
+                    what,
+                })?
         } else {
-            Err(ReprobeError::CentreOutsideObject { trial_id })
+            let object = Object::from_info(info, self.settings().simulator.corner_rounding)
+                .ok_or_else(bad_object)?;
+            Solid::of_object(&object)
+        };
+        if !solid.contains(&spatial.centre(&self.settings().hand)) {
+            return Err(ReprobeError::CentreOutsideObject { trial_id });
         }
+        Ok((info, Recorded::Solid(Box::new(solid))))
     }
 
     /// The scene at a recorded probe whose measured contacts are `latest`.
     ///
     /// Planar: each finger at the point of the section nearest to its measured position, its
     /// direction clamped into its workspace. 3-D: [`crate::spatial`]'s placement at the measured
-    /// directions, refused when the grasp centre lies outside the object.
+    /// directions.
     fn scene_at(
         &self,
         trial_id: u32,
-        object: Object,
+        info: &ObjectInfo,
+        recorded: Recorded,
         latest: &[grasp::contact::Contact],
     ) -> Result<Scene, ReprobeError> {
         let hand = &self.settings().hand;
@@ -118,16 +131,21 @@ impl Simulator {
                 .find(|c| c.finger == finger && c.position.iter().all(|v| v.is_finite()))
                 .map(|c| c.position)
         };
-        if let Some(spatial) = self.spatial() {
-            let solid = self.recorded_solid(spatial, &object, trial_id)?;
-            let fingers = spatial
-                .place_at(solid, hand, Finger::ALL.map(measured))
-                .ok_or(ReprobeError::CentreOutsideObject { trial_id })?;
-            return Ok(Scene {
-                object,
-                fingers: Fingers::Spatial(Box::new(fingers)),
-            });
-        }
+        let family = ObjectFamily::from_label(&info.label);
+        let object = match recorded {
+            Recorded::Solid(solid) => {
+                let spatial = self.spatial().expect("a solid is the 3-D world's");
+                let fingers = spatial
+                    .place_at(*solid, hand, Finger::ALL.map(measured))
+                    .ok_or(ReprobeError::CentreOutsideObject { trial_id })?;
+                return Ok(Scene {
+                    object: info.clone(),
+                    family,
+                    fingers: Fingers::Spatial(Box::new(fingers)),
+                });
+            }
+            Recorded::Planar(object) => object,
+        };
         let mut angles = [0.0; 3];
         for finger in Finger::ALL {
             let workspace = hand.workspace(finger);
@@ -139,8 +157,12 @@ impl Simulator {
         }
         hand.limit_spread(&mut angles, [false; 3]);
         Ok(Scene {
-            object,
-            fingers: Fingers::Planar(angles),
+            object: info.clone(),
+            family,
+            fingers: Fingers::Planar {
+                object: Box::new(object),
+                angles,
+            },
         })
     }
 }
@@ -154,7 +176,7 @@ impl Reprober for Simulator {
     /// the outward normal), its height off the working plane, and how far its direction lies
     /// outside its finger's arc, measured along the object's section.
     fn residuals(&self, trial: &LoggedTrial) -> Result<Residuals, ReprobeError> {
-        let (_, object) = self.recorded_object(trial)?;
+        let (_, recorded) = self.recorded_object(trial)?;
         let hand = &self.settings().hand;
         let sigma = self.settings().noise.position_sigma;
         if sigma.is_nan() || sigma <= 0.0 {
@@ -166,34 +188,34 @@ impl Reprober for Simulator {
             });
         }
         let mut r = Residuals::default();
-        let spatial = match self.spatial() {
-            Some(spatial) => Some((
-                spatial,
-                self.recorded_solid(spatial, &object, trial.trial_id)?,
-            )),
-            None => None,
-        };
         for contact in trial.contacts.values().flatten() {
             let p = contact.position;
             if !contact.in_contact || !p.iter().all(|v| v.is_finite()) {
                 continue;
             }
-            if let Some((spatial, solid)) = &spatial {
-                // The surface in the measured direction, and how far the finger is from
-                // reaching it.
-                let Some(fit) = spatial.residual(solid, hand, contact.finger, &p) else {
+            let object = match &recorded {
+                Recorded::Solid(solid) => {
+                    let spatial = self.spatial().expect("a solid is the 3-D world's");
+                    // The surface in the measured direction, and how far the finger is from
+                    // reaching it.
+                    let Some(fit) = spatial.residual(solid, hand, contact.finger, &p) else {
+                        continue;
+                    };
+                    let normal = fit.normal_offset / sigma;
+                    r.normal.add(normal);
+                    r.normal_sq.add(normal * normal);
+                    // Fingertips free in 3-D have no working plane to be off.
+                    if let Some(off) = fit.off_plane {
+                        let plane = off / sigma;
+                        r.plane_sq.add(plane * plane);
+                    }
+                    if fit.beyond_reach > BEYOND_REACH_SIGMAS * sigma {
+                        r.beyond_reach += 1;
+                    }
                     continue;
-                };
-                let normal = fit.normal_offset / sigma;
-                r.normal.add(normal);
-                r.normal_sq.add(normal * normal);
-                let plane = fit.off_plane / sigma;
-                r.plane_sq.add(plane * plane);
-                if fit.beyond_reach > BEYOND_REACH_SIGMAS * sigma {
-                    r.beyond_reach += 1;
                 }
-                continue;
-            }
+                Recorded::Planar(object) => object,
+            };
             let (q, n) = object.project(&p, hand.plane_z);
             let normal = (p - q).dot(&n) / sigma;
             r.normal.add(normal);
@@ -219,12 +241,12 @@ impl Reprober for Simulator {
         replicate: u32,
     ) -> Result<TrialRecord, ReprobeError> {
         let trial_id = trial.trial_id;
-        let (info, object) = self.recorded_object(trial)?;
+        let (info, recorded) = self.recorded_object(trial)?;
         let mut steps = trial.steps_to(at_probe, self.settings().controller.ell)?;
 
         // The scene at `at_probe`, from the measured contacts.
         let latest = steps.last().expect("at least one step").contacts.clone();
-        let mut scene = self.scene_at(trial_id, object, &latest)?;
+        let mut scene = self.scene_at(trial_id, info, recorded, &latest)?;
 
         // Controller memory from the segment's logged probes.
         let last = steps.last().expect("at least one step").observation;
@@ -277,7 +299,7 @@ impl Reprober for Simulator {
             runtime.resume(trial_id, controller, at_probe + 1);
             return Ok(TrialRecord {
                 trial_id,
-                family: Some(scene.object.family),
+                family: scene.family,
                 object: info.clone(),
                 outcome: self.run_from(
                     &mut scene,
@@ -292,7 +314,7 @@ impl Reprober for Simulator {
         policy.end_trial(&outcome);
         Ok(TrialRecord {
             trial_id,
-            family: Some(scene.object.family),
+            family: scene.family,
             object: info.clone(),
             steps,
             outcome,

@@ -5,8 +5,8 @@ use grasp::contact::{Contact, ContactPoint, ContactSet, Finger};
 use grasp::controller::{Command, Displacement};
 use grasp::math::{Real, Vector};
 use grasp::trial::{
-    Environment, MAX_PROBES, ObjectFamily, Outcome, Policy, Step, TrialContext, TrialRecord,
-    TrialSpec,
+    Environment, MAX_PROBES, ObjectFamily, ObjectInfo, Outcome, Policy, Step, TrialContext,
+    TrialRecord, TrialSpec,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,10 +14,14 @@ use rand_distr::StandardNormal;
 use runtime::trial::Runtime;
 
 use crate::error::SimError;
+use crate::mesh::MeshLibrary;
 use crate::object::Object;
 use crate::settings::SimSettings;
 use crate::solid::Solid;
 use crate::spatial::{Spatial, SpatialFingers};
+
+/// The ObjectDescription label of a mesh object.
+pub const MESH_LABEL: &str = "mesh";
 
 /// The independent random streams of one trial.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,20 +48,36 @@ pub fn stream_seed(seed: u64, trial: u32, stream: Stream) -> u64 {
 /// The state of the world during a trial: the object and its fingertips.
 #[derive(Debug, Clone)]
 pub struct Scene {
-    /// The object.
-    pub object: Object,
-    /// The fingertips.
+    /// The object as the recording describes it.
+    pub object: ObjectInfo,
+    /// Its family, when it is one of the simulator's (not a mesh).
+    pub family: Option<ObjectFamily>,
+    /// The fingertips, on the object's geometry.
     pub fingers: Fingers,
 }
 
-/// The fingertips of a scene.
+/// The fingertips of a scene, with the geometry they touch.
 #[derive(Debug, Clone)]
 pub enum Fingers {
-    /// The planar world: each fingertip's direction (radians, polar angle about the grasp
-    /// centre in the hand's working plane), T, 1, 2.
-    Planar([Real; 3]),
+    /// The planar world.
+    Planar {
+        /// The object (its section is what the fingertips touch).
+        object: Box<Object>,
+        /// Each fingertip's direction (radians, polar angle about the grasp centre in the
+        /// hand's working plane), T, 1, 2.
+        angles: [Real; 3],
+    },
     /// The 3-D world ([`crate::spatial`]).
     Spatial(Box<SpatialFingers>),
+}
+
+/// What a trial's object is drawn as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Draw {
+    /// One of the simulator's families.
+    Family(ObjectFamily),
+    /// The 3-D world's mesh object of this index ([`crate::spatial::SpatialSettings::meshes`]).
+    Mesh(usize),
 }
 
 /// The kinematic simulator of a Stanford/JPL-like hand probing upright objects.
@@ -68,6 +88,8 @@ pub struct Simulator {
     settings: SimSettings,
     /// The 3-D world, when the settings have one (`world`).
     spatial: Option<Spatial>,
+    /// The mesh files read, and the folder relative `mesh_uri`s are resolved against.
+    meshes: MeshLibrary,
 }
 
 impl PartialEq for Simulator {
@@ -77,11 +99,72 @@ impl PartialEq for Simulator {
 }
 
 impl Simulator {
-    /// A simulator with validated settings.
+    /// A simulator with validated settings, ready to run trials: the world's meshes are read
+    /// now ([`Simulator::check_meshes`]; their relative `mesh_uri`s cannot be resolved).
     pub fn new(settings: SimSettings) -> Result<Simulator, SimError> {
+        let simulator = Simulator::build(settings, None)?;
+        simulator.check_meshes()?;
+        Ok(simulator)
+    }
+
+    /// A simulator with validated settings that resolves relative `mesh_uri`s against `folder`
+    /// (the recording's folder: docs/world.md "Mesh objects"), for re-probing. Meshes are read
+    /// when a trial needs one, so that a missing mesh refuses only the trials of that mesh:
+    /// call [`Simulator::check_meshes`] before running new trials.
+    pub fn in_folder(
+        settings: SimSettings,
+        folder: &std::path::Path,
+    ) -> Result<Simulator, SimError> {
+        Simulator::build(settings, Some(folder))
+    }
+
+    fn build(
+        settings: SimSettings,
+        folder: Option<&std::path::Path>,
+    ) -> Result<Simulator, SimError> {
         settings.validate()?;
         let spatial = settings.world.as_ref().map(Spatial::new).transpose()?;
-        Ok(Simulator { settings, spatial })
+        Ok(Simulator {
+            settings,
+            spatial,
+            meshes: MeshLibrary::new(folder),
+        })
+    }
+
+    /// Reads the world's mesh objects: an error names the first that cannot be read, or does
+    /// not contain its origin (which is put at the grasp centre).
+    pub fn check_meshes(&self) -> Result<(), SimError> {
+        let Some(spatial) = &self.spatial else {
+            return Ok(());
+        };
+        let hand = &self.settings.hand;
+        for mesh in spatial.meshes() {
+            let invalid = |what: String| SimError::InvalidSettings {
+                what: format!("world.meshes: {}: {what}", mesh.uri),
+            };
+            let solid = self
+                .mesh_solid(&mesh.uri, mesh.scale, spatial.mesh_pose(hand))
+                .map_err(invalid)?;
+            if !solid.contains(&spatial.centre(hand)) {
+                return Err(invalid(
+                    "the mesh does not contain its origin, which is put at the grasp centre"
+                        .to_owned(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The solid of the mesh `uri` at `scale` and `pose`, or why there is none.
+    pub(crate) fn mesh_solid(
+        &self,
+        uri: &str,
+        scale: [Real; 3],
+        pose: grasp::math::Pose,
+    ) -> Result<Solid, String> {
+        let data = self.meshes.get(uri)?;
+        Solid::mesh(&data, scale, pose)
+            .ok_or_else(|| format!("{uri}: parry cannot build a triangle mesh of it"))
     }
 
     /// The 3-D world, when the settings have one.
@@ -118,40 +201,70 @@ impl Simulator {
         TrialContext::in_session(self.seed(), index)
     }
 
-    /// The family of trial `spec`: the spec's, or drawn uniformly from the trial's family stream.
-    pub fn family(&self, spec: TrialSpec) -> ObjectFamily {
-        spec.family.unwrap_or_else(|| {
-            let mut rng =
-                ChaCha8Rng::seed_from_u64(stream_seed(self.seed(), spec.index, Stream::Family));
-            ObjectFamily::ALL[rng.random_range(0..ObjectFamily::ALL.len())]
-        })
+    /// What trial `spec` draws: the spec's family, or drawn uniformly from the trial's family
+    /// stream among the families and the 3-D world's meshes.
+    pub fn draw(&self, spec: TrialSpec) -> Draw {
+        if let Some(family) = spec.family {
+            return Draw::Family(family);
+        }
+        let meshes = self.spatial.as_ref().map_or(0, |s| s.meshes().len());
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(stream_seed(self.seed(), spec.index, Stream::Family));
+        let k = rng.random_range(0..ObjectFamily::ALL.len() + meshes);
+        match ObjectFamily::ALL.get(k) {
+            Some(&family) => Draw::Family(family),
+            None => Draw::Mesh(k - ObjectFamily::ALL.len()),
+        }
     }
 
     /// The object and initial fingertip directions of trial `spec`: a pure function of the seed,
-    /// the index and the family.
+    /// the index and what it draws.
     pub fn initial_scene(&self, spec: TrialSpec) -> Scene {
-        let family = self.family(spec);
+        let draw = self.draw(spec);
         let mut rng =
             ChaCha8Rng::seed_from_u64(stream_seed(self.seed(), spec.index, Stream::Object));
         let world = &self.settings.simulator;
         let hand = &self.settings.hand;
         if let Some(spatial) = &self.spatial {
-            let object = spatial.sample_object(
-                family,
-                &world.objects,
-                world.corner_rounding,
-                hand,
-                &mut rng,
-            );
-            let solid = Solid::of_object(&object);
+            let (object, family, solid) = match draw {
+                Draw::Family(family) => {
+                    let object = spatial.sample_object(
+                        family,
+                        &world.objects,
+                        world.corner_rounding,
+                        hand,
+                        &mut rng,
+                    );
+                    let solid = Solid::of_object(&object);
+                    (object.info(), Some(family), solid)
+                }
+                Draw::Mesh(k) => {
+                    let mesh = &spatial.meshes()[k];
+                    let pose = spatial.sample_mesh_pose(hand, &mut rng);
+                    let solid = self.mesh_solid(&mesh.uri, mesh.scale, pose).expect(
+                        "the world's meshes were read before trials ran (Simulator::check_meshes)",
+                    );
+                    let info = ObjectInfo {
+                        label: MESH_LABEL.to_owned(),
+                        dimensions: crate::spatial::mesh_dimensions(mesh.scale),
+                        pose,
+                        mesh_uri: mesh.uri.clone(),
+                    };
+                    (info, None, solid)
+                }
+            };
             let fingers = spatial
                 .place(solid, hand, &mut rng)
-                .expect("a sampled object surrounds the grasp centre, so every ray meets it");
+                .expect("a drawn object surrounds the grasp centre, so every ray meets it");
             return Scene {
                 object,
+                family,
                 fingers: Fingers::Spatial(Box::new(fingers)),
             };
         }
+        let Draw::Family(family) = draw else {
+            unreachable!("the planar world has no meshes to draw")
+        };
         let object = Object::sample(
             family,
             &world.objects,
@@ -160,8 +273,12 @@ impl Simulator {
             &mut rng,
         );
         Scene {
-            object,
-            fingers: Fingers::Planar(hand.initial_angles(&mut rng)),
+            object: object.info(),
+            family: Some(family),
+            fingers: Fingers::Planar {
+                object: Box::new(object),
+                angles: hand.initial_angles(&mut rng),
+            },
         }
     }
 
@@ -169,10 +286,9 @@ impl Simulator {
     pub fn true_contact(&self, scene: &Scene, finger: Finger) -> ContactPoint {
         match &scene.fingers {
             Fingers::Spatial(fingers) => fingers.contacts[finger.index()],
-            Fingers::Planar(angles) => {
-                let (p, n) = scene
-                    .object
-                    .surface_at_angle(angles[finger.index()], self.settings.hand.plane_z);
+            Fingers::Planar { object, angles } => {
+                let (p, n) =
+                    object.surface_at_angle(angles[finger.index()], self.settings.hand.plane_z);
                 ContactPoint::new(p, n)
             }
         }
@@ -213,8 +329,8 @@ impl Simulator {
     /// fingers 1 and 2 limited), and it settles on the surface there. Fingers without a command
     /// stay put.
     pub fn apply(&self, scene: &mut Scene, command: &[Displacement]) {
-        let angles = match &mut scene.fingers {
-            Fingers::Planar(angles) => angles,
+        let (object, angles) = match &mut scene.fingers {
+            Fingers::Planar { object, angles } => (object, angles),
             Fingers::Spatial(fingers) => {
                 if let Some(spatial) = &self.spatial {
                     spatial.apply(fingers, &self.settings.hand, command);
@@ -225,9 +341,8 @@ impl Simulator {
         let mut moved = [false; 3];
         for d in command {
             moved[d.finger.index()] = true;
-            let (position, _) = scene
-                .object
-                .surface_at_angle(angles[d.finger.index()], self.settings.hand.plane_z);
+            let (position, _) =
+                object.surface_at_angle(angles[d.finger.index()], self.settings.hand.plane_z);
             let target = position + d.displacement;
             let phi = if target.x.hypot(target.y) > 1e-9
                 && d.displacement.iter().all(|v| v.is_finite())
@@ -306,8 +421,8 @@ impl Environment for Simulator {
         let outcome = self.run_from(&mut scene, &mut runtime, None, &mut noise, &mut steps);
         TrialRecord {
             trial_id: spec.index,
-            family: Some(scene.object.family),
-            object: scene.object.info(),
+            family: scene.family,
+            object: scene.object,
             steps,
             outcome,
         }

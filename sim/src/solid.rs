@@ -18,7 +18,7 @@ use grasp::math::{Point, Pose, Real, Rotation, Vector};
 use grasp::trial::ObjectFamily;
 use parry3d_f64::math::Vector as PVector;
 use parry3d_f64::query::{PointQuery, Ray, RayCast};
-use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Cylinder, RoundShape, TriMesh};
+use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Cylinder, RoundShape, TriMesh, TriMeshFlags};
 
 use crate::object::Object;
 
@@ -113,26 +113,47 @@ impl Solid {
         }
     }
 
-    /// A triangle mesh posed at `pose`: `vertices` in the object's frame (metres), `triangles`
-    /// indexing them counter-clockwise seen from outside. `None` when parry cannot build it
-    /// (no triangle, an index out of range, or a degenerate mesh).
-    pub fn mesh(vertices: Vec<Point>, triangles: Vec<[u32; 3]>, pose: Pose) -> Option<Solid> {
-        if triangles.is_empty() || vertices.iter().any(|v| !v.iter().all(|c| c.is_finite())) {
+    /// The solid of a triangle mesh (vertices in the object's frame, in the mesh file's units
+    /// times `scale`, per axis) posed at `pose`. Triangles may wind either way, as long as they
+    /// all wind the same way: a mesh whose signed volume is negative is turned inside out.
+    /// `None` when parry cannot build it (no triangle, an index out of range, a vertex or scale
+    /// that is not finite, or a degenerate mesh).
+    pub fn mesh(mesh: &crate::mesh::MeshData, scale: [Real; 3], pose: Pose) -> Option<Solid> {
+        let finite = |v: &[Real]| v.iter().all(|c| c.is_finite());
+        if mesh.triangles.is_empty()
+            || !finite(&scale)
+            || mesh.vertices.iter().any(|v| !finite(v.coords.as_slice()))
+        {
             return None;
         }
-        let n = vertices.len() as u64;
-        if triangles.iter().flatten().any(|&i| u64::from(i) >= n) {
+        let n = mesh.vertices.len() as u64;
+        if mesh.triangles.iter().flatten().any(|&i| u64::from(i) >= n) {
             return None;
         }
-        let bound = vertices
+        let vertices: Vec<Vector> = mesh
+            .vertices
             .iter()
-            .map(|v| v.coords.norm())
-            .fold(0.0, Real::max);
-        let mesh = TriMesh::new(
-            vertices.iter().map(|v| to_parry(&v.coords)).collect(),
-            triangles,
-        )
-        .ok()?;
+            .map(|v| Vector::new(v.x * scale[0], v.y * scale[1], v.z * scale[2]))
+            .collect();
+        let volume: Real = mesh
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| vertices[i as usize]);
+                a.dot(&b.cross(&c))
+            })
+            .sum();
+        let triangles = if volume < 0.0 {
+            mesh.triangles.iter().map(|&[a, b, c]| [a, c, b]).collect()
+        } else {
+            mesh.triangles.clone()
+        };
+        let bound = vertices.iter().map(Vector::norm).fold(0.0, Real::max);
+        let flags = TriMeshFlags::MERGE_DUPLICATE_VERTICES
+            | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES
+            | TriMeshFlags::ORIENTED;
+        let mesh =
+            TriMesh::with_flags(vertices.iter().map(to_parry).collect(), triangles, flags).ok()?;
         Some(Solid {
             shape: Shape::Mesh(mesh),
             frame: pose,
@@ -256,21 +277,41 @@ mod tests {
     }
 
     #[test]
-    fn a_mesh_is_met_where_its_faces_are() {
-        // A tetrahedron around the origin.
-        let v = vec![
-            Point::new(0.05, 0.0, -0.02),
-            Point::new(-0.03, 0.04, -0.02),
-            Point::new(-0.03, -0.04, -0.02),
-            Point::new(0.0, 0.0, 0.05),
+    fn a_mesh_is_met_where_its_faces_are_whichever_way_it_winds() {
+        use crate::mesh::MeshData;
+        // A tetrahedron around the origin, wound outwards, then inwards, in millimetres.
+        let vertices = vec![
+            Point::new(50.0, 0.0, -20.0),
+            Point::new(-30.0, 40.0, -20.0),
+            Point::new(-30.0, -40.0, -20.0),
+            Point::new(0.0, 0.0, 50.0),
         ];
-        let t = vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]];
-        let solid = Solid::mesh(v, t, Pose::identity()).unwrap();
-        let (p, n) = solid
-            .surface_towards(&Point::origin(), &-Vector::z())
-            .unwrap();
-        assert!((p.z + 0.02).abs() < 1e-9 && (n + Vector::z()).norm() < 1e-9);
-        assert!(Solid::mesh(vec![Point::origin()], vec![[0, 1, 2]], Pose::identity()).is_none());
-        assert!(Solid::mesh(Vec::new(), Vec::new(), Pose::identity()).is_none());
+        let outwards = vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]];
+        let inwards = outwards.iter().map(|&[a, b, c]| [a, c, b]).collect();
+        for triangles in [outwards, inwards] {
+            let mesh = MeshData {
+                vertices: vertices.clone(),
+                triangles,
+            };
+            let solid = Solid::mesh(&mesh, [0.001; 3], Pose::identity()).unwrap();
+            let (p, n) = solid
+                .surface_towards(&Point::origin(), &-Vector::z())
+                .unwrap();
+            assert!((p.z + 0.02).abs() < 1e-9 && (n + Vector::z()).norm() < 1e-9);
+            assert!(solid.contains(&Point::origin()));
+            assert!(!solid.contains(&Point::new(0.0, 0.0, 0.06)));
+        }
+        let bad = |vertices: Vec<Point>, triangles: Vec<[u32; 3]>| {
+            Solid::mesh(
+                &MeshData {
+                    vertices,
+                    triangles,
+                },
+                [1.0; 3],
+                Pose::identity(),
+            )
+        };
+        assert!(bad(vec![Point::origin()], vec![[0, 1, 2]]).is_none());
+        assert!(bad(Vec::new(), Vec::new()).is_none());
     }
 }

@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 
 use grasp::contact::{ContactPoint, Finger};
 use grasp::controller::Displacement;
-use grasp::math::{Point, Real, Vector};
+use grasp::math::{Point, Pose, Real, Vector};
 use grasp::trial::ObjectFamily;
 use hand::{Hand, HandDescription};
 use rand::Rng;
@@ -96,6 +96,53 @@ pub struct SpatialSettings {
     /// about a horizontal axis of uniform direction ([0, 0]: upright; 90: lying on a side).
     #[serde(default)]
     pub tilt_deg: [Real; 2],
+    /// Mesh objects, drawn besides the three families: a trial whose family is left open draws
+    /// uniformly among the families and these.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub meshes: Vec<MeshObject>,
+}
+
+/// A mesh object of a world (docs/world.md "Mesh objects"): its file, and its scale. Its frame's
+/// origin is put at the grasp centre, turned uniformly about the vertical and tilted by the
+/// world's tilt distribution; the mesh must contain its origin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshObject {
+    /// Where the mesh is (a path, `file://` or `package://`, [`crate::mesh::resolve`]): in a
+    /// world document, relative to the document; in a recording, relative to the recording.
+    pub uri: String,
+    /// The mesh file's units in metres, per axis (URDF's `<mesh scale>`).
+    #[serde(default = "unit_scale")]
+    pub scale: [Real; 3],
+}
+
+fn unit_scale() -> [Real; 3] {
+    [1.0; 3]
+}
+
+/// The scale a recorded mesh object's `dimensions` give (docs/world.md): `[]` is 1, `[s]` is
+/// s on every axis, `[sx, sy, sz]` per axis; `None` for any other length, or a scale that is not
+/// finite and positive.
+pub fn mesh_scale(dimensions: &[Real]) -> Option<[Real; 3]> {
+    let scale = match *dimensions {
+        [] => [1.0; 3],
+        [s] => [s; 3],
+        [x, y, z] => [x, y, z],
+        _ => return None,
+    };
+    scale
+        .iter()
+        .all(|s| s.is_finite() && *s > 0.0)
+        .then_some(scale)
+}
+
+/// The `dimensions` a mesh object of `scale` is recorded with ([`mesh_scale`]'s inverse).
+pub fn mesh_dimensions(scale: [Real; 3]) -> Vec<Real> {
+    match scale {
+        [1.0, 1.0, 1.0] => Vec::new(),
+        [x, y, z] if x == y && y == z => vec![x],
+        s => s.to_vec(),
+    }
 }
 
 /// The 3-D world, built: its settings and its hand.
@@ -111,8 +158,8 @@ pub(crate) struct Spatial {
 pub(crate) struct Fit {
     /// Its offset from the surface in its direction, along the outward normal (metres).
     pub(crate) normal_offset: Real,
-    /// Its height off the plane the fingers are held to (0 when they are not held).
-    pub(crate) off_plane: Real,
+    /// Its height off the plane the fingers are held to (`None` when they are not held).
+    pub(crate) off_plane: Option<Real>,
     /// How far its finger's fingertip stays from that surface point (metres).
     pub(crate) beyond_reach: Real,
 }
@@ -267,22 +314,52 @@ impl Spatial {
         let centre = self.centre(planar);
         let mut object = Object::sample(family, dist, corner_rounding, centre.z, rng);
         object.pose = nalgebra::Translation3::new(centre.x, centre.y, 0.0) * object.pose;
-        // Upright worlds draw nothing more, so that their scenes are the planar world's.
-        if self.settings.tilt_deg[1] > 0.0 {
-            let tilt = uniform(rng, self.settings.tilt_deg.map(Real::to_radians));
-            let heading = rng.random_range(0.0..std::f64::consts::TAU);
-            let axis =
-                nalgebra::Unit::new_normalize(Vector::new(heading.cos(), heading.sin(), 0.0));
-            let turn = grasp::math::Pose::from_parts(
-                nalgebra::Translation3::from(centre.coords),
-                grasp::math::Rotation::from_axis_angle(&axis, tilt),
-            ) * grasp::math::Pose::from_parts(
-                nalgebra::Translation3::from(-centre.coords),
-                grasp::math::Rotation::identity(),
-            );
-            object.pose = turn * object.pose;
-        }
+        object.pose = self.tilted(centre, object.pose, rng);
         object
+    }
+
+    /// `pose` tilted about the grasp centre by the world's tilt distribution. Upright worlds
+    /// draw nothing, so that their scenes are the planar world's.
+    fn tilted(&self, centre: Point, pose: Pose, rng: &mut impl Rng) -> Pose {
+        if self.settings.tilt_deg[1] <= 0.0 {
+            return pose;
+        }
+        let tilt = uniform(rng, self.settings.tilt_deg.map(Real::to_radians));
+        let heading = rng.random_range(0.0..std::f64::consts::TAU);
+        let axis = nalgebra::Unit::new_normalize(Vector::new(heading.cos(), heading.sin(), 0.0));
+        let turn = Pose::from_parts(
+            nalgebra::Translation3::from(centre.coords),
+            grasp::math::Rotation::from_axis_angle(&axis, tilt),
+        ) * Pose::from_parts(
+            nalgebra::Translation3::from(-centre.coords),
+            grasp::math::Rotation::identity(),
+        );
+        turn * pose
+    }
+
+    /// The pose of a mesh object: its origin at the grasp centre, turned uniformly about the
+    /// vertical, then tilted as the families are.
+    pub(crate) fn sample_mesh_pose(&self, planar: &HandSettings, rng: &mut impl Rng) -> Pose {
+        let centre = self.centre(planar);
+        let yaw = rng.random_range(0.0..std::f64::consts::TAU);
+        let pose = Pose::from_parts(
+            nalgebra::Translation3::from(centre.coords),
+            grasp::math::Rotation::from_axis_angle(&Vector::z_axis(), yaw),
+        );
+        self.tilted(centre, pose, rng)
+    }
+
+    /// A mesh object's pose before its turn and tilt: its origin at the grasp centre.
+    pub(crate) fn mesh_pose(&self, planar: &HandSettings) -> Pose {
+        Pose::from_parts(
+            nalgebra::Translation3::from(self.centre(planar).coords),
+            grasp::math::Rotation::identity(),
+        )
+    }
+
+    /// The world's mesh objects.
+    pub(crate) fn meshes(&self) -> &[MeshObject] {
+        &self.settings.meshes
     }
 
     /// The contact of a fingertip in direction `u`: `None` when the ray misses the solid.
@@ -382,7 +459,7 @@ impl Spatial {
         let centre = self.centre(planar);
         let held = self.held_to_plane();
         let mut v = p - centre;
-        let off_plane = if held { v.z } else { 0.0 };
+        let off_plane = held.then_some(v.z);
         if held {
             v.z = 0.0;
         }

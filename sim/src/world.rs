@@ -94,6 +94,7 @@ impl WorldDoc {
                 reach: Reach::Arcs,
                 grasp_centre: [0.0; 3],
                 tilt_deg: [0.0, 0.0],
+                meshes: Vec::new(),
             }),
             ..WorldDoc::planar()
         }
@@ -123,6 +124,7 @@ impl WorldDoc {
                 },
                 grasp_centre: [0.0; 3],
                 tilt_deg: [0.0, 30.0],
+                meshes: Vec::new(),
             }),
             ..WorldDoc::planar()
         }
@@ -169,22 +171,44 @@ impl WorldDoc {
             )));
         }
         let base = path.parent().unwrap_or(Path::new("."));
-        let doc = doc.resolve(base).map_err(|e| bad(e.to_string()))?;
+        let doc = doc.resolve(base).map_err(bad)?;
         crate::Simulator::new(doc.settings(0, ControllerSettings::default()))
             .map_err(|e| bad(e.to_string()))?;
         Ok(doc)
     }
 
-    /// The document with its hand's chains as URDF text.
-    fn resolve(mut self, base: &Path) -> Result<WorldDoc, hand::HandError> {
-        if let Some(SpatialSettings {
-            reach: Reach::Chains { hand, .. },
-            ..
-        }) = &mut self.spatial
-        {
-            **hand = hand.resolve(base)?;
+    /// The document with its hand's chains as URDF text, and its meshes' relative paths made
+    /// absolute (against `base`, the document's folder).
+    fn resolve(mut self, base: &Path) -> Result<WorldDoc, String> {
+        if let Some(spatial) = &mut self.spatial {
+            if let Reach::Chains { hand, .. } = &mut spatial.reach {
+                **hand = hand.resolve(base).map_err(|e| e.to_string())?;
+            }
+            let base = crate::mesh::absolute(base);
+            for mesh in &mut spatial.meshes {
+                let path = crate::mesh::resolve(&mesh.uri, Some(&base))
+                    .map_err(|what| format!("world.meshes: {what}"))?;
+                mesh.uri = path.to_string_lossy().into_owned();
+            }
         }
         Ok(self)
+    }
+
+    /// The document with its meshes' paths relative to `folder` (absolute), where a recording
+    /// in `folder` will find them: a recording's `mesh_uri`s are relative to the recording.
+    /// Absolute paths stay when they share no root with `folder`, and URIs (`package://`) stay.
+    pub fn with_meshes_relative_to(mut self, folder: &Path) -> WorldDoc {
+        if let Some(spatial) = &mut self.spatial {
+            for mesh in &mut spatial.meshes {
+                let path = Path::new(&mesh.uri);
+                if path.is_absolute() {
+                    mesh.uri = crate::mesh::relative_to(path, folder)
+                        .to_string_lossy()
+                        .into_owned();
+                }
+            }
+        }
+        self
     }
 
     /// The simulator settings of this world with `controller` and the stream's `seed`.

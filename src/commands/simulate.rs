@@ -226,8 +226,13 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
         ref world,
         json,
     } = *args;
-    let world_doc = WorldDoc::load(world).context("--world")?;
     let behaviour = Behaviour::parse(policy)?;
+    // A recording's mesh_uris are relative to it (docs/world.md): the sessions are folders of
+    // `out`, all at one depth.
+    let session_folder = sim::mesh::absolute(out).join(session_name(behaviour.name(), seed, 0));
+    let world_doc = WorldDoc::load(world)
+        .context("--world")?
+        .with_meshes_relative_to(&session_folder);
     if let Behaviour::Learned(_) = behaviour {
         super::refuse_out_over_inputs(out, &[Path::new(policy)])?;
     }
@@ -240,7 +245,8 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<Outcome> {
         );
     }
     let written = prepare_out(out)?;
-    let simulator = Simulator::new(settings)
+    let simulator = Simulator::in_folder(settings, &session_folder)
+        .and_then(|simulator| simulator.check_meshes().map(|()| simulator))
         .with_context(|| format!("building the simulator (--policy {policy})"))?;
     let mut metadata = simulator.settings().to_metadata_record();
     metadata.insert(

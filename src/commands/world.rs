@@ -155,6 +155,30 @@ fn describe(doc: &WorldDoc) -> anyhow::Result<String> {
         mm(o.position_jitter),
         mm(doc.corner_rounding)
     )?;
+    let meshes = doc.spatial.as_ref().map_or(&[][..], |w| &w.meshes[..]);
+    for mesh in meshes {
+        let path = sim::mesh::resolve(&mesh.uri, None).map_err(anyhow::Error::msg)?;
+        let data = sim::mesh::read(&path).map_err(anyhow::Error::msg)?;
+        let extent: Vec<String> = (0..3)
+            .map(|k| {
+                let (lo, hi) = data
+                    .vertices
+                    .iter()
+                    .fold((Real::MAX, Real::MIN), |(lo, hi), v| {
+                        (lo.min(v[k]), hi.max(v[k]))
+                    });
+                mm((hi - lo) * mesh.scale[k])
+            })
+            .collect();
+        writeln!(
+            s,
+            "  mesh {}: {} triangles, {} mm, its origin at the grasp centre (drawn 1 in {})",
+            mesh.uri,
+            data.triangles.len(),
+            extent.join(" × "),
+            grasp::trial::ObjectFamily::ALL.len() + meshes.len()
+        )?;
+    }
     let tilt = doc.spatial.as_ref().map_or([0.0; 2], |w| w.tilt_deg);
     if tilt[1] > 0.0 {
         writeln!(s, "  tilted {:.0}°…{:.0}° from upright", tilt[0], tilt[1])?;
