@@ -11,7 +11,15 @@ Literal aliases name the dicts' shapes for type checkers only: import them under
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal, TypedDict, final
 
-__all__ = ["CONTROLLER_TOPIC", "MAX_CONTACTS", "MAX_PROBES", "Runtime", "TRIAL_TOPIC", "__version__"]
+__all__ = [
+    "CONTROLLER_TOPIC",
+    "Hand",
+    "MAX_CONTACTS",
+    "MAX_PROBES",
+    "Runtime",
+    "TRIAL_TOPIC",
+    "__version__",
+]
 
 __version__: str
 TRIAL_TOPIC: str
@@ -119,3 +127,39 @@ class Runtime:
     @property
     def controller_settings(self) -> dict[str, float]:
         """δ, ℓ, gains and curvature prior, as in a policy file's "controller"."""
+
+class JointTarget(TypedDict):
+    """One finger's joint target: its joints (radians, palm first, within their limits), whether
+    the commanded fingertip was out of reach (the joints are then the nearest it reaches), and
+    how far (m) the fingertip there stays from the commanded one."""
+
+    joints: list[float]
+    clamped: bool
+    error: float
+
+@final
+class Hand:
+    """A hand of kinematic chains: joint targets for the runtime's commanded fingertip
+    displacements.
+
+    `description` is the path of a world document with a hand of kinematic chains, or of its
+    `hand` object alone (the URDF read relative to the file). Within a trial each target is
+    reached from the last ones (or from the joints last reported); `begin` starts a new trial.
+    """
+
+    def __new__(cls, description: str) -> Hand: ...
+    def begin(self) -> None:
+        """A new trial: its first targets are placed from the middle of the joint ranges."""
+
+    def report(self, joints: Mapping[FingerName, Sequence[float]]) -> None:
+        """The hand's measured joints, every finger's: the next targets are reached from them."""
+
+    def joint_targets(
+        self, contacts: Sequence[Contact], commands: Mapping[FingerName, Sequence[float]]
+    ) -> dict[FingerName, JointTarget]:
+        """The joint targets of a step's "commands" from the same probe's contacts; a command
+        whose finger has no finite contact gets none."""
+
+    @property
+    def joint_names(self) -> dict[FingerName, list[str]]:
+        """Each finger's joint names, palm first."""

@@ -601,6 +601,7 @@ impl LoggedTrial {
                 contacts: contacts.clone(),
                 observation,
                 action,
+                hand: None,
             });
         }
         Ok(steps)

@@ -243,6 +243,20 @@ pub struct Step {
     pub observation: Observation,
     /// The policy's action after this probe; `None` after the last probe.
     pub action: Option<Action>,
+    /// The hand's joints as this probe measured them, in a world whose hand is kinematic
+    /// chains (`None` otherwise, and for steps read back from a log).
+    pub hand: Option<HandConfiguration>,
+}
+
+/// A hand of kinematic chains at a probe: its joints, and which fingers' reach stopped them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandConfiguration {
+    /// The joints' names, finger T then 1 then 2, each palm first.
+    pub names: std::sync::Arc<[String]>,
+    /// Their positions (radians), as `names`.
+    pub positions: Vec<Real>,
+    /// Per finger T, 1, 2: whether its last move (or its placement) was clamped by its reach.
+    pub clamped: [bool; 3],
 }
 
 /// A trial as it ran: the object, every probe, and the outcome. A recorder turns it into the

@@ -135,19 +135,17 @@ pub fn finger_prefix(finger: Finger) -> &'static str {
 }
 
 /// The URDF at `path`: a regular file of at most [`MAX_URDF_BYTES`]
-/// ([`schemas::input::read_to_string_capped`]).
+/// ([`input::read_to_string_capped`]).
 fn read_urdf(path: &Path) -> Result<String, HandError> {
-    schemas::input::read_to_string_capped(path, MAX_URDF_BYTES).map_err(|source| {
-        match source.kind() {
-            std::io::ErrorKind::FileTooLarge => HandError::TooLarge {
-                path: path.to_owned(),
-                limit: MAX_URDF_BYTES,
-            },
-            _ => HandError::Io {
-                path: path.to_owned(),
-                source,
-            },
-        }
+    input::read_to_string_capped(path, MAX_URDF_BYTES).map_err(|source| match source.kind() {
+        std::io::ErrorKind::FileTooLarge => HandError::TooLarge {
+            path: path.to_owned(),
+            limit: MAX_URDF_BYTES,
+        },
+        _ => HandError::Io {
+            path: path.to_owned(),
+            source,
+        },
     })
 }
 

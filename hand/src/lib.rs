@@ -10,7 +10,7 @@
 //! (forward kinematics), and which joint positions, within their limits, put it at this point
 //! (inverse kinematics, clamped when the point is out of reach: [`Reach::reached`]). For a
 //! hand's run time it turns a controller's commanded fingertip displacements into joint
-//! targets ([`Hand::joint_targets`]).
+//! targets ([`Hand::joint_targets`]), over a trial with [`Follower`].
 //!
 //! [`stanford_jpl`] is the default 3-D hand, `hands/stanford_jpl.urdf` (where its numbers come
 //! from: `hands/README.md`).
@@ -30,6 +30,7 @@
 
 mod description;
 mod error;
+mod follow;
 mod kinematics;
 mod targets;
 
@@ -41,6 +42,7 @@ pub use description::{
     Frame, HandDescription, InlineFinger, InlineJoint, MAX_URDF_BYTES, finger_key, finger_prefix,
 };
 pub use error::HandError;
+pub use follow::{Follower, MAX_DESCRIPTION_BYTES};
 pub use kinematics::{Hand, IK_ITERATIONS, IK_TOLERANCE, JointInfo, MAX_JOINTS, Reach, frame_pose};
 pub use targets::JointTarget;
 

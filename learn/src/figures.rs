@@ -639,6 +639,7 @@ mod tests {
                         converged,
                     },
                     action: None,
+                    hand: None,
                 })
                 .collect(),
             outcome: Outcome {

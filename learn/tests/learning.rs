@@ -106,6 +106,7 @@ impl Environment for Toy {
                     contacts: Vec::new(),
                     observation,
                     action: None,
+                    hand: None,
                 });
                 if converged {
                     end = EndReason::Terminated;
@@ -117,6 +118,7 @@ impl Environment for Toy {
                 contacts: Vec::new(),
                 observation,
                 action: Some(action),
+                hand: None,
             });
             match action {
                 Action::Keep => previous = Some(epsilon),

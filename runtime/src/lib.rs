@@ -110,63 +110,24 @@ impl Error {
 /// The most bytes a models.json or policy.json may have (a guard against reading anything huge).
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 
-/// What a file that is not a regular one is, in words.
-fn kind_of(file_type: &std::fs::FileType) -> &'static str {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt;
-        if file_type.is_fifo() {
-            return "a FIFO";
-        }
-        if file_type.is_char_device() {
-            return "a character device";
-        }
-        if file_type.is_block_device() {
-            return "a block device";
-        }
-        if file_type.is_socket() {
-            return "a socket";
-        }
-    }
-    if file_type.is_dir() {
-        "a directory"
-    } else {
-        "not a regular file"
-    }
-}
-
-/// The text of `path`, a regular file of at most [`MAX_FILE_BYTES`]: a FIFO or a device is
-/// refused by its kind before it is opened (its open would block, or its reading never end), and
-/// the bytes are counted as they are read, so that a file growing under us stops at the cap.
-/// (`schemas::input` is the full version for the tools; the run time keeps to std.)
+/// The text of `path`, a regular file of at most [`MAX_FILE_BYTES`], read as every input is
+/// ([`input::read_to_string_capped`]): a FIFO or a device is refused by its kind before it is
+/// opened, and the bytes are counted as they are read.
 pub(crate) fn read_text(path: &Path) -> Result<String, Error> {
-    use std::io::Read;
-    let io = |source| Error::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let invalid = |reason: String| Error::Invalid {
-        path: Some(path.to_owned()),
-        reason,
-    };
-    let file_type = std::fs::metadata(path).map_err(io)?.file_type();
-    if !file_type.is_file() {
-        return Err(invalid(format!(
-            "{}, not a regular file",
-            kind_of(&file_type)
-        )));
-    }
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::new();
-    file.take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(invalid(format!(
-            "more than the {MAX_FILE_BYTES} bytes a policy or model file may have"
-        )));
-    }
-    String::from_utf8(bytes).map_err(|_| invalid("not UTF-8 text".into()))
+    input::read_to_string_capped(path, MAX_FILE_BYTES).map_err(|source| match source.kind() {
+        std::io::ErrorKind::InvalidInput | std::io::ErrorKind::InvalidData => Error::Invalid {
+            path: Some(path.to_owned()),
+            reason: source.to_string(),
+        },
+        std::io::ErrorKind::FileTooLarge => Error::Invalid {
+            path: Some(path.to_owned()),
+            reason: format!("more than the {MAX_FILE_BYTES} bytes a policy or model file may have"),
+        },
+        _ => Error::Io {
+            path: path.to_owned(),
+            source,
+        },
+    })
 }
 
 /// `text`, the JSON of a `what` ("policy", "model set") that `validated` says is valid, when its

@@ -14,8 +14,8 @@ use schemas::bag::{RecordOptions, Recorder};
 use schemas::cdr::Endianness;
 use schemas::interop::to_json;
 use schemas::msgs::{
-    Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
-    TactileProbe, Time, TrialEvent, TypedDecoder, Vector3,
+    Contact, ControllerEvent, HandJoints, Header, ObjectDescription, Point, Pose, Quaternion,
+    RosMessage, TactileProbe, Time, TrialEvent, TypedDecoder, Vector3,
 };
 use schemas::ros2msg::Plan;
 use schemas::topics;
@@ -139,6 +139,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .collect(), // a long one
                 _ => (0..3).map(|f| contact(f, f64::from(k) + 0.5)).collect(),
             };
+            // A hand of chains before each probe: names with a multibyte one, an empty
+            // sequence at trial 1, and clamps.
+            let hand = HandJoints {
+                header: header(ns - 1_000, "hand"),
+                trial_id: trial,
+                probe_index: k,
+                name: if trial == 1 {
+                    vec![]
+                } else {
+                    vec!["t_abduction".into(), "doigt_1_flexion_é".into()]
+                },
+                position: if trial == 1 {
+                    vec![]
+                } else {
+                    vec![0.25 * f64::from(k), -1.5]
+                },
+                clamped: vec![k % 2 == 0, false, trial == 2],
+            };
+            push(
+                HandJoints::DEFAULT_TOPIC,
+                HandJoints::TYPE_NAME,
+                ns - 1_000,
+                hand.to_cdr_with(endianness),
+            );
             let probe = TactileProbe {
                 header: header(ns, if k == 0 { "main_droite_ü" } else { "hand" }),
                 trial_id: trial,
@@ -186,6 +210,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (topics::TRIAL, TrialEvent::TYPE_NAME),
         (topics::CONTROLLER, ControllerEvent::TYPE_NAME),
         (topics::PROBE, TactileProbe::TYPE_NAME),
+        (HandJoints::DEFAULT_TOPIC, HandJoints::TYPE_NAME),
     ] {
         let schema = schemas::msgs::schema_text(type_name).ok_or("no schema text")?;
         channels.insert(
@@ -214,6 +239,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let by_name =
                 TypedDecoder::<TactileProbe>::from_plan(plan.clone())?.decode(&w.bytes)?;
             assert_eq!(by_name, TactileProbe::from_cdr(&w.bytes)?);
+        }
+        if w.topic == HandJoints::DEFAULT_TOPIC {
+            let by_name = TypedDecoder::<HandJoints>::from_plan(plan.clone())?.decode(&w.bytes)?;
+            assert_eq!(by_name, HandJoints::from_cdr(&w.bytes)?);
         }
         let entry = expected
             .entry(w.topic)

@@ -48,7 +48,8 @@ pub mod cdr;
 pub mod dataset;
 pub mod dynamic;
 pub mod error;
-pub mod input;
+/// Bounded reading of input files (the `input` crate, re-exported).
+pub use input;
 pub mod inspect;
 pub mod interop;
 pub mod msgs;

@@ -15,8 +15,8 @@ use grasp::trial::TrialRecord;
 use schemas::bag::{RecordOptions, Recorder, RecordingSummary};
 use schemas::error::Error as BagError;
 use schemas::msgs::{
-    Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, RosMessage,
-    TactileProbe, Time, TrialEvent, Vector3,
+    Contact, ControllerEvent, HandJoints, Header, ObjectDescription, Point, Pose, Quaternion,
+    RosMessage, TactileProbe, Time, TrialEvent, Vector3,
 };
 use schemas::topics::{self, Channels, Topics};
 
@@ -51,6 +51,9 @@ pub enum Message {
     Controller(ControllerEvent),
     /// On `/tactile/probe`.
     Probe(TactileProbe),
+    /// On `/hand/joints`: a hand of kinematic chains before each probe (not a protocol topic:
+    /// readers of the protocol skip it).
+    Hand(HandJoints),
 }
 
 impl Message {
@@ -60,6 +63,7 @@ impl Message {
             Message::Trial(m) => m.to_cdr(),
             Message::Controller(m) => m.to_cdr(),
             Message::Probe(m) => m.to_cdr(),
+            Message::Hand(m) => m.to_cdr(),
         }
     }
 }
@@ -176,6 +180,20 @@ pub fn trial_messages(record: &TrialRecord) -> Vec<TrialMessage> {
     for (k, step) in record.steps.iter().enumerate() {
         let t = probe_stamp(k);
         let probe_index = step.observation.probe_index;
+        if let Some(hand) = &step.hand {
+            out.push(TrialMessage {
+                topic: HandJoints::DEFAULT_TOPIC,
+                stamp_ns: t - MICRO,
+                message: Message::Hand(HandJoints {
+                    header: header(t - MICRO),
+                    trial_id: id,
+                    probe_index,
+                    name: hand.names.to_vec(),
+                    position: hand.positions.clone(),
+                    clamped: hand.clamped.to_vec(),
+                }),
+            });
+        }
         out.push(TrialMessage {
             topic: topics::PROBE,
             stamp_ns: t,
@@ -237,18 +255,26 @@ pub fn record_session(
 }
 
 /// Writes `trials` on the three protocol topics' `channels` of `recorder`, in the order given,
-/// log time = header stamp.
+/// log time = header stamp; a hand of kinematic chains on `/hand/joints`, a channel added when
+/// the first such message comes (call it once per recorder).
 pub fn write_trials(
     recorder: &mut Recorder,
     channels: Channels,
     trials: &[TrialRecord],
 ) -> Result<(), BagError> {
+    let mut hand = None;
     for record in trials {
         for m in trial_messages(record) {
             let channel = match m.message {
                 Message::Trial(_) => channels.trial,
                 Message::Controller(_) => channels.controller,
                 Message::Probe(_) => channels.probe,
+                Message::Hand(_) => match hand {
+                    Some(channel) => channel,
+                    None => *hand.insert(
+                        recorder.add_message_channel::<HandJoints>(HandJoints::DEFAULT_TOPIC)?,
+                    ),
+                },
             };
             let t = u64::try_from(m.stamp_ns).unwrap_or(0);
             recorder.write(channel, t, t, &m.message.to_cdr())?;
@@ -264,6 +290,7 @@ mod tests {
     use grasp::trial::Action;
     use grasp::trial::{Environment, TrialSpec};
     use schemas::bag::{BagReader, Event, ReadOptions};
+    use schemas::msgs::HandJoints;
     use schemas::msgs::TypedDecoder;
 
     use crate::{SimSettings, Simulator};
@@ -352,5 +379,68 @@ mod tests {
                 assert_eq!(&probe.decode(&m.data).unwrap(), p);
             }
         }
+    }
+
+    /// A hand of kinematic chains records its joints before every probe, and its clamps: the
+    /// scene's own, so a move its reach cut short is in the recording. The planar world writes
+    /// no such topic.
+    #[test]
+    fn a_hand_of_chains_records_its_joints_and_clamps_before_every_probe() {
+        let world = crate::WorldDoc::stanford_jpl_3d();
+        let sim = Simulator::new(world.settings(7, Default::default())).unwrap();
+        let records: Vec<TrialRecord> = (0..8)
+            .map(|index| {
+                sim.run_trial(
+                    TrialSpec {
+                        index,
+                        family: None,
+                    },
+                    &mut Explore::new(),
+                )
+            })
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        let bag = dir.path().join("explore-s7-0000");
+        record_session(&bag, &records, sim.settings().to_metadata_record()).unwrap();
+        let decoder = TypedDecoder::<HandJoints>::native();
+        let mut got = Vec::new();
+        for event in BagReader::open(&bag, ReadOptions::default()).unwrap() {
+            if let Event::Message(m) = event.unwrap()
+                && m.topic() == HandJoints::DEFAULT_TOPIC
+            {
+                got.push(decoder.decode(&m.data).unwrap());
+            }
+        }
+        let steps: Vec<(&TrialRecord, &grasp::trial::Step)> = records
+            .iter()
+            .flat_map(|r| r.steps.iter().map(move |s| (r, s)))
+            .collect();
+        assert_eq!(got.len(), steps.len());
+        let mut clamped = 0;
+        for (m, (record, step)) in got.iter().zip(&steps) {
+            let hand = step.hand.as_ref().expect("a hand of chains");
+            assert_eq!(
+                (m.trial_id, m.probe_index),
+                (record.trial_id, step.observation.probe_index)
+            );
+            assert_eq!(m.name.len(), 9);
+            assert_eq!(m.name[0], "t_abduction");
+            assert_eq!(m.position, hand.positions);
+            assert_eq!(m.clamped, hand.clamped);
+            clamped += m.clamped.iter().filter(|&&c| c).count();
+        }
+        assert!(clamped > 0, "some move of 8 explore trials is clamped");
+
+        let (sim, records) = trials(2);
+        let planar = dir.path().join("planar");
+        record_session(&planar, &records, sim.settings().to_metadata_record()).unwrap();
+        let reader = BagReader::open(&planar, ReadOptions::default()).unwrap();
+        assert!(
+            !reader
+                .info()
+                .topics
+                .iter()
+                .any(|t| t.name == HandJoints::DEFAULT_TOPIC)
+        );
     }
 }

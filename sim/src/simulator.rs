@@ -356,6 +356,14 @@ impl Simulator {
         self.settings.hand.limit_spread(angles, moved);
     }
 
+    /// The hand's joints in `scene`, when the world's hand is kinematic chains.
+    pub fn hand_configuration(&self, scene: &Scene) -> Option<grasp::trial::HandConfiguration> {
+        match (&scene.fingers, &self.spatial) {
+            (Fingers::Spatial(fingers), Some(spatial)) => spatial.configuration(fingers),
+            _ => None,
+        }
+    }
+
     /// μ0 (by the world's `mu0` method) and score of the true, noise-free contacts of `set` in
     /// `scene` (the final grasp):
     /// `(None, 0)` when μ0 is infinite, `(None, NaN)` when the solver failed.
@@ -396,6 +404,7 @@ impl Simulator {
                 contacts,
                 observation: out.observation,
                 action: out.action,
+                hand: self.hand_configuration(scene),
             });
             if out.end.is_some() {
                 break;

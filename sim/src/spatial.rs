@@ -150,6 +150,8 @@ pub fn mesh_dimensions(scale: [Real; 3]) -> Vec<Real> {
 pub(crate) struct Spatial {
     settings: SpatialSettings,
     hand: Option<Hand>,
+    /// The hand's joint names, T then 1 then 2, palm first (with chains).
+    joint_names: Option<std::sync::Arc<[String]>>,
     centre: Point,
 }
 
@@ -279,9 +281,16 @@ impl Spatial {
             }
         };
         let [x, y, z] = settings.grasp_centre;
+        let joint_names = hand.as_ref().map(|hand: &Hand| {
+            Finger::ALL
+                .iter()
+                .flat_map(|&f| hand.joints(f).iter().map(|j| j.name.clone()))
+                .collect()
+        });
         Ok(Spatial {
             settings: settings.clone(),
             hand,
+            joint_names,
             centre: Point::new(x, y, z),
         })
     }
@@ -355,6 +364,18 @@ impl Spatial {
             nalgebra::Translation3::from(self.centre(planar).coords),
             grasp::math::Rotation::identity(),
         )
+    }
+
+    /// The configuration of a hand of chains in `fingers` (`None` with arcs).
+    pub(crate) fn configuration(
+        &self,
+        fingers: &SpatialFingers,
+    ) -> Option<grasp::trial::HandConfiguration> {
+        Some(grasp::trial::HandConfiguration {
+            names: self.joint_names.clone()?,
+            positions: fingers.joints.concat(),
+            clamped: fingers.clamped,
+        })
     }
 
     /// The world's mesh objects.

@@ -42,11 +42,9 @@ pub fn run(args: &DriveArgs) -> anyhow::Result<Outcome> {
 }
 
 /// The joint targets of each probe's commands (`drive --world`): the hand of the world's
-/// chains, and each finger's joints as last targeted in the running trial (the hand is taken
-/// to follow its targets; a trial's first targets are placed from the middle of the ranges).
+/// chains, following its targets over each trial ([`hand::Follower`]).
 struct JointTargets {
-    hand: hand::Hand,
-    last: Option<[Vec<f64>; 3]>,
+    follower: hand::Follower,
 }
 
 impl JointTargets {
@@ -60,8 +58,7 @@ impl JointTargets {
             anyhow::bail!("the world {:?} has no hand of kinematic chains", doc.name);
         };
         Ok(JointTargets {
-            hand: hand::Hand::new(&hand)?,
-            last: None,
+            follower: hand::Follower::new(hand::Hand::new(&hand)?),
         })
     }
 
@@ -71,7 +68,7 @@ impl JointTargets {
         let mut value = serde_json::to_value(reply)?;
         let Reply::Step(step) = reply else {
             if matches!(reply, Reply::Begun(_)) {
-                self.last = None;
+                self.follower.begin();
             }
             return Ok(value);
         };
@@ -102,22 +99,13 @@ impl JointTargets {
                 })
             })
             .collect();
-        let targets = self
-            .hand
-            .joint_targets(&contacts, &commands, self.last.as_ref());
-        let mut last = self
-            .last
-            .clone()
-            .unwrap_or_else(|| grasp::contact::Finger::ALL.map(|f| self.hand.rest(f)));
         let mut map = serde_json::Map::new();
-        for t in targets {
+        for t in self.follower.targets(&contacts, &commands) {
             map.insert(
                 runtime::wire::finger_name(t.finger).to_owned(),
                 serde_json::json!({"joints": t.joints, "clamped": t.clamped, "error": t.error}),
             );
-            last[t.finger.index()] = t.joints;
         }
-        self.last = Some(last);
         value["joint_targets"] = serde_json::Value::Object(map);
         Ok(value)
     }

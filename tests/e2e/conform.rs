@@ -151,6 +151,8 @@ fn write_with(
             Message::Trial(_) => ch.trial,
             Message::Controller(_) => ch.controller,
             Message::Probe(_) => ch.probe,
+            // Not a protocol topic: conformance is about the three.
+            Message::Hand(_) => continue,
         };
         let t = m.stamp_ns as u64;
         rec.write(channel, t, t, &m.message.to_cdr()).unwrap();
@@ -216,6 +218,7 @@ fn broken_recordings_name_their_violation() {
                         Message::Trial(e) => e.trial_id = id,
                         Message::Controller(c) => c.trial_id = id,
                         Message::Probe(p) => p.trial_id = id,
+                        Message::Hand(h) => h.trial_id = id,
                     }
                 }
             },

@@ -10,8 +10,8 @@ use std::process::Output;
 use grasp::trial::Action;
 
 use crate::support::{
-    first_controller_policy, fit, fixture, ingest, json_of, learn, ok, path, run, sessions_in,
-    simulate, stderr, stdout,
+    first_controller_policy, fit, fixture, ingest, json_of, learn, ok, path, read_json, root, run,
+    sessions_in, simulate, stderr, stdout,
 };
 
 /// The fixture policy, learned from [`recordings`].
@@ -405,6 +405,93 @@ fn a_world_given_with_world_makes_a_robot_recording_re_probable() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(
         stderr(&bad).contains("no-such-world.json"),
+        "{}",
+        stderr(&bad)
+    );
+}
+
+/// Issue 12: a world with mesh objects, through the binary. `simulate` writes each `mesh_uri`
+/// relative to its recording, so the recording replays from wherever it was written; its chains
+/// hand writes `/hand/joints` before every probe. The world document's refusals name the mesh.
+#[test]
+fn a_mesh_world_records_mesh_uris_relative_to_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = fixture("worlds/meshes.json");
+    let out = dir.path().join("deep/sessions");
+    simulate(
+        &out,
+        &["--trials", "30", "--seed", "2", "--world", path(&world)],
+    );
+    let bag = out.join("native-s2-0000");
+    let recording = replay::input::read_recording(&bag, &Default::default(), None).unwrap();
+    let uris: std::collections::BTreeSet<String> = recording
+        .trials
+        .iter()
+        .filter_map(|t| t.log.object.as_ref())
+        .filter(|o| o.label == "mesh")
+        .map(|o| o.mesh_uri.clone())
+        .collect();
+    assert!(!uris.is_empty());
+    for uri in &uris {
+        assert!(uri.starts_with("../"), "{uri} is relative to the recording");
+        assert!(
+            bag.join(uri).is_file(),
+            "{uri} resolves from {}",
+            bag.display()
+        );
+    }
+    let inspect = ok(&run(["inspect", path(&bag)])).clone();
+    assert!(
+        stdout(&inspect).contains("/hand/joints"),
+        "{}",
+        stdout(&inspect)
+    );
+    let v = json_of(&replay(
+        &fixture_policy(),
+        &[path(&bag)],
+        &[
+            "--json",
+            "--require",
+            "frac_above_0.8>=0.0",
+            "--min-evaluable",
+            "1",
+        ],
+    ));
+    assert_eq!(v["trials"]["total"], 30, "{v}");
+    assert!(
+        v["trials"]["not_evaluable"]
+            .get("reprobe_unknown_mesh")
+            .is_none(),
+        "{v}"
+    );
+    assert!(v["per_family"].get("mesh").is_some(), "{v}");
+
+    // A world whose mesh is missing, or not a mesh, is refused naming it.
+    let mut doc = read_json(&world);
+    doc["spatial"]["reach"]["chains"]["hand"]["urdf"] =
+        serde_json::Value::from(path(&root().join("hand/hands/stanford_jpl.urdf")));
+    doc["spatial"]["meshes"] = serde_json::json!([{"uri": "nowhere.stl"}]);
+    let file = dir.path().join("missing.json");
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&file, doc.to_string()).unwrap();
+    let bad = run(["world", "show", path(&file)]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("nowhere.stl"), "{}", stderr(&bad));
+    doc["spatial"]["meshes"] = serde_json::json!([{"uri": path(&world)}]);
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&file, doc.to_string()).unwrap();
+    let bad = run([
+        "simulate",
+        "--world",
+        path(&file),
+        "--trials",
+        "1",
+        "--out",
+        path(&dir.path().join("x")),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("a mesh must be .stl or .obj"),
         "{}",
         stderr(&bad)
     );

@@ -33,6 +33,11 @@
 #define GB_MAX_PROBES 50
 
 /**
+ * The most joints a finger of a `GbHand` has.
+ */
+#define GB_MAX_FINGER_JOINTS 8
+
+/**
  * What a call did: `GB_STATUS_OK`, or why it did nothing (then `gb_last_error()` says more).
  */
 typedef enum GbStatus {
@@ -73,6 +78,11 @@ typedef enum GbStatus {
    * A bug: the run time panicked (the panic was caught). Free the handle.
    */
   GB_STATUS_ERROR_PANIC = 8,
+  /**
+   * The hand is not described by the file given to `gb_hand_new` (the message says why), or
+   * the joints reported to `gb_hand_report` are not its chains'.
+   */
+  GB_STATUS_ERROR_HAND = 9,
 } GbStatus;
 
 /**
@@ -187,6 +197,13 @@ typedef enum GbFinger {
    */
   GB_FINGER_F2 = 2,
 } GbFinger;
+
+/**
+ * A hand of kinematic chains, turning the run time's commanded fingertip displacements into
+ * joint targets (docs/world.md "Joint targets"). Opaque; made by `gb_hand_new`, freed by
+ * `gb_hand_free`; use it from one thread at a time.
+ */
+typedef struct GbHand GbHand;
 
 /**
  * The run time of one hand: one trial at a time under one policy. Opaque; made by
@@ -352,6 +369,48 @@ typedef struct GbStep {
   enum GbEndReason end_reason;
 } GbStep;
 
+/**
+ * One finger's joint target, from `gb_hand_joint_targets`.
+ */
+typedef struct GbJointTarget {
+  /**
+   * Which finger.
+   */
+  enum GbFinger finger;
+  /**
+   * The number of `joints`: the finger's chain's.
+   */
+  uint32_t n_joints;
+  /**
+   * The joint positions (radians; metres for a prismatic joint), palm first, within their
+   * limits.
+   */
+  double joints[GB_MAX_FINGER_JOINTS];
+  /**
+   * Whether the commanded fingertip was out of the finger's reach: `joints` are then the
+   * nearest configuration it reaches.
+   */
+  bool clamped;
+  /**
+   * How far (metres) the fingertip at `joints` stays from the commanded one.
+   */
+  double error;
+} GbJointTarget;
+
+/**
+ * The joint targets of one step's commands, from `gb_hand_joint_targets`.
+ */
+typedef struct GbJointTargets {
+  /**
+   * The number of `targets`: one per command whose finger's contact is finite.
+   */
+  uint32_t n_targets;
+  /**
+   * In the step's command order.
+   */
+  struct GbJointTarget targets[GB_MAX_COMMANDS];
+} GbJointTargets;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -491,6 +550,83 @@ const char *gb_event_name(uint32_t kind);
  * value. A static string.
  */
 const char *gb_action_name(uint32_t action);
+
+/**
+ * Makes the hand described by the JSON file at `description` — a world document
+ * (docs/world.md) with a hand of kinematic chains, or its `hand` object alone, the URDF read
+ * relative to the file — and stores it in `*out` (NULL there on failure); free it with
+ * `gb_hand_free`.
+ *
+ * Returns `GB_STATUS_OK`; `GB_STATUS_ERROR_NULL` when a pointer is NULL;
+ * `GB_STATUS_ERROR_ARGUMENT` when `description` is not UTF-8; `GB_STATUS_ERROR_HAND` when the
+ * file does not describe a hand, or a finger has more than `GB_MAX_FINGER_JOINTS` joints.
+ *
+ * # Safety
+ * `description` is NULL or a NUL-terminated string; `out` is NULL or points to a writable
+ * `GbHand *`.
+ */
+enum GbStatus gb_hand_new(const char *description, struct GbHand **out);
+
+/**
+ * Frees a hand made by `gb_hand_new`. NULL is ignored.
+ *
+ * # Safety
+ * `hand` is NULL or a handle from `gb_hand_new` not freed yet; it is not used after.
+ */
+void gb_hand_free(struct GbHand *hand);
+
+/**
+ * The number of joints of `finger` (a `GbFinger` value) in `hand`, or 0 when either is not
+ * one; `gb_hand_joint_name` names them.
+ *
+ * # Safety
+ * `hand` is NULL or a live handle.
+ */
+uint32_t gb_hand_n_joints(const struct GbHand *hand, uint32_t finger);
+
+/**
+ * A new trial: its first targets are placed from the middle of the joint ranges, later ones
+ * reached from the last targets (or the joints last reported).
+ *
+ * # Safety
+ * `hand` is NULL or a live handle.
+ */
+enum GbStatus gb_hand_begin(struct GbHand *hand);
+
+/**
+ * Reports the hand's measured joints: `n_joints` positions, finger T's then 1's then 2's, each
+ * palm first (`gb_hand_n_joints` of each). The next targets are reached from them.
+ *
+ * Returns `GB_STATUS_OK`; `GB_STATUS_ERROR_NULL` when a pointer is NULL;
+ * `GB_STATUS_ERROR_HAND` when `n_joints` is not the hand's number of joints.
+ *
+ * # Safety
+ * `hand` is NULL or a live handle; `joints` is NULL or points to `n_joints` readable doubles.
+ */
+enum GbStatus gb_hand_report(struct GbHand *hand, const double *joints, size_t n_joints);
+
+/**
+ * The joint targets of `step`'s commands (from `gb_runtime_step`), from the same probe's
+ * `contacts` (3, one per finger, as given to `gb_runtime_step`): for each command, the joints
+ * that put the finger's fingertip at its measured contact, out by the fingertip radius along
+ * the normal, plus the displacement, reached from the finger's last targets; marked clamped
+ * when out of reach. A command whose finger's contact is not finite gets no target. The
+ * fingers are then taken to be at their targets. Allocates (inverse kinematics).
+ *
+ * Returns `GB_STATUS_OK`; `GB_STATUS_ERROR_NULL` when a pointer is NULL;
+ * `GB_STATUS_ERROR_CONTACTS` when the contacts are not one for each finger T, 1, 2;
+ * `GB_STATUS_ERROR_ARGUMENT` when `step->n_commands` is more than `GB_MAX_COMMANDS`.
+ *
+ * # Safety
+ * `hand` is NULL or a live handle; `contacts` is NULL or points to `n_contacts` readable
+ * `GbContact`s when `n_contacts` is 3; `step` is NULL or points to a readable `GbStep`; `out`
+ * is NULL or points to a writable `GbJointTargets`.
+ */
+enum GbStatus gb_hand_joint_targets(struct GbHand *hand,
+                                    const struct GbContact *contacts,
+                                    size_t n_contacts,
+                                    const struct GbStep *step,
+                                    struct GbJointTargets *out);
 
 #ifdef __cplusplus
 }  // extern "C"

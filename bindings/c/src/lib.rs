@@ -65,6 +65,9 @@ pub const GB_MAX_EVENTS: usize = 2;
 /// The most probes a trial takes (§2a); after probe `GB_MAX_PROBES - 1` it ends.
 pub const GB_MAX_PROBES: u32 = 50;
 const _: () = assert!(GB_MAX_PROBES == grasp::trial::MAX_PROBES);
+const _: () = assert!(std::mem::size_of::<GbFinger>() == std::mem::size_of::<u32>());
+/// The most joints a finger of a `GbHand` has.
+pub const GB_MAX_FINGER_JOINTS: usize = 8;
 
 /// What a call did: `GB_STATUS_OK`, or why it did nothing (then `gb_last_error()` says more).
 #[repr(C)]
@@ -89,6 +92,9 @@ pub enum GbStatus {
     ErrorTrialNotEnded = 7,
     /// A bug: the run time panicked (the panic was caught). Free the handle.
     ErrorPanic = 8,
+    /// The hand is not described by the file given to `gb_hand_new` (the message says why), or
+    /// the joints reported to `gb_hand_report` are not its chains'.
+    ErrorHand = 9,
 }
 
 /// A finger of the hand; the values are `graspbag_msgs/Contact.finger` (FINGER_T = 0, …).
@@ -860,6 +866,281 @@ pub extern "C" fn gb_action_name(action: u32) -> *const c_char {
         3 => c"terminate".as_ptr(),
         _ => std::ptr::null(),
     }
+}
+
+/// A hand of kinematic chains, turning the run time's commanded fingertip displacements into
+/// joint targets (docs/world.md "Joint targets"). Opaque; made by `gb_hand_new`, freed by
+/// `gb_hand_free`; use it from one thread at a time.
+#[derive(Debug)]
+pub struct GbHand {
+    follower: hand::Follower,
+}
+
+/// One finger's joint target, from `gb_hand_joint_targets`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GbJointTarget {
+    /// Which finger.
+    pub finger: GbFinger,
+    /// The number of `joints`: the finger's chain's.
+    pub n_joints: u32,
+    /// The joint positions (radians; metres for a prismatic joint), palm first, within their
+    /// limits.
+    pub joints: [f64; GB_MAX_FINGER_JOINTS],
+    /// Whether the commanded fingertip was out of the finger's reach: `joints` are then the
+    /// nearest configuration it reaches.
+    pub clamped: bool,
+    /// How far (metres) the fingertip at `joints` stays from the commanded one.
+    pub error: f64,
+}
+
+/// The joint targets of one step's commands, from `gb_hand_joint_targets`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GbJointTargets {
+    /// The number of `targets`: one per command whose finger's contact is finite.
+    pub n_targets: u32,
+    /// In the step's command order.
+    pub targets: [GbJointTarget; GB_MAX_COMMANDS],
+}
+
+impl Default for GbJointTargets {
+    fn default() -> GbJointTargets {
+        GbJointTargets {
+            n_targets: 0,
+            targets: [GbJointTarget {
+                finger: GbFinger::T,
+                n_joints: 0,
+                joints: [f64::NAN; GB_MAX_FINGER_JOINTS],
+                clamped: false,
+                error: f64::NAN,
+            }; GB_MAX_COMMANDS],
+        }
+    }
+}
+
+/// Makes the hand described by the JSON file at `description` — a world document
+/// (docs/world.md) with a hand of kinematic chains, or its `hand` object alone, the URDF read
+/// relative to the file — and stores it in `*out` (NULL there on failure); free it with
+/// `gb_hand_free`.
+///
+/// Returns `GB_STATUS_OK`; `GB_STATUS_ERROR_NULL` when a pointer is NULL;
+/// `GB_STATUS_ERROR_ARGUMENT` when `description` is not UTF-8; `GB_STATUS_ERROR_HAND` when the
+/// file does not describe a hand, or a finger has more than `GB_MAX_FINGER_JOINTS` joints.
+///
+/// # Safety
+/// `description` is NULL or a NUL-terminated string; `out` is NULL or points to a writable
+/// `GbHand *`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn gb_hand_new(
+    description: *const c_char,
+    out: *mut *mut GbHand,
+) -> GbStatus {
+    guarded(|| {
+        // SAFETY: the caller's contract.
+        let out = unsafe { valid_mut(out, "out")? };
+        *out = std::ptr::null_mut();
+        // SAFETY: not NULL (valid checks), NUL-terminated by the caller's contract.
+        let description = unsafe { CStr::from_ptr(valid(description, "description")?) };
+        let path = description.to_str().map_err(|_| {
+            fail(
+                GbStatus::ErrorArgument,
+                format!("description {description:?}: not UTF-8"),
+            )
+        })?;
+        let hand_error = |e: hand::HandError| fail(GbStatus::ErrorHand, e.to_string());
+        let hand = hand::HandDescription::load(std::path::Path::new(path))
+            .and_then(|d| hand::Hand::new(&d))
+            .map_err(hand_error)?;
+        for finger in Finger::ALL {
+            let n = hand.joints(finger).len();
+            if n > GB_MAX_FINGER_JOINTS {
+                return Err(fail(
+                    GbStatus::ErrorHand,
+                    format!(
+                        "{path}: finger {} has {n} joints (a GbHand takes at most \
+                         {GB_MAX_FINGER_JOINTS})",
+                        runtime::wire::finger_name(finger)
+                    ),
+                ));
+            }
+        }
+        *out = Box::into_raw(Box::new(GbHand {
+            follower: hand::Follower::new(hand),
+        }));
+        Ok(())
+    })
+}
+
+/// Frees a hand made by `gb_hand_new`. NULL is ignored.
+///
+/// # Safety
+/// `hand` is NULL or a handle from `gb_hand_new` not freed yet; it is not used after.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn gb_hand_free(hand: *mut GbHand) {
+    if !hand.is_null() {
+        // SAFETY: made by Box::into_raw in gb_hand_new, not freed yet (the caller's contract).
+        drop(unsafe { Box::from_raw(hand) });
+    }
+}
+
+/// The number of joints of `finger` (a `GbFinger` value) in `hand`, or 0 when either is not
+/// one; `gb_hand_joint_name` names them.
+///
+/// # Safety
+/// `hand` is NULL or a live handle.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn gb_hand_n_joints(hand: *const GbHand, finger: u32) -> u32 {
+    // SAFETY: the caller's contract.
+    let Ok(hand) = (unsafe { valid(hand, "hand") }) else {
+        return 0;
+    };
+    u8::try_from(finger)
+        .ok()
+        .and_then(Finger::from_id)
+        .map_or(0, |f| hand.follower.hand().joints(f).len() as u32)
+}
+
+/// A new trial: its first targets are placed from the middle of the joint ranges, later ones
+/// reached from the last targets (or the joints last reported).
+///
+/// # Safety
+/// `hand` is NULL or a live handle.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn gb_hand_begin(hand: *mut GbHand) -> GbStatus {
+    guarded(|| {
+        // SAFETY: the caller's contract.
+        unsafe { valid_mut(hand, "hand")? }.follower.begin();
+        Ok(())
+    })
+}
+
+/// Reports the hand's measured joints: `n_joints` positions, finger T's then 1's then 2's, each
+/// palm first (`gb_hand_n_joints` of each). The next targets are reached from them.
+///
+/// Returns `GB_STATUS_OK`; `GB_STATUS_ERROR_NULL` when a pointer is NULL;
+/// `GB_STATUS_ERROR_HAND` when `n_joints` is not the hand's number of joints.
+///
+/// # Safety
+/// `hand` is NULL or a live handle; `joints` is NULL or points to `n_joints` readable doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn gb_hand_report(
+    hand: *mut GbHand,
+    joints: *const f64,
+    n_joints: usize,
+) -> GbStatus {
+    guarded(|| {
+        // SAFETY: the caller's contract.
+        let hand = unsafe { valid_mut(hand, "hand")? };
+        let counts = Finger::ALL.map(|f| hand.follower.hand().joints(f).len());
+        let total: usize = counts.iter().sum();
+        if n_joints != total {
+            return Err(fail(
+                GbStatus::ErrorHand,
+                format!(
+                    "n_joints is {n_joints}: the hand has {total} joints ({counts:?} by finger)"
+                ),
+            ));
+        }
+        // SAFETY: not NULL (valid checks), n_joints readable doubles by the caller's contract.
+        let all = unsafe { std::slice::from_raw_parts(valid(joints, "joints")?, n_joints) };
+        let mut rest = all;
+        let per_finger = counts.map(|n| {
+            let (mine, after) = rest.split_at(n);
+            rest = after;
+            mine.to_vec()
+        });
+        hand.follower
+            .report(per_finger)
+            .map_err(|e| fail(GbStatus::ErrorHand, e.to_string()))
+    })
+}
+
+/// The joint targets of `step`'s commands (from `gb_runtime_step`), from the same probe's
+/// `contacts` (3, one per finger, as given to `gb_runtime_step`): for each command, the joints
+/// that put the finger's fingertip at its measured contact, out by the fingertip radius along
+/// the normal, plus the displacement, reached from the finger's last targets; marked clamped
+/// when out of reach. A command whose finger's contact is not finite gets no target. The
+/// fingers are then taken to be at their targets. Allocates (inverse kinematics).
+///
+/// Returns `GB_STATUS_OK`; `GB_STATUS_ERROR_NULL` when a pointer is NULL;
+/// `GB_STATUS_ERROR_CONTACTS` when the contacts are not one for each finger T, 1, 2;
+/// `GB_STATUS_ERROR_ARGUMENT` when `step->n_commands` is more than `GB_MAX_COMMANDS`.
+///
+/// # Safety
+/// `hand` is NULL or a live handle; `contacts` is NULL or points to `n_contacts` readable
+/// `GbContact`s when `n_contacts` is 3; `step` is NULL or points to a readable `GbStep`; `out`
+/// is NULL or points to a writable `GbJointTargets`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn gb_hand_joint_targets(
+    hand: *mut GbHand,
+    contacts: *const GbContact,
+    n_contacts: usize,
+    step: *const GbStep,
+    out: *mut GbJointTargets,
+) -> GbStatus {
+    guarded(|| {
+        // SAFETY: the caller's contract.
+        let hand = unsafe { valid_mut(hand, "hand")? };
+        // SAFETY: the caller's contract.
+        let step = unsafe { valid(step, "step")? };
+        // SAFETY: the caller's contract.
+        let out = unsafe { valid_mut(out, "out")? };
+        if n_contacts != GB_FINGERS {
+            return Err(fail(
+                GbStatus::ErrorContacts,
+                format!("n_contacts is {n_contacts}: a probe has one contact for each finger"),
+            ));
+        }
+        // SAFETY: the caller's contract: `contacts` points to n_contacts = 3 readable contacts.
+        let contacts = unsafe { valid(contacts.cast::<[GbContact; GB_FINGERS]>(), "contacts")? };
+        let contacts = contacts_of(contacts)?;
+        let n = step.n_commands as usize;
+        let commands = step.commands.get(..n).ok_or_else(|| {
+            fail(
+                GbStatus::ErrorArgument,
+                format!("step->n_commands is {n}: at most {GB_MAX_COMMANDS}"),
+            )
+        })?;
+        let commands = commands
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                // SAFETY: GbFinger is repr(C), a C int: read as one, so that a value C wrote is
+                // checked rather than assumed to be a GbFinger.
+                let raw = unsafe { std::ptr::addr_of!(c.finger).cast::<u32>().read() };
+                let finger = u8::try_from(raw)
+                    .ok()
+                    .and_then(Finger::from_id)
+                    .ok_or_else(|| {
+                        fail(
+                            GbStatus::ErrorArgument,
+                            format!("step->commands[{i}].finger is {raw}: not a finger"),
+                        )
+                    })?;
+                Ok(grasp::controller::Displacement {
+                    finger,
+                    displacement: Vector::from(c.displacement),
+                })
+            })
+            .collect::<Result<Vec<_>, Failure>>()?;
+        let mut targets = GbJointTargets::default();
+        let found = hand.follower.targets(&contacts, &commands);
+        for (slot, t) in targets.targets.iter_mut().zip(&found) {
+            let mut joints = [f64::NAN; GB_MAX_FINGER_JOINTS];
+            joints[..t.joints.len()].copy_from_slice(&t.joints);
+            *slot = GbJointTarget {
+                finger: t.finger.into(),
+                n_joints: t.joints.len() as u32,
+                joints,
+                clamped: t.clamped,
+                error: t.error,
+            };
+        }
+        targets.n_targets = found.len() as u32;
+        *out = targets;
+        Ok(())
+    })
 }
 
 #[cfg(test)]

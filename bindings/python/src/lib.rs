@@ -21,7 +21,8 @@
 
 use std::fmt::Display;
 
-use grasp::contact::{Contact, ContactSet};
+use grasp::contact::{Contact, ContactSet, Finger};
+use grasp::controller::Displacement;
 use grasp::trial::MAX_PROBES;
 use pyo3::exceptions::{PyOSError, PyOverflowError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -250,10 +251,131 @@ impl Runtime {
     }
 }
 
-/// graspbag's runtime: a grasp policy on the hand, one trial at a time (see `Runtime`).
+/// A hand of kinematic chains: joint targets for the runtime's commanded fingertip
+/// displacements (docs/world.md "Joint targets").
+#[pyclass(module = "graspbag_runtime", name = "Hand")]
+struct Hand {
+    follower: hand::Follower,
+    description: String,
+}
+
+/// A finger by its wire name ("T", "1", "2").
+fn finger_named(name: &str, what: &str) -> PyResult<Finger> {
+    Finger::ALL
+        .into_iter()
+        .find(|f| wire::finger_name(*f) == name)
+        .ok_or_else(|| value_error(format!("{what}: {name:?} is not a finger (\"T\", \"1\", \"2\")")))
+}
+
+#[pymethods]
+impl Hand {
+    /// The hand described by the JSON file `description`: a world document with a hand of
+    /// kinematic chains, or its `hand` object alone (the URDF read relative to the file).
+    #[new]
+    fn new(description: &str) -> PyResult<Hand> {
+        let hand = hand::HandDescription::load(std::path::Path::new(description))
+            .and_then(|d| hand::Hand::new(&d))
+            .map_err(|e| match e {
+                hand::HandError::Io { .. } => PyOSError::new_err(e.to_string()),
+                e => value_error(e),
+            })?;
+        Ok(Hand {
+            follower: hand::Follower::new(hand),
+            description: description.to_owned(),
+        })
+    }
+
+    /// A new trial: its first targets are placed from the middle of the joint ranges, later
+    /// ones reached from the last targets (or the joints last reported).
+    fn begin(&mut self) {
+        self.follower.begin();
+    }
+
+    /// Reports the hand's measured joints, {"T": [...], "1": [...], "2": [...]} (radians, palm
+    /// first, as `joint_names`): the next targets are reached from them.
+    fn report(&mut self, joints: &Bound<'_, PyAny>) -> PyResult<()> {
+        let given: std::collections::BTreeMap<String, Vec<f64>> = from_py(joints, "joints")?;
+        let mut per_finger: [Option<Vec<f64>>; 3] = Default::default();
+        for (name, values) in given {
+            per_finger[finger_named(&name, "joints")?.index()] = Some(values);
+        }
+        let [Some(t), Some(f1), Some(f2)] = per_finger else {
+            return Err(value_error("joints: every finger's (\"T\", \"1\", \"2\")"));
+        };
+        self.follower.report([t, f1, f2]).map_err(value_error)
+    }
+
+    /// The joint targets of a step's `commands` (its "commands", {finger: [dx, dy, dz]}) from
+    /// the same probe's `contacts` (as given to `Runtime.step`): {finger: {"joints": [...],
+    /// "clamped": bool, "error": metres}}, as `graspbag drive --world` adds to each probe's
+    /// answer. A command whose finger has no finite contact gets none.
+    fn joint_targets<'py>(
+        &mut self,
+        py: Python<'py>,
+        contacts: &Bound<'py, PyAny>,
+        commands: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let n = contacts.len().map_err(|_| {
+            value_error("contacts: expected a list of every finger's contact (dicts)")
+        })?;
+        if n > MAX_CONTACTS {
+            return Err(value_error(format!(
+                "contacts: {n} contacts, more than {MAX_CONTACTS}"
+            )));
+        }
+        let wire: Vec<WireContact> = from_py(contacts, "contacts")?;
+        let contacts: Vec<Contact> = wire.into_iter().map(Contact::from).collect();
+        let given: std::collections::BTreeMap<String, [f64; 3]> = from_py(commands, "commands")?;
+        let commands = given
+            .into_iter()
+            .map(|(name, d)| {
+                Ok(Displacement {
+                    finger: finger_named(&name, "commands")?,
+                    displacement: grasp::math::Vector::from(d),
+                })
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let targets: std::collections::BTreeMap<&str, serde_json::Value> = self
+            .follower
+            .targets(&contacts, &commands)
+            .into_iter()
+            .map(|t| {
+                (
+                    wire::finger_name(t.finger),
+                    serde_json::json!({"joints": t.joints, "clamped": t.clamped, "error": t.error}),
+                )
+            })
+            .collect();
+        to_py(py, &targets)
+    }
+
+    /// Each finger's joint names, palm first: {"T": [...], "1": [...], "2": [...]}.
+    #[getter]
+    fn joint_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let hand = self.follower.hand();
+        let names: std::collections::BTreeMap<&str, Vec<&str>> = Finger::ALL
+            .iter()
+            .map(|&f| {
+                (
+                    wire::finger_name(f),
+                    hand.joints(f).iter().map(|j| j.name.as_str()).collect(),
+                )
+            })
+            .collect();
+        to_py(py, &names)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Hand({:?})", self.description)
+    }
+}
+
+/// graspbag's runtime: a grasp policy on the hand, one trial at a time (see `Runtime`), and
+/// the joint targets of a hand of kinematic chains (see `Hand`).
 #[pymodule]
 fn graspbag_runtime(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Runtime>()?;
+    m.add_class::<Hand>()?;
     m.add("TRIAL_TOPIC", wire::TRIAL_TOPIC)?;
     m.add("CONTROLLER_TOPIC", wire::CONTROLLER_TOPIC)?;
     m.add("MAX_PROBES", MAX_PROBES)?;

@@ -13,13 +13,14 @@ from typing import TYPE_CHECKING
 import pytest
 
 import graspbag_runtime
-from graspbag_runtime import Runtime
+from graspbag_runtime import Hand, Runtime
 
 if TYPE_CHECKING:  # the dicts' shapes exist in the stubs only
     from graspbag_runtime import Contact, FingerName
 
 REPO = Path(__file__).resolve().parents[3]
 POLICY_FILE = REPO / 'fixtures/replay/policy.json'
+WORLD_FILE = REPO / 'fixtures/worlds/meshes.json'
 
 
 def contact(finger: FingerName, a: float) -> Contact:
@@ -38,7 +39,7 @@ def test_module_constants() -> None:
     assert graspbag_runtime.MAX_CONTACTS >= 3
     assert graspbag_runtime.__version__ == '0.1.0'
     assert sorted(graspbag_runtime.__all__) == sorted(
-        ['CONTROLLER_TOPIC', 'MAX_CONTACTS', 'MAX_PROBES', 'Runtime', 'TRIAL_TOPIC',
+        ['CONTROLLER_TOPIC', 'Hand', 'MAX_CONTACTS', 'MAX_PROBES', 'Runtime', 'TRIAL_TOPIC',
          '__version__'])
 
 
@@ -150,3 +151,39 @@ def test_bad_input_is_a_value_error_and_the_trial_goes_on() -> None:
         with pytest.raises(ValueError, match=message):
             hand.step(bad)  # type: ignore[arg-type]
     assert hand.step(PROBE)['probe_index'] == 0, 'a refused probe is no probe'
+
+
+def test_a_hand_turns_the_commands_into_joint_targets(tmp_path: Path) -> None:
+    hand = Hand(str(WORLD_FILE))
+    names = hand.joint_names
+    assert sorted(names) == ['1', '2', 'T']
+    assert names['T'] == ['t_abduction', 't_proximal', 't_distal']
+    assert repr(hand) == f'Hand("{WORLD_FILE}")'
+    runtime = Runtime('always:T12', seed=3)
+    runtime.begin(0)
+    hand.begin()
+    # Contacts on a cylinder of 30 mm about the grasp centre, in each finger's reach.
+    probe = [contact('T', -1.57), contact('1', 0.7), contact('2', 2.4)]
+    reply = runtime.step(probe)
+    targets = hand.joint_targets(probe, reply['commands'])
+    assert sorted(targets) == sorted(reply['commands'])
+    for target in targets.values():
+        assert len(target['joints']) == 3
+        assert isinstance(target['clamped'], bool)
+        assert target['clamped'] or target['error'] < 1e-5
+    # Far out of reach: clamped, within the limits.
+    far = hand.joint_targets(probe, {'T': [0.0, 0.0, -1.0]})
+    assert far['T']['clamped'] and far['T']['error'] > 0.5
+    hand.report({'T': [0.0, 0.1, 0.2], '1': [0.0, 0.1, 0.2], '2': [0.0, 0.1, 0.2]})
+    with pytest.raises(ValueError, match='reports 2 joints'):
+        hand.report({'T': [0.0, 0.1], '1': [0.0, 0.1, 0.2], '2': [0.0, 0.1, 0.2]})
+    with pytest.raises(ValueError, match='every finger'):
+        hand.report({'T': [0.0, 0.1, 0.2]})
+    with pytest.raises(ValueError, match='not a finger'):
+        hand.joint_targets(probe, {'4': [0.0, 0.0, 0.0]})  # type: ignore[dict-item]
+    with pytest.raises(OSError):
+        Hand(str(tmp_path / 'none.json'))
+    planar = tmp_path / 'planar.json'
+    planar.write_text('{"spatial": {"reach": "arcs"}}')
+    with pytest.raises(ValueError, match='no hand of kinematic chains'):
+        Hand(str(planar))

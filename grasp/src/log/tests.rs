@@ -241,6 +241,7 @@ fn a_record_reads_back_as_it_ran() {
         contacts: contacts(k),
         observation: obs(k, set, converged),
         action,
+        hand: None,
     };
     let record = TrialRecord {
         trial_id: 7,

@@ -319,6 +319,7 @@ fn converged_segments_are_read_from_a_trial_record() {
             converged,
         },
         action,
+        hand: None,
     };
     let (t1, t12) = (ContactSet::T1, ContactSet::T12);
     let nan = f64::NAN;

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerEvent.msg"
   "msg/ObjectDescription.msg"
   "msg/TrialEvent.msg"
+  "msg/HandJoints.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

@@ -17,6 +17,8 @@ pub const CONTROLLER_EVENT_MSG: &str = include_str!("../../msg/ControllerEvent.m
 pub const OBJECT_DESCRIPTION_MSG: &str = include_str!("../../msg/ObjectDescription.msg");
 /// `graspbag_msgs/msg/TrialEvent`, as in `schemas/msg/TrialEvent.msg`.
 pub const TRIAL_EVENT_MSG: &str = include_str!("../../msg/TrialEvent.msg");
+/// `graspbag_msgs/msg/HandJoints`, as in `schemas/msg/HandJoints.msg`.
+pub const HAND_JOINTS_MSG: &str = include_str!("../../msg/HandJoints.msg");
 /// `std_msgs/msg/Header` (ROS 2 Jazzy).
 pub const HEADER_MSG: &str = include_str!("../../msg/std_msgs/Header.msg");
 /// `builtin_interfaces/msg/Time` (ROS 2 Jazzy).
@@ -37,6 +39,7 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("graspbag_msgs/ControllerEvent", CONTROLLER_EVENT_MSG),
     ("graspbag_msgs/ObjectDescription", OBJECT_DESCRIPTION_MSG),
     ("graspbag_msgs/TrialEvent", TRIAL_EVENT_MSG),
+    ("graspbag_msgs/HandJoints", HAND_JOINTS_MSG),
     ("std_msgs/Header", HEADER_MSG),
     ("builtin_interfaces/Time", TIME_MSG),
     ("geometry_msgs/Point", POINT_MSG),

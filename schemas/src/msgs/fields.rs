@@ -62,6 +62,23 @@ pub(super) fn get_f64_seq(s: &StructValue, ty: &str, name: &str) -> Result<Vec<f
     }
 }
 
+/// A sequence of `string` or `bool`, as the dynamic decoder gives it.
+pub(super) fn get_seq<T>(
+    s: &StructValue,
+    ty: &str,
+    name: &str,
+    expected: &str,
+    item: impl Fn(&Value) -> Option<T>,
+) -> Result<Vec<T>, DecodeError> {
+    match field(s, ty, name, expected)? {
+        Value::Array(items) => items
+            .iter()
+            .map(|v| item(v).ok_or_else(|| mismatch(ty, name, expected, v)))
+            .collect(),
+        other => Err(mismatch(ty, name, expected, other)),
+    }
+}
+
 pub(super) fn get_msg<M: RosMessage>(
     s: &StructValue,
     ty: &str,

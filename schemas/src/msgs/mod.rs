@@ -63,8 +63,8 @@ pub use definitions::{
     schema_text_of,
 };
 pub use types::{
-    Contact, ControllerEvent, Header, ObjectDescription, Point, Pose, Quaternion, TactileProbe,
-    Time, TrialEvent, Vector3,
+    Contact, ControllerEvent, HandJoints, Header, ObjectDescription, Point, Pose, Quaternion,
+    TactileProbe, Time, TrialEvent, Vector3,
 };
 
 #[cfg(test)]

@@ -10,6 +10,7 @@ const ALL_MSGS: &[(&str, &str)] = &[
     ("ControllerEvent", CONTROLLER_EVENT_MSG),
     ("ObjectDescription", OBJECT_DESCRIPTION_MSG),
     ("TrialEvent", TRIAL_EVENT_MSG),
+    ("HandJoints", HAND_JOINTS_MSG),
 ];
 
 #[test]

@@ -540,3 +540,93 @@ impl RosMessage for TrialEvent {
         })
     }
 }
+
+/// `graspbag_msgs/msg/HandJoints`: a hand of kinematic chains as a probe measured it — its
+/// joints, and which fingers' reach stopped their last move (topic `/hand/joints`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct HandJoints {
+    /// Stamped 1 µs before the probe it goes with.
+    pub header: Header,
+    /// The trial.
+    pub trial_id: u32,
+    /// The probe measured with the hand in this configuration.
+    pub probe_index: u32,
+    /// The joints, finger T then 1 then 2, each palm first (as `sensor_msgs/JointState`).
+    pub name: Vec<String>,
+    /// Radians, as `name`.
+    pub position: Vec<f64>,
+    /// Per finger T, 1, 2: its last move (or its placement) stopped short, out of its reach.
+    pub clamped: Vec<bool>,
+}
+
+impl HandJoints {
+    /// The topic it is published on by default.
+    pub const DEFAULT_TOPIC: &str = "/hand/joints";
+}
+
+impl RosMessage for HandJoints {
+    const TYPE_NAME: &'static str = "graspbag_msgs/msg/HandJoints";
+    const MSG_TEXT: &'static str = HAND_JOINTS_MSG;
+
+    fn write_fields(&self, w: &mut CdrWriter) {
+        self.header.write_fields(w);
+        w.write_u32(self.trial_id);
+        w.write_u32(self.probe_index);
+        w.write_seq_len(self.name.len());
+        for n in &self.name {
+            w.write_string(n);
+        }
+        w.write_seq_len(self.position.len());
+        for p in &self.position {
+            w.write_f64(*p);
+        }
+        w.write_seq_len(self.clamped.len());
+        for c in &self.clamped {
+            w.write_bool(*c);
+        }
+    }
+
+    fn read_fields(r: &mut CdrReader<'_>) -> Result<Self, DecodeError> {
+        let header = read!("header", Header::read_fields(r));
+        let trial_id = read!("trial_id", r.read_u32());
+        let probe_index = read!("probe_index", r.read_u32());
+        // A string is at least its 4-byte length and its terminator.
+        let n = read!("name", r.read_seq_len(5, None));
+        let mut name = Vec::with_capacity(n);
+        for _ in 0..n {
+            name.push(read!("name", r.read_string(None)));
+        }
+        let position = read!("position", read_f64_seq(r));
+        let n = read!("clamped", r.read_seq_len(1, None));
+        let mut clamped = Vec::with_capacity(n);
+        for _ in 0..n {
+            clamped.push(read!("clamped", r.read_bool()));
+        }
+        Ok(HandJoints {
+            header,
+            trial_id,
+            probe_index,
+            name,
+            position,
+            clamped,
+        })
+    }
+
+    fn from_struct(v: &StructValue) -> Result<Self, DecodeError> {
+        let ty = Self::TYPE_NAME;
+        Ok(HandJoints {
+            header: get_msg(v, ty, "header")?,
+            trial_id: get_u32(v, ty, "trial_id")?,
+            probe_index: get_u32(v, ty, "probe_index")?,
+            name: get_seq(v, ty, "name", "string[]", |v| match v {
+                crate::dynamic::Value::String(s) => Some(s.clone()),
+                _ => None,
+            })?,
+            position: get_f64_seq(v, ty, "position")?,
+            clamped: get_seq(v, ty, "clamped", "bool[]", |v| match v {
+                crate::dynamic::Value::Bool(b) => Some(*b),
+                _ => None,
+            })?,
+        })
+    }
+}

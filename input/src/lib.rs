@@ -1,5 +1,8 @@
-//! Bounded reading of the text inputs (policy.json, models.json, a rosbag2 directory's
-//! metadata.yaml, `quality`'s contact set), and the one test of what a path is.
+//! # input — bounded reading of input files
+//!
+//! The text inputs (policy.json, models.json, a rosbag2 directory's metadata.yaml, a world
+//! document, a URDF, `quality`'s contact set) and mesh files, and the one test of what a path
+//! is. Std only, so that the run time and the hand's bindings use it too.
 //!
 //! An input must be a regular file (or a symbolic link to one): a FIFO would block on open, a
 //! character device such as `/dev/zero` would never end, a directory is no text. It is refused
@@ -14,13 +17,14 @@
 //! is not UTF-8.
 //!
 //! ```
+//! use std::io::Write;
 //! let dir = tempfile::tempdir().unwrap();
 //! let path = dir.path().join("policy.json");
-//! schemas::atomic::write(&path, b"{}").unwrap();
-//! assert_eq!(schemas::input::read_to_string_capped(&path, 16).unwrap(), "{}");
-//! let e = schemas::input::read_to_string_capped(&path, 1).unwrap_err();
+//! std::fs::File::create(&path).unwrap().write_all(b"{}").unwrap();
+//! assert_eq!(input::read_to_string_capped(&path, 16).unwrap(), "{}");
+//! let e = input::read_to_string_capped(&path, 1).unwrap_err();
 //! assert_eq!(e.kind(), std::io::ErrorKind::FileTooLarge);
-//! let e = schemas::input::read_to_string_capped(dir.path(), 16).unwrap_err();
+//! let e = input::read_to_string_capped(dir.path(), 16).unwrap_err();
 //! assert_eq!(e.to_string(), "a directory, not a regular file");
 //! ```
 
@@ -135,6 +139,7 @@ pub fn read_to_string_capped(path: &Path, cap: u64) -> io::Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::io::Write;
 
     #[test]
     fn finding_10_special_files_are_refused_by_kind_and_streams_are_capped() {
@@ -154,7 +159,10 @@ mod tests {
         assert_eq!(e.to_string(), "a character device, not a regular file");
         // A symbolic link to a regular file is read through; to a device, refused.
         let file = dir.path().join("models.json");
-        crate::atomic::write(&file, b"[1]").unwrap();
+        std::fs::File::create(&file)
+            .unwrap()
+            .write_all(b"[1]")
+            .unwrap();
         let link = dir.path().join("link.json");
         std::os::unix::fs::symlink(&file, &link).unwrap();
         assert_eq!(read_to_string_capped(&link, 3).unwrap(), "[1]");
