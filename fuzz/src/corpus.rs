@@ -218,6 +218,16 @@ pub fn write_generated(corpus: &Path) {
         &trial(TrialEvent::ENDED).to_cdr(),
     );
     write(&dir, "gen-Contact.le", &probe().contacts[0].to_cdr());
+    let hand = schemas::msgs::HandJoints {
+        header: probe().header,
+        trial_id: 2,
+        probe_index: 5,
+        name: vec!["t_abduction".into(), "f1_distal".into()],
+        position: vec![0.25, -1.5],
+        clamped: vec![true, false, true],
+    };
+    write(&dir, "gen-HandJoints.le", &hand.to_cdr());
+    write(&dir, "gen-HandJoints.be", &hand.to_cdr_with(Endianness::Big));
     write(&dir, "gen-ObjectDescription.le", &object().to_cdr());
 
     // mcap_to_tables: the seed session, uncompressed (readable with a hex editor) and zstd.

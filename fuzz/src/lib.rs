@@ -26,6 +26,9 @@
 //! - [`bag_metadata`]: the bytes as a rosbag2 `metadata.yaml` →
 //!   [`BagMetadata::parse`](schemas::bag::metadata_yaml::BagMetadata::parse), then as the
 //!   metadata.yaml of a bag directory holding one valid recording, read and ingested.
+//! - [`mesh`]: the bytes as an STL and as an OBJ file → [`sim::mesh::parse`]; a mesh that parses
+//!   is built into a solid ([`sim::Solid::mesh`]), which is asked where rays towards its origin
+//!   meet it and whether it contains points.
 
 pub mod corpus;
 pub mod seed;
@@ -40,7 +43,8 @@ use schemas::bag::{BagReader, Event, ReadOptions};
 use schemas::cdr::Endianness;
 use schemas::dynamic::{StructValue, Value};
 use schemas::msgs::{
-    Contact, ControllerEvent, ObjectDescription, RosMessage, TactileProbe, TrialEvent, TypedDecoder,
+    Contact, ControllerEvent, HandJoints, ObjectDescription, RosMessage, TactileProbe, TrialEvent,
+    TypedDecoder,
 };
 use schemas::ros2msg::{Arity, ElemType, Plan, PlanStruct, Primitive};
 use schemas::topics::Topics;
@@ -55,6 +59,7 @@ pub const TARGETS: &[(&str, Target)] = &[
     ("mcap_to_tables", mcap_to_tables),
     ("mcap_mutated", mcap_mutated),
     ("bag_metadata", bag_metadata),
+    ("mesh", mesh),
 ];
 
 /// The type name used when an input of [`ros2msg_schema`] has no NUL.
@@ -148,6 +153,7 @@ fn exercise_plan(plan: &Plan) {
     let _ = TypedDecoder::<TrialEvent>::from_plan(plan.clone());
     let _ = TypedDecoder::<Contact>::from_plan(plan.clone());
     let _ = TypedDecoder::<ObjectDescription>::from_plan(plan.clone());
+    let _ = TypedDecoder::<HandJoints>::from_plan(plan.clone());
 
     let schema = arrow_schema(plan);
     let builder = MessageBatchBuilder::new(plan);
@@ -284,6 +290,7 @@ struct ExtraFieldDecoders {
     trial: TypedDecoder<TrialEvent>,
     contact: TypedDecoder<Contact>,
     object: TypedDecoder<ObjectDescription>,
+    hand: TypedDecoder<HandJoints>,
 }
 
 /// `M`'s schema text with `uint32 fuzz_extra` appended to its own section.
@@ -313,6 +320,7 @@ fn extra_field_decoders() -> &'static ExtraFieldDecoders {
         trial: extra_field_decoder(),
         contact: extra_field_decoder(),
         object: extra_field_decoder(),
+        hand: extra_field_decoder(),
     })
 }
 
@@ -324,6 +332,7 @@ pub fn cdr(data: &[u8]) {
     check_message::<TrialEvent>(data, &extra.trial);
     check_message::<Contact>(data, &extra.contact);
     check_message::<ObjectDescription>(data, &extra.object);
+    check_message::<HandJoints>(data, &extra.hand);
 }
 
 fn check_message<M: RosMessage>(payload: &[u8], extra: &TypedDecoder<M>) {
@@ -451,6 +460,8 @@ fn read_every_message(recording: &Path) {
             typed::<ControllerEvent>(plan, &msg.data);
         } else if TrialEvent::is_type_name(name) {
             typed::<TrialEvent>(plan, &msg.data);
+        } else if HandJoints::is_type_name(name) {
+            typed::<HandJoints>(plan, &msg.data);
         }
     }
 }
@@ -503,4 +514,34 @@ pub fn bag_metadata(data: &[u8]) {
     write_file(bag.join("metadata.yaml"), data).expect("writing metadata.yaml");
     write_file(bag.join("fuzz_0.mcap"), &seed::seeds()[0].bytes).expect("writing the mcap");
     recording_to_tables(&bag, dir.path());
+}
+
+// ---------------------------------------------------------------------------------------------
+// mesh
+
+/// Fuzz target: the bytes as a mesh file of each format; what parses is built and queried.
+pub fn mesh(data: &[u8]) {
+    use grasp::math::{Point, Pose, Vector};
+    for extension in ["stl", "obj"] {
+        let Ok(mesh) = sim::mesh::parse(data, extension) else {
+            continue;
+        };
+        let n = mesh.vertices.len();
+        assert!(
+            mesh.triangles.iter().flatten().all(|&i| (i as usize) < n),
+            "{extension}: a parsed mesh indexes a vertex it does not have"
+        );
+        let Some(solid) = sim::Solid::mesh(&mesh, [0.001; 3], Pose::identity()) else {
+            continue;
+        };
+        for d in [Vector::x(), -Vector::y(), Vector::new(0.3, 0.4, -0.5)] {
+            if let Some((p, normal)) = solid.surface_towards(&Point::origin(), &d) {
+                assert!(
+                    p.iter().all(|c| c.is_finite()) && (normal.norm() - 1.0).abs() < 1e-6,
+                    "{extension}: a contact that is not a point with a unit normal"
+                );
+            }
+        }
+        let _ = solid.contains(&Point::origin());
+    }
 }

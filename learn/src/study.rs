@@ -90,12 +90,24 @@ impl Evaluation {
         self.records.iter().map(|r| r.outcome.score).collect()
     }
 
-    fn scores_of(&self, family: ObjectFamily) -> Vec<f64> {
+    /// The scores on objects labelled `label` (a family's, or "mesh").
+    fn scores_of(&self, label: &str) -> Vec<f64> {
         self.records
             .iter()
-            .filter(|r| r.family == Some(family))
+            .filter(|r| r.object.label == label)
             .map(|r| r.outcome.score)
             .collect()
+    }
+
+    /// The object labels evaluated, in order: the families', then "mesh" when a world's meshes
+    /// were drawn.
+    fn labels(&self) -> Vec<String> {
+        let labels: std::collections::BTreeSet<&str> = self
+            .records
+            .iter()
+            .map(|r| r.object.label.as_str())
+            .collect();
+        labels.into_iter().map(str::to_owned).collect()
     }
 
     fn good(&self) -> Vec<bool> {
@@ -105,10 +117,10 @@ impl Evaluation {
             .collect()
     }
 
-    fn good_of(&self, family: ObjectFamily) -> Vec<bool> {
+    fn good_of(&self, label: &str) -> Vec<bool> {
         self.records
             .iter()
-            .filter(|r| r.family == Some(family))
+            .filter(|r| r.object.label == label)
             .map(|r| r.outcome.score > GOOD_SCORE)
             .collect()
     }
@@ -447,12 +459,14 @@ impl StudyResult {
             .expect("four single controllers")
     }
 
-    /// The oracle: per family, the single controller with the highest fraction above 0.8 there.
-    pub fn oracle(&self) -> BTreeMap<ObjectFamily, ContactSet> {
-        ObjectFamily::ALL
+    /// The oracle: per family (and for a world's meshes, "mesh"), the single controller with
+    /// the highest fraction above 0.8 there.
+    pub fn oracle(&self) -> BTreeMap<String, ContactSet> {
+        self.native
+            .labels()
             .into_iter()
             .map(|f| {
-                let frac = |e: &Evaluation| ScoreSummary::of(&e.scores_of(f)).frac_above;
+                let frac = |e: &Evaluation| ScoreSummary::of(&e.scores_of(&f)).frac_above;
                 let best = self
                     .singles
                     .iter()
@@ -473,10 +487,8 @@ impl StudyResult {
             self.singles.iter().map(|(c, e)| (*c, e)).collect();
         (0..self.native.records.len())
             .map(|i| {
-                let family = self.native.records[i]
-                    .family
-                    .expect("simulated objects have a family");
-                by_set[&choice[&family]].records[i].outcome.score
+                let label = &self.native.records[i].object.label;
+                by_set[&choice[label]].records[i].outcome.score
             })
             .collect()
     }
@@ -492,10 +504,11 @@ impl StudyResult {
             controllers: None,
         };
         let mut per_family = BTreeMap::new();
-        for f in ObjectFamily::ALL {
+        for label in self.native.labels() {
+            let f = label.as_str();
             let by_set: BTreeMap<ContactSet, &Evaluation> =
                 self.singles.iter().map(|(c, e)| (*c, e)).collect();
-            let oracle_f: Vec<f64> = by_set[&oracle[&f]].scores_of(f);
+            let oracle_f: Vec<f64> = by_set[&oracle[f]].scores_of(f);
             let entry = BTreeMap::from([
                 (
                     "native".to_owned(),
@@ -514,7 +527,7 @@ impl StudyResult {
             let learned_minus_native =
                 PairedDifference::of(&self.learned.good_of(f), &self.native.good_of(f));
             per_family.insert(
-                f.label().to_owned(),
+                label.clone(),
                 FamilySummary {
                     policies: entry,
                     learned_minus_native,
@@ -539,7 +552,7 @@ impl StudyResult {
                 controllers: Some(
                     oracle
                         .iter()
-                        .map(|(f, c)| (f.label().to_owned(), c.as_str().to_owned()))
+                        .map(|(f, c)| (f.clone(), c.as_str().to_owned()))
                         .collect(),
                 ),
             },

@@ -133,11 +133,15 @@ pub fn read(path: &Path) -> Result<MeshData, String> {
     let extension = path
         .extension()
         .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    let mesh = match extension.as_str() {
-        "stl" => read_stl(&bytes)?,
-        "obj" => read_obj(&bytes)?,
+    parse(&bytes, extension)
+}
+
+/// The mesh in `bytes`, a file of `extension` (`stl` or `obj`, any case), or why it is none.
+pub fn parse(bytes: &[u8], extension: &str) -> Result<MeshData, String> {
+    let mesh = match extension.to_ascii_lowercase().as_str() {
+        "stl" => read_stl(bytes)?,
+        "obj" => read_obj(bytes)?,
         other => {
             return Err(format!(
                 "a mesh must be .stl or .obj, not {:?}",

@@ -287,6 +287,48 @@ fn a_heuristic_mu0_study_scores_the_same_grasps_lower() {
     assert_eq!(exact_policy["provenance"]["method"], "online");
 }
 
+/// A world with mesh objects (fixtures/worlds/meshes.json): the study evaluates them as a class
+/// of their own, "mesh", in every per-family table and in the oracle's choice, beside the three
+/// families (its models are the families').
+#[test]
+fn a_study_in_a_mesh_world_reports_the_meshes_as_their_own_class() {
+    use crate::support::{fixture, json_of, ok, path, run};
+    let dir = tempfile::tempdir().unwrap();
+    let world = fixture("worlds/meshes.json");
+    let summary = json_of(ok(&run([
+        "experiment",
+        "--world",
+        path(&world),
+        "--trials",
+        "200",
+        "--model-trials",
+        "5",
+        "--eval-trials",
+        "100",
+        "--json",
+        "--out",
+        path(&dir.path().join("out")),
+    ])));
+    let classes: Vec<&str> = summary["per_family"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(classes, ["cube", "cylinder", "mesh", "prism"], "{summary}");
+    assert!(
+        summary["oracle"]["controllers"]["mesh"].is_string(),
+        "{summary}"
+    );
+    let meshes = summary["per_family"]["mesh"]["native"]["trials"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        (20..=60).contains(&meshes),
+        "{meshes} of 100 are meshes (2 in 5 drawn)"
+    );
+}
+
 /// `experiment --regressor previous` fits the models on εₖ₋₁ (docs/decisions.md §5, the K < 0
 /// finding): its models say so in policy.json, and far fewer of them have K < 0 than the default
 /// regressor's on the same trials (seed 0: 0 of 57–65 against 25–35 of 47–57 on seeds 101–105

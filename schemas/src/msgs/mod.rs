@@ -58,9 +58,9 @@ pub use decoder::{RosMessage, TypedDecoder};
 #[cfg(test)]
 pub(crate) use definitions::RULE;
 pub use definitions::{
-    CONTACT_MSG, CONTROLLER_EVENT_MSG, HEADER_MSG, OBJECT_DESCRIPTION_MSG, POINT_MSG, POSE_MSG,
-    QUATERNION_MSG, TACTILE_PROBE_MSG, TIME_MSG, TRIAL_EVENT_MSG, VECTOR3_MSG, schema_text,
-    schema_text_of,
+    CONTACT_MSG, CONTROLLER_EVENT_MSG, HAND_JOINTS_MSG, HEADER_MSG, OBJECT_DESCRIPTION_MSG,
+    POINT_MSG, POSE_MSG, QUATERNION_MSG, TACTILE_PROBE_MSG, TIME_MSG, TRIAL_EVENT_MSG, VECTOR3_MSG,
+    schema_text, schema_text_of,
 };
 pub use types::{
     Contact, ControllerEvent, HandJoints, Header, ObjectDescription, Point, Pose, Quaternion,
