@@ -667,6 +667,11 @@ fn bag_metadata() {
     run_target("bag_metadata", 300, Vec::new());
 }
 
+#[test]
+fn mesh() {
+    run_target("mesh", 300, Vec::new());
+}
+
 // ---------------------------------------------------------------------------------------------
 // The generated part of the corpus
 

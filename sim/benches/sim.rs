@@ -15,17 +15,15 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sim::{Simulator, WorldDoc, run_trials};
 
-/// Probes per second (command, move, settle, measure, observe — without μ0), one thread.
-fn probes_per_second(sim: &Simulator, trials: u32) -> f64 {
+/// Probes per second (command, move, settle, measure, observe — without μ0), one thread: the
+/// families in turn, or (`drawn`) the objects the world draws, its meshes among them.
+fn probes_per_second(sim: &Simulator, trials: u32, drawn: bool) -> f64 {
     let mut probes = 0u64;
     let start = Instant::now();
     for index in 0..trials {
-        let family = ObjectFamily::ALL[index as usize % 3];
+        let family = (!drawn).then(|| ObjectFamily::ALL[index as usize % 3]);
         let set = ContactSet::ALL[index as usize % 4];
-        let mut scene = sim.initial_scene(TrialSpec {
-            index,
-            family: Some(family),
-        });
+        let mut scene = sim.initial_scene(TrialSpec { index, family });
         let mut rng = ChaCha8Rng::seed_from_u64(u64::from(index));
         let mut controller = Controller::new(set, sim.settings().controller);
         let mut latest = sim.measure(&scene, &mut rng);
@@ -61,12 +59,15 @@ fn trials_per_second(sim: &Simulator, trials: u32, threads: usize) -> f64 {
 fn main() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut planar: Option<[f64; 3]> = None;
-    for name in sim::world::NAMED_WORLDS {
-        let world = WorldDoc::named(name).expect("a shipped world");
+    // The shipped worlds, then the mesh fixture's world (2 in 5 of its objects are meshes).
+    let meshes = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/worlds/meshes.json");
+    for name in sim::world::NAMED_WORLDS.into_iter().chain([meshes]) {
+        let world = WorldDoc::load(name).expect("a shipped world");
+        let name = world.name.clone();
         let sim = Simulator::new(world.settings(1, ControllerSettings::default()))
             .expect("a shipped world is valid");
         let figures = [
-            probes_per_second(&sim, 600),
+            probes_per_second(&sim, 600, name == "meshes-3d"),
             trials_per_second(&sim, 3000, 1),
             trials_per_second(&sim, 3000, cores),
         ];
