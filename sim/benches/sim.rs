@@ -60,7 +60,10 @@ fn main() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut planar: Option<[f64; 3]> = None;
     // The shipped worlds, then the mesh fixture's world (2 in 5 of its objects are meshes).
-    let meshes = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/worlds/meshes.json");
+    let meshes = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fixtures/worlds/meshes.json"
+    );
     for name in sim::world::NAMED_WORLDS.into_iter().chain([meshes]) {
         let world = WorldDoc::load(name).expect("a shipped world");
         let name = world.name.clone();
