@@ -227,7 +227,11 @@ pub fn write_generated(corpus: &Path) {
         clamped: vec![true, false, true],
     };
     write(&dir, "gen-HandJoints.le", &hand.to_cdr());
-    write(&dir, "gen-HandJoints.be", &hand.to_cdr_with(Endianness::Big));
+    write(
+        &dir,
+        "gen-HandJoints.be",
+        &hand.to_cdr_with(Endianness::Big),
+    );
     write(&dir, "gen-ObjectDescription.le", &object().to_cdr());
 
     // mcap_to_tables: the seed session, uncompressed (readable with a hex editor) and zstd.
