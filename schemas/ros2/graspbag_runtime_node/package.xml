@@ -16,6 +16,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>graspbag_msgs</exec_depend>
   <!-- graspbag_runtime: pip install the wheel of graspbag's bindings/python (README.md) -->
 

@@ -8,7 +8,9 @@ message's fields by name (contacts and the object as dicts, the stamp in nanosec
 one of PROBE (graspbag_msgs/TactileProbe on /tactile/probe), CONTROLLER (ControllerEvent on
 /grasp/controller), TRIAL (TrialEvent on /grasp/trial) and COMMAND (one enlisted finger's
 fingertip displacement for the next probe, metres, hand frame: geometry_msgs/Vector3Stamped on
-/hand/command/finger_<T|1|2>). node.py turns them into messages.
+/hand/command/finger_<T|1|2>) and, with a hand of kinematic chains (graspbag_runtime.Hand),
+JOINTS (the commanded fingers' joint targets: sensor_msgs/JointState on /hand/joint_targets).
+node.py turns them into messages.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ PROBE = 'probe'
 CONTROLLER = 'controller'
 TRIAL = 'trial'
 COMMAND = 'command'
+JOINTS = 'joints'
 
 # graspbag_msgs constants (schemas/msg/*.msg)
 FINGER_NAMES = {0: 'T', 1: '1', 2: '2'}
@@ -58,10 +61,13 @@ class HandLoop:
     trial runs is dropped (counted in `dropped`): the estimator may publish between trials.
     """
 
-    def __init__(self, runtime: Any) -> None:
+    def __init__(self, runtime: Any, hand: Any = None) -> None:
         self.runtime = runtime
+        self.hand = hand
         self.trial_id: int | None = None
         self.dropped = 0
+        # Joint targets out of a finger's reach (published at the nearest it reaches).
+        self.clamped = 0
 
     def begin(self, trial_id: int, obj: Mapping[str, Any] | None, stamp_ns: int) -> list[Out]:
         """Begins trial `trial_id` (abandoning one still running, which gets ENDED "aborted"):
@@ -69,6 +75,8 @@ class HandLoop:
         outs = self.abort(stamp_ns)
         described = dict(UNKNOWN_OBJECT, **(obj or {}))
         begun = self.runtime.begin(trial_id, object=described)
+        if self.hand is not None:
+            self.hand.begin()
         self.trial_id = trial_id
         for event in begun['events']:
             outs.append(self._event(event, stamp_ns, described))
@@ -94,7 +102,24 @@ class HandLoop:
                                            key=lambda fc: FINGER_IDS[fc[0]]):
             outs.append(Out(COMMAND, {'stamp_ns': stamp_ns, 'finger': finger,
                                       'displacement': list(displacement)}))
+        if self.hand is not None and reply['commands']:
+            outs.append(self._joint_targets(contacts, reply['commands'], stamp_ns))
         return outs
+
+    def _joint_targets(self, contacts: Sequence[Mapping[str, Any]],
+                       commands: Mapping[str, Any], stamp_ns: int) -> Out:
+        """The commanded fingers' joint targets, fingers in T, 1, 2 order, each palm first;
+        `clamped` names the fingers whose target is out of reach (counted in `clamped`)."""
+        targets = self.hand.joint_targets(list(contacts), dict(commands))
+        names, positions, clamped = [], [], []
+        for finger in sorted(targets, key=lambda f: FINGER_IDS[f]):
+            names.extend(self.hand.joint_names[finger])
+            positions.extend(targets[finger]['joints'])
+            if targets[finger]['clamped']:
+                clamped.append(finger)
+        self.clamped += len(clamped)
+        return Out(JOINTS, {'stamp_ns': stamp_ns, 'name': names, 'position': positions,
+                            'clamped': clamped})
 
     def abort(self, stamp_ns: int) -> list[Out]:
         """Gives the running trial up (the supervisor lost the object, an operator stopped it):

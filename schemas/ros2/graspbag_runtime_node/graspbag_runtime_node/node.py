@@ -2,7 +2,8 @@
 out. Importable only where rclpy and graspbag_msgs are; untested in graspbag's CI, which has no
 ROS 2 (the logic it calls is: test/test_loop.py).
 
-    ros2 run graspbag_runtime_node runtime_node --ros-args -p policy:=/path/to/policy.json -p seed:=0
+    ros2 run graspbag_runtime_node runtime_node --ros-args -p policy:=/path/to/policy.json -p seed:=0 \
+        -p hand_description:=/path/to/world.json   # optional: joint targets
 """
 
 from __future__ import annotations
@@ -15,8 +16,10 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3, Vector3Stamped
 from graspbag_msgs.msg import Contact, ControllerEvent, ObjectDescription, TactileProbe, TrialEvent
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
-from .loop import COMMAND, CONTROLLER, FINGER_IDS, FINGER_NAMES, PROBE, TRIAL, HandLoop, Out
+from .loop import (COMMAND, CONTROLLER, FINGER_IDS, FINGER_NAMES, JOINTS, PROBE, TRIAL, HandLoop,
+                   Out)
 
 QOS_DEPTH = 100
 
@@ -52,17 +55,22 @@ def _object_msg(obj: dict[str, Any]) -> ObjectDescription:
 
 class RuntimeNode(Node):
     """Parameters: policy (a built-in name or a policy.json path), seed (the session seed),
-    frame_id (of the commands, default "hand"). Subscribes /hand/contacts (TactileProbe from the
-    contact estimator) and ~/request (TrialEvent from the supervisor: STARTED begins trial_id
-    with its object, ENDED aborts); publishes /tactile/probe, /grasp/controller, /grasp/trial
-    and /hand/command/finger_<T|1|2>."""
+    frame_id (of the commands, default "hand"), hand_description (a world document or hand
+    description of kinematic chains; default "": no joint targets). Subscribes /hand/contacts
+    (TactileProbe from the contact estimator) and ~/request (TrialEvent from the supervisor:
+    STARTED begins trial_id with its object, ENDED aborts); publishes /tactile/probe,
+    /grasp/controller, /grasp/trial, /hand/command/finger_<T|1|2> and, with a hand description,
+    /hand/joint_targets (sensor_msgs/JointState; a target out of reach is logged)."""
 
     def __init__(self) -> None:
         super().__init__('graspbag_runtime')
         policy = self.declare_parameter('policy', 'native').value
         seed = self.declare_parameter('seed', 0).value
         self.frame_id = self.declare_parameter('frame_id', 'hand').value
-        self.loop = HandLoop(graspbag_runtime.Runtime(policy, seed=seed))
+        description = self.declare_parameter('hand_description', '').value
+        hand = graspbag_runtime.Hand(description) if description else None
+        self.loop = HandLoop(graspbag_runtime.Runtime(policy, seed=seed), hand)
+        self.joint_targets = self.create_publisher(JointState, '/hand/joint_targets', QOS_DEPTH)
         self.publishers_by_kind = {
             PROBE: self.create_publisher(TactileProbe, '/tactile/probe', QOS_DEPTH),
             CONTROLLER: self.create_publisher(ControllerEvent, graspbag_runtime.CONTROLLER_TOPIC,
@@ -100,6 +108,13 @@ class RuntimeNode(Node):
         for out in outs:
             f = out.fields
             header = {'stamp': _time(f['stamp_ns']), 'frame_id': self.frame_id}
+            if out.kind == JOINTS:
+                joints = JointState(name=f['name'], position=f['position'])
+                joints.header.stamp, joints.header.frame_id = header['stamp'], header['frame_id']
+                self.joint_targets.publish(joints)
+                if f['clamped']:
+                    self.get_logger().warn(f"joint targets out of reach: {f['clamped']}")
+                continue
             if out.kind == COMMAND:
                 dx, dy, dz = f['displacement']
                 msg: Any = Vector3Stamped(vector=Vector3(x=dx, y=dy, z=dz))

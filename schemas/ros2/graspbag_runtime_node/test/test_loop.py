@@ -25,7 +25,7 @@ REPO = HERE.parents[3]
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(REPO / 'bindings/python/tests'))
 from graspbag_runtime_node.loop import (  # noqa: E402
-    COMMAND, CONTROLLER, PROBE, TRIAL, HandLoop, Out, mu0_and_score)
+    COMMAND, CONTROLLER, JOINTS, PROBE, TRIAL, HandLoop, Out, mu0_and_score)
 from recorded import read_trials  # noqa: E402
 
 FIXTURE = REPO / 'fixtures/replay/recordings/explore-s11-0000'
@@ -78,6 +78,26 @@ def test_a_new_begin_or_an_abort_ends_the_running_trial_aborted() -> None:
     assert outs[0].fields['trial_id'] == 1 and outs[0].fields['end_reason'] == 'aborted'
     assert math.isnan(outs[0].fields['mu0']) and outs[1].fields['object']['label'] == ''
     assert kinds(loop.abort(3)) == [(TRIAL, 1)] and loop.abort(4) == []
+
+
+def test_with_a_hand_the_commands_come_with_joint_targets() -> None:
+    hand = graspbag_runtime.Hand(str(REPO / 'fixtures/worlds/meshes.json'))
+    loop = HandLoop(graspbag_runtime.Runtime('always:T12', seed=1), hand)
+    loop.begin(0, None, 1)
+    # Contacts on a cylinder of 30 mm about the grasp centre, in each finger's reach.
+    probe = [contact('T', -1.57), contact('1', 0.7), contact('2', 2.4)]
+    outs = loop.probe(probe, 2)
+    commands = [o for o in outs if o.kind == COMMAND]
+    joints = [o for o in outs if o.kind == JOINTS]
+    assert len(commands) == 3 and len(joints) == 1
+    assert outs[-1].kind == JOINTS
+    assert joints[0].fields['name'][:3] == ['t_abduction', 't_proximal', 't_distal']
+    assert len(joints[0].fields['position']) == 9
+    assert loop.clamped == len(joints[0].fields['clamped'])
+    # Without a hand, no joint targets.
+    plain = HandLoop(graspbag_runtime.Runtime('always:T12', seed=1))
+    plain.begin(0, None, 1)
+    assert all(o.kind != JOINTS for o in plain.probe(probe, 2))
 
 
 def test_refused_contacts_raise_and_the_trial_goes_on() -> None:
