@@ -27,6 +27,14 @@ pub struct JointTarget {
     pub error: Real,
 }
 
+impl JointTarget {
+    /// `{"joints": […], "clamped": bool, "error": metres}`: a target as `graspbag drive --world`
+    /// and the Python `Hand` answer it, under its finger's name.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({"joints": self.joints, "clamped": self.clamped, "error": self.error})
+    }
+}
+
 impl Hand {
     /// The joint targets of `commands`, from the measured `contacts` of the same probe and,
     /// when the hand reports them, its current joint positions (`current`, T, 1, 2). A command

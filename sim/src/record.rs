@@ -296,7 +296,12 @@ mod tests {
     use crate::{SimSettings, Simulator};
 
     fn trials(n: u32) -> (Simulator, Vec<TrialRecord>) {
-        let sim = Simulator::new(SimSettings::default().with_seed(7)).unwrap();
+        trials_in(SimSettings::default().with_seed(7), n)
+    }
+
+    /// `n` explore trials of the world of `settings`.
+    fn trials_in(settings: SimSettings, n: u32) -> (Simulator, Vec<TrialRecord>) {
+        let sim = Simulator::new(settings).unwrap();
         let records = (0..n)
             .map(|index| {
                 sim.run_trial(
@@ -387,18 +392,7 @@ mod tests {
     #[test]
     fn a_hand_of_chains_records_its_joints_and_clamps_before_every_probe() {
         let world = crate::WorldDoc::stanford_jpl_3d();
-        let sim = Simulator::new(world.settings(7, Default::default())).unwrap();
-        let records: Vec<TrialRecord> = (0..8)
-            .map(|index| {
-                sim.run_trial(
-                    TrialSpec {
-                        index,
-                        family: None,
-                    },
-                    &mut Explore::new(),
-                )
-            })
-            .collect();
+        let (sim, records) = trials_in(world.settings(7, Default::default()), 8);
         let dir = tempfile::tempdir().unwrap();
         let bag = dir.path().join("explore-s7-0000");
         record_session(&bag, &records, sim.settings().to_metadata_record()).unwrap();

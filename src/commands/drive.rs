@@ -101,10 +101,7 @@ impl JointTargets {
             .collect();
         let mut map = serde_json::Map::new();
         for t in self.follower.targets(&contacts, &commands) {
-            map.insert(
-                runtime::wire::finger_name(t.finger).to_owned(),
-                serde_json::json!({"joints": t.joints, "clamped": t.clamped, "error": t.error}),
-            );
+            map.insert(runtime::wire::finger_name(t.finger).to_owned(), t.to_json());
         }
         value["joint_targets"] = serde_json::Value::Object(map);
         Ok(value)

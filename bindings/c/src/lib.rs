@@ -20,6 +20,10 @@
 //!   fingertip displacements to command and the §2a events to publish; when it says the trial
 //!   ended, [`gb_runtime_finish`] returns the event ENDED with μ0 and score of the measured final
 //!   grasp.
+//! - [`gb_hand_new`] makes a hand of kinematic chains from a world document (or its `hand`
+//!   object), and [`gb_hand_joint_targets`] turns a step's commands into joint positions, each
+//!   marked clamped when out of reach ([`gb_hand_begin`], [`gb_hand_report`],
+//!   [`gb_hand_n_joints`], [`gb_hand_free`]). These allocate (inverse kinematics).
 //! - Every call returns a [`GbStatus`]; on failure [`gb_last_error`] gives the message (kept per
 //!   thread). Nothing panics across the boundary: a NULL pointer, a bad length, a finger listed
 //!   twice or a call out of order is a status, and a panic inside is caught

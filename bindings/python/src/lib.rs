@@ -16,6 +16,9 @@
 //! reply["action"], reply["commands"], reply["events"]
 //! ```
 //!
+//! `Hand` turns a step's commands into joint targets for a hand of kinematic chains (a world
+//! document or its `hand` object), as `graspbag drive --world` does.
+//!
 //! The stubs are graspbag_runtime.pyi beside this crate; bindings/python/README.md tells how a
 //! lab wires its hand.
 
@@ -114,6 +117,21 @@ fn from_py<T: DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<
 
 /// `value` as the Python value of its JSON: dicts, lists, str, int, float, bool and None, as
 /// `json.loads` of drive's line would give.
+/// A probe's contacts from Python: a list of at most [`MAX_CONTACTS`] dicts of `runtime::wire`'s
+/// shape.
+fn contacts_of(contacts: &Bound<'_, PyAny>) -> PyResult<Vec<Contact>> {
+    let n = contacts
+        .len()
+        .map_err(|_| value_error("contacts: expected a list of every finger's contact (dicts)"))?;
+    if n > MAX_CONTACTS {
+        return Err(value_error(format!(
+            "contacts: {n} contacts, more than {MAX_CONTACTS}"
+        )));
+    }
+    let wire: Vec<WireContact> = from_py(contacts, "contacts")?;
+    Ok(wire.into_iter().map(Contact::from).collect())
+}
+
 fn to_py<'py>(py: Python<'py>, value: &impl Serialize) -> PyResult<Bound<'py, PyAny>> {
     let json = serde_json::to_value(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     pythonize::pythonize(py, &json).map_err(PyErr::from)
@@ -190,16 +208,7 @@ impl Runtime {
                 )));
             }
         };
-        let n = contacts.len().map_err(|_| {
-            value_error("contacts: expected a list of every finger's contact (dicts)")
-        })?;
-        if n > MAX_CONTACTS {
-            return Err(value_error(format!(
-                "contacts: {n} contacts, more than {MAX_CONTACTS}"
-            )));
-        }
-        let wire: Vec<WireContact> = from_py(contacts, "contacts")?;
-        let contacts: Vec<Contact> = wire.into_iter().map(Contact::from).collect();
+        let contacts = contacts_of(contacts)?;
         let reply = wire::step(&mut self.runtime, trial_id, &contacts)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         if reply.events.iter().any(|e| e.event == "ENDED") {
@@ -315,16 +324,7 @@ impl Hand {
         contacts: &Bound<'py, PyAny>,
         commands: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let n = contacts.len().map_err(|_| {
-            value_error("contacts: expected a list of every finger's contact (dicts)")
-        })?;
-        if n > MAX_CONTACTS {
-            return Err(value_error(format!(
-                "contacts: {n} contacts, more than {MAX_CONTACTS}"
-            )));
-        }
-        let wire: Vec<WireContact> = from_py(contacts, "contacts")?;
-        let contacts: Vec<Contact> = wire.into_iter().map(Contact::from).collect();
+        let contacts = contacts_of(contacts)?;
         let given: std::collections::BTreeMap<String, [f64; 3]> = from_py(commands, "commands")?;
         let commands = given
             .into_iter()
@@ -340,10 +340,7 @@ impl Hand {
             .targets(&contacts, &commands)
             .into_iter()
             .map(|t| {
-                (
-                    wire::finger_name(t.finger),
-                    serde_json::json!({"joints": t.joints, "clamped": t.clamped, "error": t.error}),
-                )
+                (wire::finger_name(t.finger), t.to_json())
             })
             .collect();
         to_py(py, &targets)
