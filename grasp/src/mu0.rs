@@ -24,7 +24,17 @@
 //!   "inside-out" branch u·n̂₁ > 0 > u·n̂₂ pushing apart), and then μ0 = maxᵢ tan ∠(±u, −n̂ᵢ),
 //!   attained. (Coincident points: f₁ may take any direction, μ0 = tan(φ/2) with φ the angle
 //!   between −n̂₁ and n̂₂.) The tests check this against the second-order-cone program below.
-//! * Three or more contacts: μ0 is the minimum of the quasi-convex max-ratio maxᵢ ‖tᵢ‖/λᵢ over
+//! * Three contacts at points in general position: exactly, in the plane of the points, without
+//!   a solver (`grasp/src/mu0/plane.rs`). Balanced forces at three non-collinear points lie in their plane, where
+//!   each friction cone is a wedge and the balanced force systems a 3-dimensional space; whether
+//!   the cones of θ admit one is whether a polyhedral cone of six rows is more than {0}, decided
+//!   exactly by its candidate extreme rays, and μ0 is found by bisection on that test to a
+//!   thousandth of the tolerance. The unattained limits below are rays of that cone, so no cap
+//!   is needed. The tests hold it to the second-order-cone program below (with the limits) on
+//!   arbitrary, grasp-like and tilted sets. It is what design.md §3 allows as "an exact method
+//!   shown to be better": exact to 1e-9 rather than 1e-6, and about twenty times faster.
+//! * Three contacts at (nearly) collinear points, or with a cap Λ other than [`LAMBDA_CAP`], and
+//!   four or more contacts: μ0 is the minimum of the quasi-convex max-ratio maxᵢ ‖tᵢ‖/λᵢ over
 //!   the convex set {1 ≤ λᵢ ≤ Λ, equilibrium}, found with clarabel. Each step solves, for a
 //!   trial value θ and weights 0 < wᵢ ≤ 1, the margin problem
 //!   `min z  s.t.  ‖tᵢ‖ ≤ θλᵢ + z·wᵢ, 1/Λ ≤ λᵢ ≤ 1, equilibrium` (a second-order-cone program
@@ -106,6 +116,9 @@ use nalgebra::{DMatrix, DVector};
 use crate::contact::ContactPoint;
 use crate::math::{Point, Real, Vector};
 
+mod plane;
+use plane::Plane;
+
 /// Absolute tolerance of μ0 (docs/design.md §3).
 pub const TOLERANCE: Real = 1e-6;
 /// μ0 above this is infinite (docs/design.md §3).
@@ -174,7 +187,9 @@ pub struct Mu0Options {
     pub tolerance: Real,
     /// The method (default [`Mu0Method::Bisection`]).
     pub method: Mu0Method,
-    /// The cap Λ on normal forces λᵢ ≤ Λ (default [`LAMBDA_CAP`]); at least 1.
+    /// The cap Λ on normal forces λᵢ ≤ Λ (default [`LAMBDA_CAP`]); at least 1. With the
+    /// default, three contacts in general position get the uncapped infimum (computed in their
+    /// plane); any other cap sends them to the capped second-order-cone program.
     pub lambda_cap: Real,
 }
 
@@ -309,6 +324,20 @@ pub fn mu0_with(contacts: &[ContactPoint], opts: &Mu0Options) -> Result<Option<R
     let normals = unit_normals(contacts)?;
     if contacts.len() < 2 || all_equal(&normals) {
         return Ok(None);
+    }
+    if opts.method == Mu0Method::Bisection
+        && contacts.len() == 3
+        && opts.lambda_cap == LAMBDA_CAP
+        && let Some(plane) = Plane::new(
+            [
+                contacts[0].position,
+                contacts[1].position,
+                contacts[2].position,
+            ],
+            [-normals[0], -normals[1], -normals[2]],
+        )
+    {
+        return Ok(plane.mu0(opts.tolerance, MU_INFINITE));
     }
     let problem = Problem::new(contacts, &normals, opts.lambda_cap)?;
     let value = match opts.method {

@@ -652,10 +652,18 @@ fn finding_9_a_normal_of_1e155_gives_the_mu0_of_its_direction() {
 
 #[test]
 fn finding_9_degenerate_input_is_an_error_quickly() {
-    // Finite positions whose centroid overflows: the equations are not finite.
+    // Far from the origin, three contacts need only their differences: these two press across
+    // the plane of the three and cannot balance in it.
     let far = vec![
         cp([1.7e308, 0.0, 0.0], [1.0, 0.0, 0.0]),
         cp([1.7e308, 0.01, 0.0], [-1.0, 0.0, 0.0]),
+        cp([1.7e308, 0.0, 0.01], [0.0, 1.0, 0.0]),
+    ];
+    assert_eq!(within(10, move || mu0(&far)), Ok(None));
+    // Finite positions whose differences and centroid overflow: the equations are not finite.
+    let far = vec![
+        cp([1.7e308, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        cp([-1.7e308, 0.01, 0.0], [-1.0, 0.0, 0.0]),
         cp([1.7e308, 0.0, 0.01], [0.0, 1.0, 0.0]),
     ];
     let e = within(10, move || mu0(&far)).unwrap_err();
@@ -754,5 +762,75 @@ fn a_3d_grasp_of_a_tilted_cylinder_resolves() {
         got,
         plain_bisection(&set).unwrap(),
         "3-D tilted cylinder, plain",
+    );
+}
+
+/// The SOCP bracket of three contacts as it was before the plane: the lesser of the capped
+/// optimum and the unattained limits.
+fn three_by_socp(contacts: &[ContactPoint]) -> Option<Real> {
+    let normals = unit_normals(contacts).unwrap();
+    let limit = three_contact_limit(contacts, &normals);
+    let problem = Problem::new(contacts, &normals, LAMBDA_CAP).unwrap();
+    let capped = match problem.exact(TOL, limit) {
+        Err(Mu0Error::NoConvergence { .. }) if limit.is_finite() => problem
+            .exact(TOL, Real::INFINITY)
+            .unwrap()
+            .map(|m| m.min(limit)),
+        other => other.unwrap_or_else(|e| panic!("{e}: {contacts:?}")),
+    };
+    capped.filter(|m| *m <= MU_INFINITE)
+}
+
+#[test]
+fn three_contacts_in_their_plane_agree_with_the_socp() {
+    let mut rng = Rng(314);
+    let (mut finite, mut zero, mut at_limit) = (0, 0, 0);
+    for case in 0..400 {
+        let contacts: Vec<_> = (0..3)
+            .map(|_| match case % 4 {
+                // Arbitrary points and normals, off any plane of the object.
+                0 => {
+                    ContactPoint::new(Point::from(rng.unit() * rng.uniform(0.0, 0.05)), rng.unit())
+                }
+                1 => random_contact(&mut rng, true, 0.0),
+                2 => random_contact(&mut rng, false, 0.07),
+                _ => random_contact(&mut rng, true, 0.3),
+            })
+            .collect();
+        // And turned out of the horizontal, as the 3-D world's objects are.
+        let rot = crate::math::Rotation::from_euler_angles(
+            rng.uniform(-0.6, 0.6),
+            rng.uniform(-0.6, 0.6),
+            rng.uniform(0.0, 6.3),
+        );
+        let contacts = rotated(&contacts, &rot, Vector::new(0.1, -0.2, 0.3));
+        let got = mu0(&contacts).unwrap();
+        let want = three_by_socp(&contacts);
+        match (got, want) {
+            (Some(g), Some(w)) => {
+                finite += 1;
+                assert!(
+                    (g - w).abs() <= reference_tolerance(g),
+                    "case {case}: plane {g} vs socp {w}: {contacts:?}"
+                );
+                let normals = unit_normals(&contacts).unwrap();
+                if g <= TOL {
+                    zero += 1;
+                } else if (g - three_contact_limit(&contacts, &normals)).abs() <= TOL {
+                    at_limit += 1;
+                }
+            }
+            (None, None) => {}
+            (g, w) => assert!(
+                g.or(w).unwrap() > 0.99 * MU_INFINITE,
+                "case {case}: plane {g:?} vs socp {w:?}: {contacts:?}"
+            ),
+        }
+    }
+    // Optima inside the bracket as well as at a limit (few sets are exactly 0 off the plane).
+    let inside = finite - zero - at_limit;
+    assert!(
+        finite >= 300 && at_limit >= 50 && inside >= 50,
+        "{finite} finite, {zero} zero, {at_limit} at a limit"
     );
 }
