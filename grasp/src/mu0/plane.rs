@@ -64,7 +64,7 @@ impl Plane {
         }
         let (a, b) = (a / longest, b / longest);
         let normal = a.cross(&b);
-        if !(normal.norm() > THIN) {
+        if normal.norm() <= THIN {
             return None;
         }
         let ez = normal.normalize();
@@ -117,7 +117,7 @@ impl Plane {
     /// μ0 within `tol / 1000`, `None` when it is above `infinite`.
     pub(super) fn mu0(&self, tol: Real, infinite: Real) -> Option<Real> {
         let lo = self.least.iter().copied().fold(0.0, Real::max);
-        if !(lo <= infinite) {
+        if lo > infinite {
             return None;
         }
         if self.feasible(lo.atan()) {
@@ -148,7 +148,7 @@ impl Plane {
         let mut rows = [[0.0; 3]; 6];
         for (i, c) in self.contacts.iter().enumerate() {
             let k = (cos / c.m_len).min(1.0);
-            if !(k >= 0.0) {
+            if k.is_nan() || k < 0.0 {
                 return false;
             }
             let s = (1.0 - k * k).sqrt();
@@ -162,7 +162,7 @@ impl Plane {
         }
         let fits = |ray: [Real; 3]| {
             let n = norm(ray);
-            if !(n > 0.0) {
+            if n.is_nan() || n <= 0.0 {
                 return false;
             }
             let ray = ray.map(|x| x / n);
