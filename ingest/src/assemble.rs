@@ -321,7 +321,8 @@ fn assemble_trial(
     let timeline = &log.timeline;
     let observations = log.observations(ELL);
 
-    for (&k, probe) in &t.probes {
+    let n_probes = t.probes.len() as u32;
+    for (k, probe) in std::mem::take(&mut t.probes) {
         let observation = observations.get(&k);
         let segment = timeline.segment_at(k).map(|(ordinal, _)| ordinal as i32);
         out.probes.push(ProbeRow {
@@ -330,7 +331,7 @@ fn assemble_trial(
             stamp_ns: probe.stamp_ns,
             segment,
             contact_set: observation.map(|o| o.contact_set),
-            contacts: probe.contacts.clone(),
+            contacts: probe.contacts,
             epsilon: observation.map_or(Real::NAN, |o| o.epsilon),
             epsilon_dot: observation.map_or(Real::NAN, |o| o.epsilon_dot),
             converged: observation.is_some_and(|o| o.converged),
@@ -352,7 +353,6 @@ fn assemble_trial(
         });
     }
 
-    let n_probes = t.probes.len() as u32;
     let object = t.started.map(|(_, o)| o);
     if keep_logs {
         log.object = object.as_ref().and_then(ObjectMsg::to_info);

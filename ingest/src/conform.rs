@@ -613,7 +613,7 @@ impl Checker {
             return;
         };
         let hash = payload_hash(topic, data);
-        if run.seen.contains(hash, data) {
+        if run.seen.contains(hash) {
             run.repeats += 1;
             return;
         }
@@ -621,7 +621,7 @@ impl Checker {
             run.cut += 1;
             return;
         }
-        run.seen.insert(hash, data);
+        run.seen.insert(hash);
         run.ended |= matches!(&body, EventBody::Trial(t) if t.kind == Ok(TrialKind::Ended));
         if let EventBody::Probe(p) = &body {
             self.probes += 1;

@@ -342,24 +342,15 @@ fn metadata_json(record: &BTreeMap<String, String>) -> serde_json::Value {
     )
 }
 
-/// A 64-bit hash of a payload (FNV-1a over 8-byte words, then a final mix): only to bucket
-/// payloads for the exact comparison of [`Seen`], so it needs to be fast, not strong.
-pub(crate) fn payload_hash(topic: Topic, data: &[u8]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ topic as u64;
-    let mut words = data.chunks_exact(8);
-    for w in &mut words {
-        h = (h ^ u64::from_le_bytes(w.try_into().expect("8 bytes"))).wrapping_mul(0x0100_0000_01b3);
-        h ^= h >> 29;
-    }
-    for &b in words.remainder() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    h ^= data.len() as u64;
-    h = (h ^ (h >> 33)).wrapping_mul(0xff51_afd7_ed55_8ccd);
-    h ^ (h >> 33)
+/// A payload's identity for dropping repeats: the 128-bit xxh3 of its bytes, seeded by its
+/// topic (equal payloads on two topics are not repeats). Two different payloads share it with
+/// probability about 2⁻¹²⁸ a pair, below 1e-20 for a billion messages, so only these 16 bytes
+/// are kept per message, never the payloads themselves (docs/decisions.md §4).
+pub(crate) fn payload_hash(topic: Topic, data: &[u8]) -> u128 {
+    twox_hash::XxHash3_128::oneshot_with_seed(topic as u64, data)
 }
 
-/// Passes a [`payload_hash`] through as the bucket hash.
+/// Passes the low 64 bits of a [`payload_hash`] through as the bucket hash.
 #[derive(Default)]
 struct PassThrough(u64);
 
@@ -372,42 +363,24 @@ impl std::hash::Hasher for PassThrough {
             self.0 = (self.0 << 8) | u64::from(b);
         }
     }
-    fn write_u64(&mut self, n: u64) {
-        self.0 = n;
+    fn write_u128(&mut self, n: u128) {
+        self.0 = n as u64;
     }
 }
 
-/// The payloads seen so far on the three topics, for dropping exact repeats (§4): all of
-/// them in one arena (one allocation to grow and free, not one per message), found through
-/// their [`payload_hash`] and compared byte for byte. The topic is part of the hash, so equal
-/// payloads on two topics are not repeats.
+/// The payloads seen so far on the three topics, by [`payload_hash`], for dropping exact
+/// repeats (§4).
 #[derive(Default)]
-pub(crate) struct Seen {
-    arena: Vec<u8>,
-    /// hash → (offset, length) of the first payload with that hash.
-    first: HashMap<u64, (usize, usize), std::hash::BuildHasherDefault<PassThrough>>,
-    /// Further payloads whose hash collides with an earlier one's (rare).
-    more: HashMap<u64, Vec<(usize, usize)>, std::hash::BuildHasherDefault<PassThrough>>,
-}
+pub(crate) struct Seen(HashSet<u128, std::hash::BuildHasherDefault<PassThrough>>);
 
 impl Seen {
-    pub(crate) fn contains(&self, hash: u64, data: &[u8]) -> bool {
-        let is = |&(at, len): &(usize, usize)| &self.arena[at..at + len] == data;
-        self.first.get(&hash).is_some_and(is)
-            || self.more.get(&hash).is_some_and(|v| v.iter().any(is))
+    pub(crate) fn contains(&self, hash: u128) -> bool {
+        self.0.contains(&hash)
     }
 
-    pub(crate) fn insert(&mut self, hash: u64, data: &[u8]) {
-        let span = (self.arena.len(), data.len());
-        self.arena.extend_from_slice(data);
-        match self.first.entry(hash) {
-            std::collections::hash_map::Entry::Vacant(e) => {
-                e.insert(span);
-            }
-            std::collections::hash_map::Entry::Occupied(_) => {
-                self.more.entry(hash).or_default().push(span)
-            }
-        }
+    /// Whether `hash` is new (and now seen).
+    pub(crate) fn insert(&mut self, hash: u128) -> bool {
+        self.0.insert(hash)
     }
 }
 
@@ -627,11 +600,9 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
         match item {
             Item::Message(m) => {
                 rec.payload_bytes += m.data.len() as u64;
-                let hash = payload_hash(m.topic, &m.data);
-                if seen.contains(hash, &m.data) {
+                if !seen.insert(payload_hash(m.topic, &m.data)) {
                     continue;
                 }
-                seen.insert(hash, &m.data);
                 match m.decode(path) {
                     Ok(body) => rec.events.push(Event {
                         log_time: m.log_time,
@@ -681,15 +652,13 @@ mod tests {
     fn repeats_are_found_by_bytes_and_topic() {
         let mut seen = Seen::default();
         let a = [0u8, 1, 0, 0, 7, 7, 7, 7, 9];
-        let h = payload_hash(Topic::Probe, &a);
-        assert!(!seen.contains(h, &a));
-        seen.insert(h, &a);
-        assert!(seen.contains(h, &a));
-        assert!(!seen.contains(payload_hash(Topic::Trial, &a), &a));
-        // a forced collision still compares bytes
         let b = [0u8, 1, 0, 0, 7, 7, 7, 7, 8];
-        assert!(!seen.contains(h, &b));
-        seen.insert(h, &b);
-        assert!(seen.contains(h, &b) && seen.contains(h, &a));
+        assert!(seen.insert(payload_hash(Topic::Probe, &a)));
+        assert!(!seen.insert(payload_hash(Topic::Probe, &a)));
+        assert!(seen.contains(payload_hash(Topic::Probe, &a)));
+        // One byte apart, or the same bytes on another topic: not repeats.
+        assert!(!seen.contains(payload_hash(Topic::Probe, &b)));
+        assert!(!seen.contains(payload_hash(Topic::Trial, &a)));
+        assert!(seen.insert(payload_hash(Topic::Trial, &a)));
     }
 }
