@@ -157,44 +157,7 @@ pub fn assemble(
     let mut out = Assembled::default();
     let mut trials: BTreeMap<u32, TrialEvents> = BTreeMap::new();
     for (seq, event) in events.into_iter().enumerate() {
-        let trial_id = event.body.trial_id();
-        let t = trials.entry(trial_id).or_insert_with(|| TrialEvents {
-            first_time: event.log_time,
-            last_time: event.log_time,
-            first_seq: seq,
-            ..TrialEvents::default()
-        });
-        t.first_time = t.first_time.min(event.log_time);
-        t.last_time = t.last_time.max(event.log_time);
-        match event.body {
-            EventBody::Probe(p) => {
-                if t.probes.contains_key(&p.probe_index) {
-                    return Err(Conflict::Probe {
-                        trial_id,
-                        probe_index: p.probe_index,
-                    });
-                }
-                t.probes.insert(p.probe_index, p);
-            }
-            EventBody::Controller(c) => t.controller.push((event.log_time, c)),
-            EventBody::Trial(m) => match m.kind {
-                Ok(TrialKind::Started) => {
-                    if t.started.is_some() {
-                        return Err(Conflict::Started { trial_id });
-                    }
-                    t.started = Some((event.log_time, m.object));
-                }
-                Ok(TrialKind::Ended) => {
-                    if t.ended.is_some() {
-                        return Err(Conflict::Ended { trial_id });
-                    }
-                    t.ended = Some((event.log_time, m));
-                }
-                Err(code) => out.warnings.push(format!(
-                    "trial {trial_id}: TrialEvent with unknown event code {code} dropped"
-                )),
-            },
-        }
+        add_event(&mut trials, seq, event, &mut out.warnings)?;
     }
 
     drop_damaged(&mut trials, damage, &mut out);
@@ -203,6 +166,129 @@ pub fn assemble(
         assemble_trial(trial_id, t, mu0, keep_logs, &mut out);
     }
     Ok(out)
+}
+
+/// Files one event under its trial (the rules of the module docs and §4): the `seq`-th event of
+/// the recording, in file order.
+fn add_event(
+    trials: &mut BTreeMap<u32, TrialEvents>,
+    seq: usize,
+    event: Event,
+    warnings: &mut Vec<String>,
+) -> Result<(), Conflict> {
+    let trial_id = event.body.trial_id();
+    let t = trials.entry(trial_id).or_insert_with(|| TrialEvents {
+        first_time: event.log_time,
+        last_time: event.log_time,
+        first_seq: seq,
+        ..TrialEvents::default()
+    });
+    t.first_time = t.first_time.min(event.log_time);
+    t.last_time = t.last_time.max(event.log_time);
+    match event.body {
+        EventBody::Probe(p) => {
+            if t.probes.contains_key(&p.probe_index) {
+                return Err(Conflict::Probe {
+                    trial_id,
+                    probe_index: p.probe_index,
+                });
+            }
+            t.probes.insert(p.probe_index, p);
+        }
+        EventBody::Controller(c) => t.controller.push((event.log_time, c)),
+        EventBody::Trial(m) => match m.kind {
+            Ok(TrialKind::Started) => {
+                if t.started.is_some() {
+                    return Err(Conflict::Started { trial_id });
+                }
+                t.started = Some((event.log_time, m.object));
+            }
+            Ok(TrialKind::Ended) => {
+                if t.ended.is_some() {
+                    return Err(Conflict::Ended { trial_id });
+                }
+                t.ended = Some((event.log_time, m));
+            }
+            Err(code) => warnings.push(format!(
+                "trial {trial_id}: TrialEvent with unknown event code {code} dropped"
+            )),
+        },
+    }
+    Ok(())
+}
+
+/// [`assemble`] as the events stream, for a recording without damage: each trial is assembled
+/// as soon as it has ended and every trial of a lower id has too, so only the trials in
+/// progress are held. The rows come out in trial-id order, as [`assemble`]'s do, and the same:
+/// whenever streaming could differ from assembling the whole recording — an event of a trial
+/// already assembled (a late or repeated one), a trial id below one assembled, damage — it says
+/// so ([`Streamed::Whole`]) and the caller assembles the whole recording instead.
+#[derive(Default)]
+pub struct Streaming {
+    trials: BTreeMap<u32, TrialEvents>,
+    /// The payload hashes of each trial in progress (dropped from the repeat check with it).
+    hashes: BTreeMap<u32, Vec<u128>>,
+    /// The highest trial id assembled.
+    done: Option<u32>,
+    seq: usize,
+    /// Warnings of the events themselves, which [`assemble`] gives before every trial's.
+    event_warnings: Vec<String>,
+}
+
+/// What [`Streaming::push`] asks of its caller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Streamed {
+    /// Go on.
+    More,
+    /// Assemble the whole recording instead: streaming could give other rows.
+    Whole,
+}
+
+impl Streaming {
+    /// Files the next event (in file order, repeats dropped), whose payload hash is `hash`.
+    pub fn push(&mut self, event: Event, hash: u128) -> Result<Streamed, Conflict> {
+        let id = event.body.trial_id();
+        if self.done.is_some_and(|done| id <= done) {
+            return Ok(Streamed::Whole);
+        }
+        add_event(&mut self.trials, self.seq, event, &mut self.event_warnings)?;
+        self.seq += 1;
+        self.hashes.entry(id).or_default().push(hash);
+        Ok(Streamed::More)
+    }
+
+    /// Assembles into `out` the ended trials that no trial of a lower id is still waiting
+    /// for; returns the payload hashes of their events.
+    pub fn ready(&mut self, mu0: Mu0Fn, out: &mut Assembled) -> Vec<u128> {
+        let mut hashes = Vec::new();
+        while let Some(entry) = self.trials.first_entry() {
+            if entry.get().ended.is_none() {
+                break;
+            }
+            let (id, t) = entry.remove_entry();
+            assemble_trial(id, t, mu0, false, out);
+            hashes.extend(self.hashes.remove(&id).unwrap_or_default());
+            self.done = Some(id);
+        }
+        hashes
+    }
+
+    /// Assembles every trial left into `out` (the recording has ended) and puts the events' own
+    /// warnings before the trials' ones in `out.warnings`, as [`assemble`] gives them. `out` is
+    /// the one buffer that every [`Streaming::ready`] filled (its rows may have been taken out
+    /// since, its warnings not).
+    pub fn finish(mut self, mu0: Mu0Fn, out: &mut Assembled) {
+        for (id, t) in std::mem::take(&mut self.trials) {
+            assemble_trial(id, t, mu0, false, out);
+        }
+        self.event_warnings.append(&mut out.warnings);
+        out.warnings = self.event_warnings;
+    }
+
+    /// Events filed so far.
+    pub fn events(&self) -> usize {
+        self.seq
+    }
 }
 
 /// Drops every trial whose span overlaps a damaged stretch of log time (§4).

@@ -111,9 +111,33 @@ pub(crate) struct Faults {
     pub(crate) stop_at: Option<usize>,
     #[cfg(test)]
     pub(crate) steps: std::sync::atomic::AtomicUsize,
+    /// Read every recording whole, never streamed (the reference of the streaming test).
+    #[cfg(test)]
+    pub(crate) whole: bool,
+    /// Recordings streamed.
+    #[cfg(test)]
+    pub(crate) streamed: std::sync::atomic::AtomicUsize,
 }
 
 impl Faults {
+    /// Whether recordings may be streamed ([`crate::stream`]).
+    #[cfg_attr(not(test), allow(clippy::unused_self))]
+    pub(crate) fn may_stream(&self) -> bool {
+        #[cfg(test)]
+        if self.whole {
+            return false;
+        }
+        true
+    }
+
+    /// One recording was streamed.
+    #[cfg_attr(not(test), allow(clippy::unused_self))]
+    pub(crate) fn streamed(&self) {
+        #[cfg(test)]
+        self.streamed
+            .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    }
+
     /// One write or rename, of `path`, is done.
     #[cfg_attr(not(test), allow(clippy::unused_self))]
     fn step(&self, path: &Path) -> Result<(), Error> {
@@ -151,60 +175,106 @@ impl Staged {
 /// Writes `rows` as `entry`'s parts of the dataset in `dir` (module docs: staging).
 pub(crate) fn stage(
     dir: &Path,
-    mut entry: SourceEntry,
-    rows: &Assembled,
+    entry: SourceEntry,
+    rows: &mut Assembled,
     faults: &Faults,
 ) -> Result<Staged, Error> {
-    let mut parts = Vec::with_capacity(3);
-    let part = entry.part_name();
-    let mut counts = RowCounts::default();
-    for table in TableKind::ALL {
-        let tdir = dir.join(table.name());
-        std::fs::create_dir_all(&tdir).map_err(|e| Error::io(&tdir, e))?;
-        let tmp = tempfile::Builder::new()
-            .prefix(TEMP_PREFIX)
-            .suffix(".parquet")
-            .tempfile_in(&tdir)
-            .map_err(|e| Error::io(&tdir, e))?;
-        let (file, tmp) = tmp.into_parts();
-        let n = match table {
-            TableKind::Probes => {
-                write_part::<ProbesBuilder>(file, &tmp, &entry.session, &rows.probes)
-            }
-            TableKind::Segments => {
-                write_part::<SegmentsBuilder>(file, &tmp, &entry.session, &rows.segments)
-            }
-            TableKind::Trials => {
-                write_part::<TrialsBuilder>(file, &tmp, &entry.session, &rows.trials)
-            }
-        }?;
-        match table {
-            TableKind::Probes => counts.probes = n,
-            TableKind::Segments => counts.segments = n,
-            TableKind::Trials => counts.trials = n,
-        }
-        let fault = faults.step(&tmp);
-        parts.push((tmp, tdir.join(&part)));
-        if let Err(e) = fault {
-            Staged { entry, parts }.abandon();
-            return Err(e);
-        }
-    }
-    entry.rows = counts;
-    Ok(Staged { entry, parts })
+    let mut parts = PartWriters::new(dir)?;
+    parts.append(&entry.session, rows)?;
+    parts.stage(dir, entry, faults)
 }
 
-fn write_part<B: TableBuilder>(
-    file: File,
-    path: &Path,
-    session: &str,
-    rows: &[B::Row],
-) -> Result<u64, Error> {
-    let mut writer = TableWriter::<B>::new(file, path)?;
-    for row in rows {
-        writer.append(session, row)?;
+/// The three parts of one new source being written, under hidden names in the tables'
+/// directories, rows appended as they come (a recording's trials as they are assembled).
+pub(crate) struct PartWriters {
+    probes: (TableWriter<ProbesBuilder>, tempfile::TempPath),
+    segments: (TableWriter<SegmentsBuilder>, tempfile::TempPath),
+    trials: (TableWriter<TrialsBuilder>, tempfile::TempPath),
+}
+
+fn temp_part<B: TableBuilder>(
+    dir: &Path,
+    table: TableKind,
+) -> Result<(TableWriter<B>, tempfile::TempPath), Error> {
+    let tdir = dir.join(table.name());
+    std::fs::create_dir_all(&tdir).map_err(|e| Error::io(&tdir, e))?;
+    let tmp = tempfile::Builder::new()
+        .prefix(TEMP_PREFIX)
+        .suffix(".parquet")
+        .tempfile_in(&tdir)
+        .map_err(|e| Error::io(&tdir, e))?;
+    let (file, tmp) = tmp.into_parts();
+    Ok((TableWriter::<B>::new(file, &tmp)?, tmp))
+}
+
+impl PartWriters {
+    /// Opens the three temporary parts in the dataset `dir`.
+    pub(crate) fn new(dir: &Path) -> Result<PartWriters, Error> {
+        Ok(PartWriters {
+            probes: temp_part(dir, TableKind::Probes)?,
+            segments: temp_part(dir, TableKind::Segments)?,
+            trials: temp_part(dir, TableKind::Trials)?,
+        })
     }
-    writer.close()
+
+    /// Appends `rows`' probes, segments and trials (of `session`), leaving them empty; their
+    /// warnings stay.
+    pub(crate) fn append(&mut self, session: &str, rows: &mut Assembled) -> Result<(), Error> {
+        for row in rows.probes.drain(..) {
+            self.probes.0.append(session, &row)?;
+        }
+        for row in rows.segments.drain(..) {
+            self.segments.0.append(session, &row)?;
+        }
+        for row in rows.trials.drain(..) {
+            self.trials.0.append(session, &row)?;
+        }
+        Ok(())
+    }
+
+    /// Closes and syncs the parts as `entry`'s (their row counts filled in).
+    pub(crate) fn stage(
+        self,
+        dir: &Path,
+        mut entry: SourceEntry,
+        faults: &Faults,
+    ) -> Result<Staged, Error> {
+        let part = entry.part_name();
+        let target = |table: TableKind| dir.join(table.name()).join(&part);
+        let mut parts = Vec::with_capacity(3);
+        let mut stopped = false;
+        let mut closed = |n: Result<u64, Error>, tmp: tempfile::TempPath, table| {
+            let n = n?;
+            let fault = faults.step(&tmp);
+            stopped = fault.is_err();
+            parts.push((tmp, target(table)));
+            fault.map(|()| n)
+        };
+        let counts = (|| {
+            Ok::<_, Error>(RowCounts {
+                probes: closed(self.probes.0.close(), self.probes.1, TableKind::Probes)?,
+                segments: closed(
+                    self.segments.0.close(),
+                    self.segments.1,
+                    TableKind::Segments,
+                )?,
+                trials: closed(self.trials.0.close(), self.trials.1, TableKind::Trials)?,
+            })
+        })();
+        match counts {
+            Ok(counts) => {
+                entry.rows = counts;
+                Ok(Staged { entry, parts })
+            }
+            Err(e) => {
+                // A stop at a step leaves what a kill would.
+                if stopped {
+                    Staged { entry, parts }.abandon();
+                }
+                Err(e)
+            }
+        }
+    }
 }
 
 /// Commits `staged` onto the dataset whose manifest is `old` (module docs: the commit).

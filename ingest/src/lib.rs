@@ -58,6 +58,7 @@ mod events;
 mod export;
 mod options;
 mod source;
+mod stream;
 mod table;
 
 use std::collections::HashMap;
@@ -220,8 +221,31 @@ fn conflict_error(path: &Path, c: Conflict) -> Error {
     }
 }
 
-/// Assembles one recording, read, into its rows and manifest entry (its path relative to the
-/// dataset directory `base`, canonical).
+/// The manifest entry of the new source `id` (its path relative to the dataset directory
+/// `base`, canonical; rows not yet counted).
+fn source_entry(
+    id: &Identity,
+    options: &IngestOptions,
+    base: &Path,
+    partial: bool,
+    warnings: Vec<String>,
+    metadata: Option<serde_json::Value>,
+) -> Result<SourceEntry, Error> {
+    Ok(SourceEntry {
+        path: manifest_path(&id.path, base)?,
+        session: id.session.clone(),
+        size: id.size,
+        sha256: id.sha256.clone(),
+        files: id.files.clone(),
+        topics: options.topics.clone(),
+        partial,
+        warnings,
+        metadata,
+        rows: RowCounts::default(),
+    })
+}
+
+/// Assembles one recording, read whole, into its rows and manifest entry.
 fn ingest_one(
     id: &Identity,
     rec: source::Recording,
@@ -239,18 +263,7 @@ fn ingest_one(
         .map_err(|c| conflict_error(&id.path, c))?;
     let mut warnings = rec.warnings;
     warnings.append(&mut rows.warnings);
-    let entry = SourceEntry {
-        path: manifest_path(&id.path, base)?,
-        session: id.session.clone(),
-        size: id.size,
-        sha256: id.sha256.clone(),
-        files: id.files.clone(),
-        topics: options.topics.clone(),
-        partial,
-        warnings,
-        metadata: rec.metadata,
-        rows: RowCounts::default(),
-    };
+    let entry = source_entry(id, options, base, partial, warnings, rec.metadata)?;
     Ok((entry, rows))
 }
 
@@ -357,22 +370,32 @@ fn ingest_locked(
                 let likely_known = listed_here.is_some_and(|&size| {
                     std::fs::metadata(p).is_ok_and(|m| m.is_dir() || m.len() == size)
                 });
-                let (id, read) = if likely_known {
+                let (id, streamed) = if likely_known || !faults.may_stream() {
                     (source::identify(p)?, None)
                 } else {
-                    let (id, read) =
-                        rayon::join(|| source::identify(p), || source::read(p, options));
-                    (id?, Some(read))
+                    let (id, streamed) =
+                        rayon::join(|| source::identify(p), || stream::stream(p, options, out));
+                    (id?, Some(streamed))
                 };
                 if known(&id) {
                     return Ok((id, None));
                 }
-                let read = match read {
-                    Some(read) => read?,
-                    None => source::read(p, options)?,
-                };
-                let (entry, rows) = ingest_one(&id, read, options, &base)?;
-                let staged = dataset::stage(out, entry, &rows, faults)?;
+                if let Some(written) = streamed.transpose()?.flatten() {
+                    let entry = source_entry(
+                        &id,
+                        options,
+                        &base,
+                        false,
+                        written.warnings,
+                        written.metadata,
+                    )?;
+                    faults.streamed();
+                    return Ok((id, Some(written.parts.stage(out, entry, faults)?)));
+                }
+                // Damage, or a recording streaming cannot assemble as a whole read would.
+                let read = source::read(p, options)?;
+                let (entry, mut rows) = ingest_one(&id, read, options, &base)?;
+                let staged = dataset::stage(out, entry, &mut rows, faults)?;
                 Ok((id, Some(staged)))
             })
             .collect(),
@@ -600,6 +623,158 @@ mod tests {
             }
         }
         assert_eq!(files(&once), second);
+    }
+
+    /// Issue 14: a recording streamed into its parts makes the dataset a whole read makes, byte
+    /// for byte (manifest, warnings and parts), and the whole read takes over wherever
+    /// streaming could differ.
+    #[test]
+    fn streaming_writes_what_a_whole_read_writes() {
+        use schemas::msgs::{ControllerEvent, RosMessage, TrialEvent};
+        type Case = (&'static str, bool, fn(&mut support::Rec));
+        let cases: [Case; 10] = [
+            ("in order", true, |r| {
+                for id in 0..5 {
+                    r.trial(id, 6 + id, (id % 2 == 0).then_some(3), 0.25);
+                }
+            }),
+            ("ids out of order", false, |r| {
+                for id in [3, 1, 2] {
+                    r.trial(id, 5, Some(2), 0.2);
+                }
+            }),
+            ("interleaved trials, the later ended first", true, |r| {
+                r.started(4);
+                r.started(5);
+                r.controller(4, 0, ControllerEvent::ACTIVATED, "T12");
+                r.controller(5, 0, ControllerEvent::ACTIVATED, "T1");
+                for k in 0..4 {
+                    r.probe(5, k);
+                    r.probe(4, k);
+                }
+                r.ended(5, 0.3, "probe_limit");
+                r.ended(4, 0.1, "probe_limit");
+                r.trial(6, 3, None, 0.5);
+            }),
+            ("an event after its trial ended", false, |r| {
+                r.trial(0, 5, None, 0.2);
+                r.trial(1, 5, None, 0.2);
+                r.controller(0, 4, ControllerEvent::CONVERGED, "T1");
+            }),
+            ("a repeat of an ended trial's message", false, |r| {
+                let probe = r.probe_msg(0, 9).to_cdr();
+                r.trial(0, 4, None, 0.2);
+                r.put(r.ch.probe, 0, &probe);
+                r.trial(1, 4, None, 0.2);
+                r.put(r.ch.probe, 0, &probe);
+            }),
+            ("repeats within a trial", true, |r| {
+                r.started(0);
+                r.controller(0, 0, ControllerEvent::ACTIVATED, "T1");
+                let probe = r.probe_msg(0, 0).to_cdr();
+                r.put(r.ch.probe, 0, &probe);
+                r.put(r.ch.probe, 0, &probe);
+                r.probe(0, 1);
+                r.ended(0, 0.2, "probe_limit");
+                r.trial(1, 3, None, 0.2);
+            }),
+            ("unknown codes and contact sets", true, |r| {
+                r.trial(0, 3, None, 0.2);
+                r.started(1);
+                r.controller(1, 0, ControllerEvent::ACTIVATED, "T9");
+                r.controller(1, 0, 7, "T1");
+                r.controller(1, 0, ControllerEvent::ACTIVATED, "12");
+                let odd = TrialEvent {
+                    header: r.header(),
+                    trial_id: 1,
+                    event: 9,
+                    ..TrialEvent::default()
+                };
+                r.put(r.ch.trial, 1, &odd.to_cdr());
+                r.probe(1, 0);
+                r.ended(1, f64::NAN, "bogus_reason");
+                r.trial(2, 3, None, 2e3);
+            }),
+            ("μ0 measured and a trial without ENDED", true, |r| {
+                r.trial(0, 4, Some(2), f64::NAN);
+                r.started(1);
+                r.controller(1, 0, ControllerEvent::ACTIVATED, "T2");
+                r.probe(1, 0);
+                r.trial(2, 3, None, 0.1);
+            }),
+            ("a trial of no ENDED before later ones", true, |r| {
+                r.started(0);
+                r.probe(0, 0);
+                for id in 1..4 {
+                    r.trial(id, 3, None, 0.1);
+                }
+            }),
+            ("two probes of one index", false, |r| {
+                r.trial(0, 3, None, 0.2);
+                r.started(1);
+                r.probe(1, 0);
+                r.probe(1, 0);
+            }),
+        ];
+        let tmp = tempfile::tempdir().unwrap();
+        for (n, (name, streams, write)) in cases.iter().enumerate() {
+            let rec = tmp.path().join(format!("case{n}.mcap"));
+            let mut r = support::Rec::new(&rec);
+            write(&mut r);
+            r.finish();
+            let options = IngestOptions::default();
+            let (a, b) = (
+                tmp.path().join(format!("s{n}")),
+                tmp.path().join(format!("w{n}")),
+            );
+            let faults = dataset::Faults::default();
+            let streamed = ingest_with(std::slice::from_ref(&rec), &a, &options, &faults);
+            let whole = dataset::Faults {
+                whole: true,
+                ..dataset::Faults::default()
+            };
+            let read = ingest_with(std::slice::from_ref(&rec), &b, &options, &whole);
+            let count = faults.streamed.load(std::sync::atomic::Ordering::SeqCst);
+            assert_eq!(count, usize::from(*streams), "{name}: streamed");
+            match (streamed, read) {
+                (Ok(_), Ok(_)) => assert!(files(&a) == files(&b), "{name}: the datasets differ"),
+                (Err(x), Err(y)) => assert_eq!(x.to_string(), y.to_string(), "{name}"),
+                (x, y) => panic!("{name}: {x:?} streamed, {y:?} read whole"),
+            }
+        }
+        // Damage: a truncated tail is read whole, and gives what the whole read gives.
+        let rec = tmp.path().join("cut.mcap");
+        let mut r = support::Rec::new(&rec);
+        for id in 0..400 {
+            r.trial(id, 8, None, 0.2);
+        }
+        r.finish();
+        let bytes = std::fs::read(&rec).unwrap();
+        #[allow(clippy::disallowed_methods)] // test set-up
+        std::fs::write(&rec, &bytes[..bytes.len() / 2]).unwrap();
+        let faults = dataset::Faults::default();
+        ingest_with(
+            std::slice::from_ref(&rec),
+            &tmp.path().join("sc"),
+            &IngestOptions::default(),
+            &faults,
+        )
+        .unwrap();
+        assert_eq!(faults.streamed.load(std::sync::atomic::Ordering::SeqCst), 0);
+        let whole = dataset::Faults {
+            whole: true,
+            ..dataset::Faults::default()
+        };
+        ingest_with(
+            std::slice::from_ref(&rec),
+            &tmp.path().join("wc"),
+            &IngestOptions::default(),
+            &whole,
+        )
+        .unwrap();
+        assert!(files(&tmp.path().join("sc")) == files(&tmp.path().join("wc")));
+        let manifest = schemas::dataset::Dataset::open(&tmp.path().join("sc")).unwrap();
+        assert!(manifest.manifest().sources[0].partial, "the cut is damage");
     }
 
     /// Issue 17.4: a second ingest of a dataset that another is writing fails at once, naming

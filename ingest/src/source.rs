@@ -329,7 +329,7 @@ fn trial_msg(m: TrialEvent) -> TrialMsg {
 
 /// The `graspbag` metadata record as a JSON object: each value parsed as JSON, or kept as a
 /// string when it is not JSON.
-fn metadata_json(record: &BTreeMap<String, String>) -> serde_json::Value {
+pub(crate) fn metadata_json(record: &BTreeMap<String, String>) -> serde_json::Value {
     serde_json::Value::Object(
         record
             .iter()
@@ -381,6 +381,11 @@ impl Seen {
     /// Whether `hash` is new (and now seen).
     pub(crate) fn insert(&mut self, hash: u128) -> bool {
         self.0.insert(hash)
+    }
+
+    /// Forgets `hash` (its trial is written: a repeat of it is then a late event).
+    pub(crate) fn remove(&mut self, hash: u128) {
+        self.0.remove(&hash);
     }
 }
 

@@ -28,6 +28,9 @@ use crate::error::Error;
 
 /// Rows per batch handed to Parquet.
 pub const BATCH_ROWS: usize = 8192;
+/// Rows per Parquet row group: what the writer holds (encoded) before it writes one out, so the
+/// memory of one part stays bounded whatever the size of its recording.
+pub const ROW_GROUP_ROWS: usize = 65_536;
 
 /// Builds one table's batches from rows.
 pub trait TableBuilder: Default {
@@ -333,6 +336,7 @@ impl<B: TableBuilder> TableWriter<B> {
         // Dictionary encoding only where values repeat (names); measurements are plain.
         let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::default()))
+            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
             .set_dictionary_enabled(false);
         for name in [
             "session",
