@@ -26,8 +26,12 @@
 //! interrupted ingest left is undone, and the dataset is checked (its manifest against its
 //! tables). Every recording is hashed (its identity is its sha256, and that of each of its files,
 //! §4) and, unless the dataset holds it already, read, assembled and written as one new part of
-//! each table, under a hidden name — recordings in parallel (rayon), each one's rows in memory
-//! only while it is written. Nothing is renamed until every recording is read; then the parts
+//! each table, under a hidden name — recordings in parallel (rayon), each one streamed
+//! (`stream.rs`): a trial's rows are written when it has ended, so memory holds the trials in
+//! progress, not the recording. Where streaming could give other rows than assembling the whole
+//! recording (damage, a late or out-of-order event, a conflict), the recording is read again
+//! whole, its rows in memory while they are written. Nothing is renamed until every recording
+//! is read; then the parts
 //! are renamed into place and manifest.json is replaced in one rename, the dataset's commit
 //! point (`dataset.rs`). Old parts are never rewritten. Nothing is written when every source is
 //! in the manifest already. The tables, the manifest and their reader are the dataset contract
@@ -38,9 +42,8 @@
 //! docs/decisions.md): `assemble.rs` (the corner cases of events), `source.rs` (what counts as
 //! damage), `dataset.rs` (the commit).
 //! The recorded `ℓ` is not consulted: ε uses the hand's characteristic length of §3,
-//! [`grasp::epsilon::ELL`]. The rows of one recording are held in memory while it is written
-//! (the §2 topics only: a few hundred bytes per probe), and so are the payloads of its §2 topics
-//! for dropping repeats. `--strict` turns damage (a truncated or unfinished tail, a
+//! [`grasp::epsilon::ELL`]. Repeats are dropped by the 128-bit hash of each payload, not by
+//! keeping the payloads. `--strict` turns damage (a truncated or unfinished tail, a
 //! damaged chunk, a §2 message that does not decode) into an error; other warnings (a dropped
 //! event, extra schema fields) stay warnings.
 //!
