@@ -40,7 +40,7 @@
 //!
 //! Decisions the contract left open are written where the code makes them (and gathered in
 //! docs/decisions.md): `assemble.rs` (the corner cases of events), `source.rs` (what counts as
-//! damage), `dataset.rs` (the commit).
+//! damage), `stream.rs` (when a recording is read whole), `dataset.rs` (the commit).
 //! The recorded `ℓ` is not consulted: ε uses the hand's characteristic length of §3,
 //! [`grasp::epsilon::ELL`]. Repeats are dropped by the 128-bit hash of each payload, not by
 //! keeping the payloads. `--strict` turns damage (a truncated or unfinished tail, a
