@@ -25,11 +25,11 @@
 //!   attained. (Coincident points: f₁ may take any direction, μ0 = tan(φ/2) with φ the angle
 //!   between −n̂₁ and n̂₂.) The tests check this against the second-order-cone program below.
 //! * Three contacts at points in general position: exactly, in the plane of the points, without
-//!   a solver (`grasp/src/mu0/plane.rs`). Balanced forces at three non-collinear points lie in their plane, where
-//!   each friction cone is a wedge and the balanced force systems a 3-dimensional space; whether
-//!   the cones of θ admit one is whether a polyhedral cone of six rows is more than {0}, decided
-//!   exactly by its candidate extreme rays, and μ0 is found by bisection on that test to a
-//!   thousandth of the tolerance. The unattained limits below are rays of that cone, so no cap
+//!   a solver (`grasp/src/mu0/plane.rs`). Balanced forces at three non-collinear points lie in
+//!   their plane, where each friction cone is a wedge and the balanced force systems a
+//!   3-dimensional space; whether the cones of θ admit one is whether a polyhedral cone of six
+//!   rows is more than {0}, decided exactly by its candidate extreme rays, and μ0 is found by
+//!   bisection on that test to a thousandth of the tolerance. The unattained limits below are rays of that cone, so no cap
 //!   is needed. The tests hold it to the second-order-cone program below (with the limits) on
 //!   arbitrary, grasp-like and tilted sets. It is what design.md §3 allows as "an exact method
 //!   shown to be better": exact to 1e-9 rather than 1e-6, and about twenty times faster.
@@ -159,8 +159,9 @@ fn zero_margin(theta: Real) -> Real {
 /// How [`mu0_with`] computes μ0. In JSON (a simulator's settings): `"exact"` or `"heuristic"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Mu0Method {
-    /// The infimum of docs/design.md §3 to the tolerance: closed form for two contacts, bracketed
-    /// second-order-cone feasibility (Dinkelbach steps guarded by bisection) otherwise.
+    /// The infimum of docs/design.md §3 to the tolerance: closed form for two contacts, exact in
+    /// their plane for three in general position, bracketed second-order-cone feasibility
+    /// (Dinkelbach steps guarded by bisection) otherwise.
     #[default]
     #[serde(rename = "exact")]
     Bisection,

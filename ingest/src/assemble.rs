@@ -221,8 +221,9 @@ fn add_event(
 /// as soon as it has ended and every trial of a lower id has too, so only the trials in
 /// progress are held. The rows come out in trial-id order, as [`assemble`]'s do, and the same:
 /// whenever streaming could differ from assembling the whole recording — an event of a trial
-/// already assembled (a late or repeated one), a trial id below one assembled, damage — it says
-/// so ([`Streamed::Whole`]) and the caller assembles the whole recording instead.
+/// already assembled (a late or repeated one), a trial id below one assembled — it says so
+/// ([`Streamed::Whole`]) and the caller assembles the whole recording instead. Damage is the
+/// caller's to see: it, too, means the whole recording.
 #[derive(Default)]
 pub struct Streaming {
     trials: BTreeMap<u32, TrialEvents>,

@@ -314,11 +314,7 @@ pub fn conform(path: &Path, options: &ConformOptions) -> Result<ConformReport, E
     }
     // As for ingest (§2): never a verdict on nothing read.
     if decoded == 0 {
-        return Err(Error::NothingDecoded {
-            path: path.to_owned(),
-            topics: messages.topic_names(),
-            first_problem,
-        });
+        return Err(messages.nothing_decoded(first_problem.as_ref()));
     }
     let checker = checker.finish();
     Ok(ConformReport {

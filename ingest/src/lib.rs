@@ -720,30 +720,36 @@ mod tests {
             }),
         ];
         let tmp = tempfile::tempdir().unwrap();
-        for (n, (name, streams, write)) in cases.iter().enumerate() {
-            let rec = tmp.path().join(format!("case{n}.mcap"));
-            let mut r = support::Rec::new(&rec);
-            write(&mut r);
-            r.finish();
-            let options = IngestOptions::default();
+        // Ingests `rec` streamed (into sN) and whole (into wN): the two must agree, and the
+        // streamed ingest must have streamed exactly when `streams`.
+        let both_ways = |name: &str, n: usize, rec: &Path, streams: bool| {
             let (a, b) = (
                 tmp.path().join(format!("s{n}")),
                 tmp.path().join(format!("w{n}")),
             );
+            let options = IngestOptions::default();
             let faults = dataset::Faults::default();
-            let streamed = ingest_with(std::slice::from_ref(&rec), &a, &options, &faults);
+            let streamed = ingest_with(&[rec.to_owned()], &a, &options, &faults);
             let whole = dataset::Faults {
                 whole: true,
                 ..dataset::Faults::default()
             };
-            let read = ingest_with(std::slice::from_ref(&rec), &b, &options, &whole);
+            let read = ingest_with(&[rec.to_owned()], &b, &options, &whole);
             let count = faults.streamed.load(std::sync::atomic::Ordering::SeqCst);
-            assert_eq!(count, usize::from(*streams), "{name}: streamed");
+            assert_eq!(count, usize::from(streams), "{name}: streamed");
             match (streamed, read) {
                 (Ok(_), Ok(_)) => assert!(files(&a) == files(&b), "{name}: the datasets differ"),
                 (Err(x), Err(y)) => assert_eq!(x.to_string(), y.to_string(), "{name}"),
                 (x, y) => panic!("{name}: {x:?} streamed, {y:?} read whole"),
             }
+            a
+        };
+        for (n, (name, streams, write)) in cases.iter().enumerate() {
+            let rec = tmp.path().join(format!("case{n}.mcap"));
+            let mut r = support::Rec::new(&rec);
+            write(&mut r);
+            r.finish();
+            both_ways(name, n, &rec, *streams);
         }
         // Damage: a truncated tail is read whole, and gives what the whole read gives.
         let rec = tmp.path().join("cut.mcap");
@@ -755,29 +761,9 @@ mod tests {
         let bytes = std::fs::read(&rec).unwrap();
         #[allow(clippy::disallowed_methods)] // test set-up
         std::fs::write(&rec, &bytes[..bytes.len() / 2]).unwrap();
-        let faults = dataset::Faults::default();
-        ingest_with(
-            std::slice::from_ref(&rec),
-            &tmp.path().join("sc"),
-            &IngestOptions::default(),
-            &faults,
-        )
-        .unwrap();
-        assert_eq!(faults.streamed.load(std::sync::atomic::Ordering::SeqCst), 0);
-        let whole = dataset::Faults {
-            whole: true,
-            ..dataset::Faults::default()
-        };
-        ingest_with(
-            std::slice::from_ref(&rec),
-            &tmp.path().join("wc"),
-            &IngestOptions::default(),
-            &whole,
-        )
-        .unwrap();
-        assert!(files(&tmp.path().join("sc")) == files(&tmp.path().join("wc")));
-        let manifest = schemas::dataset::Dataset::open(&tmp.path().join("sc")).unwrap();
-        assert!(manifest.manifest().sources[0].partial, "the cut is damage");
+        let cut = both_ways("a truncated tail", cases.len(), &rec, false);
+        let dataset = schemas::dataset::Dataset::open(&cut).unwrap();
+        assert!(dataset.manifest().sources[0].partial, "the cut is damage");
     }
 
     /// Issue 17.4: a second ingest of a dataset that another is writing fails at once, naming

@@ -503,9 +503,14 @@ impl Messages {
         self.reader.info().graspbag_metadata()
     }
 
-    /// The three topics' names, in the order probe, controller, trial.
-    pub fn topic_names(&self) -> Vec<String> {
-        self.wanted.iter().map(|(t, _)| t.clone()).collect()
+    /// The error of a recording of which no message of the three topics decoded, with the
+    /// first warning reading it gave.
+    pub fn nothing_decoded(&self, first_problem: Option<&String>) -> Error {
+        Error::NothingDecoded {
+            path: self.path.clone(),
+            topics: self.wanted.iter().map(|(t, _)| t.clone()).collect(),
+            first_problem: first_problem.cloned(),
+        }
     }
 
     /// The next item; `None` at the end.
@@ -624,11 +629,7 @@ pub fn read(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
         rec.warnings.push(d.what.clone());
     }
     if rec.events.is_empty() {
-        return Err(Error::NothingDecoded {
-            path: path.to_owned(),
-            topics: messages.topic_names(),
-            first_problem: rec.warnings.first().cloned(),
-        });
+        return Err(messages.nothing_decoded(rec.warnings.first()));
     }
     Ok(rec)
 }

@@ -77,11 +77,7 @@ pub(crate) fn stream(
         }
     }
     if streaming.events() == 0 {
-        return Err(Error::NothingDecoded {
-            path: path.to_owned(),
-            topics: messages.topic_names(),
-            first_problem: warnings.first().cloned(),
-        });
+        return Err(messages.nothing_decoded(warnings.first()));
     }
     streaming.finish(crate::measured_mu0, &mut rows);
     parts.append(&session, &mut rows)?;

@@ -115,8 +115,6 @@ fn from_py<T: DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<
     })
 }
 
-/// `value` as the Python value of its JSON: dicts, lists, str, int, float, bool and None, as
-/// `json.loads` of drive's line would give.
 /// A probe's contacts from Python: a list of at most [`MAX_CONTACTS`] dicts of `runtime::wire`'s
 /// shape.
 fn contacts_of(contacts: &Bound<'_, PyAny>) -> PyResult<Vec<Contact>> {
@@ -132,6 +130,8 @@ fn contacts_of(contacts: &Bound<'_, PyAny>) -> PyResult<Vec<Contact>> {
     Ok(wire.into_iter().map(Contact::from).collect())
 }
 
+/// `value` as the Python value of its JSON: dicts, lists, str, int, float, bool and None, as
+/// `json.loads` of drive's line would give.
 fn to_py<'py>(py: Python<'py>, value: &impl Serialize) -> PyResult<Bound<'py, PyAny>> {
     let json = serde_json::to_value(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     pythonize::pythonize(py, &json).map_err(PyErr::from)
@@ -273,7 +273,11 @@ fn finger_named(name: &str, what: &str) -> PyResult<Finger> {
     Finger::ALL
         .into_iter()
         .find(|f| wire::finger_name(*f) == name)
-        .ok_or_else(|| value_error(format!("{what}: {name:?} is not a finger (\"T\", \"1\", \"2\")")))
+        .ok_or_else(|| {
+            value_error(format!(
+                "{what}: {name:?} is not a finger (\"T\", \"1\", \"2\")"
+            ))
+        })
 }
 
 #[pymethods]
@@ -339,9 +343,7 @@ impl Hand {
             .follower
             .targets(&contacts, &commands)
             .into_iter()
-            .map(|t| {
-                (wire::finger_name(t.finger), t.to_json())
-            })
+            .map(|t| (wire::finger_name(t.finger), t.to_json()))
             .collect();
         to_py(py, &targets)
     }

@@ -37,7 +37,7 @@ const IDLE: [usize; 3] = [1, 2, 0];
 
 /// One contact in P: its force is `c[USES[i][0]] u + c[USES[i][1]] v`; `m` is the unit direction
 /// of the inward normal's part in P and `m_len` that part's length.
-struct Contact {
+struct InPlane {
     u: [Real; 2],
     v: [Real; 2],
     m: [Real; 2],
@@ -46,7 +46,7 @@ struct Contact {
 
 /// The three contacts in their plane.
 pub(super) struct Plane {
-    contacts: [Contact; 3],
+    contacts: [InPlane; 3],
     /// Rows λᵢ ≥ 0 (unit).
     presses: [[Real; 3]; 3],
     /// The least θ each contact can do with.
@@ -83,7 +83,7 @@ impl Plane {
             (diff(1, 0), diff(1, 2)),
             (diff(2, 1), diff(2, 0)),
         ];
-        let contacts: [Contact; 3] = std::array::from_fn(|i| {
+        let contacts: [InPlane; 3] = std::array::from_fn(|i| {
             let m = [w[i].dot(&ex), w[i].dot(&ey)];
             let m_len = m[0].hypot(m[1]);
             let m = if m_len > 0.0 {
@@ -91,7 +91,7 @@ impl Plane {
             } else {
                 [0.0, 0.0]
             };
-            Contact {
+            InPlane {
                 u: uv[i].0,
                 v: uv[i].1,
                 m,
@@ -184,7 +184,7 @@ impl Plane {
     }
 }
 
-impl Contact {
+impl InPlane {
     /// The row in c of the functional q·fᵢ, normalised.
     fn row(&self, i: usize, q: [Real; 2]) -> [Real; 3] {
         let mut row = [0.0; 3];
