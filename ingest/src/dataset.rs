@@ -26,6 +26,7 @@ use schemas::dataset::{
 
 use crate::assemble::Assembled;
 use crate::error::Error;
+use crate::options::Pipeline;
 use crate::table::{ProbesBuilder, SegmentsBuilder, TableBuilder, TableWriter, TrialsBuilder};
 
 /// The exclusive lock of a dataset directory, held while an ingest writes it.
@@ -177,9 +178,10 @@ pub(crate) fn stage(
     dir: &Path,
     entry: SourceEntry,
     rows: &mut Assembled,
+    pipeline: Pipeline,
     faults: &Faults,
 ) -> Result<Staged, Error> {
-    let mut parts = PartWriters::new(dir)?;
+    let mut parts = PartWriters::new(dir, pipeline)?;
     parts.append(&entry.session, rows)?;
     parts.stage(dir, entry, faults)
 }
@@ -195,6 +197,7 @@ pub(crate) struct PartWriters {
 fn temp_part<B: TableBuilder>(
     dir: &Path,
     table: TableKind,
+    pipeline: Pipeline,
 ) -> Result<(TableWriter<B>, tempfile::TempPath), Error> {
     let tdir = dir.join(table.name());
     std::fs::create_dir_all(&tdir).map_err(|e| Error::io(&tdir, e))?;
@@ -204,16 +207,17 @@ fn temp_part<B: TableBuilder>(
         .tempfile_in(&tdir)
         .map_err(|e| Error::io(&tdir, e))?;
     let (file, tmp) = tmp.into_parts();
-    Ok((TableWriter::<B>::new(file, &tmp)?, tmp))
+    Ok((TableWriter::<B>::new(file, &tmp, pipeline)?, tmp))
 }
 
 impl PartWriters {
-    /// Opens the three temporary parts in the dataset `dir`.
-    pub(crate) fn new(dir: &Path) -> Result<PartWriters, Error> {
+    /// Opens the three temporary parts in the dataset `dir`. The probes part, nearly all of
+    /// the bytes, is encoded as `pipeline` says; the two small ones inline.
+    pub(crate) fn new(dir: &Path, pipeline: Pipeline) -> Result<PartWriters, Error> {
         Ok(PartWriters {
-            probes: temp_part(dir, TableKind::Probes)?,
-            segments: temp_part(dir, TableKind::Segments)?,
-            trials: temp_part(dir, TableKind::Trials)?,
+            probes: temp_part(dir, TableKind::Probes, pipeline)?,
+            segments: temp_part(dir, TableKind::Segments, Pipeline::Inline)?,
+            trials: temp_part(dir, TableKind::Trials, Pipeline::Inline)?,
         })
     }
 

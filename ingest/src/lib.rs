@@ -53,6 +53,7 @@
 
 #![deny(missing_docs)]
 
+mod ahead;
 mod assemble;
 pub mod conform;
 mod dataset;
@@ -364,7 +365,13 @@ fn ingest_locked(
     // Each recording: hashed, and unless the dataset has it, read, assembled and staged as it
     // goes (recordings in parallel; one recording's rows in memory at a time per thread). One
     // that the manifest does not list by where it is is most likely new: it is read while it
-    // is hashed, and the read is thrown away if its sha256 shows it known after all.
+    // is hashed, and the read is thrown away if its sha256 shows it known after all. Fewer
+    // recordings than threads leave cores idle: their Parquet pipeline then runs apart.
+    let pipeline = if recordings.len() < rayon::current_num_threads() {
+        options::Pipeline::Apart
+    } else {
+        options::Pipeline::Inline
+    };
     let outcomes = first_error(
         recordings
             .par_iter()
@@ -376,8 +383,10 @@ fn ingest_locked(
                 let (id, streamed) = if likely_known || !faults.may_stream() {
                     (source::identify(p)?, None)
                 } else {
-                    let (id, streamed) =
-                        rayon::join(|| source::identify(p), || stream::stream(p, options, out));
+                    let (id, streamed) = rayon::join(
+                        || source::identify(p),
+                        || stream::stream(p, options, out, pipeline),
+                    );
                     (id?, Some(streamed))
                 };
                 if known(&id) {
@@ -398,7 +407,7 @@ fn ingest_locked(
                 // Damage, or a recording streaming cannot assemble as a whole read would.
                 let read = source::read(p, options)?;
                 let (entry, mut rows) = ingest_one(&id, read, options, &base)?;
-                let staged = dataset::stage(out, entry, &mut rows, faults)?;
+                let staged = dataset::stage(out, entry, &mut rows, pipeline, faults)?;
                 Ok((id, Some(staged)))
             })
             .collect(),

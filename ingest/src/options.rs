@@ -34,3 +34,14 @@ impl IngestOptions {
         self
     }
 }
+
+/// Where a recording's reading and Parquet encoding run (docs/decisions.md §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Pipeline {
+    /// On the thread that assembles the recording: every core has a recording already.
+    Inline,
+    /// On threads of their own beside it (fewer recordings than threads): the reader a few
+    /// batches of events ahead ([`schemas::bag::ReadAhead`]), the probes part's encoder a batch
+    /// behind ([`crate::table::TableWriter`]).
+    Apart,
+}

@@ -446,14 +446,72 @@ pub(crate) struct Messages {
     pending: Option<RawMessage>,
 }
 
+/// The three topics of `options`, in the order errors name them.
+pub(crate) fn wanted(options: &IngestOptions) -> [(String, Topic); 3] {
+    [
+        (options.topics.probe.clone(), Topic::Probe),
+        (options.topics.controller.clone(), Topic::Controller),
+        (options.topics.trial.clone(), Topic::Trial),
+    ]
+}
+
+/// The error of the recording `path` of which no message of the `wanted` topics decoded, with
+/// the first warning reading it gave.
+pub(crate) fn nothing_decoded(
+    path: &Path,
+    wanted: &[(String, Topic)],
+    first_problem: Option<&String>,
+) -> Error {
+    Error::NothingDecoded {
+        path: path.to_owned(),
+        topics: wanted.iter().map(|(t, _)| t.clone()).collect(),
+        first_problem: first_problem.cloned(),
+    }
+}
+
+/// One item of a recording's protocol topics hashed and decoded, in the reader's order
+/// ([`Messages::into_decoded`]).
+pub(crate) enum Decoded {
+    /// A message of one of the three topics.
+    Message {
+        /// [`payload_hash`] of its payload.
+        hash: u128,
+        /// MCAP log time (ns).
+        log_time: u64,
+        /// What it said, or the damage that it does not decode ([`RawMessage::decode`]).
+        body: Result<EventBody, Damage>,
+    },
+    /// Damage, as a stretch of log time.
+    Damage(Damage),
+    /// A warning that is not damage.
+    Warning(String),
+}
+
+impl crate::ahead::Weigh for Result<Decoded, Error> {
+    fn weight(&self) -> usize {
+        let held = match self {
+            Ok(Decoded::Message { body: Ok(body), .. }) => match body {
+                EventBody::Probe(p) => p.contacts.len() * std::mem::size_of::<ContactMsg>(),
+                EventBody::Controller(c) => c.contact_set.len(),
+                EventBody::Trial(t) => {
+                    8 * t.object.dimensions.len()
+                        + t.object.label.len()
+                        + t.object.mesh_uri.len()
+                        + t.end_reason.len()
+                }
+            },
+            Ok(Decoded::Message { body: Err(d), .. } | Decoded::Damage(d)) => d.what.len(),
+            Ok(Decoded::Warning(w)) => w.len(),
+            Err(_) => 0,
+        };
+        std::mem::size_of::<Self>() + held
+    }
+}
+
 impl Messages {
     /// Opens the recording and checks its topics.
     pub fn open(path: &Path, options: &IngestOptions) -> Result<Messages, Error> {
-        let wanted = [
-            (options.topics.probe.clone(), Topic::Probe),
-            (options.topics.controller.clone(), Topic::Controller),
-            (options.topics.trial.clone(), Topic::Trial),
-        ];
+        let wanted = wanted(options);
         let reader = BagReader::open(
             path,
             ReadOptions::default().with_topics(wanted.iter().map(|(t, _)| t.clone())),
@@ -504,13 +562,31 @@ impl Messages {
     }
 
     /// The error of a recording of which no message of the three topics decoded, with the
-    /// first warning reading it gave.
+    /// first warning reading it gave ([`nothing_decoded`]).
     pub fn nothing_decoded(&self, first_problem: Option<&String>) -> Error {
-        Error::NothingDecoded {
-            path: self.path.clone(),
-            topics: self.wanted.iter().map(|(t, _)| t.clone()).collect(),
-            first_problem: first_problem.cloned(),
-        }
+        nothing_decoded(&self.path, &self.wanted, first_problem)
+    }
+
+    /// The items, each message hashed and decoded; nothing after an error. A repeat is decoded
+    /// too: the caller drops it by its hash, and its decoding with it, as if never decoded.
+    pub fn into_decoded(mut self) -> impl Iterator<Item = Result<Decoded, Error>> + Send {
+        let mut failed = false;
+        std::iter::from_fn(move || {
+            if failed {
+                return None;
+            }
+            let next = self.next_item().transpose()?;
+            failed = next.is_err();
+            Some(next.map(|item| match item {
+                Item::Message(m) => Decoded::Message {
+                    hash: payload_hash(m.topic, &m.data),
+                    log_time: m.log_time,
+                    body: m.decode(&self.path),
+                },
+                Item::Damage(d) => Decoded::Damage(d),
+                Item::Warning(w) => Decoded::Warning(w),
+            }))
+        })
     }
 
     /// The next item; `None` at the end.

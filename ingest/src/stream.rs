@@ -12,12 +12,14 @@
 
 use std::path::Path;
 
+use crate::ahead::Ahead;
 use crate::assemble::{Assembled, Streamed, Streaming};
 use crate::dataset::PartWriters;
 use crate::error::Error;
 use crate::events::{Event, EventBody, TrialKind};
 use crate::options::IngestOptions;
-use crate::source::{self, Item, Messages, Seen, payload_hash};
+use crate::options::Pipeline;
+use crate::source::{self, Decoded, Messages, Seen};
 
 /// A recording streamed into its three parts, not yet staged.
 pub(crate) struct Written {
@@ -35,37 +37,41 @@ pub(crate) fn stream(
     path: &Path,
     options: &IngestOptions,
     dir: &Path,
+    pipeline: Pipeline,
 ) -> Result<Option<Written>, Error> {
-    let mut messages = Messages::open(path, options)?;
+    let messages = Messages::open(path, options)?;
     let metadata = messages.metadata_record().map(source::metadata_json);
     let session = source::session_name(path);
-    let mut parts = PartWriters::new(dir)?;
+    let mut parts = PartWriters::new(dir, pipeline)?;
     let mut seen = Seen::default();
     let mut streaming = Streaming::default();
     let mut rows = Assembled::default();
     let mut warnings = Vec::new();
-    while let Some(item) = messages.next_item()? {
-        let m = match item {
-            Item::Message(m) => m,
-            Item::Damage(_) => return Ok(None),
-            Item::Warning(w) => {
+    let items: Box<dyn Iterator<Item = Result<Decoded, Error>>> = match pipeline {
+        Pipeline::Inline => Box::new(messages.into_decoded()),
+        Pipeline::Apart => Box::new(Ahead::new(messages.into_decoded())),
+    };
+    for item in items {
+        let (hash, log_time, body) = match item? {
+            Decoded::Message {
+                hash,
+                log_time,
+                body,
+            } => (hash, log_time, body),
+            Decoded::Damage(_) => return Ok(None),
+            Decoded::Warning(w) => {
                 warnings.push(w);
                 continue;
             }
         };
-        let hash = payload_hash(m.topic, &m.data);
         if !seen.insert(hash) {
             continue;
         }
-        let Ok(body) = m.decode(path) else {
+        let Ok(body) = body else {
             return Ok(None);
         };
         let ended = matches!(&body, EventBody::Trial(t) if t.kind == Ok(TrialKind::Ended));
-        let event = Event {
-            log_time: m.log_time,
-            body,
-        };
-        match streaming.push(event, hash) {
+        match streaming.push(Event { log_time, body }, hash) {
             Ok(Streamed::More) => {}
             Ok(Streamed::Whole) | Err(_) => return Ok(None),
         }
@@ -77,7 +83,12 @@ pub(crate) fn stream(
         }
     }
     if streaming.events() == 0 {
-        return Err(messages.nothing_decoded(warnings.first()));
+        let first = warnings.first();
+        return Err(source::nothing_decoded(
+            path,
+            &source::wanted(options),
+            first,
+        ));
     }
     streaming.finish(crate::measured_mu0, &mut rows);
     parts.append(&session, &mut rows)?;

@@ -16,15 +16,16 @@ use arrow_array::{
     UInt8Array,
 };
 use arrow_buffer::{NullBuffer, OffsetBuffer};
-use arrow_schema::{DataType, Field, SchemaRef};
-use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use parquet::arrow::{ArrowSchemaConverter, ArrowWriter};
+use parquet::basic::{Compression, Encoding as ParquetEncoding, Type as PhysicalType, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use parquet::schema::types::ColumnPath;
 use schemas::dataset;
 
 use crate::assemble::{ProbeRow, SegmentRow, TrialRow};
 use crate::error::Error;
+use crate::options::Pipeline;
 
 /// Rows per batch handed to Parquet.
 pub const BATCH_ROWS: usize = 8192;
@@ -98,6 +99,14 @@ impl TableBuilder for ProbesBuilder {
 
     fn append(&mut self, session: &str, row: &ProbeRow) {
         if self.offsets.is_empty() {
+            // A batch begins: room for three contacts a probe, the hand's fingers.
+            let contacts = 3 * BATCH_ROWS;
+            self.offsets.reserve(BATCH_ROWS + 1);
+            self.finger.reserve(contacts);
+            self.in_contact.reserve(contacts);
+            self.position.reserve(3 * contacts);
+            self.normal.reserve(3 * contacts);
+            self.normal_force.reserve(contacts);
             self.offsets.push(0);
         }
         self.session.append_value(session);
@@ -323,42 +332,147 @@ impl TableBuilder for TrialsBuilder {
 /// Writes one table to a Parquet file (zstd), from rows, in the order given. Close it with
 /// [`TableWriter::close`]; a writer dropped unclosed leaves an unreadable file, which the caller
 /// then deletes (it is a temporary file).
+///
+/// With [`Pipeline::Apart`], the Parquet encoding and compression of its batches run on a
+/// thread of the writer's own, one batch queued at most: the rows of a batch are built while
+/// the batch before is encoded, so a lone recording uses a second core, and memory holds at
+/// most three batches besides Parquet's open row group (docs/decisions.md §4).
 pub struct TableWriter<B: TableBuilder> {
     path: PathBuf,
     builder: B,
-    writer: ArrowWriter<File>,
+    encoder: Encoder,
     rows: u64,
 }
 
-impl<B: TableBuilder> TableWriter<B> {
-    /// Writes a table of `B`'s schema into `file`, which is at `path` (named in errors).
-    pub fn new(file: File, path: &Path) -> Result<Self, Error> {
-        // Dictionary encoding only where values repeat (names); measurements are plain.
-        let mut props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::default()))
-            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
-            .set_dictionary_enabled(false);
-        for name in [
-            "session",
-            "contact_set",
-            "object_label",
-            "object_mesh_uri",
-            "end_reason",
-            "mu0_source",
-        ] {
-            props = props.set_column_dictionary_enabled(ColumnPath::from(name), true);
+type Closed = Result<File, parquet::errors::ParquetError>;
+
+/// A [`TableWriter`]'s Parquet writer, inline or on its own thread.
+enum Encoder {
+    Inline(ArrowWriter<File>),
+    Apart(EncoderThread),
+    /// Closed, or stopped at an error already returned.
+    Done,
+}
+
+/// The encoder thread: it takes batches until their sender is dropped, then closes the file
+/// and hands it back; it stops at its first error.
+struct EncoderThread {
+    batches: Option<std::sync::mpsc::SyncSender<RecordBatch>>,
+    thread: Option<std::thread::JoinHandle<Closed>>,
+}
+
+impl EncoderThread {
+    fn finish(&mut self) -> Closed {
+        self.batches = None;
+        match self.thread.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(closed)) => closed,
+            Some(Err(panic)) => std::panic::resume_unwind(panic),
+            None => Err(stopped()),
         }
-        let props = props.build();
-        let writer = ArrowWriter::try_new(file, B::schema(), Some(props)).map_err(|source| {
-            Error::Parquet {
-                path: path.to_owned(),
-                source,
+    }
+}
+
+impl Drop for EncoderThread {
+    fn drop(&mut self) {
+        // An unclosed writer's thread ends before the writer does (it has at most one batch
+        // to encode); what it wrote is a temporary file the caller deletes.
+        self.batches = None;
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+impl Encoder {
+    fn new(mut writer: ArrowWriter<File>, pipeline: Pipeline) -> Encoder {
+        if pipeline == Pipeline::Inline {
+            return Encoder::Inline(writer);
+        }
+        let (batches, queue) = std::sync::mpsc::sync_channel::<RecordBatch>(1);
+        let thread = std::thread::spawn(move || {
+            for batch in queue {
+                writer.write(&batch)?;
             }
-        })?;
+            writer.into_inner()
+        });
+        Encoder::Apart(EncoderThread {
+            batches: Some(batches),
+            thread: Some(thread),
+        })
+    }
+
+    /// Encodes `batch`, or queues it; an error of the encoder thread shows here or at
+    /// [`Encoder::finish`].
+    fn write(&mut self, batch: RecordBatch) -> Result<(), parquet::errors::ParquetError> {
+        match self {
+            Encoder::Inline(writer) => writer.write(&batch),
+            Encoder::Apart(t) => {
+                if t.batches.as_ref().is_some_and(|b| b.send(batch).is_ok()) {
+                    return Ok(());
+                }
+                // The thread has stopped: its error.
+                self.finish().map(|_| ())
+            }
+            Encoder::Done => Err(stopped()),
+        }
+    }
+
+    /// Writes what is queued and closes the file.
+    fn finish(&mut self) -> Closed {
+        match std::mem::replace(self, Encoder::Done) {
+            Encoder::Inline(writer) => writer.into_inner(),
+            Encoder::Apart(mut t) => t.finish(),
+            Encoder::Done => Err(stopped()),
+        }
+    }
+}
+
+fn stopped() -> parquet::errors::ParquetError {
+    parquet::errors::ParquetError::General("the writer had stopped at an error".into())
+}
+
+/// The Parquet writer properties of a table of `schema`: zstd; dictionary encoding only where
+/// values repeat (names); every double (the measurements) in BYTE_STREAM_SPLIT, whose byte
+/// planes zstd compresses better and faster than plain doubles (docs/decisions.md §4);
+/// everything else plain.
+fn writer_properties(schema: &Schema) -> Result<WriterProperties, parquet::errors::ParquetError> {
+    let mut props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::default()))
+        .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+        .set_dictionary_enabled(false);
+    for name in [
+        "session",
+        "contact_set",
+        "object_label",
+        "object_mesh_uri",
+        "end_reason",
+        "mu0_source",
+    ] {
+        props = props.set_column_dictionary_enabled(ColumnPath::from(name), true);
+    }
+    for column in ArrowSchemaConverter::new().convert(schema)?.columns() {
+        if column.physical_type() == PhysicalType::DOUBLE {
+            props = props
+                .set_column_encoding(column.path().clone(), ParquetEncoding::BYTE_STREAM_SPLIT);
+        }
+    }
+    Ok(props.build())
+}
+
+impl<B: TableBuilder> TableWriter<B> {
+    /// Writes a table of `B`'s schema into `file`, which is at `path` (named in errors), its
+    /// batches encoded as `pipeline` says.
+    pub fn new(file: File, path: &Path, pipeline: Pipeline) -> Result<Self, Error> {
+        let parquet = |source| Error::Parquet {
+            path: path.to_owned(),
+            source,
+        };
+        let props = writer_properties(&B::schema()).map_err(parquet)?;
+        let writer = ArrowWriter::try_new(file, B::schema(), Some(props)).map_err(parquet)?;
         Ok(TableWriter {
             path: path.to_owned(),
             builder: B::default(),
-            writer,
+            encoder: Encoder::new(writer, pipeline),
             rows: 0,
         })
     }
@@ -373,7 +487,7 @@ impl<B: TableBuilder> TableWriter<B> {
     fn flush_rows(&mut self) -> Result<(), Error> {
         if !self.builder.is_empty() {
             let batch = self.builder.finish();
-            self.writer.write(&batch).map_err(|e| self.parquet(e))?;
+            self.encoder.write(batch).map_err(|e| self.parquet(e))?;
         }
         Ok(())
     }
@@ -391,12 +505,8 @@ impl<B: TableBuilder> TableWriter<B> {
     /// Writes what is pending, closes the file and syncs it to disk; returns the row count.
     pub fn close(mut self) -> Result<u64, Error> {
         self.flush_rows()?;
-        let path = self.path.clone();
-        let file = self.writer.into_inner().map_err(|source| Error::Parquet {
-            path: path.clone(),
-            source,
-        })?;
-        file.sync_all().map_err(|e| Error::io(&path, e))?;
+        let file = self.encoder.finish().map_err(|e| self.parquet(e))?;
+        file.sync_all().map_err(|e| Error::io(&self.path, e))?;
         Ok(self.rows)
     }
 }
@@ -489,7 +599,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.parquet");
         let file = File::create(&path).unwrap();
-        let mut w = TableWriter::<ProbesBuilder>::new(file, &path).unwrap();
+        let mut w = TableWriter::<ProbesBuilder>::new(file, &path, Pipeline::Apart).unwrap();
         for k in 0..(BATCH_ROWS as u32 + 10) {
             w.append("s", &probe_row(k / 50, k % 50, Some(0))).unwrap();
         }
