@@ -118,6 +118,9 @@ pub(crate) struct Faults {
     /// Recordings streamed.
     #[cfg(test)]
     pub(crate) streamed: std::sync::atomic::AtomicUsize,
+    /// The pipeline of every recording, whatever their number.
+    #[cfg(test)]
+    pub(crate) pipeline: Option<Pipeline>,
 }
 
 impl Faults {
@@ -129,6 +132,16 @@ impl Faults {
             return false;
         }
         true
+    }
+
+    /// The pipeline of the recordings: `chosen`, unless a test forces one.
+    #[cfg_attr(not(test), allow(clippy::unused_self))]
+    pub(crate) fn pipeline(&self, chosen: Pipeline) -> Pipeline {
+        #[cfg(test)]
+        if let Some(forced) = self.pipeline {
+            return forced;
+        }
+        chosen
     }
 
     /// One recording was streamed.

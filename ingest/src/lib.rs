@@ -367,11 +367,11 @@ fn ingest_locked(
     // that the manifest does not list by where it is is most likely new: it is read while it
     // is hashed, and the read is thrown away if its sha256 shows it known after all. Fewer
     // recordings than threads leave cores idle: their Parquet pipeline then runs apart.
-    let pipeline = if recordings.len() < rayon::current_num_threads() {
+    let pipeline = faults.pipeline(if recordings.len() < rayon::current_num_threads() {
         options::Pipeline::Apart
     } else {
         options::Pipeline::Inline
-    };
+    });
     let outcomes = first_error(
         recordings
             .par_iter()
@@ -492,6 +492,7 @@ mod tests {
 
     use super::*;
 
+    use crate::options::Pipeline;
     use crate::test_support as support;
 
     /// Every file under `dir` (hidden ones included, the lock aside), by relative path, with its
@@ -729,29 +730,44 @@ mod tests {
             }),
         ];
         let tmp = tempfile::tempdir().unwrap();
-        // Ingests `rec` streamed (into sN) and whole (into wN): the two must agree, and the
-        // streamed ingest must have streamed exactly when `streams`.
+        // Ingests `rec` whole (into wN) and streamed, on one thread (into iN) and with its
+        // reading and encoding apart (into sN): the three must agree, and each streamed ingest
+        // must have streamed exactly when `streams`.
         let both_ways = |name: &str, n: usize, rec: &Path, streams: bool| {
-            let (a, b) = (
-                tmp.path().join(format!("s{n}")),
-                tmp.path().join(format!("w{n}")),
-            );
             let options = IngestOptions::default();
-            let faults = dataset::Faults::default();
-            let streamed = ingest_with(&[rec.to_owned()], &a, &options, &faults);
             let whole = dataset::Faults {
                 whole: true,
                 ..dataset::Faults::default()
             };
-            let read = ingest_with(&[rec.to_owned()], &b, &options, &whole);
-            let count = faults.streamed.load(std::sync::atomic::Ordering::SeqCst);
-            assert_eq!(count, usize::from(streams), "{name}: streamed");
-            match (streamed, read) {
-                (Ok(_), Ok(_)) => assert!(files(&a) == files(&b), "{name}: the datasets differ"),
-                (Err(x), Err(y)) => assert_eq!(x.to_string(), y.to_string(), "{name}"),
-                (x, y) => panic!("{name}: {x:?} streamed, {y:?} read whole"),
+            let w = tmp.path().join(format!("w{n}"));
+            let read = ingest_with(&[rec.to_owned()], &w, &options, &whole);
+            let mut apart = None;
+            for (dir, pipeline) in [("i", Pipeline::Inline), ("s", Pipeline::Apart)] {
+                let a = tmp.path().join(format!("{dir}{n}"));
+                let faults = dataset::Faults {
+                    pipeline: Some(pipeline),
+                    ..dataset::Faults::default()
+                };
+                let streamed = ingest_with(&[rec.to_owned()], &a, &options, &faults);
+                let count = faults.streamed.load(std::sync::atomic::Ordering::SeqCst);
+                assert_eq!(
+                    count,
+                    usize::from(streams),
+                    "{name} ({pipeline:?}): streamed"
+                );
+                match (streamed, &read) {
+                    (Ok(_), Ok(_)) => {
+                        assert!(
+                            files(&a) == files(&w),
+                            "{name} ({pipeline:?}): the datasets differ"
+                        );
+                    }
+                    (Err(x), Err(y)) => assert_eq!(x.to_string(), y.to_string(), "{name}"),
+                    (x, y) => panic!("{name} ({pipeline:?}): {x:?} streamed, {y:?} read whole"),
+                }
+                apart = Some(a);
             }
-            a
+            apart.expect("two pipelines")
         };
         for (n, (name, streams, write)) in cases.iter().enumerate() {
             let rec = tmp.path().join(format!("case{n}.mcap"));

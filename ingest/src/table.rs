@@ -348,7 +348,7 @@ type Closed = Result<File, parquet::errors::ParquetError>;
 
 /// A [`TableWriter`]'s Parquet writer, inline or on its own thread.
 enum Encoder {
-    Inline(ArrowWriter<File>),
+    Inline(Box<ArrowWriter<File>>),
     Apart(EncoderThread),
     /// Closed, or stopped at an error already returned.
     Done,
@@ -386,7 +386,7 @@ impl Drop for EncoderThread {
 impl Encoder {
     fn new(mut writer: ArrowWriter<File>, pipeline: Pipeline) -> Encoder {
         if pipeline == Pipeline::Inline {
-            return Encoder::Inline(writer);
+            return Encoder::Inline(Box::new(writer));
         }
         let (batches, queue) = std::sync::mpsc::sync_channel::<RecordBatch>(1);
         let thread = std::thread::spawn(move || {
@@ -592,6 +592,54 @@ mod tests {
             assert!(batch.column(col).is_valid(1), "column {col}");
         }
         assert!(batch.column(7).is_null(1) && batch.column(10).is_null(1));
+    }
+
+    #[test]
+    fn a_part_encoded_apart_is_the_part_encoded_inline() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |pipeline: Pipeline| {
+            let path = dir.path().join(format!("{pipeline:?}.parquet"));
+            let file = File::create(&path).unwrap();
+            let mut w = TableWriter::<ProbesBuilder>::new(file, &path, pipeline).unwrap();
+            // Several batches and two row groups.
+            for k in 0..(ROW_GROUP_ROWS as u32 + 3 * BATCH_ROWS as u32 + 7) {
+                w.append("s", &probe_row(k / 50, k % 50, Some(0))).unwrap();
+            }
+            w.close().unwrap();
+            std::fs::read(&path).unwrap()
+        };
+        assert!(write(Pipeline::Inline) == write(Pipeline::Apart));
+    }
+
+    /// A write that fails on the encoder thread is an error of the writer, naming its file:
+    /// never a part that ends early.
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn a_failed_write_apart_is_an_error_naming_the_part() {
+        let path = PathBuf::from("/dev/full");
+        for pipeline in [Pipeline::Inline, Pipeline::Apart] {
+            let file = File::options().write(true).open(&path).unwrap();
+            let mut w = TableWriter::<ProbesBuilder>::new(file, &path, pipeline).unwrap();
+            // Past a row group: the writer writes (and fails) before it is closed.
+            let rows = ROW_GROUP_ROWS as u32 + 2 * BATCH_ROWS as u32;
+            let err = (0..rows)
+                .try_for_each(|k| w.append("s", &probe_row(k / 50, k % 50, Some(0))))
+                .and_then(|()| w.close().map(|_| ()))
+                .unwrap_err();
+            // The whole chain, as the CLI prints it: the part, then what went wrong.
+            let mut chain = err.to_string();
+            let mut source = std::error::Error::source(&err);
+            while let Some(s) = source {
+                chain += &format!(": {s}");
+                source = s.source();
+            }
+            assert!(
+                matches!(err, Error::Parquet { .. }),
+                "{pipeline:?}: {chain}"
+            );
+            assert!(chain.contains("/dev/full"), "{pipeline:?}: {chain}");
+            assert!(chain.contains("No space left"), "{pipeline:?}: {chain}");
+        }
     }
 
     #[test]
