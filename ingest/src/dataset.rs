@@ -5,11 +5,12 @@
 //!   by the kernel if the process dies); a second ingest of `D` fails at once with
 //!   [`Error::Locked`] ("another ingest is writing D") instead of waiting.
 //! - **Staging.** Each new source's three parts are written, as it is read, to hidden
-//!   temporary files in the tables' directories and synced; nothing is renamed until every
-//!   source is read, so a failure leaves the dataset as it was.
-//! - **The commit.** `.pending.json` names the parts about to appear; the parts are renamed
-//!   into place; manifest.json is replaced in one rename (the commit point); `.pending.json` is
-//!   deleted. Old parts are never rewritten: adding recordings costs the new ones only.
+//!   temporary files in the tables' directories; nothing is renamed until every source is
+//!   read, so a failure leaves the dataset as it was.
+//! - **The commit.** The new parts are synced to disk, sixteen at a time; `.pending.json`
+//!   names the parts about to appear; the parts are renamed into place; manifest.json is
+//!   replaced in one rename (the commit point); `.pending.json` is deleted. Old parts are never
+//!   rewritten: adding recordings costs the new ones only.
 //! - **Recovery** (at the start of every ingest, under the lock): hidden temporaries are
 //!   deleted, and so are the parts an interrupted commit's `.pending.json` names that the
 //!   manifest does not (that commit did not happen). A kill at any point therefore leaves the
@@ -323,6 +324,11 @@ pub(crate) fn commit(
         staged.into_iter().for_each(Staged::abandon);
         e
     };
+    let parts: Vec<&Path> = staged
+        .iter()
+        .flat_map(|s| s.parts.iter().map(|(tmp, _)| tmp.as_ref()))
+        .collect();
+    sync_files(&parts)?;
     let pending_path = dir.join(PENDING_FILE);
     let json = serde_json::to_string_pretty(&pending).expect("a journal serialises");
     schemas::atomic::write(&pending_path, json.as_bytes())
@@ -359,6 +365,34 @@ pub(crate) fn commit(
     sync_dir(dir)?;
     faults.step(&pending_path)?;
     Ok(manifest.row_counts)
+}
+
+/// Threads that sync the new parts: they wait on the disk, not on the cores.
+const SYNC_THREADS: usize = 16;
+
+/// Syncs `files` to disk, many at a time: the file system commits concurrent syncs together.
+/// (One sync per part on the thread that wrote it, as it was closed, kept the cores waiting on
+/// the disk for a fifth of an ingest of many small recordings: docs/decisions.md §4.) The
+/// first error names its file.
+fn sync_files(files: &[&Path]) -> Result<(), Error> {
+    let sync = |path: &Path| {
+        File::options()
+            .write(true)
+            .open(path)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| Error::io(path, e))
+    };
+    let per_thread = files.len().div_ceil(SYNC_THREADS).max(1);
+    std::thread::scope(|scope| {
+        let threads: Vec<_> = files
+            .chunks(per_thread)
+            .map(|chunk| scope.spawn(move || chunk.iter().try_for_each(|p| sync(p))))
+            .collect();
+        threads.into_iter().try_for_each(|t| {
+            t.join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        })
+    })
 }
 
 /// Syncs a directory, so that the renames in it are on disk.

@@ -502,11 +502,11 @@ impl<B: TableBuilder> TableWriter<B> {
         Ok(())
     }
 
-    /// Writes what is pending, closes the file and syncs it to disk; returns the row count.
+    /// Writes what is pending and closes the file; returns the row count. The file is not
+    /// synced: the commit syncs every new part at once ([`crate::dataset`]).
     pub fn close(mut self) -> Result<u64, Error> {
         self.flush_rows()?;
-        let file = self.encoder.finish().map_err(|e| self.parquet(e))?;
-        file.sync_all().map_err(|e| Error::io(&self.path, e))?;
+        self.encoder.finish().map_err(|e| self.parquet(e))?;
         Ok(self.rows)
     }
 }
