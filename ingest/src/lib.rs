@@ -366,7 +366,8 @@ fn ingest_locked(
     // goes (recordings in parallel; one recording's rows in memory at a time per thread). One
     // that the manifest does not list by where it is is most likely new: it is read while it
     // is hashed, and the read is thrown away if its sha256 shows it known after all. Fewer
-    // recordings than threads leave cores idle: their Parquet pipeline then runs apart.
+    // recordings than threads would leave cores idle: each is then read and decoded, assembled,
+    // and encoded on three threads (`Pipeline::Apart`).
     let pipeline = faults.pipeline(if recordings.len() < rayon::current_num_threads() {
         options::Pipeline::Apart
     } else {
