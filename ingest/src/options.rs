@@ -40,8 +40,8 @@ impl IngestOptions {
 pub(crate) enum Pipeline {
     /// On the thread that assembles the recording: every core has a recording already.
     Inline,
-    /// On threads of their own beside it (fewer recordings than threads): the reader a few
-    /// batches of events ahead ([`schemas::bag::ReadAhead`]), the probes part's encoder a batch
-    /// behind ([`crate::table::TableWriter`]).
+    /// On threads of their own beside it (fewer recordings than threads): the reading,
+    /// hashing and decoding of its messages a few batches ahead ([`crate::ahead::Ahead`]), the
+    /// probes part's encoding a batch behind ([`crate::table::TableWriter`]).
     Apart,
 }
