@@ -401,3 +401,28 @@ fn sync_dir(dir: &Path) -> Result<(), Error> {
         .and_then(|d| d.sync_all())
         .map_err(|e| Error::io(dir, e))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The parts are synced many at a time, and a part that cannot be synced is an error
+    /// naming it, whichever thread met it.
+    #[test]
+    fn syncing_parts_names_the_one_that_failed() {
+        let dir = tempfile::tempdir().unwrap();
+        let parts: Vec<PathBuf> = (0..40).map(|i| dir.path().join(format!("p{i}"))).collect();
+        for p in &parts {
+            File::create(p).unwrap();
+        }
+        let all: Vec<&Path> = parts.iter().map(PathBuf::as_path).collect();
+        sync_files(&all).unwrap();
+        sync_files(&[]).unwrap();
+        std::fs::remove_file(&parts[33]).unwrap();
+        let err = sync_files(&all).unwrap_err();
+        assert!(
+            matches!(&err, Error::Io { path, .. } if path == &parts[33]),
+            "{err}"
+        );
+    }
+}
