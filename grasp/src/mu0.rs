@@ -29,8 +29,8 @@
 //!   their plane, where each friction cone is a wedge and the balanced force systems a
 //!   3-dimensional space; whether the cones of θ admit one is whether a polyhedral cone of six
 //!   rows is more than {0}, decided exactly by its candidate extreme rays, and μ0 is found by
-//!   bisection on that test to a thousandth of the tolerance. The unattained limits below are rays of that cone, so no cap
-//!   is needed. The tests hold it to the second-order-cone program below (with the limits) on
+//!   bisection on that test to a thousandth of the tolerance. The unattained limits below are
+//!   rays of that cone, so no cap is needed. The tests hold it to the second-order-cone program below (with the limits) on
 //!   arbitrary, grasp-like and tilted sets. It is what design.md §3 allows as "an exact method
 //!   shown to be better": exact to 1e-9 rather than 1e-6, and about twenty times faster.
 //! * Three contacts at (nearly) collinear points, or with a cap Λ other than [`LAMBDA_CAP`], and

@@ -1,7 +1,8 @@
 //! Table builders (rows in, `RecordBatch` out) and the Parquet table writer.
 //!
 //! A builder accumulates rows column by column; [`TableWriter`] hands a batch to Parquet every
-//! [`BATCH_ROWS`] rows, so memory stays bounded by one batch plus Parquet's open row group.
+//! [`BATCH_ROWS`] rows, so memory stays bounded by a few batches (one inline, three with an
+//! encoder thread) plus Parquet's open row group.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -344,7 +345,7 @@ pub struct TableWriter<B: TableBuilder> {
     rows: u64,
 }
 
-type Closed = Result<File, parquet::errors::ParquetError>;
+type Closed = Result<(), parquet::errors::ParquetError>;
 
 /// A [`TableWriter`]'s Parquet writer, inline or on its own thread.
 enum Encoder {
@@ -354,8 +355,8 @@ enum Encoder {
     Done,
 }
 
-/// The encoder thread: it takes batches until their sender is dropped, then closes the file
-/// and hands it back; it stops at its first error.
+/// The encoder thread: it takes batches until their sender is dropped, then closes the file;
+/// it stops at its first error.
 struct EncoderThread {
     batches: Option<std::sync::mpsc::SyncSender<RecordBatch>>,
     thread: Option<std::thread::JoinHandle<Closed>>,
@@ -393,7 +394,7 @@ impl Encoder {
             for batch in queue {
                 writer.write(&batch)?;
             }
-            writer.into_inner()
+            writer.into_inner().map(drop)
         });
         Encoder::Apart(EncoderThread {
             batches: Some(batches),
@@ -411,7 +412,7 @@ impl Encoder {
                     return Ok(());
                 }
                 // The thread has stopped: its error.
-                self.finish().map(|_| ())
+                self.finish()
             }
             Encoder::Done => Err(stopped()),
         }
@@ -420,7 +421,7 @@ impl Encoder {
     /// Writes what is queued and closes the file.
     fn finish(&mut self) -> Closed {
         match std::mem::replace(self, Encoder::Done) {
-            Encoder::Inline(writer) => writer.into_inner(),
+            Encoder::Inline(writer) => writer.into_inner().map(drop),
             Encoder::Apart(mut t) => t.finish(),
             Encoder::Done => Err(stopped()),
         }
