@@ -17,8 +17,10 @@
 //!   previous dataset, readable as it was, or the new one, whole; and a retry never adds a
 //!   source twice, because a source's part is named by its session and sha256.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use schemas::dataset::{
     LOCK_FILE, MANIFEST_FILE, Manifest, PENDING_FILE, Pending, RowCounts, SourceEntry, TEMP_PREFIX,
@@ -170,6 +172,32 @@ impl Faults {
     }
 }
 
+/// The `graspbag` metadata records of the sources an ingest adds, each kept once by its key
+/// ([`schemas::dataset::metadata_key`]): a record is handed in as soon as its recording is
+/// read, so memory holds the distinct records, not one per recording.
+#[derive(Default)]
+pub(crate) struct Records(Mutex<BTreeMap<String, serde_json::Value>>);
+
+impl Records {
+    /// Keeps `record`, unless an equal one is kept already; returns its key.
+    pub(crate) fn keep(&self, record: serde_json::Value) -> String {
+        let key = schemas::dataset::metadata_key(&record);
+        let mut records = self
+            .0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        records.entry(key.clone()).or_insert(record);
+        key
+    }
+
+    /// The records, for the commit.
+    fn into_inner(self) -> BTreeMap<String, serde_json::Value> {
+        self.0
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
 /// One new source's parts, written and synced under hidden names.
 pub(crate) struct Staged {
     /// Its manifest entry (rows filled in).
@@ -295,15 +323,22 @@ impl PartWriters {
     }
 }
 
-/// Commits `staged` onto the dataset whose manifest is `old` (module docs: the commit).
-/// Returns the new row counts.
+/// Commits `staged` onto the dataset whose manifest is `old` (module docs: the commit), with
+/// the metadata records of `records` that the new sources name. Returns the new row counts.
 pub(crate) fn commit(
     dir: &Path,
     old: Manifest,
     staged: Vec<Staged>,
+    records: Records,
     faults: &Faults,
 ) -> Result<RowCounts, Error> {
     let mut manifest = old;
+    let mut records = records.into_inner();
+    for key in staged.iter().filter_map(|s| s.entry.metadata.as_ref()) {
+        if let Some(record) = records.remove(key) {
+            manifest.metadata.insert(key.clone(), record);
+        }
+    }
     let pending = Pending {
         parts: staged
             .iter()

@@ -226,7 +226,7 @@ fn conflict_error(path: &Path, c: Conflict) -> Error {
 }
 
 /// The manifest entry of the new source `id` (its path relative to the dataset directory
-/// `base`, canonical; rows not yet counted).
+/// `base`, canonical; rows not yet counted), its metadata record kept in `records`.
 fn source_entry(
     id: &Identity,
     options: &IngestOptions,
@@ -234,6 +234,7 @@ fn source_entry(
     partial: bool,
     warnings: Vec<String>,
     metadata: Option<serde_json::Value>,
+    records: &dataset::Records,
 ) -> Result<SourceEntry, Error> {
     Ok(SourceEntry {
         path: manifest_path(&id.path, base)?,
@@ -244,7 +245,7 @@ fn source_entry(
         topics: options.topics.clone(),
         partial,
         warnings,
-        metadata,
+        metadata: metadata.map(|record| records.keep(record)),
         rows: RowCounts::default(),
     })
 }
@@ -255,6 +256,7 @@ fn ingest_one(
     rec: source::Recording,
     options: &IngestOptions,
     base: &Path,
+    records: &dataset::Records,
 ) -> Result<(SourceEntry, Assembled), Error> {
     if let Some(d) = rec.damage.first().filter(|_| options.strict) {
         return Err(Error::Damaged {
@@ -267,7 +269,7 @@ fn ingest_one(
         .map_err(|c| conflict_error(&id.path, c))?;
     let mut warnings = rec.warnings;
     warnings.append(&mut rows.warnings);
-    let entry = source_entry(id, options, base, partial, warnings, rec.metadata)?;
+    let entry = source_entry(id, options, base, partial, warnings, rec.metadata, records)?;
     Ok((entry, rows))
 }
 
@@ -336,7 +338,7 @@ fn ingest_locked(
 ) -> Result<IngestReport, Error> {
     let recovered = dataset::recover(out)?;
     let manifest = schemas::dataset::Dataset::open_if_any(out)?
-        .map(|d| d.manifest().clone())
+        .map(schemas::dataset::Dataset::into_manifest)
         .unwrap_or_default();
     let base = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
 
@@ -368,6 +370,7 @@ fn ingest_locked(
     // is hashed, and the read is thrown away if its sha256 shows it known after all. Fewer
     // recordings than threads would leave cores idle: each is then read and decoded, assembled,
     // and encoded on three threads (`Pipeline::Apart`).
+    let records = dataset::Records::default();
     let pipeline = faults.pipeline(if recordings.len() < rayon::current_num_threads() {
         options::Pipeline::Apart
     } else {
@@ -401,13 +404,14 @@ fn ingest_locked(
                         false,
                         written.warnings,
                         written.metadata,
+                        &records,
                     )?;
                     faults.streamed();
                     return Ok((id, Some(written.parts.stage(out, entry, faults)?)));
                 }
                 // Damage, or a recording streaming cannot assemble as a whole read would.
                 let read = source::read(p, options)?;
-                let (entry, mut rows) = ingest_one(&id, read, options, &base)?;
+                let (entry, mut rows) = ingest_one(&id, read, options, &base, &records)?;
                 let staged = dataset::stage(out, entry, &mut rows, pipeline, faults)?;
                 Ok((id, Some(staged)))
             })
@@ -465,7 +469,7 @@ fn ingest_locked(
     let row_counts = if staged.is_empty() {
         before
     } else {
-        dataset::commit(out, manifest, staged, faults)?
+        dataset::commit(out, manifest, staged, records, faults)?
     };
     Ok(IngestReport {
         out: out.to_owned(),

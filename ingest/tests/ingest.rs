@@ -219,7 +219,13 @@ fn a_bag_becomes_three_tables_and_a_manifest() {
         s.sha256,
         sha256_hex(format!("{}\n", sha256_hex(&bytes)).as_bytes())
     );
-    assert_eq!(s.metadata.as_ref().unwrap()["controller"]["delta"], 0.01);
+    let record = m.metadata_of(s).expect("the session's metadata record");
+    assert_eq!(record["controller"]["delta"], 0.01);
+    assert_eq!(
+        s.metadata.as_deref(),
+        Some(schemas::dataset::metadata_key(record).as_str())
+    );
+    assert_eq!(m.metadata.len(), 1);
     assert_eq!(s.files, [sha256_hex(&bytes)]);
     assert_eq!(s.rows.probes, 18);
     // The layout of docs/design.md §4, and no temporaries left.
@@ -268,6 +274,13 @@ fn reingest_is_a_noop_and_new_sources_merge_sorted() {
             .collect::<Vec<_>>(),
         ["a", "b"],
         "sources are sorted by session"
+    );
+    // Issue 14: the metadata record both recordings carry is kept once, added by two ingests.
+    assert_eq!(m.metadata.len(), 1);
+    assert!(
+        m.sources
+            .iter()
+            .all(|s| s.metadata.as_ref() == m.metadata.keys().next())
     );
 
     // The same dataset from one call, in either order: the same tables.

@@ -379,7 +379,7 @@ pub fn learn_part(
         .map(|s| SourceTransitions {
             session: s.session.clone(),
             sha256: s.sha256.clone(),
-            controller: super::manifest::source_controller(s).clone(),
+            controller: super::manifest::source_controller(&manifest, s).clone(),
             logged: Vec::new(),
             reprobed: Vec::new(),
         })

@@ -11,7 +11,7 @@ use super::OfflineError;
 /// The dataset's manifest, checked against its tables (an error when there is none).
 pub fn manifest(dir: &Path) -> Result<Manifest, OfflineError> {
     Dataset::open_if_any(dir)?
-        .map(|d| d.manifest().clone())
+        .map(Dataset::into_manifest)
         .ok_or_else(|| OfflineError::NoManifest {
             dir: dir.to_owned(),
         })
@@ -23,17 +23,23 @@ pub fn manifest(dir: &Path) -> Result<Manifest, OfflineError> {
 pub fn manifest_controller(
     dir: &Path,
 ) -> Result<Option<grasp::controller::ControllerSettings>, OfflineError> {
+    let manifest = manifest(dir)?;
     Ok(agreed_controller(
-        manifest(dir)?.sources.iter().map(source_controller),
+        manifest
+            .sources
+            .iter()
+            .map(|s| source_controller(&manifest, s)),
     ))
 }
 
 /// A source's `graspbag` metadata record's `controller` (null when it has none).
-pub fn source_controller(source: &schemas::dataset::SourceEntry) -> &serde_json::Value {
+pub fn source_controller<'a>(
+    manifest: &'a Manifest,
+    source: &schemas::dataset::SourceEntry,
+) -> &'a serde_json::Value {
     static NULL: serde_json::Value = serde_json::Value::Null;
-    source
-        .metadata
-        .as_ref()
+    manifest
+        .metadata_of(source)
         .and_then(|m| m.get("controller"))
         .unwrap_or(&NULL)
 }

@@ -77,7 +77,8 @@ impl Dataset {
     /// Opens the dataset in `dir`, `None` when `dir` holds none (absent, or without a manifest
     /// and without tables). Checked:
     /// - the manifest: its format and layout version, sources sorted by session with no
-    ///   session, sha256 or file twice, and row counts that are the sum of the sources';
+    ///   session, sha256 or file twice, every metadata record a source names present, and row
+    ///   counts that are the sum of the sources';
     /// - every source's part in every table: present, a regular file, a Parquet file whose
     ///   footer has the rows the manifest gives it;
     /// - nothing else in the tables' directories: a file the manifest does not name (hidden
@@ -156,6 +157,11 @@ impl Dataset {
         &self.manifest
     }
 
+    /// The manifest, the dataset closed.
+    pub fn into_manifest(self) -> Manifest {
+        self.manifest
+    }
+
     /// Where `source`'s part of `table` is.
     pub fn part_path(&self, table: TableKind, source: &SourceEntry) -> PathBuf {
         self.dir.join(table.name()).join(source.part_name())
@@ -211,6 +217,16 @@ impl Dataset {
                     s.sha256, s.session
                 )));
             }
+            if let Some(key) = s
+                .metadata
+                .as_ref()
+                .filter(|k| !self.manifest.metadata.contains_key(*k))
+            {
+                return Err(self.error(format!(
+                    "session {:?} names the metadata record {key}, which is not in \"metadata\"",
+                    s.session
+                )));
+            }
             for f in &s.files {
                 if !files.insert(f.as_str()) {
                     return Err(self.error(format!(
@@ -232,32 +248,56 @@ impl Dataset {
         Ok(())
     }
 
+    /// Every source's part in every table, checked against its footer's row count, on every
+    /// core (a footer costs a few syscalls and its decoding: 0.1–0.2 ms).
     fn check_parts(&self) -> Result<(), Error> {
-        for table in TableKind::ALL {
-            for source in &self.manifest.sources {
-                let path = self.part_path(table, source);
-                let rows = part_rows(&path).map_err(|e| match e {
-                    Error::NotFound { path } => Error::Dataset {
-                        path,
-                        what: format!(
-                            "missing: {MANIFEST_FILE} gives session {:?} {} rows in {table}",
-                            source.session,
-                            source.rows_in(table)
-                        ),
-                    },
-                    e => e,
-                })?;
-                if rows != source.rows_in(table) {
-                    return Err(Error::Dataset {
-                        path,
-                        what: format!(
-                            "{rows} rows, but {MANIFEST_FILE} gives session {:?} {} in {table}",
-                            source.session,
-                            source.rows_in(table)
-                        ),
-                    });
-                }
-            }
+        let parts: Vec<(TableKind, &SourceEntry)> = TableKind::ALL
+            .iter()
+            .flat_map(|&t| self.manifest.sources.iter().map(move |s| (t, s)))
+            .collect();
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let per_thread = parts.len().div_ceil(threads).max(1);
+        // The first error in manifest order, whichever thread met it.
+        std::thread::scope(|scope| {
+            let checks: Vec<_> = parts
+                .chunks(per_thread)
+                .map(|chunk| {
+                    scope.spawn(move || {
+                        chunk
+                            .iter()
+                            .try_for_each(|&(table, source)| self.check_part(table, source))
+                    })
+                })
+                .collect();
+            checks.into_iter().try_for_each(|c| {
+                c.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
+        })
+    }
+
+    fn check_part(&self, table: TableKind, source: &SourceEntry) -> Result<(), Error> {
+        let path = self.part_path(table, source);
+        let rows = part_rows(&path).map_err(|e| match e {
+            Error::NotFound { path } => Error::Dataset {
+                path,
+                what: format!(
+                    "missing: {MANIFEST_FILE} gives session {:?} {} rows in {table}",
+                    source.session,
+                    source.rows_in(table)
+                ),
+            },
+            e => e,
+        })?;
+        if rows != source.rows_in(table) {
+            return Err(Error::Dataset {
+                path,
+                what: format!(
+                    "{rows} rows, but {MANIFEST_FILE} gives session {:?} {} in {table}",
+                    source.session,
+                    source.rows_in(table)
+                ),
+            });
         }
         Ok(())
     }
@@ -281,7 +321,14 @@ fn part_rows(path: &Path) -> Result<u64, Error> {
             what: "not a regular file".into(),
         });
     }
+    // Only the row count is wanted: the columns' statistics are not decoded.
+    use parquet::file::metadata::{ParquetMetaDataOptions, ParquetStatisticsPolicy};
+    let options = ParquetMetaDataOptions::new()
+        .with_column_stats_policy(ParquetStatisticsPolicy::SkipAll)
+        .with_size_stats_policy(ParquetStatisticsPolicy::SkipAll)
+        .with_encoding_stats_policy(ParquetStatisticsPolicy::SkipAll);
     let footer = parquet::file::metadata::ParquetMetaDataReader::new()
+        .with_metadata_options(Some(options))
         .parse_and_finish(&file)
         .map_err(|source| Error::Parquet {
             path: path.to_owned(),
@@ -335,10 +382,10 @@ mod tests {
         assert!(e.contains("single-file layout"), "{e}");
         manifest_with(
             dir.path(),
-            r#"{"format": "graspbag-dataset", "version": 3, "sources": []}"#,
+            r#"{"format": "graspbag-dataset", "version": 4, "sources": []}"#,
         );
         let e = Dataset::open(dir.path()).unwrap_err().to_string();
-        assert!(e.contains("layout version 3"), "{e}");
+        assert!(e.contains("layout version 4"), "{e}");
         manifest_with(dir.path(), r#"{"format": "graspbag-policy"}"#);
         let e = Dataset::open(dir.path()).unwrap_err().to_string();
         assert!(e.contains("not a dataset manifest"), "{e}");
@@ -346,6 +393,31 @@ mod tests {
         std::fs::write(dir.path().join("probes.parquet"), b"").unwrap();
         let e = Dataset::open_if_any(dir.path()).unwrap_err().to_string();
         assert!(e.contains("single-file layout"), "{e}");
+    }
+
+    #[test]
+    fn a_source_naming_a_metadata_record_the_manifest_lacks_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut m = Manifest::default();
+        m.sources.push(SourceEntry {
+            path: "../a".into(),
+            session: "a".into(),
+            size: 1,
+            sha256: "ab".repeat(32),
+            files: Vec::new(),
+            topics: crate::topics::Topics::default(),
+            partial: false,
+            warnings: Vec::new(),
+            metadata: Some("cd".repeat(32)),
+            rows: RowCounts::default(),
+        });
+        manifest_with(dir.path(), &m.to_json());
+        let e = Dataset::open(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("session \"a\" names the metadata record cdcd")
+                && e.contains("manifest.json"),
+            "{e}"
+        );
     }
 
     #[test]

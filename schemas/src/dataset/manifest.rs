@@ -1,9 +1,17 @@
 //! manifest.json: the dataset's sources, the part each one has in every table, and the commit
 //! point of every change (docs/design.md §4).
+//!
+//! The sources' `graspbag` metadata records (a recording's world, hand and simulator settings,
+//! several KB each) are kept once each in the manifest's `metadata`, by their sha256
+//! ([`metadata_key`]); a source names its record by that key. A fleet's recordings share a few
+//! records, so the manifest, and the memory of whoever reads it, grow by a few hundred bytes a
+//! source, not by its record (issue 14).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 use super::{MANIFEST_FILE, TableKind};
 use crate::error::Error;
@@ -11,9 +19,12 @@ use crate::topics::Topics;
 
 /// The `format` of a dataset manifest.
 pub const MANIFEST_FORMAT: &str = "graspbag-dataset";
-/// The layout version this graspbag writes and reads: 2 = one Parquet part per source in each
-/// table's directory. (Version 1, unversioned, was one file per table.)
-pub const MANIFEST_VERSION: u32 = 2;
+/// The layout version this graspbag writes: 3 = one Parquet part per source in each table's
+/// directory, and the sources' metadata records kept once each. (Version 2, each source's record
+/// inline, is read too and written as 3; version 1, unversioned, was one file per table.)
+pub const MANIFEST_VERSION: u32 = 3;
+/// The layout version whose sources hold their metadata records inline.
+const INLINE_METADATA_VERSION: u64 = 2;
 
 /// The largest manifest.json read (a manifest of a million sources is a few hundred MB less).
 const MANIFEST_CAP: u64 = 1 << 30;
@@ -33,6 +44,8 @@ pub struct Manifest {
     pub sources: Vec<SourceEntry>,
     /// Rows per table: the sums of the sources' rows.
     pub row_counts: RowCounts,
+    /// The sources' `graspbag` metadata records, each once, by [`metadata_key`].
+    pub metadata: BTreeMap<String, serde_json::Value>,
 }
 
 impl Default for Manifest {
@@ -43,6 +56,7 @@ impl Default for Manifest {
             graspbag_version: env!("CARGO_PKG_VERSION").to_string(),
             sources: Vec::new(),
             row_counts: RowCounts::default(),
+            metadata: BTreeMap::new(),
         }
     }
 }
@@ -58,7 +72,7 @@ impl Manifest {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(Error::io(path, e)),
         };
-        let value: serde_json::Value =
+        let mut value: serde_json::Value =
             serde_json::from_str(&text).map_err(|source| Error::Manifest {
                 path: path.clone(),
                 source,
@@ -67,6 +81,9 @@ impl Manifest {
         let version = value.get("version").and_then(|v| v.as_u64());
         match (format, version) {
             (Some(MANIFEST_FORMAT), Some(v)) if v == u64::from(MANIFEST_VERSION) => {}
+            (Some(MANIFEST_FORMAT), Some(INLINE_METADATA_VERSION)) => {
+                value = records_apart(value);
+            }
             (None, None) if value.get("sources").is_some() => {
                 return Err(Error::Dataset {
                     path,
@@ -80,7 +97,8 @@ impl Manifest {
                 return Err(Error::Dataset {
                     path,
                     what: format!(
-                        "layout version {}, this graspbag reads version {MANIFEST_VERSION}",
+                        "layout version {}, this graspbag reads versions \
+                         {INLINE_METADATA_VERSION} and {MANIFEST_VERSION}",
                         v.map_or("(none)".to_string(), |v| v.to_string())
                     ),
                 });
@@ -104,6 +122,11 @@ impl Manifest {
         self.sources
             .iter()
             .map(|s| (s.session.as_str(), s.sha256.as_str()))
+    }
+
+    /// The metadata record of `source`, if it has one.
+    pub fn metadata_of(&self, source: &SourceEntry) -> Option<&serde_json::Value> {
+        source.metadata.as_ref().and_then(|k| self.metadata.get(k))
     }
 
     /// The manifest as written: pretty JSON with a final newline.
@@ -136,8 +159,9 @@ pub struct SourceEntry {
     pub partial: bool,
     /// What ingest had to say about the recording.
     pub warnings: Vec<String>,
-    /// The recording's `graspbag` metadata record (each key's JSON), or null.
-    pub metadata: Option<serde_json::Value>,
+    /// The [`metadata_key`] of the recording's `graspbag` metadata record (each key's JSON),
+    /// kept in the manifest's `metadata`; null when it has none.
+    pub metadata: Option<String>,
     /// Its rows in each table.
     pub rows: RowCounts,
 }
@@ -153,6 +177,41 @@ impl SourceEntry {
     pub fn rows_in(&self, table: TableKind) -> u64 {
         self.rows.get(table)
     }
+}
+
+/// The key of a `graspbag` metadata record in the manifest's `metadata`: the lowercase hex
+/// sha256 of its compact JSON.
+pub fn metadata_key(record: &serde_json::Value) -> String {
+    let json = serde_json::to_vec(record).expect("a JSON value serialises");
+    Sha256::digest(&json)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A version 2 manifest (each source's record inline) as version 3 has it: each record moved
+/// to `metadata`, once, and named by its key in the source.
+fn records_apart(mut value: serde_json::Value) -> serde_json::Value {
+    let mut records = serde_json::Map::new();
+    if let Some(sources) = value.get_mut("sources").and_then(|s| s.as_array_mut()) {
+        for source in sources {
+            let Some(slot) = source.get_mut("metadata") else {
+                continue;
+            };
+            if slot.is_null() {
+                continue;
+            }
+            let record = slot.take();
+            let key = metadata_key(&record);
+            *slot = serde_json::Value::String(key.clone());
+            records.entry(key).or_insert(record);
+        }
+    }
+    if let Some(object) = value.as_object_mut() {
+        object.insert("version".into(), MANIFEST_VERSION.into());
+        object.insert("metadata".into(), records.into());
+    }
+    value
 }
 
 /// The part file name of the source (`session`, `sha256`): see [`SourceEntry::part_name`].
@@ -194,5 +253,56 @@ impl std::ops::Add for RowCounts {
             segments: self.segments.saturating_add(other.segments),
             trials: self.trials.saturating_add(other.trials),
         }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::disallowed_methods)] // test set-up writes its inputs plainly
+mod tests {
+    use super::*;
+
+    fn source(session: &str, metadata: serde_json::Value) -> serde_json::Value {
+        serde_json::json!({
+            "path": format!("../{session}"), "session": session, "size": 1,
+            "sha256": format!("{session:0>64}"), "files": [], "partial": false,
+            "topics": {"probe": "/tactile/probe", "controller": "/grasp/controller",
+                       "trial": "/grasp/trial"},
+            "warnings": [], "metadata": metadata,
+            "rows": {"probes": 0, "segments": 0, "trials": 0}
+        })
+    }
+
+    /// A version 2 manifest (each source's record inline) reads as version 3: each distinct
+    /// record once, named by its sha256 in every source that has it; written and read again,
+    /// it is the same manifest.
+    #[test]
+    fn a_version_2_manifest_reads_with_each_record_once() {
+        let world = serde_json::json!({"controller": {"delta": 0.01}, "hand": {"model": "x"}});
+        let other = serde_json::json!({"controller": {"delta": 0.02}});
+        let v2 = serde_json::json!({
+            "format": MANIFEST_FORMAT, "version": 2, "graspbag_version": "0.1.0",
+            "sources": [source("a", world.clone()), source("b", serde_json::Value::Null),
+                        source("c", other.clone()), source("d", world.clone())],
+            "row_counts": {"probes": 0, "segments": 0, "trials": 0}
+        });
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(MANIFEST_FILE), v2.to_string()).unwrap();
+        let m = Manifest::read(dir.path()).unwrap().unwrap();
+        assert_eq!(m.version, MANIFEST_VERSION);
+        assert_eq!(m.metadata.len(), 2);
+        let records: Vec<_> = m.sources.iter().map(|s| m.metadata_of(s)).collect();
+        assert_eq!(records, [Some(&world), None, Some(&other), Some(&world)]);
+        assert_eq!(
+            m.sources[0].metadata.as_deref(),
+            Some(metadata_key(&world).as_str())
+        );
+        assert_eq!(metadata_key(&world).len(), 64);
+        assert_ne!(metadata_key(&world), metadata_key(&other));
+
+        std::fs::write(dir.path().join(MANIFEST_FILE), m.to_json()).unwrap();
+        let again = Manifest::read(dir.path()).unwrap().unwrap();
+        assert_eq!(again, m);
+        let text = m.to_json();
+        assert_eq!(text.matches("\"hand\"").count(), 1, "{text}");
     }
 }

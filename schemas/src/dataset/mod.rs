@@ -7,8 +7,9 @@
 //!   source; their Arrow schemas ([`probes_schema`], [`segments_schema`], [`trials_schema`]),
 //!   spelled out exactly;
 //! - [`MANIFEST_FILE`]: the [`Manifest`] — the sources (path relative to the dataset, session,
-//!   size, sha256 and those of its files, the topics they were read on, damage, warnings, their
-//!   `graspbag` metadata record, their rows per table) and the row counts. It is the dataset's
+//!   size, sha256 and those of its files, the topics they were read on, damage, warnings, the
+//!   key of their `graspbag` metadata record, their rows per table), the row counts, and each
+//!   distinct metadata record once. It is the dataset's
 //!   one commit point: a change is a new manifest, replaced in one rename;
 //! - [`Dataset`]: a dataset opened for reading, its manifest checked against its tables;
 //! - [`Table`]: a typed, streaming column reader of one table that names the part, the column
@@ -33,6 +34,6 @@ pub use columns::{Batch, Col, Table};
 pub use compat::{check_schema, conform};
 pub use layout::{Dataset, LOCK_FILE, PENDING_FILE, Pending, TEMP_PREFIX};
 pub use manifest::{
-    MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, RowCounts, SourceEntry, part_name,
+    MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, RowCounts, SourceEntry, metadata_key, part_name,
 };
 pub use tables::*;
