@@ -142,7 +142,7 @@ struct TrialEvents {
     ended: Option<(u64, TrialMsg)>,
     first_time: u64,
     last_time: u64,
-    first_seq: usize,
+    first_seq: u64,
 }
 
 /// Assembles one recording. `events` in file order, duplicates already dropped; `damage` as the
@@ -156,7 +156,7 @@ pub fn assemble(
 ) -> Result<Assembled, Conflict> {
     let mut out = Assembled::default();
     let mut trials: BTreeMap<u32, TrialEvents> = BTreeMap::new();
-    for (seq, event) in events.into_iter().enumerate() {
+    for (seq, event) in (0u64..).zip(events) {
         add_event(&mut trials, seq, event, &mut out.warnings)?;
     }
 
@@ -172,7 +172,7 @@ pub fn assemble(
 /// the recording, in file order.
 fn add_event(
     trials: &mut BTreeMap<u32, TrialEvents>,
-    seq: usize,
+    seq: u64,
     event: Event,
     warnings: &mut Vec<String>,
 ) -> Result<(), Conflict> {
@@ -231,7 +231,7 @@ pub struct Streaming {
     hashes: BTreeMap<u32, Vec<u128>>,
     /// The highest trial id assembled.
     done: Option<u32>,
-    seq: usize,
+    seq: u64,
     /// Warnings of the events themselves, which [`assemble`] gives before every trial's.
     event_warnings: Vec<String>,
 }
@@ -287,44 +287,140 @@ impl Streaming {
     }
 
     /// Events filed so far.
-    pub fn events(&self) -> usize {
+    pub fn events(&self) -> u64 {
         self.seq
     }
 }
 
-/// Drops every trial whose span overlaps a damaged stretch of log time (§4).
+/// Where a trial lies in log time, as the damage rule (§4) reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct TrialSpan {
+    /// The trial.
+    pub trial_id: u32,
+    /// The log time of its first message (after repeats are dropped).
+    pub first_time: u64,
+    /// Its first message's position in file order (any increasing numbering).
+    pub first_seq: u64,
+    /// The log time of its last message.
+    pub last_time: u64,
+    /// The log time of its STARTED.
+    pub started: Option<u64>,
+    /// The log time of its ENDED.
+    pub ended: Option<u64>,
+}
+
+impl TrialEvents {
+    fn span(&self, trial_id: u32) -> TrialSpan {
+        TrialSpan {
+            trial_id,
+            first_time: self.first_time,
+            first_seq: self.first_seq,
+            last_time: self.last_time,
+            started: self.started.as_ref().map(|(t, _)| *t),
+            ended: self.ended.as_ref().map(|(t, _)| *t),
+        }
+    }
+}
+
+/// The trials whose span overlaps a damaged stretch of log time (§4), each with the first such
+/// damage's description, by trial id. Trials are ordered by the log time of their first
+/// message (then file order) to find a span's ends where STARTED or ENDED is missing.
+pub(crate) fn damaged(spans: &mut [TrialSpan], damage: &[Damage]) -> Vec<(u32, String)> {
+    if damage.is_empty() {
+        return Vec::new();
+    }
+    spans.sort_unstable_by_key(|s| (s.first_time, s.first_seq, s.trial_id));
+    let mut drop = Vec::new();
+    for (i, t) in spans.iter().enumerate() {
+        let start = match t.started {
+            Some(time) => time,
+            None if i > 0 => spans[i - 1].last_time,
+            None => 0,
+        };
+        let end = match t.ended {
+            Some(time) => time,
+            None => spans.get(i + 1).map_or(u64::MAX, |next| next.first_time),
+        };
+        if let Some(d) = damage.iter().find(|d| start <= d.end && d.start <= end) {
+            drop.push((t.trial_id, d.what.clone()));
+        }
+    }
+    drop.sort_unstable();
+    drop
+}
+
+/// The warning of a trial dropped for `damage`.
+pub(crate) fn dropped_warning(trial_id: u32, damage: &str) -> String {
+    format!("trial {trial_id} dropped: its span overlaps damage ({damage})")
+}
+
+/// Drops every trial whose span overlaps a damaged stretch of log time ([`damaged`]).
 fn drop_damaged(trials: &mut BTreeMap<u32, TrialEvents>, damage: &[Damage], out: &mut Assembled) {
     if damage.is_empty() {
         return;
     }
-    let mut order: Vec<(u64, usize, u32)> = trials
-        .iter()
-        .map(|(&id, t)| (t.first_time, t.first_seq, id))
-        .collect();
-    order.sort_unstable();
-    let mut drop = Vec::new();
-    for (i, &(_, _, id)) in order.iter().enumerate() {
-        let t = &trials[&id];
-        let start = match &t.started {
-            Some((time, _)) => *time,
-            None if i > 0 => trials[&order[i - 1].2].last_time,
-            None => 0,
-        };
-        let end = match &t.ended {
-            Some((time, _)) => *time,
-            None => order.get(i + 1).map_or(u64::MAX, |next| next.0),
-        };
-        if let Some(d) = damage.iter().find(|d| start <= d.end && d.start <= end) {
-            drop.push((id, d.what.clone()));
-        }
-    }
-    drop.sort_unstable();
-    for (id, what) in drop {
+    let mut spans: Vec<TrialSpan> = trials.iter().map(|(&id, t)| t.span(id)).collect();
+    for (id, what) in damaged(&mut spans, damage) {
         trials.remove(&id);
         out.dropped_trials.push(id);
-        out.warnings.push(format!(
-            "trial {id} dropped: its span overlaps damage ({what})"
-        ));
+        out.warnings.push(dropped_warning(id, &what));
+    }
+}
+
+/// One trial's events filed as [`assemble`] files a whole recording's, for a reader that has
+/// a recording's events grouped by trial, each trial's in file order (`whole.rs`). Repeats are
+/// the caller's to drop. The first conflict is kept, with its position, and what follows it is
+/// ignored: the whole recording's error is the conflict met first in file order.
+pub(crate) struct TrialFiler {
+    trial_id: u32,
+    trial: BTreeMap<u32, TrialEvents>,
+    /// The events' own warnings, each with its event's position in file order.
+    pub warnings: Vec<(u64, String)>,
+    /// The trial's first conflict and its position in file order.
+    pub conflict: Option<(u64, Conflict)>,
+}
+
+impl TrialFiler {
+    /// A trial with nothing filed yet.
+    pub fn new(trial_id: u32) -> TrialFiler {
+        TrialFiler {
+            trial_id,
+            trial: BTreeMap::new(),
+            warnings: Vec::new(),
+            conflict: None,
+        }
+    }
+
+    /// The trial.
+    pub fn trial_id(&self) -> u32 {
+        self.trial_id
+    }
+
+    /// Files the trial's event at position `seq` in file order (positions increasing).
+    pub fn push(&mut self, seq: u64, event: Event) {
+        debug_assert_eq!(event.body.trial_id(), self.trial_id);
+        if self.conflict.is_some() {
+            return;
+        }
+        let mut warnings = Vec::new();
+        if let Err(c) = add_event(&mut self.trial, seq, event, &mut warnings) {
+            self.conflict = Some((seq, c));
+        }
+        self.warnings.extend(warnings.into_iter().map(|w| (seq, w)));
+    }
+
+    /// Where the trial lies in log time; `None` when nothing was filed.
+    pub fn span(&self) -> Option<TrialSpan> {
+        self.trial
+            .get(&self.trial_id)
+            .map(|t| t.span(self.trial_id))
+    }
+
+    /// Assembles the trial's rows into `out` (its warnings into `out.warnings`).
+    pub fn assemble(mut self, mu0: Mu0Fn, out: &mut Assembled) {
+        if let Some(t) = self.trial.remove(&self.trial_id) {
+            assemble_trial(self.trial_id, t, mu0, false, out);
+        }
     }
 }
 

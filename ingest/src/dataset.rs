@@ -124,6 +124,12 @@ pub(crate) struct Faults {
     /// The pipeline of every recording, whatever their number.
     #[cfg(test)]
     pub(crate) pipeline: Option<Pipeline>,
+    /// A recording read whole is read in memory, never spilled (the reference of the spill).
+    #[cfg(test)]
+    pub(crate) in_memory: bool,
+    /// The runs of a spill, in bytes, when not [`crate::whole::RUN_BYTES`].
+    #[cfg(test)]
+    pub(crate) run_bytes: Option<usize>,
 }
 
 impl Faults {
@@ -145,6 +151,26 @@ impl Faults {
             return forced;
         }
         chosen
+    }
+
+    /// Whether a recording read whole may be spilled ([`crate::whole`]).
+    #[cfg_attr(not(test), allow(clippy::unused_self))]
+    pub(crate) fn may_spill(&self) -> bool {
+        #[cfg(test)]
+        if self.in_memory {
+            return false;
+        }
+        true
+    }
+
+    /// The runs of a spill, in bytes.
+    #[cfg_attr(not(test), allow(clippy::unused_self))]
+    pub(crate) fn run_bytes(&self) -> usize {
+        #[cfg(test)]
+        if let Some(n) = self.run_bytes {
+            return n;
+        }
+        crate::whole::RUN_BYTES
     }
 
     /// One recording was streamed.

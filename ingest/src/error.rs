@@ -251,6 +251,19 @@ pub enum Error {
         other: PathBuf,
     },
 
+    /// The spill of a recording read whole (an unnamed temporary file in the dataset directory
+    /// `dir`) could not be written or read back; the cause is the source.
+    #[error("{path}: reading it whole: its spill file in {dir}", path = .path.display(), dir = .dir.display())]
+    Spill {
+        /// The recording.
+        path: PathBuf,
+        /// The directory of the spill file.
+        dir: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+
     #[cfg(test)]
     /// The crash test's hook stopped the ingest after its first
     /// temporary file, as a crash would.

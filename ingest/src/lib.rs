@@ -64,6 +64,7 @@ mod options;
 mod source;
 mod stream;
 mod table;
+mod whole;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -197,11 +198,11 @@ pub fn read_recording(path: &Path, options: &IngestOptions) -> Result<Recording,
 }
 
 /// μ0 of a final grasp through [`grasp::mu0::mu0`].
-fn measured_mu0(points: &[grasp::contact::ContactPoint]) -> Result<Option<f64>, String> {
+pub(crate) fn measured_mu0(points: &[grasp::contact::ContactPoint]) -> Result<Option<f64>, String> {
     grasp::mu0::mu0(points).map_err(|e| e.to_string())
 }
 
-fn conflict_error(path: &Path, c: Conflict) -> Error {
+pub(crate) fn conflict_error(path: &Path, c: Conflict) -> Error {
     let path = path.to_owned();
     match c {
         Conflict::Probe {
@@ -409,7 +410,27 @@ fn ingest_locked(
                     faults.streamed();
                     return Ok((id, Some(written.parts.stage(out, entry, faults)?)));
                 }
-                // Damage, or a recording streaming cannot assemble as a whole read would.
+                // Damage, or a recording streaming cannot assemble as a whole read would: read
+                // whole, spilled to disk.
+                let spilled = if faults.may_spill() {
+                    whole::write_whole(p, options, out, pipeline, faults.run_bytes())?
+                } else {
+                    None
+                };
+                if let Some(whole) = spilled {
+                    let entry = source_entry(
+                        &id,
+                        options,
+                        &base,
+                        whole.partial,
+                        whole.warnings,
+                        whole.metadata,
+                        &records,
+                    )?;
+                    return Ok((id, Some(whole.parts.stage(out, entry, faults)?)));
+                }
+                // A recording whose channels of one topic differ in schema: read whole in
+                // memory.
                 let read = source::read(p, options)?;
                 let (entry, mut rows) = ingest_one(&id, read, options, &base, &records)?;
                 let staged = dataset::stage(out, entry, &mut rows, pipeline, faults)?;
@@ -650,7 +671,7 @@ mod tests {
     fn streaming_writes_what_a_whole_read_writes() {
         use schemas::msgs::{ControllerEvent, RosMessage, TrialEvent};
         type Case = (&'static str, bool, fn(&mut support::Rec));
-        let cases: [Case; 10] = [
+        let cases: [Case; 12] = [
             ("in order", true, |r| {
                 for id in 0..5 {
                     r.trial(id, 6 + id, (id % 2 == 0).then_some(3), 0.25);
@@ -733,55 +754,105 @@ mod tests {
                 r.probe(1, 0);
                 r.probe(1, 0);
             }),
+            (
+                "two conflicts, the higher trial's first in the file",
+                false,
+                |r| {
+                    r.trial(0, 3, None, 0.2);
+                    r.started(5);
+                    r.probe(5, 0);
+                    r.probe(5, 0);
+                    r.started(2);
+                    r.probe(2, 0);
+                    r.started(2);
+                },
+            ),
+            ("a message that does not decode, twice", false, |r| {
+                r.trial(0, 3, None, 0.2);
+                r.put(r.ch.probe, 1, &[0, 1, 0, 0, 9]);
+                r.trial(1, 3, None, 0.2);
+                r.put(r.ch.probe, 1, &[0, 1, 0, 0, 9]);
+                r.trial(2, 3, None, 0.2);
+            }),
         ];
         let tmp = tempfile::tempdir().unwrap();
-        // Ingests `rec` whole (into wN) and streamed, on one thread (into iN) and with its
-        // reading and encoding apart (into sN): the three must agree, and each streamed ingest
-        // must have streamed exactly when `streams`.
-        let both_ways = |name: &str, n: usize, rec: &Path, streams: bool| {
+        // Ingests `rec` read whole in memory (the reference), read whole and spilled (in runs
+        // of 200 bytes, and in one run), and streamed (on one thread, and with its reading and
+        // encoding apart): all must agree, and each streamed ingest must have streamed exactly
+        // when `streams`. Returns the dataset of the last.
+        let every_way = |name: &str, n: usize, rec: &Path, streams: bool| {
             let options = IngestOptions::default();
-            let whole = dataset::Faults {
+            let reference = dataset::Faults {
                 whole: true,
+                in_memory: true,
                 ..dataset::Faults::default()
             };
             let w = tmp.path().join(format!("w{n}"));
-            let read = ingest_with(&[rec.to_owned()], &w, &options, &whole);
-            let mut apart = None;
-            for (dir, pipeline) in [("i", Pipeline::Inline), ("s", Pipeline::Apart)] {
-                let a = tmp.path().join(format!("{dir}{n}"));
-                let faults = dataset::Faults {
-                    pipeline: Some(pipeline),
-                    ..dataset::Faults::default()
-                };
-                let streamed = ingest_with(&[rec.to_owned()], &a, &options, &faults);
-                let count = faults.streamed.load(std::sync::atomic::Ordering::SeqCst);
-                assert_eq!(
-                    count,
-                    usize::from(streams),
-                    "{name} ({pipeline:?}): streamed"
-                );
-                match (streamed, &read) {
+            let read = ingest_with(&[rec.to_owned()], &w, &options, &reference);
+            let ways = [
+                (
+                    "spilled in runs of 200 bytes",
+                    dataset::Faults {
+                        whole: true,
+                        run_bytes: Some(200),
+                        ..dataset::Faults::default()
+                    },
+                ),
+                (
+                    "spilled in one run",
+                    dataset::Faults {
+                        whole: true,
+                        ..dataset::Faults::default()
+                    },
+                ),
+                (
+                    "streamed inline",
+                    dataset::Faults {
+                        pipeline: Some(Pipeline::Inline),
+                        ..dataset::Faults::default()
+                    },
+                ),
+                (
+                    "streamed apart",
+                    dataset::Faults {
+                        pipeline: Some(Pipeline::Apart),
+                        ..dataset::Faults::default()
+                    },
+                ),
+            ];
+            let mut last = None;
+            for (k, (way, faults)) in ways.into_iter().enumerate() {
+                let a = tmp.path().join(format!("{k}-{n}"));
+                let result = ingest_with(&[rec.to_owned()], &a, &options, &faults);
+                if faults.may_stream() {
+                    let count = faults.streamed.load(std::sync::atomic::Ordering::SeqCst);
+                    assert_eq!(count, usize::from(streams), "{name} ({way}): streamed");
+                }
+                match (result, &read) {
                     (Ok(_), Ok(_)) => {
                         assert!(
                             files(&a) == files(&w),
-                            "{name} ({pipeline:?}): the datasets differ"
+                            "{name} ({way}): the datasets differ"
                         );
                     }
-                    (Err(x), Err(y)) => assert_eq!(x.to_string(), y.to_string(), "{name}"),
-                    (x, y) => panic!("{name} ({pipeline:?}): {x:?} streamed, {y:?} read whole"),
+                    (Err(x), Err(y)) => {
+                        assert_eq!(x.to_string(), y.to_string(), "{name} ({way})");
+                    }
+                    (x, y) => panic!("{name} ({way}): {x:?}, {y:?} read whole in memory"),
                 }
-                apart = Some(a);
+                last = Some(a);
             }
-            apart.expect("two pipelines")
+            last.expect("four ways")
         };
         for (n, (name, streams, write)) in cases.iter().enumerate() {
             let rec = tmp.path().join(format!("case{n}.mcap"));
             let mut r = support::Rec::new(&rec);
             write(&mut r);
             r.finish();
-            both_ways(name, n, &rec, *streams);
+            every_way(name, n, &rec, *streams);
         }
-        // Damage: a truncated tail is read whole, and gives what the whole read gives.
+        // Damage: a truncated tail, and a damaged chunk in the middle, are read whole and give
+        // what the whole read in memory gives.
         let rec = tmp.path().join("cut.mcap");
         let mut r = support::Rec::new(&rec);
         for id in 0..400 {
@@ -791,9 +862,44 @@ mod tests {
         let bytes = std::fs::read(&rec).unwrap();
         #[allow(clippy::disallowed_methods)] // test set-up
         std::fs::write(&rec, &bytes[..bytes.len() / 2]).unwrap();
-        let cut = both_ways("a truncated tail", cases.len(), &rec, false);
+        let cut = every_way("a truncated tail", cases.len(), &rec, false);
         let dataset = schemas::dataset::Dataset::open(&cut).unwrap();
         assert!(dataset.manifest().sources[0].partial, "the cut is damage");
+
+        let rec = tmp.path().join("chunk.mcap");
+        let options = schemas::bag::RecordOptions::default().with_chunk_size(3000);
+        let mut r = support::Rec::create(&rec, options);
+        // Trials interleaved and without STARTED or ENDED, so that the damage rule reads
+        // neighbours, and out of id order, so that streaming gives up before the damage.
+        for id in [9, 3, 5, 1, 7, 2, 8, 0, 6, 4] {
+            if id % 3 == 0 {
+                r.started(id);
+            }
+            r.controller(id, 0, ControllerEvent::ACTIVATED, "T12");
+            for k in 0..8 {
+                r.probe(id, k);
+            }
+            if id % 4 != 1 {
+                r.ended(id, 0.2, "probe_limit");
+            }
+        }
+        r.finish();
+        let mut bytes = std::fs::read(&rec).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let chunk = &summary.chunk_indexes[summary.chunk_indexes.len() / 2];
+        let at = (chunk.chunk_start_offset + chunk.chunk_length - 20) as usize;
+        bytes[at] ^= 0xff;
+        #[allow(clippy::disallowed_methods)] // test set-up
+        std::fs::write(&rec, &bytes).unwrap();
+        let damaged = every_way("a damaged chunk", cases.len() + 1, &rec, false);
+        let dataset = schemas::dataset::Dataset::open(&damaged).unwrap();
+        let source = &dataset.manifest().sources[0];
+        assert!(source.partial, "the chunk is damage");
+        assert!(
+            (1..10).contains(&source.rows.trials),
+            "some trials dropped, not all: {:?}",
+            source.rows
+        );
     }
 
     /// Issue 17.4: a second ingest of a dataset that another is writing fails at once, naming

@@ -432,6 +432,41 @@ impl RawMessage {
     }
 }
 
+/// How the messages of one channel decode: to decode a copy of a payload later (`whole.rs`).
+#[derive(Clone)]
+pub(crate) struct Decoding {
+    decoder: Arc<Decoder>,
+    channel: Arc<bag::ChannelInfo>,
+}
+
+impl Decoding {
+    /// Whether messages of `other`'s channel decode as this one's do: the same channel, or the
+    /// same type, schema and encodings (a split bag's files each have their own channels).
+    pub fn same_as(&self, other: &Decoding) -> bool {
+        let (a, b) = (&self.channel, &other.channel);
+        Arc::ptr_eq(a, b)
+            || (a.type_name == b.type_name
+                && a.schema_text == b.schema_text
+                && a.schema_encoding == b.schema_encoding
+                && a.message_encoding == b.message_encoding)
+    }
+
+    /// The payload decoded; `None` where it does not decode.
+    pub fn decode(&self, payload: &[u8]) -> Option<EventBody> {
+        self.decoder.decode(payload).ok()
+    }
+}
+
+impl RawMessage {
+    /// How its channel's messages decode.
+    pub fn decoding(&self) -> Decoding {
+        Decoding {
+            decoder: self.decoder.clone(),
+            channel: self.channel.clone(),
+        }
+    }
+}
+
 /// The three topics of a recording, read one message at a time (the one reader of ingest and
 /// conform): the topics checked, decoders planned once per channel, damage turned into
 /// stretches of log time (module docs).
