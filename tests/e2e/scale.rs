@@ -1,6 +1,6 @@
 //! Issue 14: memory bounds as tests. 6,000 explore trials in 60 recordings are ingested, fitted
 //! and learned from (with re-probing) under an address-space limit of 256 MB (`ulimit -v`, one
-//! malloc arena per thread pair).
+//! malloc arena per thread pair); one damaged recording of 6,000 trials is ingested under 128 MB.
 //! Before the merge ran in rounds, `fit` held every pair of a controller's 1,500 candidates and
 //! aborted under 384 MB on this dataset (669 MB resident without a limit).
 
@@ -13,10 +13,15 @@ const LIMIT_KIB: u64 = 256 * 1024;
 
 /// `graspbag ARGS…` under the address-space limit.
 fn limited(args: &[&str]) -> Output {
+    limited_to(LIMIT_KIB, args)
+}
+
+/// `graspbag ARGS…` under an address-space limit of `kib` KiB.
+fn limited_to(kib: u64, args: &[&str]) -> Output {
     let mut command = std::process::Command::new("sh");
     command
         .arg("-c")
-        .arg(format!("ulimit -v {LIMIT_KIB} && exec \"$0\" \"$@\""))
+        .arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\""))
         .arg(env!("CARGO_BIN_EXE_graspbag"))
         .args(args)
         .env("MALLOC_ARENA_MAX", "2")
@@ -28,7 +33,7 @@ fn limited(args: &[&str]) -> Output {
 fn succeeds(out: &Output, what: &str) {
     assert!(
         out.status.success(),
-        "{what} under {LIMIT_KIB} KiB: {:?}\n{}",
+        "{what} under its address-space limit: {:?}\n{}",
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
@@ -93,4 +98,47 @@ fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
     );
     let p = crate::support::read_json(&policy);
     assert_eq!(p["provenance"]["counts"]["trials"].as_u64(), Some(6000));
+}
+
+/// A recording that must be read whole (here cut short: damage anywhere can drop a trial written
+/// long before) is spilled to disk in sorted runs, not held in memory. Read whole in memory, this
+/// one (6,000 trials, 60 MB, cut at 90%) held 127 MB resident and aborted under 192 MB; spilled
+/// it holds 71 MB and passes under 96 MB.
+#[test]
+fn a_damaged_recording_read_whole_stays_under_128_mb() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    simulate(
+        &logs,
+        &[
+            "--trials",
+            "6000",
+            "--trials-per-session",
+            "6000",
+            "--policy",
+            "explore",
+            "--seed",
+            "5",
+        ],
+    );
+    let session = &sessions_in(&logs)[0];
+    let file = std::path::Path::new(session).join("explore-s5-0000_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&cut, &bytes[..bytes.len() / 10 * 9]).unwrap();
+    drop(bytes);
+    let dataset = dir.path().join("dataset");
+    let out = limited_to(128 * 1024, &["ingest", path(&cut), "--out", path(&dataset)]);
+    succeeds(&out, "ingest of a damaged recording");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("truncated"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let manifest = crate::support::read_json(&dataset.join("manifest.json"));
+    let source = &manifest["sources"][0];
+    assert_eq!(source["partial"], true);
+    let trials = source["rows"]["trials"].as_u64().unwrap();
+    assert!((5000..6000).contains(&trials), "{trials} trials kept");
 }
