@@ -30,8 +30,8 @@
 //! (`stream.rs`): a trial's rows are written when it has ended, so memory holds the trials in
 //! progress, not the recording. Where streaming could give other rows than assembling the whole
 //! recording (damage, a late or out-of-order event, a conflict), the recording is read again
-//! whole, its rows in memory while they are written. Nothing is renamed until every recording
-//! is read; then the parts
+//! whole, spilled to disk in runs sorted by trial and merged back one trial at a time
+//! (`whole.rs`). Nothing is renamed until every recording is read; then the parts
 //! are renamed into place and manifest.json is replaced in one rename, the dataset's commit
 //! point (`dataset.rs`). Old parts are never rewritten. Nothing is written when every source is
 //! in the manifest already. The tables, the manifest and their reader are the dataset contract
@@ -366,7 +366,7 @@ fn ingest_locked(
     let known = |id: &Identity| by_sha.contains_key(&id.sha256) || all_files_in(id, &by_file);
 
     // Each recording: hashed, and unless the dataset has it, read, assembled and staged as it
-    // goes (recordings in parallel; one recording's rows in memory at a time per thread). One
+    // goes (recordings in parallel, one at a time per thread, streamed or spilled). One
     // that the manifest does not list by where it is is most likely new: it is read while it
     // is hashed, and the read is thrown away if its sha256 shows it known after all. Fewer
     // recordings than threads would leave cores idle: each is then read and decoded, assembled,

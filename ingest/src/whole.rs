@@ -10,7 +10,7 @@
 //! read a trial's neighbours in log time, before a second merge assembles the trials it keeps.
 //!
 //! Memory holds one run being filled (at most [`RUN_BYTES`] of messages), a read buffer per run
-//! (16 KiB to 4 MiB each, 16 MiB in all), one trial's events, and 48 bytes a trial for the
+//! (16 KiB to 4 MiB each, 16 MiB in all), one trial's events, and 64 bytes a trial for the
 //! damage spans — not the recording. The spill takes about the recording's uncompressed size on
 //! the dataset's disk while the recording is read, and nothing after: it has no name, and the
 //! kernel frees it when ingest closes it or dies.
@@ -121,7 +121,8 @@ pub(crate) fn write_whole(
     // every trial.
     let mut filed = Filed::default();
     let mut dropped: Vec<(u32, String)> = Vec::new();
-    if !damage.is_empty() {
+    let first_pass = !damage.is_empty();
+    if first_pass {
         let mut spans = Vec::new();
         spill.each_trial(&decodings, |mut filer| {
             filed.take(&mut filer);
@@ -133,7 +134,6 @@ pub(crate) fn write_whole(
         }
         dropped = assemble::damaged(&mut spans, &damage);
     }
-    let first_pass = !damage.is_empty();
     let session = source::session_name(path);
     let mut parts = PartWriters::new(dir, pipeline)?;
     let mut rows = Assembled::default();
@@ -491,5 +491,50 @@ impl<'f> Merge<'f> {
             self.order.push(Reverse((m.trial_id, m.seq, i)));
         }
         Ok(std::mem::replace(&mut self.heads[i], next))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Messages spilled in many runs come back in (trial id, file order), each with its
+    /// header and payload intact, a payload larger than a run's read buffer included.
+    #[test]
+    fn spilled_runs_merge_back_by_trial_then_file_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut spill = Spill::new(Path::new("rec.mcap"), dir.path(), 1000).unwrap();
+        let payload = |seq: u64| -> Vec<u8> {
+            let len = if seq == 77 {
+                40_000
+            } else {
+                (seq * 37 % 300) as usize
+            };
+            (0..len).map(|i| (i as u64 ^ seq) as u8).collect()
+        };
+        let trial_of = |seq: u64| (seq * 7919 % 13) as u32;
+        let topics = [Topic::Probe, Topic::Controller, Topic::Trial];
+        for seq in 0..2000u64 {
+            let topic = topics[(seq % 3) as usize];
+            let hash = u128::from(seq) << 64 | 5;
+            spill
+                .push(trial_of(seq), seq, 10 * seq, hash, topic, &payload(seq))
+                .unwrap();
+        }
+        spill.finish().unwrap();
+        assert!(spill.runs.len() > 100, "{} runs", spill.runs.len());
+        let mut merge = Merge::new(&spill.file, &spill.runs).unwrap();
+        let mut got = Vec::new();
+        while let Some(m) = merge.next().unwrap() {
+            assert_eq!(m.trial_id, trial_of(m.seq));
+            assert_eq!(m.log_time, 10 * m.seq);
+            assert_eq!(m.hash, u128::from(m.seq) << 64 | 5);
+            assert_eq!(m.topic, (m.seq % 3) as u8);
+            assert_eq!(m.payload, payload(m.seq), "payload of {}", m.seq);
+            got.push((m.trial_id, m.seq));
+        }
+        let mut want: Vec<(u32, u64)> = (0..2000).map(|seq| (trial_of(seq), seq)).collect();
+        want.sort_unstable();
+        assert_eq!(got, want);
     }
 }
