@@ -29,15 +29,27 @@ pub(crate) struct Ahead<T> {
 }
 
 impl<T: Weigh + Send + 'static> Ahead<T> {
-    /// Starts running `items` on a thread of its own.
-    pub(crate) fn new(items: impl Iterator<Item = T> + Send + 'static) -> Ahead<T> {
+    /// Starts running `items` on a thread of its own; `Err(items)` when the system gives no
+    /// thread (an address-space or thread limit), for the caller to run them where it is.
+    pub(crate) fn new<I: Iterator<Item = T> + Send + 'static>(items: I) -> Result<Ahead<T>, I> {
         let (sender, batches) = sync_channel(QUEUED);
-        let thread = std::thread::spawn(move || fill(items, &sender));
-        Ahead {
+        // The items are handed over once the thread is there, so that they stay the caller's
+        // when it is not.
+        let (hand, handed) = sync_channel::<I>(1);
+        let spawned = std::thread::Builder::new().spawn(move || {
+            if let Ok(items) = handed.recv() {
+                fill(items, &sender);
+            }
+        });
+        let Ok(thread) = spawned else {
+            return Err(items);
+        };
+        hand.send(items).map_err(|unsent| unsent.0)?;
+        Ok(Ahead {
             batches: Some(batches),
             current: Vec::new().into_iter(),
             thread: Some(thread),
-        }
+        })
     }
 }
 
@@ -101,6 +113,10 @@ mod tests {
 
     struct Item(usize);
 
+    fn started<I: Iterator<Item = Item> + Send + 'static>(items: I) -> Ahead<Item> {
+        Ahead::new(items).ok().expect("a thread")
+    }
+
     impl Weigh for Item {
         fn weight(&self) -> usize {
             self.0
@@ -117,7 +133,7 @@ mod tests {
         ];
         for weight in weights {
             let n = 3 * BATCH_ITEMS + 5;
-            let got: Vec<usize> = Ahead::new((0..n).map(move |i| Item(weight(i))))
+            let got: Vec<usize> = started((0..n).map(move |i| Item(weight(i))))
                 .enumerate()
                 .map(|(i, item)| {
                     assert_eq!(item.0, weight(i));
@@ -126,12 +142,12 @@ mod tests {
                 .collect();
             assert_eq!(got.len(), n);
         }
-        assert_eq!(Ahead::new(std::iter::empty::<Item>()).count(), 0);
+        assert_eq!(started(std::iter::empty::<Item>()).count(), 0);
     }
 
     #[test]
     fn dropping_it_stops_an_endless_thread() {
-        let mut ahead = Ahead::new((0..).map(Item));
+        let mut ahead = started((0..).map(Item));
         assert_eq!(ahead.next().map(|i| i.0), Some(0));
         drop(ahead); // joins: the test would hang if the thread went on
     }
@@ -143,7 +159,7 @@ mod tests {
             Item(1)
         });
         let taken =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Ahead::new(items).count()));
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| started(items).count()));
         assert!(
             taken.is_err(),
             "a broken source must not read as one that ended"

@@ -436,23 +436,12 @@ const SYNC_THREADS: usize = 16;
 /// the disk for a fifth of an ingest of many small recordings: docs/decisions.md §4.) The
 /// first error names its file.
 fn sync_files(files: &[&Path]) -> Result<(), Error> {
-    let sync = |path: &Path| {
+    schemas::dataset::try_for_each_on_threads(files, SYNC_THREADS, |path| {
         File::options()
             .write(true)
             .open(path)
             .and_then(|f| f.sync_all())
             .map_err(|e| Error::io(path, e))
-    };
-    let per_thread = files.len().div_ceil(SYNC_THREADS).max(1);
-    std::thread::scope(|scope| {
-        let threads: Vec<_> = files
-            .chunks(per_thread)
-            .map(|chunk| scope.spawn(move || chunk.iter().try_for_each(|p| sync(p))))
-            .collect();
-        threads.into_iter().try_for_each(|t| {
-            t.join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-        })
     })
 }
 

@@ -49,7 +49,11 @@ pub(crate) fn stream(
     let mut warnings = Vec::new();
     let items: Box<dyn Iterator<Item = Result<Decoded, Error>>> = match pipeline {
         Pipeline::Inline => Box::new(messages.into_decoded()),
-        Pipeline::Apart => Box::new(Ahead::new(messages.into_decoded())),
+        // Without a thread to read on, the recording is read where it is assembled.
+        Pipeline::Apart => match Ahead::new(messages.into_decoded()) {
+            Ok(ahead) => Box::new(ahead),
+            Err(items) => Box::new(items),
+        },
     };
     for item in items {
         let (hash, log_time, body) = match item? {

@@ -385,17 +385,29 @@ impl Drop for EncoderThread {
 }
 
 impl Encoder {
-    fn new(mut writer: ArrowWriter<File>, pipeline: Pipeline) -> Encoder {
+    fn new(writer: ArrowWriter<File>, pipeline: Pipeline) -> Encoder {
         if pipeline == Pipeline::Inline {
             return Encoder::Inline(Box::new(writer));
         }
         let (batches, queue) = std::sync::mpsc::sync_channel::<RecordBatch>(1);
-        let thread = std::thread::spawn(move || {
+        // The writer is handed over once the thread is there, so that it stays here when the
+        // system gives no thread (an address-space or thread limit): then it encodes inline.
+        let (hand, handed) = std::sync::mpsc::sync_channel::<ArrowWriter<File>>(1);
+        let spawned = std::thread::Builder::new().spawn(move || {
+            let Ok(mut writer) = handed.recv() else {
+                return Ok(());
+            };
             for batch in queue {
                 writer.write(&batch)?;
             }
             writer.into_inner().map(drop)
         });
+        let Ok(thread) = spawned else {
+            return Encoder::Inline(Box::new(writer));
+        };
+        if let Err(unsent) = hand.send(writer) {
+            return Encoder::Inline(Box::new(unsent.0));
+        }
         Encoder::Apart(EncoderThread {
             batches: Some(batches),
             thread: Some(thread),

@@ -151,7 +151,10 @@ fn a_policys_controller_settings_replace_the_defaults() {
         &dataset,
     ));
     let manifest = read_json(&dataset.join("manifest.json"));
-    let recorded = &manifest["sources"][0]["metadata"]["controller"]["delta"];
+    let key = manifest["sources"][0]["metadata"]
+        .as_str()
+        .expect("a metadata key");
+    let recorded = &manifest["metadata"][key]["controller"]["delta"];
     assert_eq!(recorded.as_f64(), Some(0.05), "{manifest}");
 }
 

@@ -249,30 +249,16 @@ impl Dataset {
     }
 
     /// Every source's part in every table, checked against its footer's row count, on every
-    /// core (a footer costs a few syscalls and its decoding: 0.1–0.2 ms).
+    /// core (a footer costs a few syscalls and its decoding: 0.1–0.2 ms); the first error in
+    /// manifest order.
     fn check_parts(&self) -> Result<(), Error> {
         let parts: Vec<(TableKind, &SourceEntry)> = TableKind::ALL
             .iter()
             .flat_map(|&t| self.manifest.sources.iter().map(move |s| (t, s)))
             .collect();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let per_thread = parts.len().div_ceil(threads).max(1);
-        // The first error in manifest order, whichever thread met it.
-        std::thread::scope(|scope| {
-            let checks: Vec<_> = parts
-                .chunks(per_thread)
-                .map(|chunk| {
-                    scope.spawn(move || {
-                        chunk
-                            .iter()
-                            .try_for_each(|&(table, source)| self.check_part(table, source))
-                    })
-                })
-                .collect();
-            checks.into_iter().try_for_each(|c| {
-                c.join()
-                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-            })
+        try_for_each_on_threads(&parts, threads, |&(table, source)| {
+            self.check_part(table, source)
         })
     }
 
@@ -301,6 +287,42 @@ impl Dataset {
         }
         Ok(())
     }
+}
+
+/// The stack of each thread of [`try_for_each_on_threads`]: its work is file syscalls and
+/// footer decoding, and 16 threads of the default 2 MiB would take 32 MB of address space.
+const SMALL_STACK: usize = 256 << 10;
+
+/// Runs `f` on every item, on up to `threads` threads (the calling thread one of them), each
+/// taking a share in order; returns the first error in item order. A thread the system will not
+/// give (under an address-space or thread limit) leaves its share to the calling thread: this
+/// never fails, nor panics, for want of threads. `f` must need little stack ([`SMALL_STACK`]).
+pub fn try_for_each_on_threads<T: Sync, E: Send>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> Result<(), E> + Sync,
+) -> Result<(), E> {
+    let per_thread = items.len().div_ceil(threads.max(1)).max(1);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let mut shares = items.chunks(per_thread);
+        let own = shares.next().unwrap_or_default();
+        let others: Vec<_> = shares
+            .map(|share| {
+                std::thread::Builder::new()
+                    .stack_size(SMALL_STACK)
+                    .spawn_scoped(scope, move || share.iter().try_for_each(f))
+                    .map_err(|_| share)
+            })
+            .collect();
+        own.iter().try_for_each(f)?;
+        others.into_iter().try_for_each(|other| match other {
+            Ok(thread) => thread
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+            Err(share) => share.iter().try_for_each(f),
+        })
+    })
 }
 
 /// The rows of a Parquet file, from its footer.
@@ -393,6 +415,33 @@ mod tests {
         std::fs::write(dir.path().join("probes.parquet"), b"").unwrap();
         let e = Dataset::open_if_any(dir.path()).unwrap_err().to_string();
         assert!(e.contains("single-file layout"), "{e}");
+    }
+
+    /// Every item is visited once, and the error is the first in item order, however the
+    /// items are shared between threads.
+    #[test]
+    fn work_on_threads_gives_the_first_error_in_order() {
+        let items: Vec<u32> = (0..100).collect();
+        for threads in [1, 2, 3, 16, 200] {
+            let seen = std::sync::Mutex::new(Vec::new());
+            try_for_each_on_threads(&items, threads, |&i| {
+                seen.lock().unwrap().push(i);
+                Ok::<(), u32>(())
+            })
+            .unwrap();
+            let mut seen = seen.into_inner().unwrap();
+            seen.sort_unstable();
+            assert_eq!(seen, items, "{threads} threads");
+            let first = try_for_each_on_threads(&items, threads, |&i| match i {
+                37 | 38 | 90 => Err(i),
+                _ => Ok(()),
+            });
+            assert_eq!(first, Err(37), "{threads} threads");
+        }
+        assert_eq!(
+            try_for_each_on_threads(&[] as &[u32], 4, |_| Err(1)),
+            Ok(())
+        );
     }
 
     #[test]

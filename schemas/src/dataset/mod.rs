@@ -32,7 +32,7 @@ mod tables;
 
 pub use columns::{Batch, Col, Table};
 pub use compat::{check_schema, conform};
-pub use layout::{Dataset, LOCK_FILE, PENDING_FILE, Pending, TEMP_PREFIX};
+pub use layout::{Dataset, LOCK_FILE, PENDING_FILE, Pending, TEMP_PREFIX, try_for_each_on_threads};
 pub use manifest::{
     MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, RowCounts, SourceEntry, metadata_key, part_name,
 };
