@@ -296,7 +296,7 @@ const SMALL_STACK: usize = 256 << 10;
 /// Runs `f` on every item, on up to `threads` threads (the calling thread one of them), each
 /// taking a share in order; returns the first error in item order. A thread the system will not
 /// give (under an address-space or thread limit) leaves its share to the calling thread: this
-/// never fails, nor panics, for want of threads. `f` must need little stack ([`SMALL_STACK`]).
+/// never fails, nor panics, for want of threads. `f` must need little stack (256 KiB).
 pub fn try_for_each_on_threads<T: Sync, E: Send>(
     items: &[T],
     threads: usize,
