@@ -30,9 +30,10 @@
 //!   3-dimensional space; whether the cones of θ admit one is whether a polyhedral cone of six
 //!   rows is more than {0}, decided exactly by its candidate extreme rays, and μ0 is found by
 //!   bisection on that test to a thousandth of the tolerance. The unattained limits below are
-//!   rays of that cone, so no cap is needed. The tests hold it to the second-order-cone program below (with the limits) on
-//!   arbitrary, grasp-like and tilted sets. It is what design.md §3 allows as "an exact method
-//!   shown to be better": exact to 1e-9 rather than 1e-6, and about twenty times faster.
+//!   rays of that cone, so no cap is needed. The tests hold it to the second-order-cone program
+//!   below (with the limits) on arbitrary, grasp-like and tilted sets. It is what design.md §3
+//!   allows as "an exact method shown to be better": exact to 1e-9 rather than 1e-6, and about
+//!   twenty times faster.
 //! * Three contacts at (nearly) collinear points, or with a cap Λ other than [`LAMBDA_CAP`], and
 //!   four or more contacts: μ0 is the minimum of the quasi-convex max-ratio maxᵢ ‖tᵢ‖/λᵢ over
 //!   the convex set {1 ≤ λᵢ ≤ Λ, equilibrium}, found with clarabel. Each step solves, for a

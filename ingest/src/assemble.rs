@@ -176,45 +176,60 @@ fn add_event(
     event: Event,
     warnings: &mut Vec<String>,
 ) -> Result<(), Conflict> {
-    let trial_id = event.body.trial_id();
-    let t = trials.entry(trial_id).or_insert_with(|| TrialEvents {
-        first_time: event.log_time,
-        last_time: event.log_time,
-        first_seq: seq,
-        ..TrialEvents::default()
-    });
-    t.first_time = t.first_time.min(event.log_time);
-    t.last_time = t.last_time.max(event.log_time);
-    match event.body {
-        EventBody::Probe(p) => {
-            if t.probes.contains_key(&p.probe_index) {
-                return Err(Conflict::Probe {
-                    trial_id,
-                    probe_index: p.probe_index,
-                });
-            }
-            t.probes.insert(p.probe_index, p);
+    trials
+        .entry(event.body.trial_id())
+        .or_insert_with(|| TrialEvents::starting(seq, event.log_time))
+        .add(event, warnings)
+}
+
+impl TrialEvents {
+    /// A trial whose first event is the `seq`-th of the recording, logged at `log_time`.
+    fn starting(seq: u64, log_time: u64) -> TrialEvents {
+        TrialEvents {
+            first_time: log_time,
+            last_time: log_time,
+            first_seq: seq,
+            ..TrialEvents::default()
         }
-        EventBody::Controller(c) => t.controller.push((event.log_time, c)),
-        EventBody::Trial(m) => match m.kind {
-            Ok(TrialKind::Started) => {
-                if t.started.is_some() {
-                    return Err(Conflict::Started { trial_id });
-                }
-                t.started = Some((event.log_time, m.object));
-            }
-            Ok(TrialKind::Ended) => {
-                if t.ended.is_some() {
-                    return Err(Conflict::Ended { trial_id });
-                }
-                t.ended = Some((event.log_time, m));
-            }
-            Err(code) => warnings.push(format!(
-                "trial {trial_id}: TrialEvent with unknown event code {code} dropped"
-            )),
-        },
     }
-    Ok(())
+
+    /// Files one event of the trial.
+    fn add(&mut self, event: Event, warnings: &mut Vec<String>) -> Result<(), Conflict> {
+        let trial_id = event.body.trial_id();
+        let t = self;
+        t.first_time = t.first_time.min(event.log_time);
+        t.last_time = t.last_time.max(event.log_time);
+        match event.body {
+            EventBody::Probe(p) => {
+                if t.probes.contains_key(&p.probe_index) {
+                    return Err(Conflict::Probe {
+                        trial_id,
+                        probe_index: p.probe_index,
+                    });
+                }
+                t.probes.insert(p.probe_index, p);
+            }
+            EventBody::Controller(c) => t.controller.push((event.log_time, c)),
+            EventBody::Trial(m) => match m.kind {
+                Ok(TrialKind::Started) => {
+                    if t.started.is_some() {
+                        return Err(Conflict::Started { trial_id });
+                    }
+                    t.started = Some((event.log_time, m.object));
+                }
+                Ok(TrialKind::Ended) => {
+                    if t.ended.is_some() {
+                        return Err(Conflict::Ended { trial_id });
+                    }
+                    t.ended = Some((event.log_time, m));
+                }
+                Err(code) => warnings.push(format!(
+                    "trial {trial_id}: TrialEvent with unknown event code {code} dropped"
+                )),
+            },
+        }
+        Ok(())
+    }
 }
 
 /// [`assemble`] as the events stream, for a recording without damage: each trial is assembled
@@ -373,7 +388,7 @@ fn drop_damaged(trials: &mut BTreeMap<u32, TrialEvents>, damage: &[Damage], out:
 /// ignored: the whole recording's error is the conflict met first in file order.
 pub(crate) struct TrialFiler {
     trial_id: u32,
-    trial: BTreeMap<u32, TrialEvents>,
+    trial: Option<TrialEvents>,
     /// The events' own warnings, each with its event's position in file order.
     pub warnings: Vec<(u64, String)>,
     /// The trial's first conflict and its position in file order.
@@ -385,7 +400,7 @@ impl TrialFiler {
     pub fn new(trial_id: u32) -> TrialFiler {
         TrialFiler {
             trial_id,
-            trial: BTreeMap::new(),
+            trial: None,
             warnings: Vec::new(),
             conflict: None,
         }
@@ -403,7 +418,10 @@ impl TrialFiler {
             return;
         }
         let mut warnings = Vec::new();
-        if let Err(c) = add_event(&mut self.trial, seq, event, &mut warnings) {
+        let trial = self
+            .trial
+            .get_or_insert_with(|| TrialEvents::starting(seq, event.log_time));
+        if let Err(c) = trial.add(event, &mut warnings) {
             self.conflict = Some((seq, c));
         }
         self.warnings.extend(warnings.into_iter().map(|w| (seq, w)));
@@ -411,14 +429,12 @@ impl TrialFiler {
 
     /// Where the trial lies in log time; `None` when nothing was filed.
     pub fn span(&self) -> Option<TrialSpan> {
-        self.trial
-            .get(&self.trial_id)
-            .map(|t| t.span(self.trial_id))
+        self.trial.as_ref().map(|t| t.span(self.trial_id))
     }
 
     /// Assembles the trial's rows into `out` (its warnings into `out.warnings`).
-    pub fn assemble(mut self, mu0: Mu0Fn, out: &mut Assembled) {
-        if let Some(t) = self.trial.remove(&self.trial_id) {
+    pub fn assemble(self, mu0: Mu0Fn, out: &mut Assembled) {
+        if let Some(t) = self.trial {
             assemble_trial(self.trial_id, t, mu0, false, out);
         }
     }

@@ -153,24 +153,19 @@ impl Faults {
         chosen
     }
 
-    /// Whether a recording read whole may be spilled ([`crate::whole`]).
+    /// The runs, in bytes, of a recording read whole and spilled ([`crate::whole`]); `None`
+    /// when a test reads it in memory instead.
     #[cfg_attr(not(test), allow(clippy::unused_self))]
-    pub(crate) fn may_spill(&self) -> bool {
+    pub(crate) fn spill_runs(&self) -> Option<usize> {
         #[cfg(test)]
         if self.in_memory {
-            return false;
+            return None;
         }
-        true
-    }
-
-    /// The runs of a spill, in bytes.
-    #[cfg_attr(not(test), allow(clippy::unused_self))]
-    pub(crate) fn run_bytes(&self) -> usize {
         #[cfg(test)]
         if let Some(n) = self.run_bytes {
-            return n;
+            return Some(n);
         }
-        crate::whole::RUN_BYTES
+        Some(crate::whole::RUN_BYTES)
     }
 
     /// One recording was streamed.
@@ -430,13 +425,16 @@ pub(crate) fn commit(
 
 /// Threads that sync the new parts: they wait on the disk, not on the cores.
 const SYNC_THREADS: usize = 16;
+/// Their stacks: a sync needs little, and sixteen of the default 2 MiB took 32 MB of address
+/// space (under the 128 MB test, a thread that could not be had).
+const SYNC_STACK: usize = 256 << 10;
 
 /// Syncs `files` to disk, many at a time: the file system commits concurrent syncs together.
 /// (One sync per part on the thread that wrote it, as it was closed, kept the cores waiting on
 /// the disk for a fifth of an ingest of many small recordings: docs/decisions.md §4.) The
 /// first error names its file.
 fn sync_files(files: &[&Path]) -> Result<(), Error> {
-    schemas::dataset::try_for_each_on_threads(files, SYNC_THREADS, |path| {
+    schemas::dataset::try_for_each_on_threads(files, SYNC_THREADS, SYNC_STACK, |path| {
         File::options()
             .write(true)
             .open(path)

@@ -412,10 +412,9 @@ fn ingest_locked(
                 }
                 // Damage, or a recording streaming cannot assemble as a whole read would: read
                 // whole, spilled to disk.
-                let spilled = if faults.may_spill() {
-                    whole::write_whole(p, options, out, pipeline, faults.run_bytes())?
-                } else {
-                    None
+                let spilled = match faults.spill_runs() {
+                    Some(run_bytes) => whole::write_whole(p, options, out, pipeline, run_bytes)?,
+                    None => None,
                 };
                 if let Some(whole) = spilled {
                     let entry = source_entry(

@@ -414,6 +414,14 @@ pub(crate) struct RawMessage {
 }
 
 impl RawMessage {
+    /// How its channel's messages decode.
+    pub fn decoding(&self) -> Decoding {
+        Decoding {
+            decoder: self.decoder.clone(),
+            channel: self.channel.clone(),
+        }
+    }
+
     /// The message decoded, or the damage (at its log time) that it does not decode, naming
     /// where it is within the recording `path`.
     pub fn decode(&self, path: &Path) -> Result<EventBody, Damage> {
@@ -454,16 +462,6 @@ impl Decoding {
     /// The payload decoded; `None` where it does not decode.
     pub fn decode(&self, payload: &[u8]) -> Option<EventBody> {
         self.decoder.decode(payload).ok()
-    }
-}
-
-impl RawMessage {
-    /// How its channel's messages decode.
-    pub fn decoding(&self) -> Decoding {
-        Decoding {
-            decoder: self.decoder.clone(),
-            channel: self.channel.clone(),
-        }
     }
 }
 

@@ -29,6 +29,28 @@ fn limited_to(kib: u64, args: &[&str]) -> Output {
     command.output().expect("sh runs")
 }
 
+/// `graspbag simulate --policy explore` of `trials` in sessions of `per_session` into `logs`.
+fn explore(logs: &std::path::Path, trials: u32, per_session: u32, seed: u64) {
+    let (trials, per_session, seed) = (
+        trials.to_string(),
+        per_session.to_string(),
+        seed.to_string(),
+    );
+    simulate(
+        logs,
+        &[
+            "--trials",
+            &trials,
+            "--trials-per-session",
+            &per_session,
+            "--policy",
+            "explore",
+            "--seed",
+            &seed,
+        ],
+    );
+}
+
 #[track_caller]
 fn succeeds(out: &Output, what: &str) {
     assert!(
@@ -43,19 +65,7 @@ fn succeeds(out: &Output, what: &str) {
 fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
-    simulate(
-        &logs,
-        &[
-            "--trials",
-            "6000",
-            "--trials-per-session",
-            "100",
-            "--policy",
-            "explore",
-            "--seed",
-            "3",
-        ],
-    );
+    explore(&logs, 6000, 100, 3);
     let sessions = sessions_in(&logs);
     assert_eq!(sessions.len(), 60);
     let dataset = dir.path().join("dataset");
@@ -108,19 +118,7 @@ fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
 fn a_damaged_recording_read_whole_stays_under_128_mb() {
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
-    simulate(
-        &logs,
-        &[
-            "--trials",
-            "6000",
-            "--trials-per-session",
-            "6000",
-            "--policy",
-            "explore",
-            "--seed",
-            "5",
-        ],
-    );
+    explore(&logs, 6000, 6000, 5);
     let session = &sessions_in(&logs)[0];
     let file = std::path::Path::new(session).join("explore-s5-0000_0.mcap");
     let bytes = std::fs::read(&file).unwrap();

@@ -257,7 +257,7 @@ impl Dataset {
             .flat_map(|&t| self.manifest.sources.iter().map(move |s| (t, s)))
             .collect();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        try_for_each_on_threads(&parts, threads, |&(table, source)| {
+        try_for_each_on_threads(&parts, threads, FOOTER_STACK, |&(table, source)| {
             self.check_part(table, source)
         })
     }
@@ -289,17 +289,18 @@ impl Dataset {
     }
 }
 
-/// The stack of each thread of [`try_for_each_on_threads`]: its work is file syscalls and
-/// footer decoding, and 16 threads of the default 2 MiB would take 32 MB of address space.
-const SMALL_STACK: usize = 256 << 10;
+/// The stack of the threads that read parts' footers: the main thread's, since a footer is
+/// input (one extra thread on two cores).
+const FOOTER_STACK: usize = 8 << 20;
 
-/// Runs `f` on every item, on up to `threads` threads (the calling thread one of them), each
-/// taking a share in order; returns the first error in item order. A thread the system will not
-/// give (under an address-space or thread limit) leaves its share to the calling thread: this
-/// never fails, nor panics, for want of threads. `f` must need little stack (256 KiB).
+/// Runs `f` on every item, on up to `threads` threads of `stack` bytes (the calling thread one
+/// of them), each taking a share in order; returns the first error in item order. A thread the
+/// system will not give (under an address-space or thread limit) leaves its share to the
+/// calling thread: this never fails, nor panics, for want of threads.
 pub fn try_for_each_on_threads<T: Sync, E: Send>(
     items: &[T],
     threads: usize,
+    stack: usize,
     f: impl Fn(&T) -> Result<(), E> + Sync,
 ) -> Result<(), E> {
     let per_thread = items.len().div_ceil(threads.max(1)).max(1);
@@ -310,7 +311,7 @@ pub fn try_for_each_on_threads<T: Sync, E: Send>(
         let others: Vec<_> = shares
             .map(|share| {
                 std::thread::Builder::new()
-                    .stack_size(SMALL_STACK)
+                    .stack_size(stack)
                     .spawn_scoped(scope, move || share.iter().try_for_each(f))
                     .map_err(|_| share)
             })
@@ -424,7 +425,7 @@ mod tests {
         let items: Vec<u32> = (0..100).collect();
         for threads in [1, 2, 3, 16, 200] {
             let seen = std::sync::Mutex::new(Vec::new());
-            try_for_each_on_threads(&items, threads, |&i| {
+            try_for_each_on_threads(&items, threads, 64 << 10, |&i| {
                 seen.lock().unwrap().push(i);
                 Ok::<(), u32>(())
             })
@@ -432,14 +433,14 @@ mod tests {
             let mut seen = seen.into_inner().unwrap();
             seen.sort_unstable();
             assert_eq!(seen, items, "{threads} threads");
-            let first = try_for_each_on_threads(&items, threads, |&i| match i {
+            let first = try_for_each_on_threads(&items, threads, 64 << 10, |&i| match i {
                 37 | 38 | 90 => Err(i),
                 _ => Ok(()),
             });
             assert_eq!(first, Err(37), "{threads} threads");
         }
         assert_eq!(
-            try_for_each_on_threads(&[] as &[u32], 4, |_| Err(1)),
+            try_for_each_on_threads(&[] as &[u32], 4, 64 << 10, |_| Err(1)),
             Ok(())
         );
     }
