@@ -1,12 +1,13 @@
-//! The hand built from its description: one `k` serial chain per finger, from the palm to the
-//! fingertip's centre; forward kinematics, and inverse kinematics of the fingertip's position
-//! within the joint limits.
+//! The hand built from its description: one serial chain per finger, from the palm to the
+//! fingertip's centre, read from the URDF by `k`; forward kinematics, and inverse kinematics of
+//! the fingertip's position within the joint limits, as pure functions of the joint positions
+//! (the same floating-point operations as `k`'s, without its locked nodes: a test holds them
+//! to `k` bit for bit).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Mutex;
 
 use grasp::contact::Finger;
-use grasp::math::{Point, Pose, Real, Rotation, Vector};
+use grasp::math::{Point, Pose, Real, Rotation, UnitVector, Vector};
 
 use crate::description::{Frame, HandDescription, finger_key};
 use crate::error::HandError;
@@ -57,30 +58,97 @@ impl Reach {
     }
 }
 
-/// One finger's chain.
-#[derive(Debug)]
+/// How one joint of a chain moves (`k`'s joint types, as `k` builds them from a URDF).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Motion {
+    Fixed,
+    /// A revolute or continuous joint: a turn about its unit axis (its own frame).
+    Revolute(UnitVector),
+    /// A prismatic joint: a slide along its unit axis (its own frame).
+    Prismatic(UnitVector),
+}
+
+/// One joint of a finger's chain: its origin in its parent link's frame and how it moves.
+#[derive(Debug, Clone, PartialEq)]
+struct Link {
+    origin: Pose,
+    motion: Motion,
+}
+
+impl Link {
+    /// The joint's transform at position `q` (`k`'s `local_transform`, the same operations).
+    fn transform(&self, q: Real) -> Pose {
+        let motion = match self.motion {
+            Motion::Fixed => Pose::identity(),
+            Motion::Revolute(axis) => Pose::from_parts(
+                nalgebra::Translation3::new(0.0, 0.0, 0.0),
+                Rotation::from_axis_angle(&axis, q),
+            ),
+            Motion::Prismatic(axis) => Pose::from_parts(
+                nalgebra::Translation3::from(axis.into_inner() * q),
+                Rotation::identity(),
+            ),
+        };
+        self.origin * motion
+    }
+}
+
+/// One finger's chain: its joints from the URDF's root link to the fingertip's centre, as `k`
+/// reads them, computed without `k`'s shared, locked nodes (pure functions of the joint
+/// positions, so a hand is shared between threads freely).
+#[derive(Debug, Clone)]
 struct FingerChain {
-    /// Locked for each computation: a `k` chain keeps its joint positions inside.
-    chain: Mutex<k::SerialChain<f64>>,
+    links: Vec<Link>,
     joints: Vec<JointInfo>,
     tip_link: String,
 }
 
-impl Clone for FingerChain {
-    fn clone(&self) -> Self {
-        FingerChain {
-            chain: Mutex::new(self.lock().clone()),
-            joints: self.joints.clone(),
-            tip_link: self.tip_link.clone(),
-        }
-    }
+/// A movable joint's frame (palm frame) and how it moves: a column of the Jacobian.
+type JointFrame = (Pose, Motion);
+
+/// The position rows of a chain's Jacobian (palm frame) at the movable joints' `frames` and the
+/// fingertip `tip`, as columns (`k::jacobian`'s operations): a turn moves the tip across its
+/// axis, a slide along it.
+fn jacobian(frames: &[JointFrame], tip: &Point) -> Vec<Vector> {
+    frames
+        .iter()
+        .map(|(frame, motion)| match motion {
+            Motion::Revolute(axis) => {
+                (frame.rotation * axis).cross(&(tip.coords - frame.translation.vector))
+            }
+            Motion::Prismatic(axis) => (frame.rotation * axis).into_inner(),
+            Motion::Fixed => Vector::zeros(),
+        })
+        .collect()
 }
 
 impl FingerChain {
-    fn lock(&self) -> std::sync::MutexGuard<'_, k::SerialChain<f64>> {
-        // A panic while holding the lock leaves the chain's positions, which every use sets
-        // before reading: the poison carries no broken invariant.
-        self.chain.lock().unwrap_or_else(|e| e.into_inner())
+    /// The fingertip's pose (palm frame) with the movable joints at `q` (already clamped),
+    /// and into `frames` each movable joint's frame: the fold of `k`'s `end_transform`, whose
+    /// prefixes are `k`'s world transforms.
+    fn forward(&self, q: &[Real], mut frames: Option<&mut Vec<JointFrame>>) -> Pose {
+        if let Some(f) = frames.as_deref_mut() {
+            f.clear();
+        }
+        let mut pose = Pose::identity();
+        let mut movable = 0;
+        for link in &self.links {
+            let position = match link.motion {
+                Motion::Fixed => 0.0,
+                _ => {
+                    let p = q.get(movable).copied().unwrap_or(0.0);
+                    movable += 1;
+                    p
+                }
+            };
+            pose *= link.transform(position);
+            if link.motion != Motion::Fixed
+                && let Some(f) = frames.as_deref_mut()
+            {
+                f.push((pose, link.motion));
+            }
+        }
+        pose
     }
 
     fn clamp(&self, joints: &[Real]) -> Vec<Real> {
@@ -102,8 +170,7 @@ impl FingerChain {
 
 /// A hand of three finger chains (T, 1, 2), each from the palm to its fingertip's centre.
 ///
-/// `Clone` copies the chains (each clone computes on its own); a hand shared between threads
-/// serialises their computations on each finger.
+/// Its computations are pure: a hand is shared between threads without contention.
 #[derive(Debug, Clone)]
 pub struct Hand {
     description: HandDescription,
@@ -294,8 +361,25 @@ impl Hand {
                     "finger {key} has no movable joint between the palm and {tip:?}"
                 )));
             }
+            let links = serial
+                .iter()
+                .map(|node| {
+                    let joint = node.joint();
+                    let axis = |a: &k::nalgebra::Unit<k::Vector3<f64>>| {
+                        UnitVector::new_unchecked(Vector::new(a[0], a[1], a[2]))
+                    };
+                    Link {
+                        origin: from_k(joint.origin()),
+                        motion: match &joint.joint_type {
+                            k::JointType::Fixed => Motion::Fixed,
+                            k::JointType::Rotational { axis: a } => Motion::Revolute(axis(a)),
+                            k::JointType::Linear { axis: a } => Motion::Prismatic(axis(a)),
+                        },
+                    }
+                })
+                .collect();
             Ok(FingerChain {
-                chain: Mutex::new(serial),
+                links,
                 joints,
                 tip_link: tip.clone(),
             })
@@ -345,10 +429,7 @@ impl Hand {
     /// their limits).
     pub fn fingertip(&self, finger: Finger, joints: &[Real]) -> Point {
         let chain = &self.fingers[finger.index()];
-        let q = chain.clamp(joints);
-        let serial = chain.lock();
-        serial.set_joint_positions_unchecked(&q);
-        let end = from_k(&serial.end_transform());
+        let end = chain.forward(&chain.clamp(joints), None);
         self.palm * Point::from(end.translation.vector)
     }
 
@@ -432,10 +513,10 @@ impl Hand {
         let chain = &self.fingers[finger.index()];
         let mut q = chain.clamp(start);
         let target_palm = self.palm.inverse_transform_point(target);
-        let serial = chain.lock();
-        let forward = |q: &[Real]| {
-            serial.set_joint_positions_unchecked(q);
-            let tip = Point::from(from_k(&serial.end_transform()).translation.vector);
+        // Each movable joint's frame at the configuration last computed: the Jacobian's columns.
+        let mut frames: Vec<JointFrame> = Vec::with_capacity(q.len());
+        let forward = |q: &[Real], frames: &mut Vec<JointFrame>| {
+            let tip = Point::from(chain.forward(q, Some(frames)).translation.vector);
             let error = (target_palm - tip).norm();
             (
                 tip,
@@ -451,7 +532,7 @@ impl Hand {
         let mut best = (q.clone(), Point::origin(), Real::INFINITY);
         let mut stalled = 0;
         for _ in 0..IK_ITERATIONS {
-            let (tip, error) = forward(&q);
+            let (tip, error) = forward(&q, &mut frames);
             if error < best.2 - 1e-9 {
                 best = (q.clone(), tip, error);
                 stalled = 0;
@@ -465,11 +546,7 @@ impl Hand {
                 break;
             }
             let e: Vector = target_palm - tip;
-            // The position rows of the chain's Jacobian (palm frame), as columns.
-            let jac = k::jacobian(&*serial);
-            let columns: Vec<Vector> = (0..q.len())
-                .map(|c| Vector::new(jac[(0, c)], jac[(1, c)], jac[(2, c)]))
-                .collect();
+            let columns = jacobian(&frames, &tip);
             let jjt = columns.iter().fold(
                 nalgebra::Matrix3::<Real>::identity() * (IK_DAMPING * IK_DAMPING),
                 |m, j| m + j * j.transpose(),
@@ -489,7 +566,7 @@ impl Hand {
             let stepped: Vec<Real> = q.iter().zip(&columns).map(|(a, j)| a + j.dot(&w)).collect();
             q = chain.clamp(&stepped);
         }
-        let (tip, error) = forward(&q);
+        let (tip, error) = forward(&q, &mut frames);
         if error < best.2 {
             best = (q, tip, error);
         }
@@ -499,5 +576,72 @@ impl Hand {
             tip: self.palm * tip,
             error,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Stanford/JPL-like hand with F1's proximal joint a slide (prismatic), so that every
+    /// kind of joint is in a chain.
+    fn hand_with_a_slide() -> (Hand, k::Chain<f64>) {
+        let mut description = crate::stanford_jpl();
+        let xml = crate::STANFORD_JPL_URDF.replace(
+            r#"<joint name="f1_proximal" type="revolute">"#,
+            r#"<joint name="f1_proximal" type="prismatic">"#,
+        );
+        assert_ne!(xml, crate::STANFORD_JPL_URDF);
+        description.urdf_xml = Some(xml.clone());
+        let robot = urdf_rs::read_from_string(&xml).unwrap();
+        (
+            Hand::new(&description).unwrap(),
+            k::Chain::<f64>::from(&robot),
+        )
+    }
+
+    #[test]
+    fn the_chains_compute_what_k_computes_bit_for_bit() {
+        let (hand, chain) = hand_with_a_slide();
+        let mut kinds = BTreeSet::new();
+        for finger in Finger::ALL {
+            let ours = &hand.fingers[finger.index()];
+            let serial = k::SerialChain::from_end(chain.find_link(&ours.tip_link).unwrap());
+            for link in &ours.links {
+                kinds.insert(match link.motion {
+                    Motion::Fixed => 0,
+                    Motion::Revolute(_) => 1,
+                    Motion::Prismatic(_) => 2,
+                });
+            }
+            for step in 0..50u32 {
+                let q: Vec<Real> = ours
+                    .joints
+                    .iter()
+                    .enumerate()
+                    .map(|(i, j)| {
+                        let t = ((step * 7 + i as u32 * 3) % 11) as Real / 10.0;
+                        j.limits[0] + t * (j.limits[1] - j.limits[0])
+                    })
+                    .collect();
+                serial.set_joint_positions_unchecked(&q);
+                let mut frames = Vec::new();
+                let end = ours.forward(&q, Some(&mut frames));
+                assert_eq!(end, from_k(&serial.end_transform()), "{finger:?} {q:?}");
+                let tip = Point::from(end.translation.vector);
+                let theirs = k::jacobian(&serial);
+                let columns = jacobian(&frames, &tip);
+                assert_eq!(columns.len(), theirs.ncols());
+                for (c, column) in columns.iter().enumerate() {
+                    let expected = Vector::new(theirs[(0, c)], theirs[(1, c)], theirs[(2, c)]);
+                    assert_eq!(*column, expected, "{finger:?} column {c} at {q:?}");
+                }
+            }
+        }
+        assert_eq!(
+            kinds.len(),
+            3,
+            "fixed, revolute and prismatic joints are all tested"
+        );
     }
 }

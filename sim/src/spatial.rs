@@ -19,6 +19,7 @@
 //!   two agree is in `tests/spatial.rs`.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 use grasp::contact::{ContactPoint, Finger};
 use grasp::controller::Displacement;
@@ -149,9 +150,9 @@ pub fn mesh_dimensions(scale: [Real; 3]) -> Vec<Real> {
 #[derive(Debug, Clone)]
 pub(crate) struct Spatial {
     settings: SpatialSettings,
-    hand: Option<Hand>,
+    hand: Option<Arc<Hand>>,
     /// The hand's joint names, T then 1 then 2, palm first (with chains).
-    joint_names: Option<std::sync::Arc<[String]>>,
+    joint_names: Option<Arc<[String]>>,
     centre: Point,
 }
 
@@ -180,9 +181,8 @@ pub struct SpatialFingers {
     pub joints: [Vec<Real>; 3],
     /// Whether each finger's last move (or its placement) was clamped by its reach.
     pub clamped: [bool; 3],
-    /// The scene's own copy of the hand (a `k` chain computes in place: scenes on other
-    /// threads must not share one).
-    hand: Option<Hand>,
+    /// The world's hand, shared (its computations are pure).
+    hand: Option<Arc<Hand>>,
 }
 
 fn direction(azimuth: Real, elevation: Real) -> Vector {
@@ -277,11 +277,13 @@ impl Spatial {
                         )));
                     }
                 }
-                Some(Hand::new(hand).map_err(|e| invalid(e.to_string()))?)
+                Some(Arc::new(
+                    Hand::new(hand).map_err(|e| invalid(e.to_string()))?,
+                ))
             }
         };
         let [x, y, z] = settings.grasp_centre;
-        let joint_names = hand.as_ref().map(|hand: &Hand| {
+        let joint_names = hand.as_deref().map(|hand: &Hand| {
             Finger::ALL
                 .iter()
                 .flat_map(|&f| hand.joints(f).iter().map(|j| j.name.clone()))
