@@ -460,9 +460,6 @@ mod tests {
     fn the_families_are_met_exactly_where_parry_meets_them() {
         use rand::Rng;
         type Cast<'a> = Box<dyn Fn(&Ray, Real) -> Option<RayIntersection> + 'a>;
-        /// How far a point (shape frame) is outside the solid (0 on its boundary, negative
-        /// inside), and the outward normal of the boundary nearest it.
-        type Outside<'a> = Box<dyn Fn(&Vector) -> (Real, Vector) + 'a>;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let dist = ObjectDistributions::default();
         let mut hits = BTreeMap::<ObjectFamily, [usize; 4]>::new();
@@ -591,11 +588,12 @@ mod tests {
         }
     }
 
-    /// How far a point is outside a rounded prism, and the normal there (the test above).
-    fn rounded<'a>(
-        section: &'a crate::object::Section,
-        exact: &'a RoundedPrism,
-    ) -> Box<dyn Fn(&Vector) -> (Real, Vector) + 'a> {
+    /// How far a point (shape frame) is outside a solid (0 on its boundary, negative inside),
+    /// and the outward normal of the boundary nearest it.
+    type Outside<'a> = Box<dyn Fn(&Vector) -> (Real, Vector) + 'a>;
+
+    /// [`Outside`] of a rounded prism.
+    fn rounded<'a>(section: &'a crate::object::Section, exact: &'a RoundedPrism) -> Outside<'a> {
         let (h, r) = (exact.half_height, exact.radius);
         Box::new(move |x: &Vector| {
             let q = section.closest_inner(crate::object::Planar::new(x.x, x.y));
