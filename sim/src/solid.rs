@@ -31,6 +31,7 @@ enum Shape {
     /// A box: parry's shape (for [`Solid::contains`]) and the same solid in closed form (for
     /// ray casts).
     Box(RoundShape<Cuboid>, RoundedPrism),
+    /// A triangular prism, the same way.
     Prism(RoundShape<ConvexPolyhedron>, RoundedPrism),
     Mesh(TriMesh),
 }
