@@ -113,7 +113,8 @@ fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
 /// A recording that must be read whole (here cut short: damage anywhere can drop a trial written
 /// long before) is spilled to disk in sorted runs, not held in memory. Read whole in memory, this
 /// one (6,000 trials, 60 MB, cut at 90%) held 127 MB resident and aborted under 192 MB; spilled
-/// it holds 71 MB and passes under 96 MB.
+/// it holds 71 MB and passes under 96 MB (session 15; with session 16's simulator, 72 MB,
+/// passing under 96 MB and aborting under 80 MB).
 #[test]
 fn a_damaged_recording_read_whole_stays_under_128_mb() {
     let dir = tempfile::tempdir().unwrap();
