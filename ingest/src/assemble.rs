@@ -249,6 +249,9 @@ pub struct Streaming {
     seq: u64,
     /// Warnings of the events themselves, which [`assemble`] gives before every trial's.
     event_warnings: Vec<String>,
+    /// Whether each trial's [`LoggedTrial`] is kept beside its rows ([`assemble`]'s
+    /// `keep_logs`).
+    keep_logs: bool,
 }
 
 /// What [`Streaming::push`] asks of its caller.
@@ -261,6 +264,14 @@ pub enum Streamed {
 }
 
 impl Streaming {
+    /// Streaming that keeps each trial's [`LoggedTrial`] beside its rows when `keep_logs`.
+    pub fn new(keep_logs: bool) -> Streaming {
+        Streaming {
+            keep_logs,
+            ..Streaming::default()
+        }
+    }
+
     /// Files the next event (in file order, repeats dropped), whose payload hash is `hash`.
     pub fn push(&mut self, event: Event, hash: u128) -> Result<Streamed, Conflict> {
         let id = event.body.trial_id();
@@ -282,7 +293,7 @@ impl Streaming {
                 break;
             }
             let (id, t) = entry.remove_entry();
-            assemble_trial(id, t, mu0, false, out);
+            assemble_trial(id, t, mu0, self.keep_logs, out);
             hashes.extend(self.hashes.remove(&id).unwrap_or_default());
             self.done = Some(id);
         }
@@ -295,7 +306,7 @@ impl Streaming {
     /// since, its warnings not).
     pub fn finish(mut self, mu0: Mu0Fn, out: &mut Assembled) {
         for (id, t) in std::mem::take(&mut self.trials) {
-            assemble_trial(id, t, mu0, false, out);
+            assemble_trial(id, t, mu0, self.keep_logs, out);
         }
         self.event_warnings.append(&mut out.warnings);
         out.warnings = self.event_warnings;
@@ -432,10 +443,11 @@ impl TrialFiler {
         self.trial.as_ref().map(|t| t.span(self.trial_id))
     }
 
-    /// Assembles the trial's rows into `out` (its warnings into `out.warnings`).
-    pub fn assemble(self, mu0: Mu0Fn, out: &mut Assembled) {
+    /// Assembles the trial's rows into `out` (its warnings into `out.warnings`), its
+    /// [`LoggedTrial`] too when `keep_logs`.
+    pub fn assemble(self, mu0: Mu0Fn, keep_logs: bool, out: &mut Assembled) {
         if let Some(t) = self.trial {
-            assemble_trial(self.trial_id, t, mu0, false, out);
+            assemble_trial(self.trial_id, t, mu0, keep_logs, out);
         }
     }
 }

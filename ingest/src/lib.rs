@@ -64,18 +64,21 @@ mod options;
 mod source;
 mod stream;
 mod table;
+mod trials;
 mod whole;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use grasp::log::LoggedTrial;
 use rayon::prelude::*;
 
 pub use crate::error::Error;
 pub use crate::export::{ExportReport, export_topic};
 pub use crate::options::IngestOptions;
 pub use crate::source::{Identity, identify, session_name};
+pub use crate::trials::{
+    Delivery, ReadOutcome, RecordedTrial, Recording, TRIAL_BATCH, TrialReader, read_recording,
+};
 pub use schemas::dataset::{Manifest, RowCounts, SourceEntry};
 
 use crate::assemble::{Assembled, Conflict};
@@ -129,73 +132,6 @@ const _: fn() = || {
     is_send::<Assembled>();
     is_send::<Identity>();
 };
-
-/// One recorded trial as read back: its log and what its trial row says.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RecordedTrial {
-    /// The log: object (`None` when unknown), every recorded probe's contacts, the timeline of
-    /// its controllers and how it ended ([`grasp::log`]).
-    pub log: LoggedTrial,
-    /// The object's label as recorded ("" when unknown or when the trial has no STARTED).
-    pub label: String,
-    /// The ENDED event's end_reason as recorded; `None` without ENDED.
-    pub end_reason: Option<String>,
-    /// The score of the final grasp: logged, or measured from its contacts when ENDED carries
-    /// no μ0 (`mu0_source`); NaN when unknown.
-    pub score: f64,
-    /// "logged" or "measured"; `None` without ENDED.
-    pub mu0_source: Option<&'static str>,
-}
-
-/// One recording read into its trials, as the tables would hold them (the same readback, the
-/// same trials dropped for damage), with their logs.
-#[derive(Debug, Clone)]
-pub struct Recording {
-    /// The recording (a rosbag2 directory or a bare .mcap file).
-    pub path: PathBuf,
-    /// Its session name.
-    pub session: String,
-    /// Its `graspbag` Metadata record as a JSON object (each key's JSON text parsed).
-    pub metadata: Option<serde_json::Value>,
-    /// The trials, by trial id.
-    pub trials: Vec<RecordedTrial>,
-    /// What reading and assembly had to say (damage, dropped trials and events).
-    pub warnings: Vec<String>,
-    /// Whether damage was found (some trials may be missing).
-    pub partial: bool,
-}
-
-/// Reads one recording (a rosbag2 directory or a bare .mcap file) into its trials and their
-/// logs, on the topics of `options` (`strict` is not consulted: damage is reported in
-/// `warnings` and `partial`).
-pub fn read_recording(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
-    let rec = source::read(path, options)?;
-    let partial = !rec.damage.is_empty();
-    let assembled = assemble::assemble(rec.events, &rec.damage, measured_mu0, true)
-        .map_err(|c| conflict_error(path, c))?;
-    let mut warnings = rec.warnings;
-    warnings.extend(assembled.warnings);
-    let trials = assembled
-        .trials
-        .into_iter()
-        .zip(assembled.logs)
-        .map(|(row, log)| RecordedTrial {
-            label: row.object.map(|o| o.label).unwrap_or_default(),
-            log,
-            end_reason: row.end_reason,
-            score: row.score,
-            mu0_source: row.mu0_source,
-        })
-        .collect();
-    Ok(Recording {
-        path: path.to_owned(),
-        session: source::session_name(path),
-        metadata: rec.metadata,
-        trials,
-        warnings,
-        partial,
-    })
-}
 
 /// μ0 of a final grasp through [`grasp::mu0::mu0`].
 pub(crate) fn measured_mu0(points: &[grasp::contact::ContactPoint]) -> Result<Option<f64>, String> {
@@ -775,6 +711,23 @@ mod tests {
             }),
         ];
         let tmp = tempfile::tempdir().unwrap();
+        // The trials `TrialReader` hands out the way `faults` says (their Debug text, for the
+        // NaNs), its warnings and `partial`, and the restarts it made.
+        let read_trials = |rec: &Path, faults: &dataset::Faults| {
+            let reader = TrialReader::open(rec, &IngestOptions::default())
+                .map_err(|e| e.to_string())?;
+            let (mut trials, mut restarts) = (Vec::new(), 0);
+            let outcome = reader
+                .read_with(faults, &mut |delivery| match delivery {
+                    Delivery::Trials(batch) => trials.extend(batch),
+                    Delivery::Restart => {
+                        restarts += 1;
+                        trials.clear();
+                    }
+                })
+                .map_err(|e| e.to_string())?;
+            Ok::<_, String>((format!("{trials:#?} {outcome:?}"), restarts))
+        };
         // Ingests `rec` read whole in memory (the reference), read whole and spilled (in runs
         // of 200 bytes, and in one run), and streamed (on one thread, and with its reading and
         // encoding apart): all must agree, and each streamed ingest must have streamed exactly
@@ -819,8 +772,21 @@ mod tests {
                     },
                 ),
             ];
+            let trials_reference = read_trials(rec, &reference);
             let mut last = None;
             for (k, (way, faults)) in ways.into_iter().enumerate() {
+                // The trial reader, read every way, hands out what it hands out read whole
+                // in memory (the old `read_recording`), and restarts only where ingest
+                // stopped streaming.
+                match (read_trials(rec, &faults), &trials_reference) {
+                    (Ok((got, restarts)), Ok((want, _))) => {
+                        assert_eq!(got, *want, "{name} ({way}): the trials read differ");
+                        let restarted = faults.may_stream() && !streams;
+                        assert_eq!(restarts, usize::from(restarted), "{name} ({way})");
+                    }
+                    (Err(x), Err(y)) => assert_eq!(x, *y, "{name} ({way})"),
+                    (x, y) => panic!("{name} ({way}): {x:?}, {y:?} read whole in memory"),
+                }
                 let a = tmp.path().join(format!("{k}-{n}"));
                 let result = ingest_with(&[rec.to_owned()], &a, &options, &faults);
                 if faults.may_stream() {
@@ -899,6 +865,35 @@ mod tests {
             "some trials dropped, not all: {:?}",
             source.rows
         );
+    }
+
+    /// Issue 14: the trial reader hands a recording's trials out in batches of
+    /// [`TRIAL_BATCH`] as it streams, the trials `read_recording` collects.
+    #[test]
+    fn the_trial_reader_hands_out_batches_as_it_streams() {
+        let tmp = tempfile::tempdir().unwrap();
+        let rec = tmp.path().join("many.mcap");
+        let n = 2 * TRIAL_BATCH as u32 + 76;
+        bag(&rec, 0..n);
+        let reader = TrialReader::open(&rec, &IngestOptions::default()).unwrap();
+        let mut sizes = Vec::new();
+        let mut ids = Vec::new();
+        let outcome = reader
+            .read(&mut |delivery| match delivery {
+                Delivery::Trials(batch) => {
+                    sizes.push(batch.len());
+                    ids.extend(batch.iter().map(|t| t.log.trial_id));
+                }
+                Delivery::Restart => panic!("an undamaged recording in order streams"),
+            })
+            .unwrap();
+        assert_eq!(sizes, [TRIAL_BATCH, TRIAL_BATCH, 76]);
+        assert_eq!(ids, (0..n).collect::<Vec<_>>());
+        let whole = read_recording(&rec, &IngestOptions::default()).unwrap();
+        assert_eq!(whole.warnings, outcome.warnings);
+        assert!(!outcome.partial && !whole.partial);
+        let whole_ids: Vec<u32> = whole.trials.iter().map(|t| t.log.trial_id).collect();
+        assert_eq!(whole_ids, ids);
     }
 
     /// Issue 17.4: a second ingest of a dataset that another is writing fails at once, naming

@@ -21,10 +21,29 @@ use crate::options::IngestOptions;
 use crate::options::Pipeline;
 use crate::source::{self, Decoded, Messages, Seen};
 
-/// A recording streamed into its three parts, not yet staged.
-pub(crate) struct Written {
-    /// The parts, open.
-    pub parts: PartWriters,
+/// Where a recording's rows go as they are assembled: a new source's three parts (ingest), or
+/// its trials handed out in batches ([`crate::read_trials`]).
+pub(crate) trait RowSink {
+    /// Whether the rows come with each trial's log ([`crate::assemble::assemble`]'s
+    /// `keep_logs`).
+    fn keep_logs(&self) -> bool;
+    /// Takes the rows of `rows` (of `session`), leaving them empty; their warnings stay.
+    fn take(&mut self, session: &str, rows: &mut Assembled) -> Result<(), Error>;
+}
+
+impl RowSink for PartWriters {
+    fn keep_logs(&self) -> bool {
+        false
+    }
+    fn take(&mut self, session: &str, rows: &mut Assembled) -> Result<(), Error> {
+        self.append(session, rows)
+    }
+}
+
+/// A recording streamed into its sink (a new source's parts, not yet staged).
+pub(crate) struct Written<S> {
+    /// The sink, every row handed to it.
+    pub parts: S,
     /// What reading and assembly had to say, in the order of a whole read.
     pub warnings: Vec<String>,
     /// The `graspbag` Metadata record as a JSON object.
@@ -38,13 +57,26 @@ pub(crate) fn stream(
     options: &IngestOptions,
     dir: &Path,
     pipeline: Pipeline,
-) -> Result<Option<Written>, Error> {
+) -> Result<Option<Written<PartWriters>>, Error> {
     let messages = Messages::open(path, options)?;
+    stream_into(messages, path, options, || PartWriters::new(dir, pipeline), pipeline)
+}
+
+/// Streams the recording at `path`, opened as `messages`, into the sink that `sink` makes;
+/// `None` where the recording must be read whole instead (module docs), the sink then holding
+/// rows that a whole read would not give. Errors are those of reading it whole.
+pub(crate) fn stream_into<S: RowSink>(
+    messages: Messages,
+    path: &Path,
+    options: &IngestOptions,
+    sink: impl FnOnce() -> Result<S, Error>,
+    pipeline: Pipeline,
+) -> Result<Option<Written<S>>, Error> {
     let metadata = messages.metadata_record().map(source::metadata_json);
     let session = source::session_name(path);
-    let mut parts = PartWriters::new(dir, pipeline)?;
+    let mut parts = sink()?;
     let mut seen = Seen::default();
-    let mut streaming = Streaming::default();
+    let mut streaming = Streaming::new(parts.keep_logs());
     let mut rows = Assembled::default();
     let mut warnings = Vec::new();
     let items: Box<dyn Iterator<Item = Result<Decoded, Error>>> = match pipeline {
@@ -83,7 +115,7 @@ pub(crate) fn stream(
             for hash in streaming.ready(crate::measured_mu0, &mut rows) {
                 seen.remove(hash);
             }
-            parts.append(&session, &mut rows)?;
+            parts.take(&session, &mut rows)?;
         }
     }
     if streaming.events() == 0 {
@@ -95,7 +127,7 @@ pub(crate) fn stream(
         ));
     }
     streaming.finish(crate::measured_mu0, &mut rows);
-    parts.append(&session, &mut rows)?;
+    parts.take(&session, &mut rows)?;
     warnings.append(&mut rows.warnings);
     Ok(Some(Written {
         parts,

@@ -31,6 +31,7 @@ use crate::dataset::PartWriters;
 use crate::error::Error;
 use crate::events::Event;
 use crate::options::{IngestOptions, Pipeline};
+use crate::stream::RowSink;
 use crate::source::{self, Decoding, Item, Messages, Seen, Topic};
 
 /// The most bytes of spilled messages one run holds in memory before it is sorted and written.
@@ -38,10 +39,10 @@ pub(crate) const RUN_BYTES: usize = 16 << 20;
 /// The read buffers of a merge, all runs together (each 16 KiB at least, 4 MiB at most).
 const MERGE_BYTES: usize = 16 << 20;
 
-/// A recording read whole into its three parts, not yet staged.
-pub(crate) struct Whole {
-    /// The parts, open.
-    pub parts: PartWriters,
+/// A recording read whole into its sink (a new source's three parts, not yet staged).
+pub(crate) struct Whole<S> {
+    /// The sink, every row handed to it.
+    pub parts: S,
     /// What reading and assembly had to say, as a whole read in memory gives it.
     pub warnings: Vec<String>,
     /// The `graspbag` Metadata record as a JSON object.
@@ -51,18 +52,38 @@ pub(crate) struct Whole {
 }
 
 /// Reads the recording at `path` whole into new parts of the dataset `dir`, its messages
-/// spilled in runs of `run_bytes` (module docs); `None` for a recording whose channels of one
-/// topic have different schemas. Errors are those of reading it whole in memory.
+/// spilled there in runs of `run_bytes` (module docs); `None` for a recording whose channels
+/// of one topic have different schemas. Errors are those of reading it whole in memory.
 pub(crate) fn write_whole(
     path: &Path,
     options: &IngestOptions,
     dir: &Path,
     pipeline: Pipeline,
     run_bytes: usize,
-) -> Result<Option<Whole>, Error> {
+) -> Result<Option<Whole<PartWriters>>, Error> {
+    read_whole_into(
+        path,
+        options,
+        dir,
+        || PartWriters::new(dir, pipeline),
+        run_bytes,
+    )
+}
+
+/// Reads the recording at `path` whole into the sink that `sink` makes, its messages spilled
+/// to an unnamed file in `spill_dir` in runs of `run_bytes` (module docs); `None` for a
+/// recording whose channels of one topic have different schemas. Errors are those of reading
+/// it whole in memory.
+pub(crate) fn read_whole_into<S: RowSink>(
+    path: &Path,
+    options: &IngestOptions,
+    spill_dir: &Path,
+    sink: impl FnOnce() -> Result<S, Error>,
+    run_bytes: usize,
+) -> Result<Option<Whole<S>>, Error> {
     let mut messages = Messages::open(path, options)?;
     let metadata = messages.metadata_record().map(source::metadata_json);
-    let mut spill = Spill::new(path, dir, run_bytes)?;
+    let mut spill = Spill::new(path, spill_dir, run_bytes)?;
     let mut decodings: [Option<Decoding>; 3] = Default::default();
     let mut warnings = Vec::new();
     let mut damage = Vec::new();
@@ -135,7 +156,8 @@ pub(crate) fn write_whole(
         dropped = assemble::damaged(&mut spans, &damage);
     }
     let session = source::session_name(path);
-    let mut parts = PartWriters::new(dir, pipeline)?;
+    let mut parts = sink()?;
+    let keep_logs = parts.keep_logs();
     let mut rows = Assembled::default();
     spill.each_trial(&decodings, |mut filer| {
         if !first_pass {
@@ -146,8 +168,8 @@ pub(crate) fn write_whole(
             .is_err();
         // After a conflict the recording is an error: no more rows are wanted.
         if kept && filed.conflict.is_none() {
-            filer.assemble(crate::measured_mu0, &mut rows);
-            parts.append(&session, &mut rows)?;
+            filer.assemble(crate::measured_mu0, keep_logs, &mut rows);
+            parts.take(&session, &mut rows)?;
         }
         Ok(())
     })?;

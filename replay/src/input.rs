@@ -1,6 +1,6 @@
 //! Recordings (and a dataset's recordings) read into the trials replay walks.
 //!
-//! Reading is ingest's ([`ingest::read_recording`]): the three topics decoded (repeats dropped,
+//! Reading is ingest's ([`ingest::TrialReader`], a batch of trials at a time): the three topics decoded (repeats dropped,
 //! damage reported), each trial's log read back by the one readback of docs/design.md §2a
 //! ([`grasp::log`]) — the same segments, observations and choices the tables hold — with its
 //! object, how it ended and its score (logged, or measured from the final grasp when ENDED
@@ -188,23 +188,69 @@ fn world(metadata: Option<&serde_json::Value>) -> Result<SimSettings, ReprobeErr
     })
 }
 
-/// Reads one recording (a rosbag2 directory or a bare .mcap file) on `topics`: its trials
-/// through [`ingest::read_recording`] (the tables' readback, the same trials dropped for
-/// damage), and its world: `world` (`--world`) in place of the recording's own, when given.
+/// One recording opened for replay: the world and behaviour of its metadata record, its trials
+/// still to be read, a batch at a time ([`OpenedRecording::read`]).
+pub struct OpenedRecording {
+    /// The recording (a rosbag2 directory or a bare .mcap file).
+    pub path: PathBuf,
+    /// The session name (the directory's name or the file stem).
+    pub session: String,
+    /// The world from the `graspbag` metadata record (or `--world`), or why there is none.
+    pub world: Result<SimSettings, ReprobeError>,
+    /// The behaviour policy that made it, or why there is none.
+    pub behaviour: Result<Behaviour, String>,
+    reader: ingest::TrialReader,
+}
+
+/// Opens one recording (a rosbag2 directory or a bare .mcap file) on `topics`, its world
+/// `world` (`--world`) in place of the recording's own when given: its trials are read by
+/// [`ingest::TrialReader`] (the tables' readback, the same trials dropped for damage).
+pub fn open_recording(
+    path: &Path,
+    topics: &Topics,
+    world: Option<&sim::WorldDoc>,
+) -> Result<OpenedRecording, Error> {
+    let options = IngestOptions::default().with_topics(topics.clone());
+    let reader = ingest::TrialReader::open(path, &options)?;
+    Ok(OpenedRecording {
+        world: world_or(reader.metadata(), world),
+        behaviour: behaviour(reader.metadata()),
+        path: path.to_owned(),
+        session: ingest::session_name(path),
+        reader,
+    })
+}
+
+impl OpenedRecording {
+    /// Reads the trials, handing them to `deliver` a batch at a time ([`ingest::TrialReader::read`]:
+    /// after a [`ingest::Delivery::Restart`] they come again from the first); returns what
+    /// reading had to say (damage, dropped trials and events).
+    pub fn read(self, deliver: &mut dyn FnMut(ingest::Delivery)) -> Result<Vec<String>, Error> {
+        Ok(self.reader.read(deliver)?.warnings)
+    }
+}
+
+/// Reads one recording (a rosbag2 directory or a bare .mcap file) on `topics`, all its trials
+/// ([`open_recording`]).
 pub fn read_recording(
     path: &Path,
     topics: &Topics,
     world: Option<&sim::WorldDoc>,
 ) -> Result<Recording, Error> {
-    let options = IngestOptions::default().with_topics(topics.clone());
-    let rec = ingest::read_recording(path, &options)?;
+    let opened = open_recording(path, topics, world)?;
+    let (world, behaviour) = (opened.world.clone(), opened.behaviour.clone());
+    let mut trials = Vec::new();
+    let warnings = opened.reader.read(&mut |delivery| match delivery {
+        ingest::Delivery::Trials(mut batch) => trials.append(&mut batch),
+        ingest::Delivery::Restart => trials.clear(),
+    })?;
     Ok(Recording {
-        world: world_or(rec.metadata.as_ref(), world),
-        behaviour: behaviour(rec.metadata.as_ref()),
-        path: rec.path,
-        session: rec.session,
-        trials: rec.trials,
-        warnings: rec.warnings,
+        world,
+        behaviour,
+        path: path.to_owned(),
+        session: ingest::session_name(path),
+        trials,
+        warnings: warnings.warnings,
     })
 }
 

@@ -50,9 +50,10 @@
 //!   recording's simulator seed and the trial id (what `simulate` handed the policy), so a
 //!   policy replayed against recordings it made agrees at every decision; re-probed
 //!   continuations draw their noise from a stream of (recording seed, trial, probe, action).
-//! - **Work.** Recordings are read one after the other (one recording's events in memory at a
-//!   time); the trials of a recording are walked in parallel (rayon); the output does not depend
-//!   on the number of threads.
+//! - **Work.** Recordings are read one after the other, each streamed a batch of trials at a
+//!   time ([`ingest::TrialReader`]) on a thread of its own, so that memory holds two batches of
+//!   trials and their results, not the recording; the trials of a batch are walked in parallel
+//!   (rayon); the output does not depend on the number of threads.
 
 #![deny(missing_docs)]
 
@@ -64,6 +65,7 @@ pub mod table;
 mod walk;
 
 use std::path::PathBuf;
+use std::sync::atomic::Ordering;
 
 use grasp::controller::ControllerSettings;
 use grasp::show::real;
@@ -267,47 +269,70 @@ pub fn replay<P: ReplayPolicy>(
     for input in &inputs {
         let path = &input.path;
         let topics = input.topics.as_ref().unwrap_or(&options.topics);
-        let recording = input::read_recording(path, topics, options.world.as_ref())?;
-        notes.extend(
-            recording
-                .warnings
-                .iter()
-                .map(|w| format!("{}: {w}", path.display())),
-        );
-        let reprober = match &recording.world {
+        let opened = input::open_recording(path, topics, options.world.as_ref())?;
+        // This recording's notes, after what reading it has to say.
+        let mut own_notes = Vec::new();
+        let reprober = match &opened.world {
             Ok(world) => {
                 if let Some(note) = controller_note(path, &world.controller, &options.controller) {
-                    notes.push(note);
+                    own_notes.push(note);
                 }
-                input::reprober(world.clone(), Some(options.controller), &recording.path)
+                input::reprober(world.clone(), Some(options.controller), &opened.path)
             }
             Err(why) => Err(why.clone()),
         };
         if let Err(why) = &reprober {
-            notes.push(format!(
+            own_notes.push(format!(
                 "{}: cannot be re-probed ({why}); its trials are not evaluable from their first \
                  disagreement",
                 path.display()
             ));
         }
         let cx = RecordingContext {
-            session: recording.session.clone(),
+            session: opened.session.clone(),
             reprober,
             ell: options.controller.ell,
             seed: options.seed,
-            behaviour: behaviour_of(&recording.behaviour, options.behaviour.as_ref()),
+            behaviour: behaviour_of(&opened.behaviour, options.behaviour.as_ref()),
             off_policy: options.off_policy,
             replicates: options.replicates,
         };
-        let batch: Vec<TrialResult> = recording
-            .trials
-            .par_iter()
-            .map(|trial| {
-                let r = walk::walk(policy, trial, &cx);
-                progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
-                r
-            })
-            .collect();
+        // The trials are read on a thread of their own, a batch ahead, and walked in parallel
+        // as they come: memory holds two batches of trials, not the recording.
+        let mut batch: Vec<TrialResult> = Vec::new();
+        let warnings = std::thread::scope(|scope| {
+            let (tx, rx) = std::sync::mpsc::sync_channel(1);
+            let reading = scope.spawn(move || {
+                opened.read(&mut |delivery| {
+                    // A walk that panicked has hung up: the panic is what counts.
+                    let _ = tx.send(delivery);
+                })
+            });
+            for delivery in rx {
+                match delivery {
+                    ingest::Delivery::Trials(trials) => {
+                        let walked: Vec<TrialResult> = trials
+                            .par_iter()
+                            .map(|trial| {
+                                let r = walk::walk(policy, trial, &cx);
+                                progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                                r
+                            })
+                            .collect();
+                        batch.extend(walked);
+                    }
+                    ingest::Delivery::Restart => {
+                        done.fetch_sub(batch.len() as u64, Ordering::Relaxed);
+                        batch.clear();
+                    }
+                }
+            }
+            reading
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        })?;
+        notes.extend(warnings.iter().map(|w| format!("{}: {w}", path.display())));
+        notes.append(&mut own_notes);
         // Only where calibration was wanted (a trial disagreed) and the behaviour is unknown.
         if let Err(why) = &cx.behaviour {
             let wanted = batch.iter().any(
