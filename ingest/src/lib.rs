@@ -714,8 +714,8 @@ mod tests {
         // The trials `TrialReader` hands out the way `faults` says (their Debug text, for the
         // NaNs), its warnings and `partial`, and the restarts it made.
         let read_trials = |rec: &Path, faults: &dataset::Faults| {
-            let reader = TrialReader::open(rec, &IngestOptions::default())
-                .map_err(|e| e.to_string())?;
+            let reader =
+                TrialReader::open(rec, &IngestOptions::default()).map_err(|e| e.to_string())?;
             let (mut trials, mut restarts) = (Vec::new(), 0);
             let outcome = reader
                 .read_with(faults, &mut |delivery| match delivery {

@@ -59,7 +59,13 @@ pub(crate) fn stream(
     pipeline: Pipeline,
 ) -> Result<Option<Written<PartWriters>>, Error> {
     let messages = Messages::open(path, options)?;
-    stream_into(messages, path, options, || PartWriters::new(dir, pipeline), pipeline)
+    stream_into(
+        messages,
+        path,
+        options,
+        || PartWriters::new(dir, pipeline),
+        pipeline,
+    )
 }
 
 /// Streams the recording at `path`, opened as `messages`, into the sink that `sink` makes;

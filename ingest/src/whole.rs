@@ -31,8 +31,8 @@ use crate::dataset::PartWriters;
 use crate::error::Error;
 use crate::events::Event;
 use crate::options::{IngestOptions, Pipeline};
-use crate::stream::RowSink;
 use crate::source::{self, Decoding, Item, Messages, Seen, Topic};
+use crate::stream::RowSink;
 
 /// The most bytes of spilled messages one run holds in memory before it is sorted and written.
 pub(crate) const RUN_BYTES: usize = 16 << 20;

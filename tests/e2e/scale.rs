@@ -1,6 +1,7 @@
 //! Issue 14: memory bounds as tests. 6,000 explore trials in 60 recordings are ingested, fitted
 //! and learned from (with re-probing) under an address-space limit of 256 MB (`ulimit -v`, one
-//! malloc arena per thread pair); one damaged recording of 6,000 trials is ingested under 128 MB.
+//! malloc arena per thread pair); one damaged recording of 6,000 trials is ingested under 128 MB,
+//! and one recording of 6,000 trials, intact and damaged, is replayed under 128 MB.
 //! Before the merge ran in rounds, `fit` held every pair of a controller's 1,500 candidates and
 //! aborted under 384 MB on this dataset (669 MB resident without a limit).
 
@@ -16,15 +17,22 @@ fn limited(args: &[&str]) -> Output {
     limited_to(LIMIT_KIB, args)
 }
 
-/// `graspbag ARGS…` under an address-space limit of `kib` KiB.
+/// `graspbag ARGS…` under an address-space limit of `kib` KiB, in two malloc arenas.
 fn limited_to(kib: u64, args: &[&str]) -> Output {
+    limited_in_arenas(kib, 2, args)
+}
+
+/// `graspbag ARGS…` under an address-space limit of `kib` KiB, in at most `arenas` malloc
+/// arenas. Each arena beyond the first reserves 64 MB of address space, as its threads' timing
+/// decides: one arena keeps the limit near the memory used.
+fn limited_in_arenas(kib: u64, arenas: u32, args: &[&str]) -> Output {
     let mut command = std::process::Command::new("sh");
     command
         .arg("-c")
         .arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\""))
         .arg(env!("CARGO_BIN_EXE_graspbag"))
         .args(args)
-        .env("MALLOC_ARENA_MAX", "2")
+        .env("MALLOC_ARENA_MAX", arenas.to_string())
         .env("NO_COLOR", "1");
     command.output().expect("sh runs")
 }
@@ -140,4 +148,53 @@ fn a_damaged_recording_read_whole_stays_under_128_mb() {
     assert_eq!(source["partial"], true);
     let trials = source["rows"]["trials"].as_u64().unwrap();
     assert!((5000..6000).contains(&trials), "{trials} trials kept");
+}
+
+/// Replay streams each recording a batch of trials at a time (`ingest::TrialReader`), and reads
+/// a damaged one again whole, spilled to disk. Read whole in memory, this recording (6,000
+/// planar trials, 43 MB) held 114 MB resident and aborted under 160 MB (one arena); streamed, it
+/// holds 37 MB (48 MB cut at 90%) and passes under 64 MB (session 17).
+#[test]
+fn replay_streams_a_recording_under_128_mb() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    simulate(
+        &logs,
+        &[
+            "--trials",
+            "6000",
+            "--trials-per-session",
+            "6000",
+            "--policy",
+            "explore",
+            "--seed",
+            "5",
+            "--world",
+            "planar",
+        ],
+    );
+    let session = &sessions_in(&logs)[0];
+    let file = std::path::Path::new(session).join("explore-s5-0000_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&cut, &bytes[..bytes.len() / 10 * 9]).unwrap();
+    drop(bytes);
+    let policy = crate::support::fixture("replay/policy.json");
+    for (recording, trials) in [(session.as_str(), 6000..6001), (path(&cut), 5000..6000)] {
+        let out = limited_in_arenas(
+            128 * 1024,
+            1,
+            &["replay", "--policy", path(&policy), recording, "--json"],
+        );
+        succeeds(&out, "replay");
+        let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let total = summary["trials"]["total"].as_u64().unwrap();
+        assert!(trials.contains(&total), "{recording}: {total} trials");
+        assert!(
+            summary["trials"]["reprobed"].as_u64().unwrap() > 1000,
+            "{recording}: {}",
+            summary["trials"]
+        );
+    }
 }
