@@ -22,7 +22,7 @@ use crate::options::Pipeline;
 use crate::source::{self, Decoded, Messages, Seen};
 
 /// Where a recording's rows go as they are assembled: a new source's three parts (ingest), or
-/// its trials handed out in batches ([`crate::read_trials`]).
+/// its trials handed out in batches ([`crate::TrialReader`]).
 pub(crate) trait RowSink {
     /// Whether the rows come with each trial's log ([`crate::assemble::assemble`]'s
     /// `keep_logs`).

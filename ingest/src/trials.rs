@@ -63,11 +63,7 @@ pub struct Recording {
 pub fn read_recording(path: &Path, options: &IngestOptions) -> Result<Recording, Error> {
     let reader = TrialReader::open(path, options)?;
     let metadata = reader.metadata().cloned();
-    let mut trials = Vec::new();
-    let read = reader.read(&mut |delivery| match delivery {
-        Delivery::Trials(mut batch) => trials.append(&mut batch),
-        Delivery::Restart => trials.clear(),
-    })?;
+    let (trials, read) = reader.read_all()?;
     Ok(Recording {
         path: path.to_owned(),
         session: source::session_name(path),
@@ -140,6 +136,16 @@ impl TrialReader {
     /// from the first. Errors are those of [`read_recording`].
     pub fn read(self, deliver: &mut dyn FnMut(Delivery)) -> Result<ReadOutcome, Error> {
         self.read_with(&Faults::default(), deliver)
+    }
+
+    /// Reads every trial into memory ([`TrialReader::read`], collected).
+    pub fn read_all(self) -> Result<(Vec<RecordedTrial>, ReadOutcome), Error> {
+        let mut trials = Vec::new();
+        let read = self.read(&mut |delivery| match delivery {
+            Delivery::Trials(mut batch) => trials.append(&mut batch),
+            Delivery::Restart => trials.clear(),
+        })?;
+        Ok((trials, read))
     }
 
     /// [`TrialReader::read`], the way `faults` forces (the tests').

@@ -1,11 +1,11 @@
 //! Recordings (and a dataset's recordings) read into the trials replay walks.
 //!
-//! Reading is ingest's ([`ingest::TrialReader`], a batch of trials at a time): the three topics decoded (repeats dropped,
-//! damage reported), each trial's log read back by the one readback of docs/design.md §2a
-//! ([`grasp::log`]) — the same segments, observations and choices the tables hold — with its
-//! object, how it ended and its score (logged, or measured from the final grasp when ENDED
-//! carries no μ0); the trials damage could have touched are dropped, with a warning, as in the
-//! tables. The world comes from the `graspbag` metadata record.
+//! Reading is ingest's ([`ingest::TrialReader`], a batch of trials at a time): the three topics
+//! decoded (repeats dropped, damage reported), each trial's log read back by the one readback of
+//! docs/design.md §2a ([`grasp::log`]) — the same segments, observations and choices the tables
+//! hold — with its object, how it ended and its score (logged, or measured from the final grasp
+//! when ENDED carries no μ0); the trials damage could have touched are dropped, with a warning,
+//! as in the tables. The world comes from the `graspbag` metadata record.
 //!
 //! Decisions made here:
 //! - A DATASET directory (it holds `manifest.json`) stands for the recordings its manifest lists,
@@ -222,9 +222,9 @@ pub fn open_recording(
 }
 
 impl OpenedRecording {
-    /// Reads the trials, handing them to `deliver` a batch at a time ([`ingest::TrialReader::read`]:
-    /// after a [`ingest::Delivery::Restart`] they come again from the first); returns what
-    /// reading had to say (damage, dropped trials and events).
+    /// Reads the trials, handing them to `deliver` a batch at a time
+    /// ([`ingest::TrialReader::read`]: after a [`ingest::Delivery::Restart`] they come again
+    /// from the first); returns what reading had to say (damage, dropped trials and events).
     pub fn read(self, deliver: &mut dyn FnMut(ingest::Delivery)) -> Result<Vec<String>, Error> {
         Ok(self.reader.read(deliver)?.warnings)
     }
@@ -237,20 +237,21 @@ pub fn read_recording(
     topics: &Topics,
     world: Option<&sim::WorldDoc>,
 ) -> Result<Recording, Error> {
-    let opened = open_recording(path, topics, world)?;
-    let (world, behaviour) = (opened.world.clone(), opened.behaviour.clone());
-    let mut trials = Vec::new();
-    let warnings = opened.reader.read(&mut |delivery| match delivery {
-        ingest::Delivery::Trials(mut batch) => trials.append(&mut batch),
-        ingest::Delivery::Restart => trials.clear(),
-    })?;
+    let OpenedRecording {
+        path,
+        session,
+        world,
+        behaviour,
+        reader,
+    } = open_recording(path, topics, world)?;
+    let (trials, read) = reader.read_all()?;
     Ok(Recording {
         world,
         behaviour,
-        path: path.to_owned(),
-        session: ingest::session_name(path),
+        path,
+        session,
         trials,
-        warnings: warnings.warnings,
+        warnings: read.warnings,
     })
 }
 
