@@ -19,6 +19,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -413,14 +414,23 @@ pub(crate) fn commit(
         sync_dir(d)?;
     }
     let manifest_path = dir.join(MANIFEST_FILE);
-    schemas::atomic::write(&manifest_path, manifest.to_json().as_bytes())
-        .map_err(|e| Error::io(&manifest_path, e))?;
+    write_manifest(&manifest_path, &manifest).map_err(|e| Error::io(&manifest_path, e))?;
     sync_dir(dir)?;
     faults.step(&manifest_path)?;
     std::fs::remove_file(&pending_path).map_err(|e| Error::io(&pending_path, e))?;
     sync_dir(dir)?;
     faults.step(&pending_path)?;
     Ok(manifest.row_counts)
+}
+
+/// Writes `manifest` to `path` atomically, serialised straight into the file.
+fn write_manifest(path: &Path, manifest: &Manifest) -> std::io::Result<()> {
+    let mut out = schemas::atomic::AtomicFile::create(path)?;
+    let mut writer = std::io::BufWriter::new(out.file());
+    manifest.write_json(&mut writer)?;
+    writer.flush()?;
+    drop(writer);
+    out.commit()
 }
 
 /// Threads that sync the new parts: they wait on the disk, not on the cores.

@@ -131,9 +131,16 @@ impl Manifest {
 
     /// The manifest as written: pretty JSON with a final newline.
     pub fn to_json(&self) -> String {
-        let mut json = serde_json::to_string_pretty(self).expect("a manifest serialises");
-        json.push('\n');
-        json
+        let mut json = Vec::new();
+        self.write_json(&mut json).expect("a manifest serialises");
+        String::from_utf8(json).expect("JSON is UTF-8")
+    }
+
+    /// Writes [`Manifest::to_json`] to `out` as it serialises, without holding the text (a
+    /// manifest of many sources is megabytes of it).
+    pub fn write_json(&self, mut out: impl std::io::Write) -> std::io::Result<()> {
+        serde_json::to_writer_pretty(&mut out, self)?;
+        out.write_all(b"\n")
     }
 }
 
