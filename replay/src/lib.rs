@@ -298,38 +298,56 @@ pub fn replay<P: ReplayPolicy>(
             replicates: options.replicates,
         };
         // The trials are read on a thread of their own, a batch ahead, and walked in parallel
-        // as they come: memory holds two batches of trials, not the recording.
+        // as they come: memory holds two batches of trials, not the recording. Without a thread
+        // to read on, each batch is walked as it is read.
         let mut batch: Vec<TrialResult> = Vec::new();
+        let mut walk_batches = |delivery| match delivery {
+            ingest::Delivery::Trials(trials) => {
+                let walked: Vec<TrialResult> = trials
+                    .par_iter()
+                    .map(|trial| {
+                        let r = walk::walk(policy, trial, &cx);
+                        progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                        r
+                    })
+                    .collect();
+                batch.extend(walked);
+            }
+            ingest::Delivery::Restart => {
+                done.fetch_sub(batch.len() as u64, Ordering::Relaxed);
+                batch.clear();
+            }
+        };
+        // Taken by the thread that reads it, or here when no thread could be had.
+        let opened = std::sync::Mutex::new(Some(opened));
+        let take = || {
+            opened
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .take()
+                .expect("a recording is read once")
+        };
         let warnings = std::thread::scope(|scope| {
             let (tx, rx) = std::sync::mpsc::sync_channel(1);
-            let reading = scope.spawn(move || {
-                opened.read(&mut |delivery| {
-                    // A walk that panicked has hung up: the panic is what counts.
-                    let _ = tx.send(delivery);
-                })
-            });
-            for delivery in rx {
-                match delivery {
-                    ingest::Delivery::Trials(trials) => {
-                        let walked: Vec<TrialResult> = trials
-                            .par_iter()
-                            .map(|trial| {
-                                let r = walk::walk(policy, trial, &cx);
-                                progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-                                r
-                            })
-                            .collect();
-                        batch.extend(walked);
+            let reading = std::thread::Builder::new()
+                .name("replay-read".into())
+                .spawn_scoped(scope, move || {
+                    take().read(&mut |delivery| {
+                        // A walk that panicked has hung up: the panic is what counts.
+                        let _ = tx.send(delivery);
+                    })
+                });
+            match reading {
+                Ok(reading) => {
+                    for delivery in rx {
+                        walk_batches(delivery);
                     }
-                    ingest::Delivery::Restart => {
-                        done.fetch_sub(batch.len() as u64, Ordering::Relaxed);
-                        batch.clear();
-                    }
+                    reading
+                        .join()
+                        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
                 }
+                Err(_) => take().read(&mut walk_batches),
             }
-            reading
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
         })?;
         notes.extend(warnings.iter().map(|w| format!("{}: {w}", path.display())));
         notes.append(&mut own_notes);
