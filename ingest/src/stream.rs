@@ -1,6 +1,7 @@
 //! One recording read, assembled and written as it streams: each trial's rows go to the parts
-//! when it has ended (and every trial of a lower id has), so ingest holds the trials in progress
-//! and the repeat check of theirs, not the recording (issue 14).
+//! (or, for [`crate::TrialReader`], its trial to the next batch) when it has ended and every
+//! trial of a lower id has, so memory holds the trials in progress and the repeat check of
+//! theirs, not the recording (issue 14).
 //!
 //! The rows are those of assembling the whole recording ([`crate::assemble::assemble`]), byte
 //! for byte: where streaming could give others, [`stream`] answers `None` and the caller reads

@@ -1,7 +1,8 @@
 //! A recording read whole in bounded memory (issue 14): where streaming cannot give the rows of
 //! assembling the whole recording (`stream.rs`: damage, a late or out-of-order event, a
-//! conflict), its messages are spilled to an unnamed temporary file in the dataset directory, in
-//! runs sorted by (trial id, file order), and the runs are merged back one trial at a time.
+//! conflict), its messages are spilled to an unnamed temporary file in the dataset directory
+//! (for [`crate::TrialReader`], in the system's temporary directory), in runs sorted by (trial
+//! id, file order), and the runs are merged back one trial at a time.
 //!
 //! The rows and warnings are those of [`crate::assemble::assemble`] on the whole recording, byte
 //! for byte (a test holds the two to each other): repeats are dropped within their trial (a

@@ -51,7 +51,7 @@
 //!   policy replayed against recordings it made agrees at every decision; re-probed
 //!   continuations draw their noise from a stream of (recording seed, trial, probe, action).
 //! - **Work.** Recordings are read one after the other, each streamed a batch of trials at a
-//!   time ([`ingest::TrialReader`]) on a thread of its own, so that memory holds two batches of
+//!   time ([`ingest::TrialReader`]) on a thread of its own, so that memory holds three batches of
 //!   trials and their results, not the recording; the trials of a batch are walked in parallel
 //!   (rayon); the output does not depend on the number of threads.
 
@@ -298,8 +298,8 @@ pub fn replay<P: ReplayPolicy>(
             replicates: options.replicates,
         };
         // The trials are read on a thread of their own, a batch ahead, and walked in parallel
-        // as they come: memory holds two batches of trials, not the recording. Without a thread
-        // to read on, each batch is walked as it is read.
+        // as they come: memory holds three batches of trials (walked, queued, being read), not
+        // the recording. Without a thread to read on, each batch is walked as it is read.
         let mut batch: Vec<TrialResult> = Vec::new();
         let mut walk_batches = |delivery| match delivery {
             ingest::Delivery::Trials(trials) => {

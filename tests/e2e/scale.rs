@@ -37,26 +37,40 @@ fn limited_in_arenas(kib: u64, arenas: u32, args: &[&str]) -> Output {
     command.output().expect("sh runs")
 }
 
-/// `graspbag simulate --policy explore` of `trials` in sessions of `per_session` into `logs`.
-fn explore(logs: &std::path::Path, trials: u32, per_session: u32, seed: u64) {
+/// `graspbag simulate --policy explore` of `trials` in sessions of `per_session` into `logs`,
+/// with `more` arguments.
+fn explore(logs: &std::path::Path, trials: u32, per_session: u32, seed: u64, more: &[&str]) {
     let (trials, per_session, seed) = (
         trials.to_string(),
         per_session.to_string(),
         seed.to_string(),
     );
-    simulate(
-        logs,
-        &[
-            "--trials",
-            &trials,
-            "--trials-per-session",
-            &per_session,
-            "--policy",
-            "explore",
-            "--seed",
-            &seed,
-        ],
-    );
+    let mut args = vec![
+        "--trials",
+        &trials,
+        "--trials-per-session",
+        &per_session,
+        "--policy",
+        "explore",
+        "--seed",
+        &seed,
+    ];
+    args.extend(more);
+    simulate(logs, &args);
+}
+
+/// One recording of 6,000 explore trials (seed 5, `more` arguments) in `dir`, and a copy of it
+/// cut at 90% (damage: it must be read whole): (the session, the cut file).
+fn recording_and_cut(dir: &std::path::Path, more: &[&str]) -> (String, std::path::PathBuf) {
+    let logs = dir.join("logs");
+    explore(&logs, 6000, 6000, 5, more);
+    let session = sessions_in(&logs).swap_remove(0);
+    let file = std::path::Path::new(&session).join("explore-s5-0000_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    let cut = dir.join("cut.mcap");
+    #[allow(clippy::disallowed_methods)] // test set-up
+    std::fs::write(&cut, &bytes[..bytes.len() / 10 * 9]).unwrap();
+    (session, cut)
 }
 
 #[track_caller]
@@ -73,7 +87,7 @@ fn succeeds(out: &Output, what: &str) {
 fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
-    explore(&logs, 6000, 100, 3);
+    explore(&logs, 6000, 100, 3, &[]);
     let sessions = sessions_in(&logs);
     assert_eq!(sessions.len(), 60);
     let dataset = dir.path().join("dataset");
@@ -126,15 +140,7 @@ fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
 #[test]
 fn a_damaged_recording_read_whole_stays_under_128_mb() {
     let dir = tempfile::tempdir().unwrap();
-    let logs = dir.path().join("logs");
-    explore(&logs, 6000, 6000, 5);
-    let session = &sessions_in(&logs)[0];
-    let file = std::path::Path::new(session).join("explore-s5-0000_0.mcap");
-    let bytes = std::fs::read(&file).unwrap();
-    let cut = dir.path().join("cut.mcap");
-    #[allow(clippy::disallowed_methods)] // test set-up
-    std::fs::write(&cut, &bytes[..bytes.len() / 10 * 9]).unwrap();
-    drop(bytes);
+    let (_, cut) = recording_and_cut(dir.path(), &[]);
     let dataset = dir.path().join("dataset");
     let out = limited_to(128 * 1024, &["ingest", path(&cut), "--out", path(&dataset)]);
     succeeds(&out, "ingest of a damaged recording");
@@ -157,29 +163,7 @@ fn a_damaged_recording_read_whole_stays_under_128_mb() {
 #[test]
 fn replay_streams_a_recording_under_128_mb() {
     let dir = tempfile::tempdir().unwrap();
-    let logs = dir.path().join("logs");
-    simulate(
-        &logs,
-        &[
-            "--trials",
-            "6000",
-            "--trials-per-session",
-            "6000",
-            "--policy",
-            "explore",
-            "--seed",
-            "5",
-            "--world",
-            "planar",
-        ],
-    );
-    let session = &sessions_in(&logs)[0];
-    let file = std::path::Path::new(session).join("explore-s5-0000_0.mcap");
-    let bytes = std::fs::read(&file).unwrap();
-    let cut = dir.path().join("cut.mcap");
-    #[allow(clippy::disallowed_methods)] // test set-up
-    std::fs::write(&cut, &bytes[..bytes.len() / 10 * 9]).unwrap();
-    drop(bytes);
+    let (session, cut) = recording_and_cut(dir.path(), &["--world", "planar"]);
     let policy = crate::support::fixture("replay/policy.json");
     for (recording, trials) in [(session.as_str(), 6000..6001), (path(&cut), 5000..6000)] {
         let out = limited_in_arenas(
