@@ -156,6 +156,26 @@ pub struct Contact {
     pub normal_force: Real,
 }
 
+impl Contact {
+    /// A recorded contact (a message's, or a probes table row's) as the mechanics see it; `None`
+    /// for a finger id the hand does not have.
+    pub fn from_recorded(
+        finger: u8,
+        in_contact: bool,
+        position: [Real; 3],
+        normal: [Real; 3],
+        normal_force: Real,
+    ) -> Option<Contact> {
+        Some(Contact {
+            finger: Finger::from_id(finger)?,
+            in_contact,
+            position: Point::from(position),
+            normal: Vector::from(normal),
+            normal_force,
+        })
+    }
+}
+
 /// A point contact as the mechanics see it: a position and an outward surface normal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactPoint {

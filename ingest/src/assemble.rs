@@ -16,15 +16,15 @@
 
 use std::collections::BTreeMap;
 
-use grasp::contact::{Contact, ContactPoint, ContactSet, Finger, enlisted_points};
+use grasp::contact::{Contact, ContactPoint, ContactSet, enlisted_points};
 use grasp::epsilon::ELL;
 use grasp::log::{ControllerEvent, ControllerEventKind, LoggedTrial};
-use grasp::math::{Point, Real, Vector};
+use grasp::math::Real;
 use grasp::mu0::MU_INFINITE;
 use grasp::trial::EndReason;
 
 use crate::events::{
-    ContactMsg, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
+    ContactItem, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
     TrialKind, TrialMsg,
 };
 
@@ -42,7 +42,7 @@ pub struct ProbeRow {
     /// The owning segment's contact set; `None` outside segments.
     pub contact_set: Option<ContactSet>,
     /// The contacts in message order.
-    pub contacts: Vec<ContactMsg>,
+    pub contacts: Vec<ContactItem>,
     /// ε of the enlisted contacts (§3); NaN outside segments or when undefined.
     pub epsilon: Real,
     /// εₖ − εₖ₋₁ within the segment; NaN at its first probe, across a gap, outside segments.
@@ -453,14 +453,8 @@ impl TrialFiler {
 }
 
 /// A message's contact as the mechanics see it; `None` for a finger id the hand does not have.
-pub fn to_contact(c: &ContactMsg) -> Option<Contact> {
-    Some(Contact {
-        finger: Finger::from_id(c.finger)?,
-        in_contact: c.in_contact,
-        position: Point::new(c.position[0], c.position[1], c.position[2]),
-        normal: Vector::new(c.normal[0], c.normal[1], c.normal[2]),
-        normal_force: c.normal_force,
-    })
+pub fn to_contact(c: &ContactItem) -> Option<Contact> {
+    Contact::from_recorded(c.finger, c.in_contact, c.position, c.normal, c.normal_force)
 }
 
 /// The trial's controller events as the log's rules take them (docs/design.md §4, through

@@ -7,20 +7,8 @@
 use grasp::math::pose_from_xyz_quaternion;
 use grasp::trial::ObjectInfo;
 
-/// One `graspbag_msgs/Contact` as recorded: hand frame, metres, newtons.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactMsg {
-    /// FINGER_T=0, FINGER_1=1, FINGER_2=2 (other values are kept in the table, ignored by ε).
-    pub finger: u8,
-    /// Whether the fingertip touches the object.
-    pub in_contact: bool,
-    /// Fingertip position (metres).
-    pub position: [f64; 3],
-    /// Outward surface normal (zeros when not in contact).
-    pub normal: [f64; 3],
-    /// Normal load (newtons).
-    pub normal_force: f64,
-}
+/// One `graspbag_msgs/Contact` as recorded, as the probes table holds it.
+pub use schemas::dataset::ContactItem;
 
 /// One `graspbag_msgs/TactileProbe`.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,7 +20,7 @@ pub struct ProbeMsg {
     /// header.stamp as sec·1e9 + nanosec.
     pub stamp_ns: i64,
     /// The contacts in message order.
-    pub contacts: Vec<ContactMsg>,
+    pub contacts: Vec<ContactItem>,
 }
 
 /// `ControllerEvent.event`.

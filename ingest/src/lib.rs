@@ -604,9 +604,9 @@ mod tests {
     /// streaming could differ.
     #[test]
     fn streaming_writes_what_a_whole_read_writes() {
-        use schemas::msgs::{ControllerEvent, RosMessage, TrialEvent};
+        use schemas::msgs::{Contact, ControllerEvent, ObjectDescription, RosMessage, TrialEvent};
         type Case = (&'static str, bool, fn(&mut support::Rec));
-        let cases: [Case; 12] = [
+        let cases: [Case; 13] = [
             ("in order", true, |r| {
                 for id in 0..5 {
                     r.trial(id, 6 + id, (id % 2 == 0).then_some(3), 0.25);
@@ -702,6 +702,44 @@ mod tests {
                     r.started(2);
                 },
             ),
+            (
+                "a gap before a switch, a finger the hand lacks, an unknown object",
+                true,
+                |r| {
+                    r.started(0);
+                    r.controller(0, 0, ControllerEvent::ACTIVATED, "T1");
+                    for k in [0, 1, 3, 4] {
+                        if k == 3 {
+                            r.controller(0, 3, ControllerEvent::ACTIVATED, "T2");
+                        }
+                        let mut probe = r.probe_msg(0, k);
+                        if k == 1 {
+                            let sixth = Contact {
+                                finger: 7,
+                                ..probe.contacts[0]
+                            };
+                            probe.contacts.push(sixth);
+                        }
+                        r.put(r.ch.probe, 0, &probe.to_cdr());
+                    }
+                    r.ended(0, 0.2, "probe_limit");
+                    let unknown = TrialEvent {
+                        header: r.header(),
+                        trial_id: 1,
+                        event: TrialEvent::STARTED,
+                        object: ObjectDescription::default(),
+                        mu0: f64::NAN,
+                        score: f64::NAN,
+                        end_reason: String::new(),
+                    };
+                    r.put(r.ch.trial, 1, &unknown.to_cdr());
+                    r.controller(1, 0, ControllerEvent::ACTIVATED, "T12");
+                    for k in 0..3 {
+                        r.probe(1, k);
+                    }
+                    r.ended(1, 0.3, "probe_limit");
+                },
+            ),
             ("a message that does not decode, twice", false, |r| {
                 r.trial(0, 3, None, 0.2);
                 r.put(r.ch.probe, 1, &[0, 1, 0, 0, 9]);
@@ -732,7 +770,9 @@ mod tests {
         // of 200 bytes, and in one run), and streamed (on one thread, and with its reading and
         // encoding apart): all must agree, and each streamed ingest must have streamed exactly
         // when `streams`. Returns the dataset of the last.
-        let every_way = |name: &str, n: usize, rec: &Path, streams: bool| {
+        // Trials whose logs learn rebuilt from a dataset, compared with the trial reader's.
+        let mut compared = 0;
+        let mut every_way = |name: &str, n: usize, rec: &Path, streams: bool| {
             let options = IngestOptions::default();
             let reference = dataset::Faults {
                 whole: true,
@@ -741,6 +781,9 @@ mod tests {
             };
             let w = tmp.path().join(format!("w{n}"));
             let read = ingest_with(&[rec.to_owned()], &w, &options, &reference);
+            if read.is_ok() {
+                compared += logs_agree(name, rec, &w);
+            }
             let ways = [
                 (
                     "spilled in runs of 200 bytes",
@@ -865,6 +908,31 @@ mod tests {
             "some trials dropped, not all: {:?}",
             source.rows
         );
+        assert!(compared > 200, "{compared} logs compared");
+    }
+
+    /// Issue 14: the log of every trial learn hands on from the dataset `ds` of the one
+    /// recording `rec`, rebuilt from the tables (re-probing continues it), is the trial
+    /// reader's log of it. Returns the number of trials compared.
+    fn logs_agree(name: &str, rec: &Path, ds: &Path) -> usize {
+        let reader = TrialReader::open(rec, &IngestOptions::default()).unwrap();
+        let (trials, _) = reader.read_all().unwrap();
+        let logs: BTreeMap<u32, &grasp::log::LoggedTrial> =
+            trials.iter().map(|t| (t.log.trial_id, &t.log)).collect();
+        let mut compared = 0;
+        learn::offline::for_each_logged_trial_with_logs::<learn::offline::OfflineError>(ds, |t| {
+            let log = t.log.as_ref().expect("the log was asked for");
+            assert_eq!(
+                Some(&log),
+                logs.get(&t.trial_id),
+                "{name}: trial {}",
+                t.trial_id
+            );
+            compared += 1;
+            Ok(())
+        })
+        .unwrap();
+        compared
     }
 
     /// Issue 14: the trial reader hands a recording's trials out in batches of

@@ -29,7 +29,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::Error;
 use crate::events::{
-    ContactMsg, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
+    ContactItem, ControllerKind, ControllerMsg, Damage, Event, EventBody, ObjectMsg, ProbeMsg,
     TrialKind, TrialMsg,
 };
 use crate::options::IngestOptions;
@@ -274,7 +274,7 @@ fn probe_msg(m: TactileProbe) -> ProbeMsg {
         contacts: m
             .contacts
             .into_iter()
-            .map(|c| ContactMsg {
+            .map(|c| ContactItem {
                 finger: c.finger,
                 in_contact: c.in_contact,
                 position: c.position.to_array(),
@@ -524,7 +524,7 @@ impl crate::ahead::Weigh for Result<Decoded, Error> {
     fn weight(&self) -> usize {
         let held = match self {
             Ok(Decoded::Message { body: Ok(body), .. }) => match body {
-                EventBody::Probe(p) => p.contacts.len() * std::mem::size_of::<ContactMsg>(),
+                EventBody::Probe(p) => p.contacts.len() * std::mem::size_of::<ContactItem>(),
                 EventBody::Controller(c) => c.contact_set.len(),
                 EventBody::Trial(t) => {
                     8 * t.object.dimensions.len()

@@ -527,7 +527,7 @@ impl<B: TableBuilder> TableWriter<B> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::events::{ContactMsg, ObjectMsg};
+    use crate::events::{ContactItem, ObjectMsg};
     use arrow_array::Array;
     use grasp::contact::ContactSet;
 
@@ -539,7 +539,7 @@ mod tests {
             segment,
             contact_set: segment.map(|_| ContactSet::T12),
             contacts: vec![
-                ContactMsg {
+                ContactItem {
                     finger: 2,
                     in_contact: true,
                     position: [1.0, 2.0, 3.0],

@@ -264,16 +264,19 @@ fn behaviour(metadata: Option<&serde_json::Value>) -> Result<Behaviour, String> 
         .map_err(|e| format!("the metadata record's `behaviour` is not one replay knows: {e}"))
 }
 
-/// A dataset's recordings as offline learning re-probes them (docs/design.md §5): each source
-/// of the manifest, read on the topics it was ingested with when learning reaches its trials
-/// ([`learn::offline::SessionSource`]), so that memory holds the recordings of the trials being
-/// learned from, not the dataset's. Opening checks that every source is where the manifest says,
-/// with the sha256 it has. A recording whose `graspbag` metadata record describes a world gets a
-/// simulator of it (with the world's own controllers), and every trial is handed on with its log;
-/// one that cannot be re-probed is kept with the reason, so that learning counts its trials by it.
+/// A dataset's recordings as offline learning re-probes them (docs/design.md §5): each source of
+/// the manifest gets, when learning reaches its trials ([`learn::offline::SessionSource`]), a
+/// simulator of the world its `graspbag` metadata record (kept in the manifest) describes, with
+/// the world's own controllers, or `world` (`--world`) in its place; one that cannot be re-probed
+/// is kept with the reason, so that learning counts its trials by it. The recordings themselves
+/// are not read: the trials are continued from their logs as the tables hold them
+/// ([`learn::offline::for_each_logged_trial_with_logs`]). A mesh object's `mesh_uri` is resolved
+/// against the recording's folder, where the manifest says the recording is.
 pub struct DatasetReprobers {
-    /// Each source by session name.
-    sources: BTreeMap<String, Input>,
+    /// The dataset (its manifest).
+    dataset: Dataset,
+    /// Each source's index in the manifest, by session name.
+    sessions: BTreeMap<String, usize>,
     /// The world re-probing uses in place of each recording's own (`--world`).
     world: Option<sim::WorldDoc>,
 }
@@ -282,21 +285,25 @@ impl DatasetReprobers {
     /// The sources of the dataset in `dataset`, re-probed in `world` when given, else in each
     /// recording's own world.
     pub fn open(dataset: &Path, world: Option<sim::WorldDoc>) -> Result<DatasetReprobers, Error> {
-        let sources = expand_inputs(&[dataset.to_owned()])?
-            .into_iter()
-            .map(|input| (ingest::session_name(&input.path), input))
+        let dataset = Dataset::open(dataset)?;
+        let sessions = (dataset.manifest().sources.iter().enumerate())
+            .map(|(i, source)| (source.session.clone(), i))
             .collect();
-        Ok(DatasetReprobers { sources, world })
+        Ok(DatasetReprobers {
+            dataset,
+            sessions,
+            world,
+        })
     }
 
     /// Sources it holds.
     pub fn len(&self) -> usize {
-        self.sources.len()
+        self.sessions.len()
     }
 
     /// Whether it holds none.
     pub fn is_empty(&self) -> bool {
-        self.sources.is_empty()
+        self.sessions.is_empty()
     }
 }
 
@@ -305,23 +312,15 @@ impl learn::offline::SessionSource for DatasetReprobers {
         &self,
         name: &str,
     ) -> Result<Option<std::sync::Arc<learn::offline::SessionReprober>>, String> {
-        let Some(input) = self.sources.get(name) else {
+        let Some(&i) = self.sessions.get(name) else {
             return Ok(None);
         };
-        let topics = input.topics.clone().unwrap_or_default();
-        let recording =
-            read_recording(&input.path, &topics, self.world.as_ref()).map_err(|e| e.to_string())?;
-        let reprober = recording
-            .world
-            .and_then(|world| reprober(world, None, &recording.path));
-        let trials = recording
-            .trials
-            .into_iter()
-            .map(|t| (t.log.trial_id, t.log))
-            .collect();
+        let manifest = self.dataset.manifest();
+        let source = &manifest.sources[i];
+        let reprober = world_or(manifest.metadata_of(source), self.world.as_ref())
+            .and_then(|world| reprober(world, None, &self.dataset.source_path(source)));
         Ok(Some(std::sync::Arc::new(learn::offline::SessionReprober {
             reprober,
-            trials,
         })))
     }
 }

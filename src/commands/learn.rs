@@ -5,11 +5,11 @@
 //! ([`learn::offline::learn_dataset`]), with the re-probed transitions of the actions the log
 //! lacks wherever the recording can be re-probed (`--no-reprobe`: logged transitions only;
 //! `--max-reprobes N`: at most N re-probes a trial).
-//! Re-probing reads the dataset's recordings on the topics they were ingested with
-//! ([`replay::input::DatasetReprobers`], one recording at a time as learning reaches its trials);
-//! when they cannot be read (moved, changed) the command fails (exit 2) and says so:
-//! `--no-reprobe` learns from the logged transitions alone. Trials
-//! that cannot be re-probed are counted by reason. The policy's first controller is "random";
+//! Re-probing continues each trial from its log as the tables hold it, in the world of its
+//! recording's metadata record as the manifest keeps it ([`replay::input::DatasetReprobers`]):
+//! the recordings themselves are not read, and may have moved (a mesh object's file is looked
+//! for beside the recording, where the manifest says it is). Trials that cannot be re-probed
+//! are counted by reason. The policy's first controller is "random";
 //! it states the controller settings the dataset was recorded with when its sources agree on
 //! them.
 //!
@@ -89,13 +89,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<Outcome> {
                         .context("--world")?;
                     Some(
                         replay::input::DatasetReprobers::open(dataset, world).with_context(
-                            || {
-                                format!(
-                                    "re-probing reads the recordings of {} (or learn with \
-                                     --no-reprobe)",
-                                    dataset.display()
-                                )
-                            },
+                            || format!("re-probing the dataset {}", dataset.display()),
                         )?,
                     )
                 }

@@ -1,7 +1,7 @@
 use super::*;
 
-fn contact(finger: u8, x: f64, nx: f64) -> ContactMsg {
-    ContactMsg {
+fn contact(finger: u8, x: f64, nx: f64) -> ContactItem {
+    ContactItem {
         finger,
         in_contact: true,
         position: [x, 0.01 * finger as f64, 0.0],

@@ -1,10 +1,10 @@
 use super::*;
-use crate::events::ContactMsg;
+use crate::events::ContactItem;
 
 type Msgs = Vec<(u64, EventBody)>;
 
-fn contact(finger: u8, position: [f64; 3], normal: [f64; 3]) -> ContactMsg {
-    ContactMsg {
+fn contact(finger: u8, position: [f64; 3], normal: [f64; 3]) -> ContactItem {
+    ContactItem {
         finger,
         in_contact: true,
         position,
@@ -14,7 +14,7 @@ fn contact(finger: u8, position: [f64; 3], normal: [f64; 3]) -> ContactMsg {
 }
 
 /// A thumb facing two fingers across a 6 cm cube at the origin: outward unit normals.
-fn contacts() -> Vec<ContactMsg> {
+fn contacts() -> Vec<ContactItem> {
     vec![
         contact(0, [-0.03, 0.0, 0.0], [-1.0, 0.0, 0.0]),
         contact(1, [0.03, 0.01, 0.0], [1.0, 0.0, 0.0]),

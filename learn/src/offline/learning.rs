@@ -9,7 +9,7 @@ use std::sync::Arc;
 use super::reprobe::reprobe_trial;
 use super::{
     LogCounts, LoggedSteps, OfflineError, ReprobeCounts, Reprobing, SessionReprober,
-    for_each_logged_trial, manifest,
+    for_each_logged_trial, for_each_logged_trial_with_logs, manifest,
 };
 use crate::model::ModelSet;
 use crate::policy::{FirstController, ModelsSource, PolicyFile, Provenance};
@@ -44,8 +44,7 @@ fn learn_from_trial(
     let mut reprobed = Vec::new();
     let mut refused = None;
     if let Some(reprobing) = reprobing {
-        let logged = session.and_then(|s| s.trials.get(&trial.trial_id));
-        refused = match (session, logged) {
+        refused = match (session, &trial.log) {
             (Some(s), Some(logged)) => match &s.reprober {
                 Err(e) => Some(e.name()),
                 Ok(_) if logged.object.is_none() => Some("unknown_object"),
@@ -229,13 +228,18 @@ fn read_transitions(
         progress(Progress::of("trials learned from", done, None));
         Ok(())
     };
-    let log = for_each_logged_trial::<OfflineError>(dir, |trial| {
+    let each = |trial: LoggedSteps| {
         pending.push(trial);
         if pending.len() == LEARN_BATCH {
             learn_from(&mut pending)?;
         }
         Ok(())
-    })?;
+    };
+    // Re-probing continues each trial from its log, rebuilt from the tables.
+    let log = match reprobing {
+        Some(_) => for_each_logged_trial_with_logs::<OfflineError>(dir, each)?,
+        None => for_each_logged_trial::<OfflineError>(dir, each)?,
+    };
     learn_from(&mut pending)?;
     Ok((log, reprobe))
 }

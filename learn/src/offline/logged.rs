@@ -1,13 +1,22 @@
 //! The logged trials of a dataset for learning (`graspbag learn`): each usable trial's in-segment
 //! probes as (observation, action) pairs, the log's choices read back by docs/design.md §2a
-//! through [`grasp::log::Timeline`], streamed one trial at a time ([`for_each_logged_trial`]).
+//! through [`grasp::log::Timeline`], streamed one trial at a time ([`for_each_logged_trial`]);
+//! with each trial's [`LoggedTrial`] rebuilt from the tables for re-probing
+//! ([`for_each_logged_trial_with_logs`]).
+//!
+//! A rebuilt log is the one ingest's trial reader reads from the recording: the probes table's
+//! rows give the recorded probes and their contacts (fingers the hand does not have left out),
+//! the segments table the timeline's segments (their first and last probes as the segment rules
+//! set them, §2a), the trials table the object (a label of "" or null: unknown) and the end
+//! reason. A probe row outside its segment's `first_probe..=last_probe`, or segments that overlap
+//! or run out of order, are refused, naming the row.
 
-use std::collections::HashSet;
+use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
 
-use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
-use grasp::contact::ContactSet;
-use grasp::log::{Segment, Timeline};
+use arrow_array::{BooleanArray, Float64Array, Int32Array, ListArray, StringArray, UInt32Array};
+use grasp::contact::{Contact, ContactSet};
+use grasp::log::{LoggedTrial, Segment, Timeline};
 use grasp::trial::{Action, EndReason, Observation};
 use schemas::dataset::{Table, TableKind};
 use serde::Serialize;
@@ -29,6 +38,9 @@ pub struct LoggedSteps {
     /// Its in-segment probes' observations and the log's choices after them (`None` after the
     /// last probe), in probe order.
     pub steps: Vec<(Observation, Option<Action>)>,
+    /// Its log rebuilt from the tables (module docs), when asked for
+    /// ([`for_each_logged_trial_with_logs`]): what re-probing continues from.
+    pub log: Option<LoggedTrial>,
 }
 
 /// Counts of what [`for_each_logged_trial`] read.
@@ -56,7 +68,12 @@ impl LogCounts {
 pub(super) struct ProbeReading {
     pub(super) probe_index: u32,
     pub(super) in_segment: Option<(i32, Observation)>,
+    /// Its contacts and its segment, when the log is rebuilt.
+    pub(super) log: Option<(Vec<Contact>, Option<TableSegment>)>,
 }
+
+/// A segment's ordinal, and the segment as the segments table has it.
+type TableSegment = (i32, Segment);
 
 /// The segments of a trial as the probes table materialises them: each segment's first and last
 /// probe row, its contact set, whether its last probe converged. `None` when a segment
@@ -107,30 +124,76 @@ pub(super) fn steps_of(
 /// (module docs); stops at the first error of `f` or of the reading.
 pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>>(
     dir: &Path,
+    f: impl FnMut(LoggedSteps) -> Result<(), E>,
+) -> Result<LogCounts, E> {
+    read_logged(dir, false, f)
+}
+
+/// [`for_each_logged_trial`], each trial with its [`LoggedSteps::log`] rebuilt from the tables
+/// (module docs): the probes' `contacts` and the trials' object columns are read too.
+pub fn for_each_logged_trial_with_logs<E: From<OfflineError> + From<schemas::error::Error>>(
+    dir: &Path,
+    f: impl FnMut(LoggedSteps) -> Result<(), E>,
+) -> Result<LogCounts, E> {
+    read_logged(dir, true, f)
+}
+
+/// The log of trial `trial_id` from its probe rows (each with its contacts and its segment as
+/// the segments table has it), its object and its end; `None` when the rows carry no log.
+fn log_of(
+    trial_id: u32,
+    rows: &mut [ProbeReading],
+    object: Option<grasp::trial::ObjectInfo>,
+    end: Option<EndReason>,
+) -> Option<LoggedTrial> {
+    let mut contacts = BTreeMap::new();
+    let mut segments: Vec<TableSegment> = Vec::new();
+    for row in rows.iter_mut() {
+        let (probe_contacts, segment) = row.log.take()?;
+        contacts.insert(row.probe_index, probe_contacts);
+        if let Some((ordinal, segment)) = segment
+            && segments.last().is_none_or(|(o, _)| *o != ordinal)
+        {
+            segments.push((ordinal, segment));
+        }
+    }
+    let segments = segments.into_iter().map(|(_, s)| s).collect();
+    let timeline = Timeline::from_segments(contacts.keys().copied(), segments, end);
+    Some(LoggedTrial {
+        trial_id,
+        object,
+        contacts,
+        timeline,
+    })
+}
+
+fn read_logged<E: From<OfflineError> + From<schemas::error::Error>>(
+    dir: &Path,
+    logs: bool,
     mut f: impl FnMut(LoggedSteps) -> Result<(), E>,
 ) -> Result<LogCounts, E> {
-    let refs = References::read(dir, |_, _, _| None)?;
+    let refs = References::read(dir, logs, |_, _, _| None)?;
     let trials = &refs.trials.trials;
     let mut counts = LogCounts::default();
-    let mut table = Table::open(
-        dir,
-        TableKind::Probes,
-        &[
-            "session",
-            "trial_id",
-            "probe_index",
-            "segment",
-            "contact_set",
-            "epsilon",
-            "epsilon_dot",
-            "converged",
-        ],
-    )?;
+    let mut columns = vec![
+        "session",
+        "trial_id",
+        "probe_index",
+        "segment",
+        "contact_set",
+        "epsilon",
+        "epsilon_dot",
+        "converged",
+    ];
+    if logs {
+        columns.push("contacts");
+    }
+    let mut table = Table::open(dir, TableKind::Probes, &columns)?;
     let mut seen: HashSet<(String, u32)> = HashSet::new();
     let mut current: Option<(String, u32)> = None;
     let mut rows: Vec<ProbeReading> = Vec::new();
     let mut flush = |key: Option<(String, u32)>,
-                     rows: Vec<ProbeReading>,
+                     mut rows: Vec<ProbeReading>,
                      counts: &mut LogCounts|
      -> Result<(), E> {
         let Some((session, trial_id)) = key else {
@@ -144,6 +207,10 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
                 .is_some_and(|r| r != EndReason::Aborted.as_str())
         });
         let end = usable.and_then(|t| t.end_reason.as_deref()?.parse::<EndReason>().ok());
+        let log = match usable {
+            Some(t) => log_of(trial_id, &mut rows, t.object.clone(), end),
+            None => None,
+        };
         let steps = match usable {
             Some(_) => steps_of(rows, end),
             None => Vec::new(),
@@ -158,6 +225,7 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
                     label: t.label.clone(),
                     score: t.score,
                     steps,
+                    log,
                 })
             }
             _ => {
@@ -166,6 +234,9 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
             }
         }
     };
+    let mut probe_contacts = Vec::new();
+    // The segment of the trial's last in-segment probe row, when the log is rebuilt.
+    let mut previous_segment: Option<TableSegment> = None;
     while let Some(batch) = table.next_batch() {
         let batch = batch?;
         let session = batch.column::<StringArray>("session", "utf8")?;
@@ -176,6 +247,10 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
         let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
         let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
         let converged = batch.column::<BooleanArray>("converged", "bool")?;
+        let contacts = match logs {
+            true => Some(batch.column::<ListArray>("contacts", "list<struct<…>>")?),
+            false => None,
+        };
         for i in 0..batch.rows() {
             let (s, id) = (session.str(i)?, trial.get(i)?);
             if current
@@ -189,12 +264,13 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
                         .into());
                 }
                 flush(current.replace(key), std::mem::take(&mut rows), &mut counts)?;
+                previous_segment = None;
             }
             let seg = match segment.opt(i) {
                 Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
                 None => None,
             };
-            refs.probe(&trial, i, (s, id), seg)?;
+            let (_, entry) = refs.probe(&trial, i, (s, id), seg)?;
             let probe_index = probe.get(i)?;
             if rows.last().is_some_and(|r| r.probe_index >= probe_index) {
                 return Err(probe
@@ -214,13 +290,74 @@ pub fn for_each_logged_trial<E: From<OfflineError> + From<schemas::error::Error>
                     },
                 )),
             };
+            let log = match &contacts {
+                None => None,
+                Some(column) => {
+                    probe_contacts.clear();
+                    column.contacts(i, &mut probe_contacts)?;
+                    let recorded = probe_contacts
+                        .iter()
+                        .filter_map(|c| {
+                            Contact::from_recorded(
+                                c.finger,
+                                c.in_contact,
+                                c.position,
+                                c.normal,
+                                c.normal_force,
+                            )
+                        })
+                        .collect();
+                    let segment = entry.zip(segment.opt(i)).and_then(|(e, ordinal)| {
+                        let (first_probe, last_probe) = e.probes_from?;
+                        let seg = Segment {
+                            contact_set: e.controller,
+                            first_probe,
+                            last_probe,
+                            converged: e.converged,
+                        };
+                        Some((ordinal, seg))
+                    });
+                    if let Some(seg) = segment {
+                        check_segment(seg, probe_index, previous_segment)
+                            .map_err(|what| probe.error(i, what))?;
+                        previous_segment = Some(seg);
+                    }
+                    Some((recorded, segment))
+                }
+            };
             rows.push(ProbeReading {
                 probe_index,
                 in_segment,
+                log,
             });
         }
     }
     refs.finish()?;
     flush(current.take(), rows, &mut counts)?;
     Ok(counts)
+}
+
+/// Whether probe `k` may be in segment `(ordinal, segment)` (the segments table's), the
+/// trial's previous in-segment probe being in `before`: `k` within the segment's probes, and a
+/// later segment than the one before starting after it. (A segment ordinal that runs twice
+/// leaves the trial out, [`steps_of`].)
+fn check_segment(
+    (ordinal, segment): TableSegment,
+    k: u32,
+    before: Option<TableSegment>,
+) -> Result<(), String> {
+    if !(segment.first_probe..=segment.last_probe).contains(&k) {
+        return Err(format!(
+            "probe {k} is outside its segment's probes {}..={} (the segments table's)",
+            segment.first_probe, segment.last_probe
+        ));
+    }
+    match before {
+        Some((o, b)) if o < ordinal && b.last_probe >= segment.first_probe => Err(format!(
+            "segment {ordinal}'s probes {}..={} overlap segment {o}'s {}..={} (the segments \
+             table's)",
+            segment.first_probe, segment.last_probe, b.first_probe, b.last_probe
+        )),
+        _ => Ok(()),
+    }
 }

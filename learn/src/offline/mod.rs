@@ -15,10 +15,11 @@
 //!   in batch ([`learn_batch`]).
 //! - Re-probing ([`Reprobers`], docs/design.md §5): for a logged trial whose recording can be
 //!   re-probed (its session has a `graspbag` metadata record and the trial's object is known;
-//!   the caller hands in a [`SessionSource`] of each session's [`Reprober`] and the
-//!   [`LoggedTrial`] of each of its trials — replay's `DatasetReprobers` reads them from the
-//!   dataset's recordings as learning reaches them, so that memory holds the recordings of one
-//!   batch, not the dataset's), at each
+//!   the caller hands in a [`SessionSource`] of each session's [`Reprober`] — replay's
+//!   `DatasetReprobers` builds it from the manifest's metadata record as learning reaches the
+//!   session — and each trial's [`LoggedTrial`] is rebuilt from the tables
+//!   ([`for_each_logged_trial_with_logs`]), so that memory holds the logs of one batch of trials
+//!   and no recording is read), at each
 //!   decision point of the logged trial ([`DecisionTracker`]) before its last probe, every legal
 //!   action the log did not take there (Switch to each other controller; Terminate at a
 //!   converged probe; Keep at a q change) is re-probed once, and the continuation's transitions
@@ -32,9 +33,10 @@
 //!   [`grasp::trial::ReprobeError`]) is counted and skipped.
 //!
 //! Reading is streamed by record batch, and only the columns used are read (the heavy
-//! `contacts` column never is). What is kept is what learning needs: the trials' labels, end
-//! reasons and scores, the converged segments' observations (for fitting), one trial's steps at a
-//! time (for learning). Columns are found by name and must have the types of §4; an error names
+//! `contacts` column only when re-probing). What is kept is what learning needs: the trials'
+//! labels, end reasons and scores (and objects, when re-probing), the segments' controllers and
+//! probe ranges, the converged segments' observations (for fitting), one batch of trials' steps
+//! and logs at a time (for learning). Columns are found by name and must have the types of §4; an error names
 //! the file and the column (and the row, for a bad value).
 //!
 //! Probes outside every segment (null `segment`: before the first ACTIVATED, or idle between a
@@ -72,7 +74,7 @@ pub use learning::{
     LEARN_PART_FORMAT, LEARN_PART_VERSION, LearnPart, OfflineRun, SourceTransitions, learn_dataset,
     learn_dataset_with_progress, learn_part, merge_learn_parts,
 };
-pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial};
+pub use logged::{LogCounts, LoggedSteps, for_each_logged_trial, for_each_logged_trial_with_logs};
 pub use manifest::{agreed_controller, manifest, manifest_controller, source_controller};
 pub use reprobe::{
     DEFAULT_MAX_REPROBES_PER_TRIAL, ReprobeCounts, Reprobers, Reprobing, SessionReprober,

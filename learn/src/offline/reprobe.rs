@@ -27,23 +27,22 @@ pub struct Reprobing<'a> {
     pub max_per_trial: usize,
 }
 
-/// One session's re-prober, or why it has none, and its logged trials by trial id.
+/// One session's re-prober, or why it has none. The trials it continues are the dataset's, their
+/// logs rebuilt from the tables ([`super::for_each_logged_trial_with_logs`]).
 pub struct SessionReprober {
     /// The re-prober (the session's world), or why the session cannot be re-probed.
     pub reprober: Result<Box<dyn Reprober>, ReprobeError>,
-    /// The session's trials, as logged.
-    pub trials: HashMap<u32, LoggedTrial>,
 }
 
 /// The sessions that can be re-probed, by session name, all in memory.
 pub type Reprobers = HashMap<String, Arc<SessionReprober>>;
 
-/// Where re-probing finds a session's re-prober and logged trials, as learning reaches the
-/// session's trials (in the dataset's order): all in memory ([`Reprobers`]), or read from the
-/// dataset's recordings on demand (replay's `DatasetReprobers`).
+/// Where re-probing finds a session's re-prober, as learning reaches the session's trials (in
+/// the dataset's order): all in memory ([`Reprobers`]), or built from the dataset's manifest on
+/// demand (replay's `DatasetReprobers`).
 pub trait SessionSource: Sync {
-    /// The session's re-prober and trials; `None` when the dataset holds no such recording; why
-    /// not when it cannot be read (naming the file).
+    /// The session's re-prober; `None` when the dataset holds no such recording; why not when it
+    /// cannot be had (naming the file).
     fn session(&self, name: &str) -> Result<Option<Arc<SessionReprober>>, String>;
 }
 
@@ -59,8 +58,7 @@ pub struct ReprobeCounts {
     /// Logged trials that could be re-probed.
     pub trials: usize,
     /// Logged trials that could not, by reason: a [`ReprobeError::name`] ("no_world",
-    /// "unknown_object", …), or "no_recording" when the dataset's recordings do not hold the
-    /// trial.
+    /// "unknown_object", …), or "no_recording" when the session has no re-prober.
     pub not_reprobable: BTreeMap<String, usize>,
     /// Re-probes run.
     pub reprobes: usize,

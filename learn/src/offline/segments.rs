@@ -54,7 +54,7 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
     let mut counts = SegmentCounts::default();
     let mut segments = Vec::new();
     let mut sessions: Vec<(String, usize)> = Vec::new();
-    let refs = References::read(dir, |session, trial, entry| {
+    let refs = References::read(dir, false, |session, trial, entry| {
         if !entry.converged {
             return None;
         }

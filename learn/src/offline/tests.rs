@@ -262,6 +262,7 @@ fn the_last_probe_asks_no_action() {
                 converged,
             },
         )),
+        log: None,
     };
     let steps = steps_of(
         vec![row(48, false), row(49, true)],
@@ -583,4 +584,220 @@ fn finding_15_learning_needs_models_and_logged_trials() {
     );
     let e = learn(&models).unwrap_err().to_string();
     assert!(e.contains("nothing to learn: no trial"), "{e}");
+}
+
+/// A `contacts` column: each row's contacts as (finger, or null, x); the rest fixed.
+fn contacts_column(rows: &[Vec<(Option<u8>, f64)>]) -> ArrayRef {
+    use arrow_array::{FixedSizeListArray, ListArray, StructArray, UInt8Array};
+    use arrow_schema::DataType;
+    let fixed = |values: Vec<f64>| -> ArrayRef {
+        let DataType::FixedSizeList(item, _) = schemas::dataset::fixed_doubles(3) else {
+            unreachable!()
+        };
+        Arc::new(FixedSizeListArray::new(
+            item,
+            3,
+            Arc::new(Float64Array::from(values)),
+            None,
+        ))
+    };
+    let all: Vec<(Option<u8>, f64)> = rows.iter().flatten().copied().collect();
+    let structs = StructArray::new(
+        schemas::dataset::contact_fields(),
+        vec![
+            Arc::new(UInt8Array::from(
+                all.iter().map(|c| c.0).collect::<Vec<_>>(),
+            )) as ArrayRef,
+            bools(&vec![true; all.len()]),
+            fixed(all.iter().flat_map(|c| [c.1, 0.01, 0.0]).collect()),
+            fixed(all.iter().flat_map(|_| [1.0, 0.0, 0.0]).collect()),
+            f64s(&vec![0.5; all.len()]),
+        ],
+        None,
+    );
+    let DataType::List(item) = schemas::dataset::contacts_type() else {
+        unreachable!()
+    };
+    let lengths = rows.iter().map(Vec::len);
+    Arc::new(ListArray::new(
+        item,
+        arrow_buffer::OffsetBuffer::from_lengths(lengths),
+        Arc::new(structs),
+        None,
+    ))
+}
+
+/// One trial of a cube, probes 0, 1, 3, 4 (2 is missing): T1 from 0 to 2, then T2 from 3,
+/// converged at 4, terminated. `segments` gives each segment's (first_probe, last_probe);
+/// `contacts` each probe's contacts.
+fn logged_dataset(
+    segments: [(u32, u32); 2],
+    contacts: &[Vec<(Option<u8>, f64)>],
+) -> tempfile::TempDir {
+    use arrow_array::{FixedSizeListArray, ListArray};
+    use arrow_schema::DataType;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let DataType::FixedSizeList(item, _) = schemas::dataset::fixed_doubles(7) else {
+        unreachable!()
+    };
+    let pose = FixedSizeListArray::new(
+        item,
+        7,
+        Arc::new(Float64Array::from(vec![0.0, 0.01, 0.1, 0.0, 0.0, 0.0, 1.0])),
+        None,
+    );
+    let dimensions = ListArray::from_iter_primitive::<arrow_array::types::Float64Type, _, _>([
+        Some([Some(0.05), Some(0.05), Some(0.05)]),
+    ]);
+    let DataType::List(item) = schemas::dataset::dimensions_type() else {
+        unreachable!()
+    };
+    let dimensions = ListArray::new(
+        item,
+        dimensions.offsets().clone(),
+        dimensions.values().clone(),
+        None,
+    );
+    write(
+        d,
+        TableKind::Trials,
+        vec![
+            ("session", strs(&[Some("s")])),
+            ("trial_id", u32s(&[0])),
+            ("object_label", strs(&[Some("cube")])),
+            ("object_dimensions", Arc::new(dimensions)),
+            ("object_pose", Arc::new(pose)),
+            ("object_mesh_uri", strs(&[Some("")])),
+            ("n_probes", u32s(&[4])),
+            ("end_reason", strs(&[Some("terminated")])),
+            ("score", f64s(&[0.9])),
+        ],
+    );
+    write(
+        d,
+        TableKind::Segments,
+        vec![
+            ("session", strs(&[Some("s"); 2])),
+            ("trial_id", u32s(&[0, 0])),
+            ("segment", i32s(&[Some(0), Some(1)])),
+            ("contact_set", strs(&[Some("T1"), Some("T2")])),
+            ("first_probe", u32s(&[segments[0].0, segments[1].0])),
+            ("last_probe", u32s(&[segments[0].1, segments[1].1])),
+            ("converged", bools(&[false, true])),
+        ],
+    );
+    write(
+        d,
+        TableKind::Probes,
+        vec![
+            ("session", strs(&[Some("s"); 4])),
+            ("trial_id", u32s(&[0; 4])),
+            ("probe_index", u32s(&[0, 1, 3, 4])),
+            ("segment", i32s(&[Some(0), Some(0), Some(1), Some(1)])),
+            (
+                "contact_set",
+                strs(&[Some("T1"), Some("T1"), Some("T2"), Some("T2")]),
+            ),
+            ("contacts", contacts_column(contacts)),
+            ("epsilon", f64s(&[0.5, 0.4, 0.3, 0.29])),
+            ("epsilon_dot", f64s(&[f64::NAN, -0.1, f64::NAN, -0.01])),
+            ("converged", bools(&[false, false, false, true])),
+        ],
+    );
+    dir
+}
+
+/// Issue 14: re-probing continues a trial from its log as the tables hold it — the segments
+/// table's probe ranges (probe 2, unrecorded, stays in T1's), every probe's contacts (a finger
+/// the hand lacks left out), the object — and a table that contradicts itself is refused,
+/// naming the row, without a panic.
+#[test]
+fn logs_are_rebuilt_from_the_tables() {
+    use grasp::contact::{Contact, Finger};
+    use grasp::log::{LoggedTrial, Segment, Timeline};
+    use grasp::trial::ObjectInfo;
+    let two = |x| vec![(Some(0), x), (Some(1), x)];
+    let contacts = [
+        two(0.1),
+        vec![(Some(0), 0.2), (Some(7), 0.2)],
+        two(0.3),
+        vec![],
+    ];
+    let dir = logged_dataset([(0, 2), (3, 4)], &contacts);
+    let mut logs = Vec::new();
+    for_each_logged_trial_with_logs::<OfflineError>(dir.path(), |t| {
+        logs.push(t.log);
+        Ok(())
+    })
+    .unwrap();
+    let contact = |finger, x| Contact {
+        finger,
+        in_contact: true,
+        position: grasp::math::Point::new(x, 0.01, 0.0),
+        normal: grasp::math::Vector::new(1.0, 0.0, 0.0),
+        normal_force: 0.5,
+    };
+    let segment = |contact_set, first_probe, last_probe, converged| Segment {
+        contact_set,
+        first_probe,
+        last_probe,
+        converged,
+    };
+    let want = LoggedTrial {
+        trial_id: 0,
+        object: Some(ObjectInfo {
+            label: "cube".into(),
+            dimensions: vec![0.05; 3],
+            pose: grasp::math::pose_from_xyz_quaternion([0.0, 0.01, 0.1, 0.0, 0.0, 0.0, 1.0]),
+            mesh_uri: String::new(),
+        }),
+        contacts: [
+            (0, vec![contact(Finger::T, 0.1), contact(Finger::F1, 0.1)]),
+            (1, vec![contact(Finger::T, 0.2)]),
+            (3, vec![contact(Finger::T, 0.3), contact(Finger::F1, 0.3)]),
+            (4, vec![]),
+        ]
+        .into(),
+        timeline: Timeline::from_segments(
+            [0, 1, 3, 4],
+            vec![
+                segment(ContactSet::T1, 0, 2, false),
+                segment(ContactSet::T2, 3, 4, true),
+            ],
+            Some(EndReason::Terminated),
+        ),
+    };
+    assert_eq!(logs, [Some(want)]);
+    // Without re-probing, no log (and no contacts read).
+    for_each_logged_trial::<OfflineError>(dir.path(), |t| {
+        assert_eq!(t.log, None);
+        Ok(())
+    })
+    .unwrap();
+
+    let refused = |dir: tempfile::TempDir| {
+        for_each_logged_trial_with_logs::<OfflineError>(dir.path(), |_| Ok(()))
+            .unwrap_err()
+            .to_string()
+    };
+    let mut nulled = contacts.clone();
+    nulled[1][0].0 = None;
+    let e = refused(logged_dataset([(0, 2), (3, 4)], &nulled));
+    assert!(
+        e.contains("probes/s-") && e.contains("row 1") && e.contains("contact 0 has a null"),
+        "{e}"
+    );
+    let e = refused(logged_dataset([(0, 0), (3, 4)], &contacts));
+    assert!(
+        e.contains("row 1") && e.contains("probe 1 is outside its segment's probes 0..=0"),
+        "{e}"
+    );
+    let e = refused(logged_dataset([(0, 3), (3, 4)], &contacts));
+    assert!(e.contains("row 2") && e.contains("overlap"), "{e}");
+    let e = refused(logged_dataset([(2, 0), (3, 4)], &contacts));
+    assert!(
+        e.contains("segments/s-") && e.contains("before first_probe 2"),
+        "{e}"
+    );
 }

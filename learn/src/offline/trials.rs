@@ -15,8 +15,12 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow_array::{BooleanArray, Float64Array, Int32Array, StringArray, UInt32Array};
+use arrow_array::{
+    BooleanArray, FixedSizeListArray, Float64Array, Int32Array, ListArray, StringArray, UInt32Array,
+};
 use grasp::contact::ContactSet;
+use grasp::math::pose_from_xyz_quaternion;
+use grasp::trial::ObjectInfo;
 use schemas::dataset::{Col, Table, TableKind};
 
 use super::OfflineError;
@@ -27,6 +31,8 @@ pub(super) struct TrialOutcome {
     pub(super) label: Option<String>,
     pub(super) end_reason: Option<String>,
     pub(super) score: f64,
+    /// Its object, when asked for ([`References::read`]) and known (a label that is not "").
+    pub(super) object: Option<ObjectInfo>,
     /// Its part of the trials table, and its row there.
     at: Row,
     /// Its `n_probes`.
@@ -47,19 +53,20 @@ pub(super) struct TrialsTable {
     pub(super) path: PathBuf,
 }
 
-pub(super) fn read_trials(dir: &Path) -> Result<TrialsTable, OfflineError> {
-    let mut table = Table::open(
-        dir,
-        TableKind::Trials,
-        &[
-            "session",
-            "trial_id",
-            "object_label",
-            "n_probes",
-            "end_reason",
-            "score",
-        ],
-    )?;
+/// Reads the trials table; each trial's object too when `objects`.
+pub(super) fn read_trials(dir: &Path, objects: bool) -> Result<TrialsTable, OfflineError> {
+    let mut columns = vec![
+        "session",
+        "trial_id",
+        "object_label",
+        "n_probes",
+        "end_reason",
+        "score",
+    ];
+    if objects {
+        columns.extend(["object_dimensions", "object_pose", "object_mesh_uri"]);
+    }
+    let mut table = Table::open(dir, TableKind::Trials, &columns)?;
     let mut trials: Trials = HashMap::new();
     while let Some(batch) = table.next_batch() {
         let batch = batch?;
@@ -70,6 +77,14 @@ pub(super) fn read_trials(dir: &Path) -> Result<TrialsTable, OfflineError> {
         let n_probes = batch.column::<UInt32Array>("n_probes", "uint32")?;
         let end = batch.column::<StringArray>("end_reason", "utf8")?;
         let score_col = batch.column::<Float64Array>("score", "double")?;
+        let object_columns = match objects {
+            false => None,
+            true => Some((
+                batch.column::<ListArray>("object_dimensions", "list<double>")?,
+                batch.column::<FixedSizeListArray>("object_pose", "fixed_size_list<double, 7>")?,
+                batch.column::<StringArray>("object_mesh_uri", "utf8")?,
+            )),
+        };
         for i in 0..batch.rows() {
             let s = session.str(i)?;
             let score = score_col.get(i)?;
@@ -84,8 +99,19 @@ pub(super) fn read_trials(dir: &Path) -> Result<TrialsTable, OfflineError> {
                     )
                     .into());
             }
+            let known = label.opt(i).filter(|l| !l.is_empty());
+            let object = match (&object_columns, known) {
+                (Some((dimensions, pose, mesh_uri)), Some(known)) => Some(ObjectInfo {
+                    label: known.to_owned(),
+                    dimensions: dimensions.doubles(i)?,
+                    pose: pose_from_xyz_quaternion(pose.doubles::<7>(i)?),
+                    mesh_uri: mesh_uri.str(i)?.to_owned(),
+                }),
+                _ => None,
+            };
             let outcome = TrialOutcome {
-                label: label.opt(i).filter(|l| !l.is_empty()).map(str::to_owned),
+                label: known.map(str::to_owned),
+                object,
                 end_reason: end.opt(i).map(str::to_owned),
                 score,
                 at: (part.clone(), batch.row(i)),
@@ -125,6 +151,8 @@ pub(super) struct SegmentEntry {
     pub(super) controller: ContactSet,
     /// Whether it converged.
     pub(super) converged: bool,
+    /// Its first and last probe, when asked for ([`References::read`]).
+    pub(super) probes_from: Option<(u32, u32)>,
     /// Whatever the reader attaches (the fit: the index of its observations).
     pub(super) slot: Option<usize>,
     at: Row,
@@ -142,19 +170,21 @@ pub(super) struct References {
 }
 
 impl References {
-    /// Reads the trials table and the segments table; `attach` gives each segment's
-    /// [`SegmentEntry::slot`] (it sees the session, the trial and the entry).
+    /// Reads the trials table and the segments table, with what rebuilding the trials' logs
+    /// needs when `logs` (each trial's object, each segment's probes); `attach` gives each
+    /// segment's [`SegmentEntry::slot`] (it sees the session, the trial and the entry).
     pub(super) fn read(
         dir: &Path,
+        logs: bool,
         mut attach: impl FnMut(&str, &TrialOutcome, &SegmentEntry) -> Option<usize>,
     ) -> Result<References, OfflineError> {
-        let trials = read_trials(dir)?;
+        let trials = read_trials(dir, logs)?;
         let mut segments: HashMap<String, HashMap<(u32, i32), SegmentEntry>> = HashMap::new();
-        let mut table = Table::open(
-            dir,
-            TableKind::Segments,
-            &["session", "trial_id", "segment", "contact_set", "converged"],
-        )?;
+        let mut columns = vec!["session", "trial_id", "segment", "contact_set", "converged"];
+        if logs {
+            columns.extend(["first_probe", "last_probe"]);
+        }
+        let mut table = Table::open(dir, TableKind::Segments, &columns)?;
         let mut rows = 0usize;
         while let Some(batch) = table.next_batch() {
             let batch = batch?;
@@ -164,11 +194,31 @@ impl References {
             let segment = batch.column::<Int32Array>("segment", "int32")?;
             let set = batch.column::<StringArray>("contact_set", "utf8")?;
             let converged = batch.column::<BooleanArray>("converged", "bool")?;
+            let probe_columns = match logs {
+                false => None,
+                true => Some((
+                    batch.column::<UInt32Array>("first_probe", "uint32")?,
+                    batch.column::<UInt32Array>("last_probe", "uint32")?,
+                )),
+            };
             for i in 0..batch.rows() {
                 let (s, id, seg) = (session.str(i)?, trial.get(i)?, segment.get(i)?);
+                let probes_from = match &probe_columns {
+                    None => None,
+                    Some((first, last)) => {
+                        let (first_probe, last_probe) = (first.get(i)?, last.get(i)?);
+                        if first_probe > last_probe {
+                            return Err(last
+                                .error(i, format!("before first_probe {first_probe}"))
+                                .into());
+                        }
+                        Some((first_probe, last_probe))
+                    }
+                };
                 let mut entry = SegmentEntry {
                     controller: set.parse::<ContactSet>(i)?,
                     converged: converged.get(i)?,
+                    probes_from,
                     slot: None,
                     at: (part.clone(), batch.row(i)),
                     probes: Cell::new(0),

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::{
-    Array, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array,
+    Array, BooleanArray, FixedSizeListArray, Float64Array, Int32Array, ListArray, RecordBatch,
+    StringArray, StructArray, UInt8Array, UInt32Array,
 };
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
@@ -297,3 +298,141 @@ macro_rules! non_null_values {
 }
 
 non_null_values!(UInt32Array => u32, Int32Array => i32, Float64Array => f64, BooleanArray => bool);
+
+/// One item of the probes' `contacts` column ([`super::contact_fields`]): a `graspbag_msgs/Contact`
+/// as recorded (hand frame, metres, newtons).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactItem {
+    /// FINGER_T=0, FINGER_1=1, FINGER_2=2 (other values are kept in the table, ignored by ε).
+    pub finger: u8,
+    /// Whether the fingertip touches the object.
+    pub in_contact: bool,
+    /// Fingertip position (metres).
+    pub position: [f64; 3],
+    /// Outward surface normal (zeros when not in contact).
+    pub normal: [f64; 3],
+    /// Normal load (newtons).
+    pub normal_force: f64,
+}
+
+/// The `N` doubles of item `j` of a `fixed_size_list<double, N>` array; `None` when the item or
+/// one of its values is null, or the array is not of `N` doubles.
+fn fixed_doubles_at<const N: usize>(list: &FixedSizeListArray, j: usize) -> Option<[f64; N]> {
+    if j >= list.len() || list.is_null(j) || list.value_length() as usize != N {
+        return None;
+    }
+    let values = list.values().as_any().downcast_ref::<Float64Array>()?;
+    let start = list.value_offset(j) as usize;
+    let mut out = [0.0; N];
+    for (c, v) in out.iter_mut().enumerate() {
+        let at = start.checked_add(c).filter(|&at| at < values.len())?;
+        if values.is_null(at) {
+            return None;
+        }
+        *v = values.value(at);
+    }
+    Some(out)
+}
+
+impl Col<'_, FixedSizeListArray> {
+    /// The `N` doubles at row `i` of a non-null `fixed_size_list<double, N>` column; a null
+    /// among them is an error naming the row.
+    pub fn doubles<const N: usize>(&self, i: usize) -> Result<[f64; N], Error> {
+        self.present(i)?;
+        fixed_doubles_at(self.array, i)
+            .ok_or_else(|| self.error(i, format!("not {N} non-null doubles")))
+    }
+}
+
+impl Col<'_, ListArray> {
+    /// The range of row `i`'s items in the list's values (a non-null row).
+    fn items(&self, i: usize) -> Result<std::ops::Range<usize>, Error> {
+        self.present(i)?;
+        let offsets = self.array.value_offsets();
+        let (start, end) = (offsets[i] as usize, offsets[i + 1] as usize);
+        if start > end || end > self.array.values().len() {
+            return Err(self.error(i, "list offsets beyond its values"));
+        }
+        Ok(start..end)
+    }
+
+    /// The doubles at row `i` of a non-null `list<double>` column; a null among them is an
+    /// error naming the row.
+    pub fn doubles(&self, i: usize) -> Result<Vec<f64>, Error> {
+        let items = self.items(i)?;
+        let first = items.start;
+        let values = self
+            .array
+            .values()
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .ok_or_else(|| self.error(i, "not a list of doubles"))?;
+        items
+            .map(|j| match values.is_null(j) {
+                true => Err(self.error(i, format!("item {} is null", j - first))),
+                false => Ok(values.value(j)),
+            })
+            .collect()
+    }
+
+    /// The contacts at row `i` of a non-null column of the probes' `contacts` type
+    /// ([`super::contacts_type`]), appended to `out`; a null field is an error naming the row
+    /// and the item.
+    pub fn contacts(&self, i: usize, out: &mut Vec<ContactItem>) -> Result<(), Error> {
+        let items = self.items(i)?;
+        let first = items.start;
+        let not_contacts = || self.error(i, "not a list of Contact structs");
+        let structs = self
+            .array
+            .values()
+            .as_any()
+            .downcast_ref::<StructArray>()
+            .ok_or_else(not_contacts)?;
+        let field = |name: &str| structs.column_by_name(name).ok_or_else(not_contacts);
+        let finger = field("finger")?
+            .as_any()
+            .downcast_ref::<UInt8Array>()
+            .ok_or_else(not_contacts)?;
+        let in_contact = field("in_contact")?
+            .as_any()
+            .downcast_ref::<BooleanArray>()
+            .ok_or_else(not_contacts)?;
+        let position = field("position")?
+            .as_any()
+            .downcast_ref::<FixedSizeListArray>()
+            .ok_or_else(not_contacts)?;
+        let normal = field("normal")?
+            .as_any()
+            .downcast_ref::<FixedSizeListArray>()
+            .ok_or_else(not_contacts)?;
+        let normal_force = field("normal_force")?
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .ok_or_else(not_contacts)?;
+        for j in items {
+            let item = (|| {
+                let valid = |a: &dyn Array| j < a.len() && !a.is_null(j);
+                if structs.is_null(j)
+                    || !valid(finger)
+                    || !valid(in_contact)
+                    || !valid(normal_force)
+                {
+                    return None;
+                }
+                Some(ContactItem {
+                    finger: finger.value(j),
+                    in_contact: in_contact.value(j),
+                    position: fixed_doubles_at(position, j)?,
+                    normal: fixed_doubles_at(normal, j)?,
+                    normal_force: normal_force.value(j),
+                })
+            })();
+            out.push(
+                item.ok_or_else(|| {
+                    self.error(i, format!("contact {} has a null field", j - first))
+                })?,
+            );
+        }
+        Ok(())
+    }
+}

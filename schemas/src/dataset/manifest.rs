@@ -279,6 +279,39 @@ mod tests {
         })
     }
 
+    /// A metadata record's numbers are the f64s they were when the manifest is read back
+    /// (re-probing builds a recording's world from them): 20,000 doubles of every magnitude,
+    /// by their bits (serde_json's `float_roundtrip`; without it some come back one ulp off).
+    #[test]
+    fn metadata_numbers_read_back_to_the_bit() {
+        // A splitmix64 stream of bit patterns, the finite ones kept.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let numbers: Vec<f64> = std::iter::repeat_with(|| {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            f64::from_bits(z ^ (z >> 31))
+        })
+        .filter(|x| x.is_finite())
+        .take(20_000)
+        .collect();
+        let record = serde_json::json!({ "noise": { "sigmas": numbers } });
+        let mut manifest = Manifest::default();
+        manifest.metadata.insert(metadata_key(&record), record);
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(MANIFEST_FILE), manifest.to_json()).unwrap();
+        let back = Manifest::read(dir.path()).unwrap().unwrap();
+        let values = back.metadata.values().next().unwrap()["noise"]["sigmas"].clone();
+        let got: Vec<u64> = serde_json::from_value::<Vec<f64>>(values)
+            .unwrap()
+            .iter()
+            .map(|x| x.to_bits())
+            .collect();
+        let want: Vec<u64> = numbers.iter().map(|x| x.to_bits()).collect();
+        assert!(got == want, "some numbers came back changed");
+    }
+
     /// A version 2 manifest (each source's record inline) reads as version 3: each distinct
     /// record once, named by its sha256 in every source that has it; written and read again,
     /// it is the same manifest.

@@ -30,7 +30,7 @@ mod layout;
 mod manifest;
 mod tables;
 
-pub use columns::{Batch, Col, Table};
+pub use columns::{Batch, Col, ContactItem, Table};
 pub use compat::{check_schema, conform};
 pub use layout::{Dataset, LOCK_FILE, PENDING_FILE, Pending, TEMP_PREFIX, try_for_each_on_threads};
 pub use manifest::{
