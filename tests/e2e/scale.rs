@@ -1,13 +1,14 @@
 //! Issue 14: memory bounds as tests. 6,000 explore trials in 60 recordings are ingested, fitted
 //! and learned from (with re-probing) under an address-space limit of 256 MB (`ulimit -v`, one
 //! malloc arena per thread pair); one damaged recording of 6,000 trials is ingested under 128 MB,
-//! and one recording of 6,000 trials, intact and damaged, is replayed under 128 MB.
+//! and one recording of 6,000 trials, intact and damaged, is replayed under 128 MB, and learned
+//! from (re-probing) under 128 MB.
 //! Before the merge ran in rounds, `fit` held every pair of a controller's 1,500 candidates and
 //! aborted under 384 MB on this dataset (669 MB resident without a limit).
 
 use std::process::Output;
 
-use crate::support::{path, sessions_in, simulate};
+use crate::support::{ok, path, run, sessions_in, simulate};
 
 /// The address-space limit, in KiB.
 const LIMIT_KIB: u64 = 256 * 1024;
@@ -160,8 +161,12 @@ fn a_damaged_recording_read_whole_stays_under_128_mb() {
 /// a damaged one again whole, spilled to disk. Read whole in memory, this recording (6,000
 /// planar trials, 43 MB) held 114 MB resident and aborted under 160 MB (one arena); streamed, it
 /// holds 37 MB (48 MB cut at 90%) and passes under 64 MB (session 17).
+///
+/// Learning from it with re-probing rebuilds each batch's logs from the tables: it holds 53 MB
+/// and passes under 80 MB (one arena). Re-probing from the recording, which collected all its
+/// trials, held 111 MB and aborted under 128 MB (session 18).
 #[test]
-fn replay_streams_a_recording_under_128_mb() {
+fn replay_and_learn_take_a_recording_under_128_mb() {
     let dir = tempfile::tempdir().unwrap();
     let (session, cut) = recording_and_cut(dir.path(), &["--world", "planar"]);
     let policy = crate::support::fixture("replay/policy.json");
@@ -181,4 +186,31 @@ fn replay_streams_a_recording_under_128_mb() {
             summary["trials"]
         );
     }
+    let (dataset, models) = (dir.path().join("dataset"), dir.path().join("models.json"));
+    ok(&run(["ingest", session.as_str(), "--out", path(&dataset)]));
+    ok(&run(["fit", path(&dataset), "--out", path(&models)]));
+    let policy = dir.path().join("policy.json");
+    let out = limited_in_arenas(
+        128 * 1024,
+        1,
+        &[
+            "learn",
+            path(&dataset),
+            "--models",
+            path(&models),
+            "--out",
+            path(&policy),
+            "--max-reprobes",
+            "4",
+            "--json",
+        ],
+    );
+    succeeds(&out, "learn");
+    let learned: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(learned["log"]["trials"], 6000, "{learned}");
+    assert_eq!(learned["reprobe"]["trials"], 6000, "{learned}");
+    assert!(
+        learned["reprobe"]["reprobes"].as_u64().unwrap() > 10_000,
+        "{learned}"
+    );
 }
