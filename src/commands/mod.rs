@@ -127,8 +127,9 @@ fn resolved(path: &Path) -> Option<PathBuf> {
     }
 }
 
-/// `inputs` and, for each that is a dataset, the recordings its manifest names: what learn and
-/// replay read (re-probing reads a dataset's recordings), so what an `--out` must not replace.
+/// `inputs` and, for each that is a dataset, the recordings its manifest names: what replay
+/// reads, and where learn's re-probing looks for mesh files, so what an `--out` must not
+/// replace.
 /// A dataset that cannot be opened adds nothing here; the verb reports it.
 pub fn with_dataset_sources(inputs: &[&Path]) -> Vec<PathBuf> {
     let mut all: Vec<PathBuf> = inputs.iter().map(|p| p.to_path_buf()).collect();

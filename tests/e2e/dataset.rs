@@ -222,7 +222,8 @@ fn finding_07_a_recording_is_counted_once_whatever_it_is_called() {
 }
 
 /// Issue 17.2, for what learn and replay read through a dataset: the recordings its manifest
-/// names (re-probing reads them) are inputs too, and an `--out` over one is refused.
+/// names (replay reads them; learn looks beside them for mesh files) are inputs too, and an
+/// `--out` over one is refused.
 #[test]
 fn finding_02_an_out_over_a_recording_of_the_dataset_is_refused() {
     let dir = tempfile::tempdir().unwrap();
