@@ -129,12 +129,13 @@ pub fn learn_dataset_with_progress(
     progress: crate::Report<'_>,
 ) -> Result<OfflineRun, OfflineError> {
     let manifest = manifest(dir)?;
-    // Kept compactly; the logged ones first, then the re-probed ones, each in trial order.
+    // Summarised as they come (their order does not matter).
     let mut transitions = TransitionSet::new();
-    let mut reprobed = TransitionSet::new();
     let (log, reprobe) = read_transitions(dir, models, settings, reprobing, progress, |t| {
-        t.logged.iter().for_each(|x| transitions.push(x));
-        t.reprobed.iter().for_each(|x| reprobed.push(x));
+        t.logged
+            .iter()
+            .chain(&t.reprobed)
+            .for_each(|x| transitions.push(x));
     })?;
     let sources: Vec<(&str, &str)> = manifest.source_ids().collect();
     let read = Read {
@@ -151,7 +152,6 @@ pub fn learn_dataset_with_progress(
         &sources,
         read,
         transitions,
-        reprobed,
         progress,
     )
 }
@@ -255,8 +255,7 @@ fn learn_read(
     seed: u64,
     sources: &[(&str, &str)],
     read: Read,
-    mut transitions: TransitionSet,
-    reprobed: TransitionSet,
+    transitions: TransitionSet,
     progress: crate::Report<'_>,
 ) -> Result<OfflineRun, OfflineError> {
     let Read {
@@ -279,9 +278,8 @@ fn learn_read(
         0,
         None,
     ));
-    let n_log = transitions.len();
-    let n_reprobe = reprobed.len();
-    transitions.append(reprobed);
+    let n_log = transitions.count_of(Source::Log);
+    let n_reprobe = transitions.count_of(Source::Reprobe);
     let (table, report) = learn_set(&transitions, &settings.q, batch);
     let states = table.len();
     let mut counts = BTreeMap::from([
@@ -488,10 +486,11 @@ pub fn merge_learn_parts(
     // The order of a dataset of all of them: by session (the manifest's order).
     sources.sort_by(|a, b| a.session.cmp(&b.session));
     let mut transitions = TransitionSet::new();
-    let mut reprobed = TransitionSet::new();
     for s in &sources {
-        s.logged.iter().for_each(|x| transitions.push(x));
-        s.reprobed.iter().for_each(|x| reprobed.push(x));
+        s.logged
+            .iter()
+            .chain(&s.reprobed)
+            .for_each(|x| transitions.push(x));
     }
     let controller = super::manifest::agreed_controller(sources.iter().map(|s| &s.controller));
     let ids: Vec<(&str, &str)> = sources
@@ -507,7 +506,6 @@ pub fn merge_learn_parts(
         &ids,
         read,
         transitions,
-        reprobed,
         progress,
     )?;
     Ok((run, controller))

@@ -49,20 +49,94 @@ pub struct BatchReport {
     pub last_change: f64,
 }
 
-/// One transition as a [`TransitionSet`] keeps it: its reward and its next decision point's id.
-type Member = (f64, Option<u32>);
+/// The transitions from one (state, action) as a [`TransitionSet`] keeps them: their number, the
+/// exact sum of their rewards, and how many led to each next decision point (by id). Their
+/// sample-average backup is (Σ r + γ·Σ_d n_d·max Q(d)) / n, so this is all a sweep needs.
+#[derive(Debug, Clone, Default)]
+struct Summary {
+    transitions: u64,
+    rewards: ExactSum,
+    next: HashMap<u32, u64>,
+}
 
-/// Transitions kept compactly for batch learning ("transitions that can be summarised", issue
-/// 14): each distinct state and next decision point stored once, and each transition as its
-/// reward and next decision under its (state, action), in the order added — 16 bytes a
-/// transition, against two states' worth for a [`Transition`].
+/// The exact sum of finite f64s, rounded to the nearest f64 (ties to even) only when read: the
+/// non-overlapping partials of Shewchuk's algorithm, as Python's `math.fsum` keeps them. The sum
+/// read does not depend on the order the numbers were added in (so a set built in parts, or
+/// from shards, learns the table of one built at once). A handful of partials holds the sum of
+/// any number of scores in [0, 1].
+#[derive(Debug, Clone, Default)]
+struct ExactSum {
+    partials: Vec<f64>,
+}
+
+impl ExactSum {
+    /// Adds the finite `x` (an overflowing sum is not kept exact).
+    fn add(&mut self, mut x: f64) {
+        let mut kept = 0;
+        for j in 0..self.partials.len() {
+            let mut y = self.partials[j];
+            if x.abs() < y.abs() {
+                std::mem::swap(&mut x, &mut y);
+            }
+            let hi = x + y;
+            let lo = y - (hi - x);
+            if lo != 0.0 {
+                self.partials[kept] = lo;
+                kept += 1;
+            }
+            x = hi;
+        }
+        self.partials.truncate(kept);
+        if x != 0.0 {
+            self.partials.push(x);
+        }
+    }
+
+    /// The sum, rounded to the nearest f64, ties to even (`math.fsum`'s final step).
+    fn value(&self) -> f64 {
+        let p = &self.partials;
+        let mut n = p.len();
+        if n == 0 {
+            return 0.0;
+        }
+        n -= 1;
+        let mut hi = p[n];
+        let mut lo = 0.0;
+        while n > 0 {
+            let x = hi;
+            n -= 1;
+            let y = p[n];
+            hi = x + y;
+            lo = y - (hi - x);
+            if lo != 0.0 {
+                break;
+            }
+        }
+        // Half-way between two f64s, the partials below decide the rounding.
+        if n > 0 && ((lo < 0.0 && p[n - 1] < 0.0) || (lo > 0.0 && p[n - 1] > 0.0)) {
+            let y = lo * 2.0;
+            let x = hi + y;
+            if y == x - hi {
+                hi = x;
+            }
+        }
+        hi
+    }
+}
+
+/// Transitions summarised for batch learning ("transitions that can be summarised", issue 14):
+/// each distinct state and next decision point stored once, and under each (state, action) the
+/// number of its transitions, the exact sum of their rewards and the count of each next
+/// decision point ([`Summary`]). Memory grows with the distinct (state, action, next decision)
+/// triples, not with the transitions; the table learned does not depend on the order they
+/// were added in.
 #[derive(Debug, Clone, Default)]
 pub struct TransitionSet {
     states: Vec<State>,
     state_ids: HashMap<State, u32>,
     decisions: Vec<Decision>,
     decision_ids: HashMap<Decision, u32>,
-    groups: HashMap<(u32, usize), Vec<Member>>,
+    groups: HashMap<(u32, usize), Summary>,
     by_source: BTreeMap<Source, usize>,
     len: usize,
 }
@@ -81,6 +155,11 @@ impl TransitionSet {
     /// Whether it holds none.
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+
+    /// Transitions held from `source`.
+    pub fn count_of(&self, source: Source) -> usize {
+        self.by_source.get(&source).copied().unwrap_or(0)
     }
 
     fn state_id(&mut self, state: &State) -> u32 {
@@ -103,42 +182,20 @@ impl TransitionSet {
         id
     }
 
-    /// Adds one transition after those held.
+    /// Adds one transition (its reward must be finite).
     pub fn push(&mut self, t: &Transition) {
         let state = self.state_id(&t.state);
         let next = t.next_state.as_ref().map(|d| self.decision_id(d));
-        self.groups
-            .entry((state, slot(t.action)))
-            .or_default()
-            .push((t.reward, next));
+        let summary = self.groups.entry((state, slot(t.action))).or_default();
+        summary.transitions += 1;
+        if t.reward != 0.0 {
+            summary.rewards.add(t.reward);
+        }
+        if let Some(d) = next {
+            *summary.next.entry(d).or_insert(0) += 1;
+        }
         *self.by_source.entry(t.source).or_insert(0) += 1;
         self.len += 1;
-    }
-
-    /// Adds `other`'s transitions after those held.
-    pub fn append(&mut self, other: TransitionSet) {
-        let states: Vec<u32> = other.states.iter().map(|s| self.state_id(s)).collect();
-        let decisions: Vec<u32> = other
-            .decisions
-            .iter()
-            .map(|d| self.decision_id(d))
-            .collect();
-        let mut groups: Vec<_> = other.groups.into_iter().collect();
-        groups.sort_by_key(|((s, a), _)| (*s, *a));
-        for ((s, a), members) in groups {
-            self.groups
-                .entry((states[s as usize], a))
-                .or_default()
-                .extend(
-                    members
-                        .into_iter()
-                        .map(|(r, d)| (r, d.map(|d| decisions[d as usize]))),
-                );
-        }
-        for (source, n) in other.by_source {
-            *self.by_source.entry(source).or_insert(0) += n;
-        }
-        self.len += other.len;
     }
 }
 
@@ -169,9 +226,9 @@ pub fn learn_batch(
 ///
 /// Each (state, action) tried, each next decision point and the tried actions legal there are
 /// indexed once, so that a sweep is arithmetic on arrays: the max at every next decision, then
-/// every backup, both in parallel. A backup sums its transitions in the order they were added,
-/// so the table does not depend on the number of threads, and it is the one a sweep over the
-/// transitions themselves computes, bit for bit.
+/// every backup (Σ r + γ·Σ_d n_d·max Q(d)) / n, both in parallel. Each backup sums over its next
+/// decision points in the order of their states (then kinds), and its rewards exactly, so the
+/// table depends neither on the number of threads nor on the order of the transitions.
 pub fn learn_set(
     set: &TransitionSet,
     q: &QSettings,
@@ -197,7 +254,36 @@ pub fn learn_set(
                 .collect()
         })
         .collect();
-    let members: Vec<&Vec<Member>> = keys.iter().map(|k| &set.groups[k]).collect();
+    // The decision points' rank in (state, kind) order: the order each backup sums them in.
+    let mut by_rank: Vec<u32> = (0..set.decisions.len() as u32).collect();
+    by_rank.sort_by(|&a, &b| {
+        let (a, b) = (&set.decisions[a as usize], &set.decisions[b as usize]);
+        a.state.cmp(&b.state).then(kind_rank(a).cmp(&kind_rank(b)))
+    });
+    let mut rank = vec![0u32; by_rank.len()];
+    for (r, &d) in by_rank.iter().enumerate() {
+        rank[d as usize] = r as u32;
+    }
+    // Each key's backup: its transitions, its rewards' sum, its next decisions and their counts.
+    struct Backup {
+        transitions: f64,
+        rewards: f64,
+        next: Vec<(u32, f64)>,
+    }
+    let backups: Vec<Backup> = keys
+        .iter()
+        .map(|k| {
+            let summary = &set.groups[k];
+            let mut next: Vec<(u32, f64)> =
+                summary.next.iter().map(|(&d, &n)| (d, n as f64)).collect();
+            next.sort_by_key(|&(d, _)| rank[d as usize]);
+            Backup {
+                transitions: summary.transitions as f64,
+                rewards: summary.rewards.value(),
+                next,
+            }
+        })
+        .collect();
     let mut values = vec![q.q_init; keys.len()];
     let mut sweeps = 0;
     let mut last_change = 0.0;
@@ -211,16 +297,11 @@ pub fn learn_set(
                     .fold(f64::NEG_INFINITY, f64::max)
             })
             .collect();
-        let next: Vec<f64> = members
+        let next: Vec<f64> = backups
             .par_iter()
-            .map(|of| {
-                let total: f64 = of
-                    .iter()
-                    .map(|&(reward, next)| {
-                        reward + next.map_or(0.0, |d| q.gamma * best[d as usize])
-                    })
-                    .sum();
-                total / of.len() as f64
+            .map(|b| {
+                let onward: f64 = b.next.iter().map(|&(d, n)| n * best[d as usize]).sum();
+                (b.rewards + q.gamma * onward) / b.transitions
             })
             .collect();
         let change = values
@@ -236,12 +317,13 @@ pub fn learn_set(
         }
     }
     let mut table = QTable::new();
-    for (&(state, i), (value, of)) in keys.iter().zip(values.iter().zip(&members)) {
+    for (&(state, i), value) in keys.iter().zip(&values) {
+        let visits = set.groups[&(state, i)].transitions;
         table.set(
             &set.states[state as usize],
             action_of_slot(i),
             *value,
-            of.len() as u32,
+            u32::try_from(visits).unwrap_or(u32::MAX),
         );
     }
     (
@@ -252,4 +334,61 @@ pub fn learn_set(
             last_change,
         },
     )
+}
+
+/// A decision point's kind as a rank (converged first).
+fn kind_rank(d: &Decision) -> u8 {
+    match d.kind {
+        crate::state::DecisionKind::Converged => 0,
+        crate::state::DecisionKind::PatternChanged => 1,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ExactSum;
+
+    fn fsum(xs: &[f64]) -> f64 {
+        let mut sum = ExactSum::default();
+        xs.iter().for_each(|&x| sum.add(x));
+        sum.value()
+    }
+
+    /// `math.fsum`'s own examples: the exact sum, rounded once.
+    #[test]
+    fn the_sum_is_exact_and_rounded_once() {
+        assert_eq!(fsum(&[0.1; 10]), 1.0);
+        assert_eq!(fsum(&[1e16, 1.0, -1e16]), 1.0);
+        assert_eq!(fsum(&[1.0, 1e100, 1.0, -1e100]), 2.0);
+        // Half-way between two f64s: the partial below rounds it up.
+        assert_eq!(fsum(&[1e16, 1.0, 1e-16]), 10000000000000002.0);
+        assert_eq!(fsum(&[]), 0.0);
+        assert_eq!(fsum(&[0.25, -0.25]), 0.0);
+    }
+
+    /// 20,000 scores in [0, 1] sum to the same bits in any order, within rounding of the naive
+    /// sum.
+    #[test]
+    fn the_sum_does_not_depend_on_the_order() {
+        let mut state = 7u64;
+        let mut next = || {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        };
+        let mut scores: Vec<f64> = (0..20_000)
+            .map(|_| (next() >> 11) as f64 / (1u64 << 53) as f64)
+            .collect();
+        let forward = fsum(&scores);
+        scores.reverse();
+        assert_eq!(fsum(&scores).to_bits(), forward.to_bits());
+        for i in (1..scores.len()).rev() {
+            scores.swap(i, (next() % (i as u64 + 1)) as usize);
+        }
+        assert_eq!(fsum(&scores).to_bits(), forward.to_bits());
+        let naive: f64 = scores.iter().sum();
+        assert!((naive - forward).abs() < 1e-9, "{naive} {forward}");
+    }
 }

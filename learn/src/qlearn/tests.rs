@@ -159,19 +159,39 @@ fn the_batch_learner_solves_a_small_mdp_exactly() {
         table.row(&s2.state).unwrap().visits[slot(Action::Terminate)],
         2
     );
-    // Issue 14: a set built in two parts and appended learns the table of the whole, exactly.
-    let (first, second) = transitions.split_at(3);
-    let mut set: crate::qlearn::TransitionSet = first.iter().collect();
-    set.append(second.iter().collect());
-    assert_eq!(set.len(), 6);
-    let (appended, again) =
-        crate::qlearn::learn_set(&set, &QSettings::default(), &BatchSettings::default());
-    assert_eq!(appended.len(), table.len());
-    for d in [&s0, &s1, &s2] {
-        let row = |t: &QTable| format!("{:?}", t.row(&d.state));
-        assert_eq!(row(&appended), row(&table));
+    // And in any order (issue 14: a summary of the transitions, not their sequence): with a
+    // thousand more, of scores that a sum in sequence rounds differently reversed, the
+    // transitions reversed learn the same table, bit for bit.
+    let mut many = transitions.clone();
+    for i in 0..1000u32 {
+        let score = f64::from(i.wrapping_mul(2_654_435_761) % 1_000_003) / 1_000_003.0;
+        let (d, next) = [(&s0, Some(&s1)), (&s1, Some(&s2)), (&s2, None)][i as usize % 3];
+        let action = [
+            Action::Keep,
+            Action::Switch(ContactSet::T1),
+            Action::Terminate,
+        ][i as usize % 3];
+        let reward = if next.is_none() { score } else { 0.0 };
+        many.push(t(d, action, reward, next, Source::Reprobe));
     }
-    assert_eq!(again, report);
+    let learned = |order: &mut dyn Iterator<Item = &Transition>| {
+        let set: crate::qlearn::TransitionSet = order.collect();
+        let (table, _) =
+            crate::qlearn::learn_set(&set, &QSettings::default(), &BatchSettings::default());
+        [&s0, &s1, &s2].map(|d| format!("{:?}", table.row(&d.state)))
+    };
+    assert_eq!(learned(&mut many.iter().rev()), learned(&mut many.iter()));
+    let ended: Vec<f64> = many
+        .iter()
+        .filter(|t| t.next_state.is_none())
+        .map(|t| t.reward)
+        .collect();
+    let (forward, backward): (f64, f64) = (ended.iter().sum(), ended.iter().rev().sum());
+    assert_ne!(
+        forward.to_bits(),
+        backward.to_bits(),
+        "the test's scores sum alike both ways"
+    );
 }
 
 #[test]
