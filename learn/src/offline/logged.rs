@@ -8,8 +8,8 @@
 //! rows give the recorded probes and their contacts (fingers the hand does not have left out),
 //! the segments table the timeline's segments (their first and last probes as the segment rules
 //! set them, §2a), the trials table the object (a label of "" or null: unknown) and the end
-//! reason. A probe row outside its segment's `first_probe..=last_probe`, or segments that overlap
-//! or run out of order, are refused, naming the row.
+//! reason. A probe row outside its segment's `first_probe..=last_probe`, or in a segment that
+//! overlaps the one before, is refused, naming the row.
 
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
