@@ -127,7 +127,7 @@ impl ExactSum {
 /// Transitions summarised for batch learning ("transitions that can be summarised", issue 14):
 /// each distinct state and next decision point stored once, and under each (state, action) the
 /// number of its transitions, the exact sum of their rewards and the count of each next
-/// decision point ([`Summary`]). Memory grows with the distinct (state, action, next decision)
+/// decision point. Memory grows with the distinct (state, action, next decision)
 /// triples, not with the transitions; the table learned does not depend on the order they
 /// were added in.
 #[derive(Debug, Clone, Default)]
