@@ -74,6 +74,24 @@ fn recording_and_cut(dir: &std::path::Path, more: &[&str]) -> (String, std::path
     (session, cut)
 }
 
+/// `learn DATASET --models MODELS --out POLICY --max-reprobes 4`: re-probing, a few a trial.
+fn learn_args<'a>(
+    dataset: &'a std::path::Path,
+    models: &'a std::path::Path,
+    policy: &'a std::path::Path,
+) -> Vec<&'a str> {
+    vec![
+        "learn",
+        path(dataset),
+        "--models",
+        path(models),
+        "--out",
+        path(policy),
+        "--max-reprobes",
+        "4",
+    ]
+}
+
 #[track_caller]
 fn succeeds(out: &Output, what: &str) {
     assert!(
@@ -116,19 +134,7 @@ fn ingest_fit_and_learn_stay_under_256_mb_at_6000_trials() {
     // Learning with re-probing too: before transitions were kept as a `TransitionSet` it held
     // 247 MB resident at 4,000 trials of these recordings.
     let policy = dir.path().join("policy.json");
-    succeeds(
-        &limited(&[
-            "learn",
-            path(&dataset),
-            "--models",
-            path(&models),
-            "--out",
-            path(&policy),
-            "--max-reprobes",
-            "4",
-        ]),
-        "learn",
-    );
+    succeeds(&limited(&learn_args(&dataset, &models, &policy)), "learn");
     let p = crate::support::read_json(&policy);
     assert_eq!(p["provenance"]["counts"]["trials"].as_u64(), Some(6000));
 }
@@ -190,21 +196,9 @@ fn replay_and_learn_take_a_recording_under_128_mb() {
     ok(&run(["ingest", session.as_str(), "--out", path(&dataset)]));
     ok(&run(["fit", path(&dataset), "--out", path(&models)]));
     let policy = dir.path().join("policy.json");
-    let out = limited_in_arenas(
-        128 * 1024,
-        1,
-        &[
-            "learn",
-            path(&dataset),
-            "--models",
-            path(&models),
-            "--out",
-            path(&policy),
-            "--max-reprobes",
-            "4",
-            "--json",
-        ],
-    );
+    let mut args = learn_args(&dataset, &models, &policy);
+    args.push("--json");
+    let out = limited_in_arenas(128 * 1024, 1, &args);
     succeeds(&out, "learn");
     let learned: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(learned["log"]["trials"], 6000, "{learned}");

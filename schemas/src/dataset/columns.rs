@@ -334,6 +334,11 @@ fn fixed_doubles_at<const N: usize>(list: &FixedSizeListArray, j: usize) -> Opti
     Some(out)
 }
 
+/// Field `name` of `structs` as an array of type `T`, if it is one.
+fn struct_field<'a, T: Array + 'static>(structs: &'a StructArray, name: &str) -> Option<&'a T> {
+    structs.column_by_name(name)?.as_any().downcast_ref::<T>()
+}
+
 impl Col<'_, FixedSizeListArray> {
     /// The `N` doubles at row `i` of a non-null `fixed_size_list<double, N>` column; a null
     /// among them is an error naming the row.
@@ -388,27 +393,15 @@ impl Col<'_, ListArray> {
             .as_any()
             .downcast_ref::<StructArray>()
             .ok_or_else(not_contacts)?;
-        let field = |name: &str| structs.column_by_name(name).ok_or_else(not_contacts);
-        let finger = field("finger")?
-            .as_any()
-            .downcast_ref::<UInt8Array>()
-            .ok_or_else(not_contacts)?;
-        let in_contact = field("in_contact")?
-            .as_any()
-            .downcast_ref::<BooleanArray>()
-            .ok_or_else(not_contacts)?;
-        let position = field("position")?
-            .as_any()
-            .downcast_ref::<FixedSizeListArray>()
-            .ok_or_else(not_contacts)?;
-        let normal = field("normal")?
-            .as_any()
-            .downcast_ref::<FixedSizeListArray>()
-            .ok_or_else(not_contacts)?;
-        let normal_force = field("normal_force")?
-            .as_any()
-            .downcast_ref::<Float64Array>()
-            .ok_or_else(not_contacts)?;
+        let finger = struct_field::<UInt8Array>(structs, "finger").ok_or_else(not_contacts)?;
+        let in_contact =
+            struct_field::<BooleanArray>(structs, "in_contact").ok_or_else(not_contacts)?;
+        let position =
+            struct_field::<FixedSizeListArray>(structs, "position").ok_or_else(not_contacts)?;
+        let normal =
+            struct_field::<FixedSizeListArray>(structs, "normal").ok_or_else(not_contacts)?;
+        let normal_force =
+            struct_field::<Float64Array>(structs, "normal_force").ok_or_else(not_contacts)?;
         for j in items {
             let item = (|| {
                 let valid = |a: &dyn Array| j < a.len() && !a.is_null(j);
