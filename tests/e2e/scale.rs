@@ -80,16 +80,9 @@ fn learn_args<'a>(
     models: &'a std::path::Path,
     policy: &'a std::path::Path,
 ) -> Vec<&'a str> {
-    vec![
-        "learn",
-        path(dataset),
-        "--models",
-        path(models),
-        "--out",
-        path(policy),
-        "--max-reprobes",
-        "4",
-    ]
+    let mut args = crate::support::learn_args(dataset, models, policy);
+    args.extend(["--max-reprobes", "4"]);
+    args
 }
 
 #[track_caller]
@@ -194,7 +187,7 @@ fn replay_and_learn_take_a_recording_under_128_mb() {
     }
     let (dataset, models) = (dir.path().join("dataset"), dir.path().join("models.json"));
     ok(&run(["ingest", session.as_str(), "--out", path(&dataset)]));
-    ok(&run(["fit", path(&dataset), "--out", path(&models)]));
+    ok(&crate::support::fit(&dataset, &models, &[]));
     let policy = dir.path().join("policy.json");
     let mut args = learn_args(&dataset, &models, &policy);
     args.push("--json");

@@ -148,16 +148,21 @@ pub fn fit(dataset: &Path, models: &Path, args: &[&str]) -> Output {
 
 /// `graspbag learn DATASET --models MODELS --out POLICY ARGS…`.
 pub fn learn(dataset: &Path, models: &Path, policy: &Path, args: &[&str]) -> Output {
-    let mut all = vec![
+    let mut all = learn_args(dataset, models, policy);
+    all.extend(args);
+    run(all)
+}
+
+/// The arguments `learn DATASET --models MODELS --out POLICY`.
+pub fn learn_args<'a>(dataset: &'a Path, models: &'a Path, policy: &'a Path) -> Vec<&'a str> {
+    vec![
         "learn",
         path(dataset),
         "--models",
         path(models),
         "--out",
         path(policy),
-    ];
-    all.extend(args);
-    run(all)
+    ]
 }
 
 /// `text` with the temporary directory `tmp` written `[TMP]` and the repository root `[ROOT]`,
