@@ -76,6 +76,7 @@ pub use crate::error::Error;
 pub use crate::export::{ExportReport, export_topic};
 pub use crate::options::IngestOptions;
 pub use crate::source::{Identity, identify, session_name};
+pub use crate::table::{BATCH_ROWS, writer_properties};
 pub use crate::trials::{
     Delivery, ReadOutcome, RecordedTrial, Recording, TRIAL_BATCH, TrialReader, read_recording,
 };

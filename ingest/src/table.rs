@@ -448,7 +448,12 @@ fn stopped() -> parquet::errors::ParquetError {
 /// values repeat (names); every double (the measurements) in BYTE_STREAM_SPLIT, whose byte
 /// planes zstd compresses better and faster than plain doubles (docs/decisions.md §4);
 /// everything else plain.
-fn writer_properties(schema: &Schema) -> Result<WriterProperties, parquet::errors::ParquetError> {
+///
+/// Public so that the output's own cost can be measured apart
+/// (`cargo run --release -p ingest --example mcap_floor -- --output DATASET RECORDING…`).
+pub fn writer_properties(
+    schema: &Schema,
+) -> Result<WriterProperties, parquet::errors::ParquetError> {
     let mut props = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::default()))
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
