@@ -18,11 +18,11 @@ use arrow_array::{BooleanArray, Float64Array, Int32Array, ListArray, StringArray
 use grasp::contact::{Contact, ContactSet};
 use grasp::log::{LoggedTrial, Segment, Timeline};
 use grasp::trial::{Action, EndReason, Observation};
-use schemas::dataset::{Table, TableKind};
+use schemas::dataset::Table;
 use serde::Serialize;
 
 use super::OfflineError;
-use super::trials::References;
+use super::trials::{References, for_each_source};
 
 /// One logged trial as offline learning reads it.
 #[derive(Debug, Clone, PartialEq)]
@@ -172,8 +172,6 @@ fn read_logged<E: From<OfflineError> + From<schemas::error::Error>>(
     logs: bool,
     mut f: impl FnMut(LoggedSteps) -> Result<(), E>,
 ) -> Result<LogCounts, E> {
-    let refs = References::read(dir, logs, |_, _, _| None)?;
-    let trials = &refs.trials.trials;
     let mut counts = LogCounts::default();
     let mut columns = vec![
         "session",
@@ -188,52 +186,64 @@ fn read_logged<E: From<OfflineError> + From<schemas::error::Error>>(
     if logs {
         columns.push("contacts");
     }
-    let mut table = Table::open(dir, TableKind::Probes, &columns)?;
-    let mut seen: HashSet<(String, u32)> = HashSet::new();
-    let mut current: Option<(String, u32)> = None;
-    let mut rows: Vec<ProbeReading> = Vec::new();
-    let mut flush = |key: Option<(String, u32)>,
-                     mut rows: Vec<ProbeReading>,
-                     counts: &mut LogCounts|
-     -> Result<(), E> {
-        let Some((session, trial_id)) = key else {
-            return Ok(());
-        };
-        let trial = trials.get(&session).and_then(|m| m.get(&trial_id));
-        // A trial with an ENDED that was not aborted.
-        let usable = trial.filter(|t| {
-            t.end_reason
-                .as_deref()
-                .is_some_and(|r| r != EndReason::Aborted.as_str())
-        });
-        let end = usable.and_then(|t| t.end_reason.as_deref()?.parse::<EndReason>().ok());
-        let log = match usable {
-            Some(t) => log_of(trial_id, &mut rows, t.object.clone(), end),
-            None => None,
-        };
-        let steps = match usable {
-            Some(_) => steps_of(rows, end),
-            None => Vec::new(),
-        };
-        match usable {
-            Some(t) if !steps.is_empty() => {
-                counts.trials += 1;
-                counts.probes += steps.len();
-                f(LoggedSteps {
-                    session,
-                    trial_id,
-                    label: t.label.clone(),
-                    score: t.score,
-                    steps,
-                    log,
-                })
-            }
-            _ => {
-                counts.skipped += 1;
-                Ok(())
-            }
-        }
+    for_each_source(dir, logs, &columns, |refs, table| {
+        read_source(refs, table, logs, &mut counts, &mut f)
+    })?;
+    Ok(counts)
+}
+
+/// Hands trial `trial_id` of `refs`' source, from its probe rows, to `f` when it is usable (an
+/// ENDED that was not aborted, and a probe in a segment); counts it either way.
+fn hand_on<E>(
+    refs: &References,
+    trial_id: u32,
+    mut rows: Vec<ProbeReading>,
+    counts: &mut LogCounts,
+    f: &mut impl FnMut(LoggedSteps) -> Result<(), E>,
+) -> Result<(), E> {
+    // A trial with an ENDED that was not aborted.
+    let usable = refs.trials.get(&trial_id).filter(|t| {
+        t.end_reason
+            .as_deref()
+            .is_some_and(|r| r != EndReason::Aborted.as_str())
+    });
+    let Some(t) = usable else {
+        counts.skipped += 1;
+        return Ok(());
     };
+    let end = t
+        .end_reason
+        .as_deref()
+        .and_then(|r| r.parse::<EndReason>().ok());
+    let log = log_of(trial_id, &mut rows, t.object.clone(), end);
+    let steps = steps_of(rows, end);
+    if steps.is_empty() {
+        counts.skipped += 1;
+        return Ok(());
+    }
+    counts.trials += 1;
+    counts.probes += steps.len();
+    f(LoggedSteps {
+        session: refs.session.clone(),
+        trial_id,
+        label: t.label.clone(),
+        score: t.score,
+        steps,
+        log,
+    })
+}
+
+/// The logged trials of one source ([`read_logged`]): its probes part is `table`.
+fn read_source<E: From<OfflineError> + From<schemas::error::Error>>(
+    refs: &References,
+    mut table: Table,
+    logs: bool,
+    counts: &mut LogCounts,
+    f: &mut impl FnMut(LoggedSteps) -> Result<(), E>,
+) -> Result<(), E> {
+    let mut seen: HashSet<u32> = HashSet::new();
+    let mut current: Option<u32> = None;
+    let mut rows: Vec<ProbeReading> = Vec::new();
     let mut probe_contacts = Vec::new();
     // The segment of the trial's last in-segment probe row, when the log is rebuilt.
     let mut previous_segment: Option<TableSegment> = None;
@@ -252,25 +262,24 @@ fn read_logged<E: From<OfflineError> + From<schemas::error::Error>>(
             false => None,
         };
         for i in 0..batch.rows() {
-            let (s, id) = (session.str(i)?, trial.get(i)?);
-            if current
-                .as_ref()
-                .is_none_or(|(cs, cid)| cs.as_str() != s || *cid != id)
-            {
-                let key = (s.to_owned(), id);
-                if !seen.insert(key.clone()) {
-                    return Err(session
-                        .error(i, format!("trial {s}/{id} again: rows must be sorted by (session, trial_id, probe_index)"))
-                        .into());
-                }
-                flush(current.replace(key), std::mem::take(&mut rows), &mut counts)?;
-                previous_segment = None;
-            }
             let seg = match segment.opt(i) {
                 Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
                 None => None,
             };
-            let (_, entry) = refs.probe(&trial, i, (s, id), seg)?;
+            let (_, entry) = refs.probe(&session, &trial, i, seg)?;
+            let id = trial.get(i)?;
+            if current != Some(id) {
+                if !seen.insert(id) {
+                    let s = &refs.session;
+                    return Err(session
+                        .error(i, format!("trial {s}/{id} again: rows must be sorted by (session, trial_id, probe_index)"))
+                        .into());
+                }
+                if let Some(done) = current.replace(id) {
+                    hand_on(refs, done, std::mem::take(&mut rows), counts, f)?;
+                }
+                previous_segment = None;
+            }
             let probe_index = probe.get(i)?;
             if rows.last().is_some_and(|r| r.probe_index >= probe_index) {
                 return Err(probe
@@ -332,9 +341,10 @@ fn read_logged<E: From<OfflineError> + From<schemas::error::Error>>(
             });
         }
     }
-    refs.finish()?;
-    flush(current.take(), rows, &mut counts)?;
-    Ok(counts)
+    match current {
+        Some(done) => hand_on(refs, done, rows, counts, f),
+        None => Ok(()),
+    }
 }
 
 /// Whether probe `k` may be in segment `(ordinal, segment)` (the segments table's), the

@@ -7,11 +7,10 @@ use std::path::Path;
 
 use arrow_array::{Float64Array, Int32Array, StringArray, UInt32Array};
 use grasp::contact::ContactSet;
-use schemas::dataset::{Table, TableKind};
 use serde::Serialize;
 
 use super::OfflineError;
-use super::trials::References;
+use super::trials::for_each_source;
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
 
 /// Counts of what [`read_segments`] found.
@@ -54,63 +53,62 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
     let mut counts = SegmentCounts::default();
     let mut segments = Vec::new();
     let mut sessions: Vec<(String, usize)> = Vec::new();
-    let refs = References::read(dir, false, |session, trial, entry| {
-        if !entry.converged {
-            return None;
-        }
-        match sessions.last_mut() {
-            Some((s, n)) if s == session => *n += 1,
-            _ => sessions.push((session.to_owned(), 1)),
-        }
-        counts.converged += 1;
-        counts.labelled += usize::from(trial.label.is_some());
-        segments.push(SegmentObservations {
-            controller: entry.controller,
-            label: trial.label.clone(),
-            observations: Vec::new(),
-        });
-        Some(segments.len() - 1)
-    })?;
-    counts.trials = refs.trials.trials.values().map(HashMap::len).sum();
-    counts.segments = refs.segment_rows;
-
-    let mut table = Table::open(
-        dir,
-        TableKind::Probes,
-        &[
-            "session",
-            "trial_id",
-            "segment",
-            "contact_set",
-            "epsilon",
-            "epsilon_dot",
-        ],
-    )?;
-    while let Some(batch) = table.next_batch() {
-        let batch = batch?;
-        let session = batch.column::<StringArray>("session", "utf8")?;
-        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
-        let segment = batch.column::<Int32Array>("segment", "int32")?;
-        let set = batch.column::<StringArray>("contact_set", "utf8")?;
-        let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
-        let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
-        for i in 0..batch.rows() {
-            let seg = match segment.opt(i) {
-                Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
-                None => None,
-            };
-            let key = (session.str(i)?, trial.get(i)?);
-            let (_, entry) = refs.probe(&trial, i, key, seg)?;
-            let Some(k) = entry.and_then(|e| e.slot) else {
+    let columns = [
+        "session",
+        "trial_id",
+        "segment",
+        "contact_set",
+        "epsilon",
+        "epsilon_dot",
+    ];
+    for_each_source::<OfflineError>(dir, false, &columns, |refs, mut table| {
+        counts.trials += refs.trials.len();
+        counts.segments += refs.segment_rows;
+        // Each converged segment's index in `segments`.
+        let mut slots: HashMap<(u32, i32), usize> = HashMap::new();
+        for (&key, entry) in refs.segments_by_row() {
+            if !entry.converged {
                 continue;
-            };
-            let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);
-            if e.is_finite() && d.is_finite() {
-                segments[k].observations.push((e, d));
+            }
+            let label = refs.trials.get(&key.0).and_then(|t| t.label.clone());
+            match sessions.last_mut() {
+                Some((s, n)) if *s == refs.session => *n += 1,
+                _ => sessions.push((refs.session.clone(), 1)),
+            }
+            counts.converged += 1;
+            counts.labelled += usize::from(label.is_some());
+            slots.insert(key, segments.len());
+            segments.push(SegmentObservations {
+                controller: entry.controller,
+                label,
+                observations: Vec::new(),
+            });
+        }
+        while let Some(batch) = table.next_batch() {
+            let batch = batch?;
+            let session = batch.column::<StringArray>("session", "utf8")?;
+            let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+            let segment = batch.column::<Int32Array>("segment", "int32")?;
+            let set = batch.column::<StringArray>("contact_set", "utf8")?;
+            let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
+            let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
+            for i in 0..batch.rows() {
+                let seg = match segment.opt(i) {
+                    Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
+                    None => None,
+                };
+                refs.probe(&session, &trial, i, seg)?;
+                let Some(&k) = seg.and_then(|(s, _, _)| slots.get(&(trial.opt(i)?, s))) else {
+                    continue;
+                };
+                let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);
+                if e.is_finite() && d.is_finite() {
+                    segments[k].observations.push((e, d));
+                }
             }
         }
-    }
-    refs.finish()?;
+        Ok(())
+    })?;
     Ok(DatasetSegments {
         segments,
         sessions,

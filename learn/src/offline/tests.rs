@@ -543,6 +543,66 @@ fn finding_15_tables_must_refer_to_each_other() {
     }
 }
 
+/// Rewrites `table`'s part with session `other` at `row`.
+fn with_session_at(dir: &Path, table: TableKind, row: usize, other: &str) {
+    let file = File::open(part(dir, table)).unwrap();
+    let batch = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    let schema = batch.schema();
+    let columns = schema
+        .fields()
+        .iter()
+        .zip(batch.columns())
+        .map(|(field, column)| {
+            let column = match field.name().as_str() {
+                "session" => {
+                    let sessions: Vec<Option<&str>> = (0..batch.num_rows())
+                        .map(|i| Some(if i == row { other } else { "s" }))
+                        .collect();
+                    strs(&sessions)
+                }
+                _ => column.clone(),
+            };
+            (field.name().as_str(), column)
+        })
+        .collect();
+    write(dir, table, columns);
+}
+
+#[test]
+fn a_part_holds_its_own_sources_rows_alone() {
+    // Each table in turn with one row of session "t" in the part of session "s": fit and learn
+    // refuse it, naming the part and the row (a trial is looked for in its own source's parts).
+    for (table, row) in [
+        (TableKind::Trials, 2),
+        (TableKind::Segments, 1),
+        (TableKind::Probes, 7),
+    ] {
+        let dir = dataset();
+        with_session_at(dir.path(), table, row, "t");
+        let fit = read_segments(dir.path()).unwrap_err().to_string();
+        let learn = for_each_logged_trial::<OfflineError>(dir.path(), |_| Ok(()))
+            .unwrap_err()
+            .to_string();
+        for e in [fit, learn] {
+            assert!(
+                e.contains(&format!("{table}/s-0000000000000000.parquet: row {row}"))
+                    && e.contains(r#"session "t" in a part of session "s""#),
+                "{table}: {e}"
+            );
+        }
+    }
+    // The dataset as written reads.
+    let dir = dataset();
+    with_session_at(dir.path(), TableKind::Probes, usize::MAX, "t");
+    read_segments(dir.path()).unwrap();
+}
+
 #[test]
 fn finding_15_learning_needs_models_and_logged_trials() {
     use crate::qlearn::{BatchSettings, LearnSettings};

@@ -1,14 +1,16 @@
 //! the trials table as offline learning reads it: each trial's object label, end reason and score,
-//! by (session, trial id) — what both the fit's segments ([`super::read_segments`]) and the
-//! logged trials ([`super::for_each_logged_trial`]) need of a trial — and the checks that the
-//! three tables refer to each other ([`References`]).
+//! by trial id — what both the fit's segments ([`super::read_segments`]) and the logged trials
+//! ([`super::for_each_logged_trial`]) need of a trial — and the checks that the three tables
+//! refer to each other ([`References`]), one source at a time ([`for_each_source`]).
 //!
-//! A score outside [0, 1] (§3: max(0, 1 − μ0); NaN when unknown) is refused, naming its row, and
-//! so is a (session, trial id) listed twice. While the probes are streamed, [`References`]
-//! refuses a probe row whose trial has no row in the trials table, a probe in a segment that
-//! the segments table lacks or gives to another controller; at the end, a segment that no probe row
-//! names and a trial whose `n_probes` is not its number of probe rows. Each error names the file
-//! and the row.
+//! Every part holds the rows of its own source's session (docs/design.md §4): a row of another
+//! session is refused, so a trial or a segment can be looked for in its own source's parts alone,
+//! and memory holds one source's rows. A score outside [0, 1] (§3: max(0, 1 − μ0); NaN when
+//! unknown) is refused, naming its row, and so is a trial id listed twice. While the probes are
+//! streamed, [`References`] refuses a probe row whose trial has no row in the trials table, a
+//! probe in a segment that the segments table lacks or gives to another controller; at the end
+//! of the source, a segment that no probe row names and a trial whose `n_probes` is not its
+//! number of probe rows. Each error names the file and the row.
 
 use std::cell::Cell;
 use std::collections::HashMap;
@@ -21,7 +23,7 @@ use arrow_array::{
 use grasp::contact::ContactSet;
 use grasp::math::pose_from_xyz_quaternion;
 use grasp::trial::ObjectInfo;
-use schemas::dataset::{Col, Table, TableKind};
+use schemas::dataset::{Col, Dataset, SourceEntry, Table, TableKind};
 
 use super::OfflineError;
 
@@ -44,17 +46,12 @@ pub(super) struct TrialOutcome {
 /// A row of a table: its part and its row within it.
 type Row = (Arc<Path>, u64);
 
-/// (session, trial id) → what is known of the trial.
-pub(super) type Trials = HashMap<String, HashMap<u32, TrialOutcome>>;
-
-pub(super) struct TrialsTable {
-    pub(super) trials: Trials,
-    /// The table's directory, to name it.
-    pub(super) path: PathBuf,
-}
-
-/// Reads the trials table; each trial's object too when `objects`.
-pub(super) fn read_trials(dir: &Path, objects: bool) -> Result<TrialsTable, OfflineError> {
+/// The rows of one source's trials part, by trial id ([`References::read`]).
+fn read_trials(
+    part: &Path,
+    session: &str,
+    objects: bool,
+) -> Result<HashMap<u32, TrialOutcome>, OfflineError> {
     let mut columns = vec![
         "session",
         "trial_id",
@@ -66,12 +63,12 @@ pub(super) fn read_trials(dir: &Path, objects: bool) -> Result<TrialsTable, Offl
     if objects {
         columns.extend(["object_dimensions", "object_pose", "object_mesh_uri"]);
     }
-    let mut table = Table::open(dir, TableKind::Trials, &columns)?;
-    let mut trials: Trials = HashMap::new();
+    let mut table = Table::from_parts(TableKind::Trials, vec![part.to_owned()], &columns)?;
+    let mut trials = HashMap::new();
     while let Some(batch) = table.next_batch() {
         let batch = batch?;
         let part: Arc<Path> = Arc::from(batch.path());
-        let session = batch.column::<StringArray>("session", "utf8")?;
+        let session_col = batch.column::<StringArray>("session", "utf8")?;
         let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
         let label = batch.column::<StringArray>("object_label", "utf8")?;
         let n_probes = batch.column::<UInt32Array>("n_probes", "uint32")?;
@@ -86,7 +83,7 @@ pub(super) fn read_trials(dir: &Path, objects: bool) -> Result<TrialsTable, Offl
             )),
         };
         for i in 0..batch.rows() {
-            let s = session.str(i)?;
+            of_session(&session_col, i, session)?;
             let score = score_col.get(i)?;
             if !(score.is_nan() || (0.0..=1.0).contains(&score)) {
                 return Err(score_col
@@ -119,29 +116,45 @@ pub(super) fn read_trials(dir: &Path, objects: bool) -> Result<TrialsTable, Offl
                 seen: Cell::new(0),
             };
             let id = trial.get(i)?;
-            let of_session = match trials.get_mut(s) {
-                Some(m) => m,
-                None => trials.entry(s.to_owned()).or_default(),
-            };
-            if let Some(first) = of_session.get(&id) {
+            if let Some(first) = trials.get(&id) {
+                let first: &TrialOutcome = first;
                 return Err(trial
                     .error(
                         i,
                         format!(
-                            "trial {s}/{id} again (first at {} row {})",
+                            "trial {session}/{id} again (first at {} row {})",
                             first.at.0.display(),
                             first.at.1
                         ),
                     )
                     .into());
             }
-            of_session.insert(id, outcome);
+            trials.insert(id, outcome);
         }
     }
-    Ok(TrialsTable {
-        trials,
-        path: dir.join(TableKind::Trials.name()),
-    })
+    Ok(trials)
+}
+
+/// Checks that row `i` of a part (its `session` column) is of the part's source, `session`:
+/// a part holds the rows of its source's session alone (docs/design.md §4).
+pub(super) fn of_session(
+    column: &Col<'_, StringArray>,
+    i: usize,
+    session: &str,
+) -> Result<(), OfflineError> {
+    let s = column.str(i)?;
+    if s != session {
+        return Err(column
+            .error(
+                i,
+                format!(
+                    "session {s:?} in a part of session {session:?} (a part holds its own \
+                     source's rows)"
+                ),
+            )
+            .into());
+    }
+    Ok(())
 }
 
 /// A row of the segments table, as the cross-references need it.
@@ -153,43 +166,73 @@ pub(super) struct SegmentEntry {
     pub(super) converged: bool,
     /// Its first and last probe, when asked for ([`References::read`]).
     pub(super) probes_from: Option<(u32, u32)>,
-    /// Whatever the reader attaches (the fit: the index of its observations).
-    pub(super) slot: Option<usize>,
     at: Row,
     probes: Cell<u32>,
 }
 
-/// The cross-references of a dataset's three tables (module docs): the trials, and the segments
-/// by (session, (trial id, segment)).
+/// The cross-references of one source's parts of the three tables (module docs): its trials,
+/// and its segments by (trial id, segment). Each source is read apart ([`for_each_source`]), so
+/// memory holds the rows of one source, not of the dataset.
 pub(super) struct References {
-    pub(super) trials: TrialsTable,
-    segments: HashMap<String, HashMap<(u32, i32), SegmentEntry>>,
+    /// The source's session.
+    pub(super) session: String,
+    /// Its trials, by trial id.
+    pub(super) trials: HashMap<u32, TrialOutcome>,
+    trials_path: PathBuf,
+    segments: HashMap<(u32, i32), SegmentEntry>,
     segments_path: PathBuf,
-    /// Rows of the segments table.
+    /// Rows of its segments part.
     pub(super) segment_rows: usize,
 }
 
+/// Streams the dataset in `dir` one source at a time, in manifest (session) order: reads the
+/// source's trials and segments parts ([`References::read`], with `logs` as there), hands them to `f` with the source's probes part opened for `columns`, and then checks
+/// that every segment and trial of the source was seen ([`References::finish`]). The dataset is
+/// opened (its manifest and parts checked) once.
+pub(super) fn for_each_source<E: From<OfflineError> + From<schemas::error::Error>>(
+    dir: &Path,
+    logs: bool,
+    columns: &[&'static str],
+    mut f: impl FnMut(&References, Table) -> Result<(), E>,
+) -> Result<(), E> {
+    let dataset = Dataset::open(dir)?;
+    for source in &dataset.manifest().sources {
+        let refs = References::read(&dataset, source, logs)?;
+        let probes = Table::from_parts(
+            TableKind::Probes,
+            vec![dataset.part_path(TableKind::Probes, source)],
+            columns,
+        )?;
+        f(&refs, probes)?;
+        refs.finish()?;
+    }
+    Ok(())
+}
+
 impl References {
-    /// Reads the trials table and the segments table, with what rebuilding the trials' logs
-    /// needs when `logs` (each trial's object, each segment's probes); `attach` gives each
-    /// segment's [`SegmentEntry::slot`] (it sees the session, the trial and the entry).
+    /// Reads `source`'s parts of the trials table and the segments table, with what rebuilding
+    /// the trials' logs needs when `logs` (each trial's object, each segment's probes).
     pub(super) fn read(
-        dir: &Path,
+        dataset: &Dataset,
+        source: &SourceEntry,
         logs: bool,
-        mut attach: impl FnMut(&str, &TrialOutcome, &SegmentEntry) -> Option<usize>,
     ) -> Result<References, OfflineError> {
-        let trials = read_trials(dir, logs)?;
-        let mut segments: HashMap<String, HashMap<(u32, i32), SegmentEntry>> = HashMap::new();
+        let session = source.session.as_str();
+        let trials_path = dataset.part_path(TableKind::Trials, source);
+        let trials = read_trials(&trials_path, session, logs)?;
+        let mut segments: HashMap<(u32, i32), SegmentEntry> = HashMap::new();
         let mut columns = vec!["session", "trial_id", "segment", "contact_set", "converged"];
         if logs {
             columns.extend(["first_probe", "last_probe"]);
         }
-        let mut table = Table::open(dir, TableKind::Segments, &columns)?;
+        let segments_path = dataset.part_path(TableKind::Segments, source);
+        let mut table =
+            Table::from_parts(TableKind::Segments, vec![segments_path.clone()], &columns)?;
         let mut rows = 0usize;
         while let Some(batch) = table.next_batch() {
             let batch = batch?;
             let part: Arc<Path> = Arc::from(batch.path());
-            let session = batch.column::<StringArray>("session", "utf8")?;
+            let session_col = batch.column::<StringArray>("session", "utf8")?;
             let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
             let segment = batch.column::<Int32Array>("segment", "int32")?;
             let set = batch.column::<StringArray>("contact_set", "utf8")?;
@@ -202,7 +245,8 @@ impl References {
                 )),
             };
             for i in 0..batch.rows() {
-                let (s, id, seg) = (session.str(i)?, trial.get(i)?, segment.get(i)?);
+                of_session(&session_col, i, session)?;
+                let (id, seg) = (trial.get(i)?, segment.get(i)?);
                 let probes_from = match &probe_columns {
                     None => None,
                     Some((first, last)) => {
@@ -215,65 +259,70 @@ impl References {
                         Some((first_probe, last_probe))
                     }
                 };
-                let mut entry = SegmentEntry {
+                let entry = SegmentEntry {
                     controller: set.parse::<ContactSet>(i)?,
                     converged: converged.get(i)?,
                     probes_from,
-                    slot: None,
                     at: (part.clone(), batch.row(i)),
                     probes: Cell::new(0),
                 };
                 rows += 1;
-                let outcome = trials.trials.get(s).and_then(|m| m.get(&id));
-                let Some(outcome) = outcome else {
-                    return Err(no_trial(&trial, i, s, id, &trials.path));
-                };
-                let of_session = match segments.get_mut(s) {
-                    Some(m) => m,
-                    None => segments.entry(s.to_owned()).or_default(),
-                };
-                if let Some(first) = of_session.get(&(id, seg)) {
+                if !trials.contains_key(&id) {
+                    return Err(no_trial(&trial, i, session, id, &trials_path));
+                }
+                if let Some(first) = segments.get(&(id, seg)) {
                     return Err(segment
                         .error(
                             i,
                             format!(
-                                "segment {seg} of trial {s}/{id} again (first at {} row {})",
+                                "segment {seg} of trial {session}/{id} again (first at {} row {})",
                                 first.at.0.display(),
                                 first.at.1
                             ),
                         )
                         .into());
                 }
-                entry.slot = attach(s, outcome, &entry);
-                of_session.insert((id, seg), entry);
+                segments.insert((id, seg), entry);
             }
         }
         Ok(References {
+            session: session.to_owned(),
             trials,
+            trials_path,
             segments,
-            segments_path: dir.join(TableKind::Segments.name()),
+            segments_path,
             segment_rows: rows,
         })
     }
 
-    /// The trial of a probe row (`trial`'s row `i`, of session `s`, trial `id`), and the segment
-    /// it names (`segment`, with the probe's `contact_set`), counted as seen; an error naming
-    /// the probe row when either is missing or the contact sets disagree.
+    /// The source's segments, each with its (trial id, segment), in the order of their rows.
+    pub(super) fn segments_by_row(&self) -> Vec<(&(u32, i32), &SegmentEntry)> {
+        let mut segments: Vec<_> = self.segments.iter().collect();
+        segments.sort_by_key(|(_, e)| e.at.1);
+        segments
+    }
+
+    /// The trial of a probe row (row `i` of `session`, of `trial`), and the segment it names
+    /// (`segment`, with the probe's `contact_set`), counted as seen; an error naming the probe
+    /// row when it is of another session, when the trial or the segment is missing, or when the
+    /// contact sets disagree.
     pub(super) fn probe(
         &self,
+        session: &Col<'_, StringArray>,
         trial: &Col<'_, UInt32Array>,
         i: usize,
-        (s, id): (&str, u32),
         segment: Option<(i32, ContactSet, &Col<'_, StringArray>)>,
     ) -> Result<(&TrialOutcome, Option<&SegmentEntry>), OfflineError> {
-        let Some(outcome) = self.trials.trials.get(s).and_then(|m| m.get(&id)) else {
-            return Err(no_trial(trial, i, s, id, &self.trials.path));
+        of_session(session, i, &self.session)?;
+        let (s, id) = (self.session.as_str(), trial.get(i)?);
+        let Some(outcome) = self.trials.get(&id) else {
+            return Err(no_trial(trial, i, s, id, &self.trials_path));
         };
         outcome.seen.set(outcome.seen.get().saturating_add(1));
         let Some((seg, c, set)) = segment else {
             return Ok((outcome, None));
         };
-        let Some(entry) = self.segments.get(s).and_then(|m| m.get(&(id, seg))) else {
+        let Some(entry) = self.segments.get(&(id, seg)) else {
             return Err(set
                 .error(
                     i,
@@ -300,16 +349,17 @@ impl References {
         Ok((outcome, Some(entry)))
     }
 
-    /// After every probe row: a segment that no probe names, or a trial whose `n_probes` is not
-    /// its number of probe rows, is an error naming its row (the first such, by row).
+    /// After every probe row of the source: a segment that no probe names, or a trial whose
+    /// `n_probes` is not its number of probe rows, is an error naming its row (the first such,
+    /// by row).
     pub(super) fn finish(&self) -> Result<(), OfflineError> {
+        let s = &self.session;
         let lonely = self
             .segments
             .iter()
-            .flat_map(|(s, m)| m.iter().map(move |(k, e)| (s, k, e)))
-            .filter(|(_, _, e)| e.probes.get() == 0)
-            .min_by_key(|(_, _, e)| e.at.clone());
-        if let Some((s, (id, seg), e)) = lonely {
+            .filter(|(_, e)| e.probes.get() == 0)
+            .min_by_key(|(_, e)| e.at.clone());
+        if let Some(((id, seg), e)) = lonely {
             return Err(schemas::error::Error::Value {
                 path: e.at.0.to_path_buf(),
                 row: e.at.1,
@@ -320,12 +370,10 @@ impl References {
         }
         let miscounted = self
             .trials
-            .trials
             .iter()
-            .flat_map(|(s, m)| m.iter().map(move |(id, t)| (s, id, t)))
-            .filter(|(_, _, t)| t.seen.get() != t.n_probes)
-            .min_by_key(|(_, _, t)| t.at.clone());
-        if let Some((s, id, t)) = miscounted {
+            .filter(|(_, t)| t.seen.get() != t.n_probes)
+            .min_by_key(|(_, t)| t.at.clone());
+        if let Some((id, t)) = miscounted {
             return Err(schemas::error::Error::Value {
                 path: t.at.0.to_path_buf(),
                 row: t.at.1,
