@@ -98,7 +98,8 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
                     None => None,
                 };
                 refs.probe(&session, &trial, i, seg)?;
-                let Some(&k) = seg.and_then(|(s, _, _)| slots.get(&(trial.opt(i)?, s))) else {
+                let Some(&k) = seg.and_then(|(ordinal, _, _)| slots.get(&(trial.opt(i)?, ordinal)))
+                else {
                     continue;
                 };
                 let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);

@@ -64,7 +64,7 @@ fn read_trials(
         columns.extend(["object_dimensions", "object_pose", "object_mesh_uri"]);
     }
     let mut table = Table::from_parts(TableKind::Trials, vec![part.to_owned()], &columns)?;
-    let mut trials = HashMap::new();
+    let mut trials: HashMap<u32, TrialOutcome> = HashMap::new();
     while let Some(batch) = table.next_batch() {
         let batch = batch?;
         let part: Arc<Path> = Arc::from(batch.path());
@@ -117,7 +117,6 @@ fn read_trials(
             };
             let id = trial.get(i)?;
             if let Some(first) = trials.get(&id) {
-                let first: &TrialOutcome = first;
                 return Err(trial
                     .error(
                         i,
