@@ -43,18 +43,15 @@ fn read(file: &Path) -> Vec<u8> {
     std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()))
 }
 
-/// Every part of the dataset's three tables, as the batches of rows ingest writes (8,192 rows).
+/// Every part of the dataset's three tables (as its manifest names them), as the batches of
+/// rows ingest writes ([`ingest::BATCH_ROWS`] rows).
 fn parts_of(dataset: &Path) -> Vec<Vec<RecordBatch>> {
-    let mut files: Vec<PathBuf> = ["probes", "segments", "trials"]
+    let dataset = schemas::dataset::Dataset::open(dataset)
+        .unwrap_or_else(|e| panic!("{}: {e}", dataset.display()));
+    let files: Vec<PathBuf> = schemas::dataset::TableKind::ALL
         .iter()
-        .flat_map(|table| {
-            let dir = dataset.join(table);
-            std::fs::read_dir(&dir)
-                .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-                .filter_map(|e| e.ok().map(|e| e.path()))
-        })
+        .flat_map(|&table| dataset.parts(table))
         .collect();
-    files.sort();
     files
         .par_iter()
         .map(|file| {

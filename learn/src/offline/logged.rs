@@ -14,15 +14,15 @@
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
 
-use arrow_array::{BooleanArray, Float64Array, Int32Array, ListArray, StringArray, UInt32Array};
-use grasp::contact::{Contact, ContactSet};
+use arrow_array::{BooleanArray, Float64Array, ListArray, UInt32Array};
+use grasp::contact::Contact;
 use grasp::log::{LoggedTrial, Segment, Timeline};
 use grasp::trial::{Action, EndReason, Observation};
 use schemas::dataset::Table;
 use serde::Serialize;
 
 use super::OfflineError;
-use super::trials::{References, for_each_source};
+use super::trials::{ProbeKeys, References, for_each_source};
 
 /// One logged trial as offline learning reads it.
 #[derive(Debug, Clone, PartialEq)]
@@ -249,11 +249,8 @@ fn read_source<E: From<OfflineError> + From<schemas::error::Error>>(
     let mut previous_segment: Option<TableSegment> = None;
     while let Some(batch) = table.next_batch() {
         let batch = batch?;
-        let session = batch.column::<StringArray>("session", "utf8")?;
-        let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
+        let keys = ProbeKeys::of(&batch)?;
         let probe = batch.column::<UInt32Array>("probe_index", "uint32")?;
-        let segment = batch.column::<Int32Array>("segment", "int32")?;
-        let set = batch.column::<StringArray>("contact_set", "utf8")?;
         let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
         let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
         let converged = batch.column::<BooleanArray>("converged", "bool")?;
@@ -262,16 +259,13 @@ fn read_source<E: From<OfflineError> + From<schemas::error::Error>>(
             false => None,
         };
         for i in 0..batch.rows() {
-            let seg = match segment.opt(i) {
-                Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
-                None => None,
-            };
-            let (_, entry) = refs.probe(&session, &trial, i, seg)?;
-            let id = trial.get(i)?;
+            let of = refs.probe(&keys, i)?;
+            let id = of.trial_id;
             if current != Some(id) {
                 if !seen.insert(id) {
                     let s = &refs.session;
-                    return Err(session
+                    return Err(keys
+                        .session()
                         .error(i, format!("trial {s}/{id} again: rows must be sorted by (session, trial_id, probe_index)"))
                         .into());
                 }
@@ -286,13 +280,14 @@ fn read_source<E: From<OfflineError> + From<schemas::error::Error>>(
                     .error(i, "probe_index not increasing within the trial")
                     .into());
             }
-            let in_segment = match segment.opt(i) {
+            let in_segment = match of.segment {
                 None => None,
-                Some(seg) => Some((
-                    seg,
+                Some((ordinal, entry)) => Some((
+                    ordinal,
                     Observation {
                         probe_index,
-                        contact_set: set.parse::<ContactSet>(i)?,
+                        // The probe's contact_set, which `probe` found to be the segment's.
+                        contact_set: entry.controller,
                         epsilon: epsilon.get(i)?,
                         epsilon_dot: epsilon_dot.get(i)?,
                         converged: converged.get(i)?,
@@ -316,7 +311,7 @@ fn read_source<E: From<OfflineError> + From<schemas::error::Error>>(
                             )
                         })
                         .collect();
-                    let segment = entry.zip(segment.opt(i)).and_then(|(e, ordinal)| {
+                    let segment = of.segment.and_then(|(ordinal, e)| {
                         let (first_probe, last_probe) = e.probes_from?;
                         let seg = Segment {
                             contact_set: e.controller,

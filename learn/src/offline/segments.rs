@@ -5,12 +5,12 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use arrow_array::{Float64Array, Int32Array, StringArray, UInt32Array};
+use arrow_array::Float64Array;
 use grasp::contact::ContactSet;
 use serde::Serialize;
 
 use super::OfflineError;
-use super::trials::for_each_source;
+use super::trials::{ProbeKeys, for_each_source};
 use crate::model::{FitSettings, MergeSettings, ModelSet, SegmentObservations};
 
 /// Counts of what [`read_segments`] found.
@@ -86,20 +86,15 @@ pub fn read_segments(dir: &Path) -> Result<DatasetSegments, OfflineError> {
         }
         while let Some(batch) = table.next_batch() {
             let batch = batch?;
-            let session = batch.column::<StringArray>("session", "utf8")?;
-            let trial = batch.column::<UInt32Array>("trial_id", "uint32")?;
-            let segment = batch.column::<Int32Array>("segment", "int32")?;
-            let set = batch.column::<StringArray>("contact_set", "utf8")?;
+            let keys = ProbeKeys::of(&batch)?;
             let epsilon = batch.column::<Float64Array>("epsilon", "double")?;
             let epsilon_dot = batch.column::<Float64Array>("epsilon_dot", "double")?;
             for i in 0..batch.rows() {
-                let seg = match segment.opt(i) {
-                    Some(seg) => Some((seg, set.parse::<ContactSet>(i)?, &set)),
-                    None => None,
-                };
-                refs.probe(&session, &trial, i, seg)?;
-                let Some(&k) = seg.and_then(|(ordinal, _, _)| slots.get(&(trial.opt(i)?, ordinal)))
-                else {
+                let probe = refs.probe(&keys, i)?;
+                let slot = probe
+                    .segment
+                    .and_then(|(ordinal, _)| slots.get(&(probe.trial_id, ordinal)));
+                let Some(&k) = slot else {
                     continue;
                 };
                 let (e, d) = (epsilon.get(i)?, epsilon_dot.get(i)?);

@@ -23,7 +23,7 @@ use arrow_array::{
 use grasp::contact::ContactSet;
 use grasp::math::pose_from_xyz_quaternion;
 use grasp::trial::ObjectInfo;
-use schemas::dataset::{Col, Dataset, SourceEntry, Table, TableKind};
+use schemas::dataset::{Batch, Col, Dataset, SourceEntry, Table, TableKind};
 
 use super::OfflineError;
 
@@ -184,6 +184,41 @@ pub(super) struct References {
     pub(super) segment_rows: usize,
 }
 
+/// The columns of a probes batch that say whose each row is: its session, trial, segment and
+/// contact set ([`References::probe`]).
+pub(super) struct ProbeKeys<'a> {
+    session: Col<'a, StringArray>,
+    trial: Col<'a, UInt32Array>,
+    segment: Col<'a, Int32Array>,
+    set: Col<'a, StringArray>,
+}
+
+impl<'a> ProbeKeys<'a> {
+    /// The key columns of `batch`.
+    pub(super) fn of(batch: &'a Batch<'_>) -> Result<ProbeKeys<'a>, schemas::error::Error> {
+        Ok(ProbeKeys {
+            session: batch.column::<StringArray>("session", "utf8")?,
+            trial: batch.column::<UInt32Array>("trial_id", "uint32")?,
+            segment: batch.column::<Int32Array>("segment", "int32")?,
+            set: batch.column::<StringArray>("contact_set", "utf8")?,
+        })
+    }
+
+    /// The session column (to name a row in an error).
+    pub(super) fn session(&self) -> &Col<'a, StringArray> {
+        &self.session
+    }
+}
+
+/// Whose a probe row is ([`References::probe`]).
+pub(super) struct ProbeOf<'r> {
+    /// Its trial.
+    pub(super) trial_id: u32,
+    /// The segment it names: its ordinal and its row of the segments table (whose controller is
+    /// the probe's `contact_set`).
+    pub(super) segment: Option<(i32, &'r SegmentEntry)>,
+}
+
 /// Streams the dataset in `dir` one source at a time, in manifest (session) order: reads the
 /// source's trials and segments parts ([`References::read`], with `logs` as there), hands them to `f` with the source's probes part opened for `columns`, and then checks
 /// that every segment and trial of the source was seen ([`References::finish`]). The dataset is
@@ -301,25 +336,35 @@ impl References {
         segments
     }
 
-    /// The trial of a probe row (row `i` of `session`, of `trial`), and the segment it names
-    /// (`segment`, with the probe's `contact_set`), counted as seen; an error naming the probe
-    /// row when it is of another session, when the trial or the segment is missing, or when the
-    /// contact sets disagree.
+    /// Whose probe row `i` of `keys` is: its trial and the segment it names (with the probe's
+    /// `contact_set`), both counted as seen; an error naming the probe row when it is of another
+    /// session, when the trial or the segment is missing, or when the contact sets disagree.
     pub(super) fn probe(
         &self,
-        session: &Col<'_, StringArray>,
-        trial: &Col<'_, UInt32Array>,
+        keys: &ProbeKeys<'_>,
         i: usize,
-        segment: Option<(i32, ContactSet, &Col<'_, StringArray>)>,
-    ) -> Result<(&TrialOutcome, Option<&SegmentEntry>), OfflineError> {
+    ) -> Result<ProbeOf<'_>, OfflineError> {
+        let ProbeKeys {
+            session,
+            trial,
+            segment,
+            set,
+        } = keys;
+        let named = match segment.opt(i) {
+            Some(seg) => Some((seg, set.parse::<ContactSet>(i)?)),
+            None => None,
+        };
         of_session(session, i, &self.session)?;
         let (s, id) = (self.session.as_str(), trial.get(i)?);
         let Some(outcome) = self.trials.get(&id) else {
             return Err(no_trial(trial, i, s, id, &self.trials_path));
         };
         outcome.seen.set(outcome.seen.get().saturating_add(1));
-        let Some((seg, c, set)) = segment else {
-            return Ok((outcome, None));
+        let Some((seg, c)) = named else {
+            return Ok(ProbeOf {
+                trial_id: id,
+                segment: None,
+            });
         };
         let Some(entry) = self.segments.get(&(id, seg)) else {
             return Err(set
@@ -345,7 +390,10 @@ impl References {
                 .into());
         }
         entry.probes.set(entry.probes.get().saturating_add(1));
-        Ok((outcome, Some(entry)))
+        Ok(ProbeOf {
+            trial_id: id,
+            segment: Some((seg, entry)),
+        })
     }
 
     /// After every probe row of the source: a segment that no probe names, or a trial whose

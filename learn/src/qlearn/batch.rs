@@ -370,23 +370,14 @@ mod tests {
     /// sum.
     #[test]
     fn the_sum_does_not_depend_on_the_order() {
-        let mut state = 7u64;
-        let mut next = || {
-            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^ (z >> 31)
-        };
-        let mut scores: Vec<f64> = (0..20_000)
-            .map(|_| (next() >> 11) as f64 / (1u64 << 53) as f64)
-            .collect();
+        use rand::seq::SliceRandom;
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut scores: Vec<f64> = (0..20_000).map(|_| rng.random::<f64>()).collect();
         let forward = fsum(&scores);
         scores.reverse();
         assert_eq!(fsum(&scores).to_bits(), forward.to_bits());
-        for i in (1..scores.len()).rev() {
-            scores.swap(i, (next() % (i as u64 + 1)) as usize);
-        }
+        scores.shuffle(&mut rng);
         assert_eq!(fsum(&scores).to_bits(), forward.to_bits());
         let naive: f64 = scores.iter().sum();
         assert!((naive - forward).abs() < 1e-9, "{naive} {forward}");

@@ -284,18 +284,14 @@ mod tests {
     /// by their bits (serde_json's `float_roundtrip`; without it some come back one ulp off).
     #[test]
     fn metadata_numbers_read_back_to_the_bit() {
-        // A splitmix64 stream of bit patterns, the finite ones kept.
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let numbers: Vec<f64> = std::iter::repeat_with(|| {
-            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            f64::from_bits(z ^ (z >> 31))
-        })
-        .filter(|x| x.is_finite())
-        .take(20_000)
-        .collect();
+        use proptest::prelude::Rng;
+        use proptest::test_runner::{RngAlgorithm, TestRng};
+        // Random bit patterns, the finite ones kept.
+        let mut rng = TestRng::deterministic_rng(RngAlgorithm::ChaCha);
+        let numbers: Vec<f64> = std::iter::repeat_with(|| f64::from_bits(rng.next_u64()))
+            .filter(|x| x.is_finite())
+            .take(20_000)
+            .collect();
         let record = serde_json::json!({ "noise": { "sigmas": numbers } });
         let mut manifest = Manifest::default();
         manifest.metadata.insert(metadata_key(&record), record);
